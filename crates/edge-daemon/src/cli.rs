@@ -1,0 +1,54 @@
+//! Argument parsing and dispatch.
+//!
+//! Each command's arguments live beside its implementation in [`crate::commands`]; this module only
+//! assembles them into one parser.
+
+use std::ffi::OsString;
+
+use clap::{Parser, Subcommand};
+
+use crate::commands;
+
+/// robodiag: streaming fault diagnosis for robots.
+#[derive(Debug, Parser)]
+#[command(name = "robodiag", version, about, long_about = None)]
+pub struct Cli {
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands of the `robodiag` binary.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run one DSP stage on a signal file (.npy in, .npy out).
+    #[command(subcommand)]
+    Dsp(commands::dsp::DspCommand),
+}
+
+/// Parses `args` (the program name first) and runs the command.
+///
+/// `--help` and `--version` print and exit the process, as clap does.
+///
+/// # Errors
+///
+/// Whatever the command reports; the binary prints it as one line and exits non-zero.
+pub fn run<I, T>(args: I) -> anyhow::Result<()>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = Cli::parse_from(args);
+    dispatch(cli.command)
+}
+
+/// Runs an already parsed command.
+///
+/// # Errors
+///
+/// Whatever the command reports.
+pub fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Dsp(cmd) => commands::dsp::run(cmd),
+    }
+}

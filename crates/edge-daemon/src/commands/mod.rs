@@ -1,0 +1,3 @@
+//! One module per command of the `robodiag` binary.
+
+pub mod dsp;

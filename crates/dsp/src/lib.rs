@@ -5,3 +5,5 @@
 //! Every stage follows *plan, then process*: a `*Plan` validates its configuration once, precomputes its
 //! tables and says how much scratch it needs; its `process_*` call takes input, output and scratch and never
 //! allocates.
+
+pub mod vmd;

@@ -6,4 +6,10 @@
 //! tables and says how much scratch it needs; its `process_*` call takes input, output and scratch and never
 //! allocates.
 
+pub mod real;
+pub mod resample;
 pub mod vmd;
+pub mod wavelet;
+pub mod wpt;
+
+pub use real::Real;

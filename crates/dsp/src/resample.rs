@@ -1,0 +1,214 @@
+//! Integer-factor decimation with an anti-aliasing FIR filter, for sensors whose rate is a multiple of the
+//! pipeline's (a 48 kHz accelerometer on a 12 kHz model).
+//!
+//! [`DecimatorPlan::new`] designs the filter that `scipy.signal.decimate(x, q, ftype='fir')` uses: a
+//! Hamming-windowed sinc of `20 q + 1` taps with cutoff at the output Nyquist frequency, normalised to unit
+//! gain at DC. [`Decimator`] applies it causally and streams: feeding a signal in any chunking gives the same
+//! output as `scipy.signal.lfilter(b, 1, x)[::q]` on the whole signal (the zero-phase variant of `decimate`
+//! needs the future, which a stream does not have; the causal filter delays by `10 q` input samples).
+//!
+//! ```
+//! use robodiag_dsp::resample::{Decimator, DecimatorPlan};
+//! let plan = DecimatorPlan::new(4).unwrap();
+//! let mut d = Decimator::new(&plan);
+//! let x: Vec<f64> = (0..1000).map(|i| (i as f64 * 0.01).sin()).collect();
+//! let mut y = vec![0.0; Decimator::max_output_len(&plan, x.len())];
+//! let n = d.process(&x, &mut y);
+//! assert_eq!(n, 250);
+//! ```
+
+/// Why a decimator cannot be planned.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecimatorError {
+    /// The factor is below 2 or absurdly large.
+    #[error("decimation factor must be in 2..=64, got {factor}")]
+    Factor {
+        /// The factor given.
+        factor: usize,
+    },
+    /// Filter taps given by the caller are empty or not finite.
+    #[error("decimation filter taps must be non-empty and finite ({len} taps given)")]
+    Taps {
+        /// Number of taps given.
+        len: usize,
+    },
+}
+
+/// A planned decimation filter: the factor and the FIR taps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecimatorPlan {
+    factor: usize,
+    taps: Vec<f64>,
+}
+
+impl DecimatorPlan {
+    /// Designs scipy's decimation FIR for `factor`.
+    ///
+    /// # Errors
+    ///
+    /// [`DecimatorError::Factor`] unless `2 <= factor <= 64`.
+    pub fn new(factor: usize) -> Result<Self, DecimatorError> {
+        if !(2..=64).contains(&factor) {
+            return Err(DecimatorError::Factor { factor });
+        }
+        let n = 20 * factor + 1;
+        let cutoff = 1.0 / factor as f64;
+        let mid = (n - 1) as f64 / 2.0;
+        let mut taps: Vec<f64> = (0..n)
+            .map(|i| {
+                let m = i as f64 - mid;
+                let window =
+                    0.54 - 0.46 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
+                cutoff * sinc(cutoff * m) * window
+            })
+            .collect();
+        let sum: f64 = taps.iter().sum();
+        taps.iter_mut().for_each(|t| *t /= sum);
+        Ok(Self { factor, taps })
+    }
+
+    /// A plan with caller-designed taps.
+    ///
+    /// # Errors
+    ///
+    /// [`DecimatorError`] for a bad factor or empty / non-finite taps.
+    pub fn with_taps(factor: usize, taps: Vec<f64>) -> Result<Self, DecimatorError> {
+        if !(2..=64).contains(&factor) {
+            return Err(DecimatorError::Factor { factor });
+        }
+        if taps.is_empty() || taps.iter().any(|t| !t.is_finite()) {
+            return Err(DecimatorError::Taps { len: taps.len() });
+        }
+        Ok(Self { factor, taps })
+    }
+
+    /// The decimation factor.
+    pub fn factor(&self) -> usize {
+        self.factor
+    }
+
+    /// The FIR taps.
+    pub fn taps(&self) -> &[f64] {
+        &self.taps
+    }
+
+    /// Group delay of the filter in input samples.
+    pub fn delay(&self) -> f64 {
+        (self.taps.len() - 1) as f64 / 2.0
+    }
+}
+
+fn sinc(x: f64) -> f64 {
+    if x == 0.0 {
+        1.0
+    } else {
+        let px = std::f64::consts::PI * x;
+        px.sin() / px
+    }
+}
+
+/// The streaming state of one decimated channel. Allocates at construction only.
+#[derive(Debug, Clone)]
+pub struct Decimator {
+    factor: usize,
+    taps: Vec<f64>,
+    /// The last `taps.len()` inputs, twice over, so the newest `taps.len()` are always contiguous.
+    history: Vec<f64>,
+    /// Where the next input goes, in `0..taps.len()`.
+    pos: usize,
+    /// Inputs to skip before the next output (0: the next input produces an output).
+    phase: usize,
+}
+
+impl Decimator {
+    /// A decimator in its initial state (zero history, the first input produces an output).
+    pub fn new(plan: &DecimatorPlan) -> Self {
+        let n = plan.taps.len();
+        let mut taps = plan.taps.clone();
+        // Stored reversed so the dot product runs forward over the history, oldest first.
+        taps.reverse();
+        Self {
+            factor: plan.factor,
+            taps,
+            history: vec![0.0; 2 * n],
+            pos: 0,
+            phase: 0,
+        }
+    }
+
+    /// The most outputs `input_len` inputs can produce.
+    pub fn max_output_len(plan: &DecimatorPlan, input_len: usize) -> usize {
+        input_len.div_ceil(plan.factor)
+    }
+
+    /// Back to the initial state.
+    pub fn reset(&mut self) {
+        self.history.iter_mut().for_each(|h| *h = 0.0);
+        self.pos = 0;
+        self.phase = 0;
+    }
+
+    /// Feeds `input` and writes the outputs it completes to the front of `out`; returns how many.
+    /// Does not allocate.
+    ///
+    /// # Panics
+    ///
+    /// If `out` is shorter than [`Decimator::max_output_len`] for `input.len()`.
+    pub fn process(&mut self, input: &[f64], out: &mut [f64]) -> usize {
+        let n = self.taps.len();
+        let mut written = 0;
+        for &x in input {
+            self.history[self.pos] = x;
+            self.history[self.pos + n] = x;
+            self.pos += 1;
+            if self.pos == n {
+                self.pos = 0;
+            }
+            if self.phase == 0 {
+                // history[pos..pos + n] is oldest → newest.
+                let window = &self.history[self.pos..self.pos + n];
+                out[written] = window.iter().zip(&self.taps).map(|(h, t)| h * t).sum();
+                written += 1;
+                self.phase = self.factor - 1;
+            } else {
+                self.phase -= 1;
+            }
+        }
+        written
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rejects_bad_factors() {
+        assert_eq!(
+            DecimatorPlan::new(1),
+            Err(DecimatorError::Factor { factor: 1 })
+        );
+        assert_eq!(
+            DecimatorPlan::new(65),
+            Err(DecimatorError::Factor { factor: 65 })
+        );
+        assert!(DecimatorPlan::with_taps(2, vec![]).is_err());
+        assert!(DecimatorPlan::with_taps(2, vec![f64::NAN]).is_err());
+    }
+
+    #[test]
+    fn unit_dc_gain_and_stopband() {
+        let plan = DecimatorPlan::new(4).unwrap();
+        assert!((plan.taps().iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        // A tone above the output Nyquist (0.3 cycles/sample of the input, output Nyquist 0.125) is
+        // attenuated by more than 40 dB after the transient.
+        let x: Vec<f64> = (0..4000)
+            .map(|i| (2.0 * std::f64::consts::PI * 0.3 * i as f64).sin())
+            .collect();
+        let mut d = Decimator::new(&plan);
+        let mut y = vec![0.0; 1000];
+        let k = d.process(&x, &mut y);
+        let peak = y[100..k].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(peak < 0.01, "stop-band leak {peak}");
+    }
+}

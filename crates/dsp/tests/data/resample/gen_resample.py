@@ -1,0 +1,20 @@
+"""Golden vectors for robodiag_dsp::resample: scipy.signal's decimation FIR (firwin(20q+1, 1/q, 'hamming'),
+as scipy.signal.decimate(ftype='fir') designs it) applied causally: lfilter(b, 1, x)[::q].
+
+Run: ../../../../../.venv/bin/python gen_resample.py  (writes resample_golden.json)
+"""
+import json
+
+import numpy as np
+from scipy import signal
+
+rng = np.random.default_rng(20261214)
+cases = []
+for q in (2, 3, 4):
+    n = 20 * q + 1
+    b = signal.firwin(n, 1.0 / q, window="hamming")
+    x = rng.standard_normal(331)
+    y = signal.lfilter(b, 1.0, x)[::q]
+    cases.append({"factor": q, "taps": b.tolist(), "x": x.tolist(), "y": y.tolist()})
+with open("resample_golden.json", "w") as f:
+    json.dump({"source": "scipy " + __import__("scipy").__version__, "cases": cases}, f)

@@ -1,0 +1,459 @@
+//! Engine configuration: sensors, their pipelines and model bundles, fusion and decision settings.
+//!
+//! A config is read from TOML (or built in) into [`EngineConfigFile`], then validated into an
+//! [`EngineConfig`] whose every field has been checked; an invalid file gives one [`ConfigError`] naming
+//! the field.
+//!
+//! ```toml
+//! [engine]
+//! max_sensors = 64          # sensors beyond this are refused and counted
+//!
+//! [default_sensor]          # applies to every sensor that publishes and has no [[sensor]] entry
+//! bundle = "models/default" # relative paths are relative to the config file
+//! channel = 0               # which channel of the sensor's frames feeds the pipeline
+//!
+//! [[sensor]]
+//! name = "joint3"
+//! bundle = "models/default"
+//! group = "joint3-bearing"  # sensors of one group fuse their evidence (e.g. drive end + fan end)
+//!
+//! [fusion]                  # every field optional: the bundle's settings apply otherwise
+//! rule = "improved"         # dempster | improved | murphy | deng | yager | auto
+//! conflict_threshold = 0.7  # for rule = "auto": Dempster below it, improved above
+//! temporal_window = 3       # windows of one sensor fused together
+//! min_belief = 0.5
+//! max_uncertainty = 0.5
+//! min_margin = 0.1
+//!
+//! [resample]
+//! mode = "auto"             # auto: decimate integer-multiple rates with an anti-aliasing FIR; off: refuse
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+/// What is wrong with a configuration. Every variant names the field.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The config file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML could not be parsed or has unknown fields.
+    #[error("{path}: {message}")]
+    Toml {
+        /// The config file.
+        path: PathBuf,
+        /// The parser's message (names the key and line).
+        message: String,
+    },
+    /// A field has a value outside its range.
+    #[error("config field `{field}`: {expected}, got {got}")]
+    Invalid {
+        /// The field, e.g. `fusion.min_belief`.
+        field: String,
+        /// What is allowed.
+        expected: &'static str,
+        /// What was given.
+        got: String,
+    },
+}
+
+/// The TOML file as written (all fields optional where the engine has a default).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EngineConfigFile {
+    /// `[engine]`.
+    #[serde(default)]
+    pub engine: EngineSection,
+    /// `[default_sensor]`.
+    pub default_sensor: Option<SensorSection>,
+    /// `[[sensor]]` entries.
+    #[serde(default)]
+    pub sensor: Vec<SensorSection>,
+    /// `[fusion]`.
+    #[serde(default)]
+    pub fusion: FusionSection,
+    /// `[resample]`.
+    #[serde(default)]
+    pub resample: ResampleSection,
+}
+
+/// `[engine]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EngineSection {
+    /// Most sensors the engine keeps state for.
+    pub max_sensors: Option<usize>,
+}
+
+/// `[default_sensor]` and `[[sensor]]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSection {
+    /// Sensor name (required in `[[sensor]]`, not allowed in `[default_sensor]`).
+    pub name: Option<String>,
+    /// Model bundle directory.
+    pub bundle: Option<PathBuf>,
+    /// Channel index within the sensor's frames.
+    pub channel: Option<usize>,
+    /// Fusion group; sensors of a group fuse their evidence.
+    pub group: Option<String>,
+}
+
+/// `[fusion]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FusionSection {
+    /// Combination rule.
+    pub rule: Option<String>,
+    /// Conflict threshold for `auto`.
+    pub conflict_threshold: Option<f64>,
+    /// Windows per sensor fused together.
+    pub temporal_window: Option<usize>,
+    /// Minimum belief of the decided class.
+    pub min_belief: Option<f64>,
+    /// Maximum mass on Θ.
+    pub max_uncertainty: Option<f64>,
+    /// Minimum margin of the decided class over the runner-up.
+    pub min_margin: Option<f64>,
+    /// Fuse the sensors of a group (default true).
+    pub across_group: Option<bool>,
+}
+
+/// `[resample]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResampleSection {
+    /// `auto` or `off`.
+    pub mode: Option<String>,
+}
+
+/// A combination rule the engine can be configured with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FusionRule {
+    /// Dempster's rule.
+    Dempster,
+    /// The first paper's improved rule.
+    Improved,
+    /// Murphy's averaging.
+    Murphy,
+    /// Deng et al. 2004.
+    Deng,
+    /// Yager's rule.
+    Yager,
+    /// Dempster below the conflict threshold, improved above it.
+    Auto,
+}
+
+impl FusionRule {
+    /// Parses a rule name.
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError::Invalid`] naming `field` for an unknown name.
+    pub fn parse(name: &str, field: &str) -> Result<Self, ConfigError> {
+        Ok(match name {
+            "dempster" => FusionRule::Dempster,
+            "improved" => FusionRule::Improved,
+            "murphy" => FusionRule::Murphy,
+            "deng" => FusionRule::Deng,
+            "yager" => FusionRule::Yager,
+            "auto" => FusionRule::Auto,
+            other => {
+                return Err(ConfigError::Invalid {
+                    field: field.to_owned(),
+                    expected: "one of dempster, improved, murphy, deng, yager, auto",
+                    got: format!("{other:?}"),
+                });
+            }
+        })
+    }
+}
+
+/// Fusion overrides: `None` keeps the bundle's setting.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FusionOverrides {
+    /// Rule.
+    pub rule: Option<FusionRule>,
+    /// Conflict threshold for `auto`.
+    pub conflict_threshold: Option<f64>,
+    /// Windows per sensor fused together (≥ 1).
+    pub temporal_window: Option<usize>,
+    /// Minimum belief.
+    pub min_belief: Option<f64>,
+    /// Maximum mass on Θ.
+    pub max_uncertainty: Option<f64>,
+    /// Minimum margin.
+    pub min_margin: Option<f64>,
+    /// Fuse across the sensors of a group.
+    pub across_group: Option<bool>,
+}
+
+/// One sensor's checked settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorConfig {
+    /// Model bundle directory.
+    pub bundle: PathBuf,
+    /// Channel index within the sensor's frames.
+    pub channel: usize,
+    /// Fusion group (`None`: the sensor fuses alone).
+    pub group: Option<String>,
+}
+
+/// A checked engine configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngineConfig {
+    /// Most sensors the engine keeps state for.
+    pub max_sensors: usize,
+    /// Settings for sensors without an entry of their own (`None`: unknown sensors are refused).
+    pub default_sensor: Option<SensorConfig>,
+    /// Named sensors.
+    pub sensors: Vec<(String, SensorConfig)>,
+    /// Fusion overrides.
+    pub fusion: FusionOverrides,
+    /// Decimate sensors whose rate is an integer multiple of the pipeline's.
+    pub resample_auto: bool,
+}
+
+/// The default maximum number of sensors.
+pub const DEFAULT_MAX_SENSORS: usize = 64;
+
+impl EngineConfig {
+    /// The built-in default: the bundle at `bundle_dir` applied to every sensor that publishes (up to
+    /// [`DEFAULT_MAX_SENSORS`]), channel 0, sensors named `<recording>_<channel>` grouped by recording,
+    /// the bundle's fusion settings, automatic decimation.
+    pub fn builtin_default(bundle_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            max_sensors: DEFAULT_MAX_SENSORS,
+            default_sensor: Some(SensorConfig {
+                bundle: bundle_dir.into(),
+                channel: 0,
+                group: None,
+            }),
+            sensors: Vec::new(),
+            fusion: FusionOverrides::default(),
+            resample_auto: true,
+        }
+    }
+
+    /// Reads and validates a TOML file; relative bundle paths are resolved against its directory.
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError`] naming the file or the field.
+    pub fn from_toml_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Self::from_toml_str(&text, base).map_err(|e| match e {
+            ConfigError::Toml { message, .. } => ConfigError::Toml {
+                path: path.to_owned(),
+                message,
+            },
+            other => other,
+        })
+    }
+
+    /// Parses and validates TOML text; relative bundle paths are resolved against `base_dir`.
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError`] naming the field.
+    pub fn from_toml_str(text: &str, base_dir: &Path) -> Result<Self, ConfigError> {
+        let file: EngineConfigFile = toml::from_str(text).map_err(|e| ConfigError::Toml {
+            path: PathBuf::from("<config>"),
+            message: e.to_string().replace('\n', " "),
+        })?;
+        file.validate(base_dir)
+    }
+}
+
+impl EngineConfigFile {
+    /// Validates the file into an [`EngineConfig`].
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError::Invalid`] naming the first bad field.
+    pub fn validate(&self, base_dir: &Path) -> Result<EngineConfig, ConfigError> {
+        let max_sensors = self.engine.max_sensors.unwrap_or(DEFAULT_MAX_SENSORS);
+        if !(1..=4096).contains(&max_sensors) {
+            return Err(invalid("engine.max_sensors", "an integer in 1..=4096", max_sensors));
+        }
+        let resolve = |p: &Path| {
+            if p.is_absolute() {
+                p.to_owned()
+            } else {
+                base_dir.join(p)
+            }
+        };
+        let default_sensor = match &self.default_sensor {
+            None => None,
+            Some(s) => {
+                if s.name.is_some() {
+                    return Err(invalid(
+                        "default_sensor.name",
+                        "no name (the default applies to every unnamed sensor)",
+                        format!("{:?}", s.name),
+                    ));
+                }
+                let bundle = s.bundle.as_deref().ok_or_else(|| ConfigError::Invalid {
+                    field: "default_sensor.bundle".into(),
+                    expected: "a model bundle directory",
+                    got: "nothing".into(),
+                })?;
+                Some(SensorConfig {
+                    bundle: resolve(bundle),
+                    channel: s.channel.unwrap_or(0),
+                    group: s.group.clone(),
+                })
+            }
+        };
+        let mut sensors: Vec<(String, SensorConfig)> = Vec::new();
+        for (i, s) in self.sensor.iter().enumerate() {
+            let name = match s.name.as_deref() {
+                Some(n) if !n.is_empty() => n.to_owned(),
+                _ => {
+                    return Err(invalid(&format!("sensor[{i}].name"), "a non-empty sensor name", "nothing"));
+                }
+            };
+            if sensors.iter().any(|(n, _)| *n == name) {
+                return Err(invalid(&format!("sensor[{i}].name"), "a name not used by another sensor", &name));
+            }
+            let bundle = s
+                .bundle
+                .as_deref()
+                .map(&resolve)
+                .or_else(|| default_sensor.as_ref().map(|d| d.bundle.clone()))
+                .ok_or_else(|| ConfigError::Invalid {
+                    field: format!("sensor[{i}].bundle"),
+                    expected: "a model bundle directory (or a [default_sensor] bundle)",
+                    got: "nothing".into(),
+                })?;
+            sensors.push((
+                name,
+                SensorConfig {
+                    bundle,
+                    channel: s.channel.unwrap_or(0),
+                    group: s.group.clone(),
+                },
+            ));
+        }
+        if default_sensor.is_none() && sensors.is_empty() {
+            return Err(invalid(
+                "sensor",
+                "at least one [[sensor]] or a [default_sensor]",
+                "neither",
+            ));
+        }
+        if sensors.len() > max_sensors {
+            return Err(invalid("sensor", "no more sensors than engine.max_sensors", sensors.len()));
+        }
+        let f = &self.fusion;
+        let unit = |field: &str, v: Option<f64>| -> Result<Option<f64>, ConfigError> {
+            match v {
+                Some(x) if !(x.is_finite() && (0.0..=1.0).contains(&x)) => {
+                    Err(invalid(field, "a number in [0, 1]", x))
+                }
+                other => Ok(other),
+            }
+        };
+        let fusion = FusionOverrides {
+            rule: f.rule.as_deref().map(|r| FusionRule::parse(r, "fusion.rule")).transpose()?,
+            conflict_threshold: unit("fusion.conflict_threshold", f.conflict_threshold)?,
+            temporal_window: match f.temporal_window {
+                Some(w) if !(1..=64).contains(&w) => {
+                    return Err(invalid("fusion.temporal_window", "an integer in 1..=64", w));
+                }
+                other => other,
+            },
+            min_belief: unit("fusion.min_belief", f.min_belief)?,
+            max_uncertainty: unit("fusion.max_uncertainty", f.max_uncertainty)?,
+            min_margin: unit("fusion.min_margin", f.min_margin)?,
+            across_group: f.across_group,
+        };
+        let resample_auto = match self.resample.mode.as_deref() {
+            None | Some("auto") => true,
+            Some("off") => false,
+            Some(other) => return Err(invalid("resample.mode", "auto or off", format!("{other:?}"))),
+        };
+        Ok(EngineConfig {
+            max_sensors,
+            default_sensor,
+            sensors,
+            fusion,
+            resample_auto,
+        })
+    }
+}
+
+fn invalid(field: &str, expected: &'static str, got: impl ToString) -> ConfigError {
+    ConfigError::Invalid {
+        field: field.to_owned(),
+        expected,
+        got: got.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_a_full_config() {
+        let text = r#"
+            [engine]
+            max_sensors = 8
+            [default_sensor]
+            bundle = "models/default"
+            [[sensor]]
+            name = "joint3"
+            channel = 1
+            group = "j3"
+            [fusion]
+            rule = "auto"
+            conflict_threshold = 0.7
+            temporal_window = 5
+            min_belief = 0.4
+            [resample]
+            mode = "off"
+        "#;
+        let c = EngineConfig::from_toml_str(text, Path::new("/etc/robodiag")).unwrap();
+        assert_eq!(c.max_sensors, 8);
+        assert_eq!(c.sensors[0].0, "joint3");
+        assert_eq!(c.sensors[0].1.channel, 1);
+        assert_eq!(c.sensors[0].1.bundle, Path::new("/etc/robodiag/models/default"));
+        assert_eq!(c.fusion.rule, Some(FusionRule::Auto));
+        assert_eq!(c.fusion.temporal_window, Some(5));
+        assert!(!c.resample_auto);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let cases = [
+            ("[fusion]\nrule = \"magic\"\n[default_sensor]\nbundle = \"b\"", "fusion.rule"),
+            ("[fusion]\nmin_belief = 1.5\n[default_sensor]\nbundle = \"b\"", "fusion.min_belief"),
+            ("[fusion]\ntemporal_window = 0\n[default_sensor]\nbundle = \"b\"", "fusion.temporal_window"),
+            ("[engine]\nmax_sensors = 0\n[default_sensor]\nbundle = \"b\"", "engine.max_sensors"),
+            ("[[sensor]]\nbundle = \"b\"", "sensor[0].name"),
+            ("[[sensor]]\nname = \"a\"", "sensor[0].bundle"),
+            ("", "sensor"),
+            ("[resample]\nmode = \"sometimes\"\n[default_sensor]\nbundle = \"b\"", "resample.mode"),
+        ];
+        for (text, field) in cases {
+            let err = EngineConfig::from_toml_str(text, Path::new(".")).unwrap_err();
+            assert!(err.to_string().contains(field), "{text:?}: {err}");
+        }
+        let err = EngineConfig::from_toml_str("[fusion]\nrulez = 1", Path::new(".")).unwrap_err();
+        assert!(err.to_string().contains("rulez"), "{err}");
+    }
+}

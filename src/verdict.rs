@@ -1,0 +1,205 @@
+//! The verdict the engine emits for every window, and its JSON line.
+
+use std::fmt::Write as _;
+
+/// The largest number of classes a bundle may have; masses are stored in fixed arrays of this size + 1 (Θ).
+pub const MAX_CLASSES: usize = 32;
+
+/// Which combination rule produced a verdict's masses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum RuleUsed {
+    /// Dempster's rule.
+    Dempster = 0,
+    /// The first paper's improved (distance-weighted) rule.
+    Improved = 1,
+    /// Murphy's averaging.
+    Murphy = 2,
+    /// Deng et al. 2004.
+    Deng = 3,
+    /// Yager's rule.
+    Yager = 4,
+    /// PCR5.
+    Pcr5 = 5,
+    /// A single evidence: nothing to combine.
+    Single = 6,
+}
+
+impl RuleUsed {
+    /// The rule's name as it appears in configs and JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RuleUsed::Dempster => "dempster",
+            RuleUsed::Improved => "improved",
+            RuleUsed::Murphy => "murphy",
+            RuleUsed::Deng => "deng",
+            RuleUsed::Yager => "yager",
+            RuleUsed::Pcr5 => "pcr5",
+            RuleUsed::Single => "single",
+        }
+    }
+}
+
+/// One verdict: the fused evidence of a window and the decision taken on it.
+///
+/// Fixed size, no heap: the worker fills one in place per window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Verdict {
+    /// Index of the sensor in the engine (see [`crate::Engine::sensor_name`]).
+    pub sensor: u32,
+    /// Index of the window in this sensor's stream, counted from 0 (and from 0 again after a reset).
+    pub window: u64,
+    /// Timestamp of the window's last frame, in ns (from the samples' timestamps).
+    pub t_end_ns: u64,
+    /// The decided class, or `None` when undecided.
+    pub class_id: Option<u16>,
+    /// Number of classes; `masses[..n_classes]` are the singletons, `masses[n_classes]` is Θ.
+    pub n_classes: u16,
+    /// Fused masses over the classes and Θ.
+    pub masses: [f64; MAX_CLASSES + 1],
+    /// Belief of the chosen class (of the best class when undecided).
+    pub belief: f64,
+    /// Plausibility of the chosen class (of the best class when undecided).
+    pub plausibility: f64,
+    /// Mass left on Θ.
+    pub uncertainty: f64,
+    /// Conflict K of the combination.
+    pub conflict: f64,
+    /// The rule that produced the masses.
+    pub rule: RuleUsed,
+    /// Number of evidences fused.
+    pub evidences: u32,
+    /// Decimation factor applied to this sensor's samples before the pipeline (1 = none).
+    pub decimation: u32,
+}
+
+impl Verdict {
+    /// A verdict with every mass zero; the worker overwrites every field.
+    pub const EMPTY: Verdict = Verdict {
+        sensor: 0,
+        window: 0,
+        t_end_ns: 0,
+        class_id: None,
+        n_classes: 0,
+        masses: [0.0; MAX_CLASSES + 1],
+        belief: 0.0,
+        plausibility: 0.0,
+        uncertainty: 0.0,
+        conflict: 0.0,
+        rule: RuleUsed::Single,
+        evidences: 0,
+        decimation: 1,
+    };
+
+    /// The masses over the classes and Θ (Θ last).
+    pub fn masses(&self) -> &[f64] {
+        &self.masses[..=usize::from(self.n_classes)]
+    }
+
+    /// Appends this verdict as one JSON line (no newline) to `out`, in DESIGN.md's field order:
+    /// `sensor, window, t_end_ns, class, class_id, belief, plausibility, uncertainty, conflict, rule, evidences`,
+    /// then `masses` (an object by class name, `"*"` for Θ), `decimation` when it is not 1, `latency_us` when
+    /// given and `label` when given.
+    pub fn write_json(
+        &self,
+        sensor_name: &str,
+        class_names: &[String],
+        latency_us: Option<f64>,
+        label: Option<&str>,
+        out: &mut String,
+    ) {
+        out.push('{');
+        let _ = write!(out, "\"sensor\":{}", json_str(sensor_name));
+        let _ = write!(out, ",\"window\":{},\"t_end_ns\":{}", self.window, self.t_end_ns);
+        match self.class_id {
+            Some(id) => {
+                let name = class_names.get(usize::from(id)).map_or("?", String::as_str);
+                let _ = write!(out, ",\"class\":{},\"class_id\":{id}", json_str(name));
+            }
+            None => out.push_str(",\"class\":\"undecided\",\"class_id\":null"),
+        }
+        let _ = write!(
+            out,
+            ",\"belief\":{},\"plausibility\":{},\"uncertainty\":{},\"conflict\":{},\"rule\":\"{}\",\"evidences\":{}",
+            json_f64(self.belief),
+            json_f64(self.plausibility),
+            json_f64(self.uncertainty),
+            json_f64(self.conflict),
+            self.rule.as_str(),
+            self.evidences
+        );
+        out.push_str(",\"masses\":{");
+        for (i, m) in self.masses().iter().enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            let name = if i == usize::from(self.n_classes) {
+                "*"
+            } else {
+                class_names.get(i).map_or("?", String::as_str)
+            };
+            let _ = write!(out, "{}:{}", json_str(name), json_f64(*m));
+        }
+        out.push('}');
+        if self.decimation != 1 {
+            let _ = write!(out, ",\"decimation\":{}", self.decimation);
+        }
+        if let Some(l) = latency_us {
+            let _ = write!(out, ",\"latency_us\":{}", json_f64((l * 10.0).round() / 10.0));
+        }
+        if let Some(label) = label {
+            let _ = write!(out, ",\"label\":{}", json_str(label));
+        }
+        out.push('}');
+    }
+}
+
+fn json_f64(x: f64) -> String {
+    if x.is_finite() {
+        // Shortest round-trip representation: bit-identical when parsed back.
+        format!("{x:?}")
+    } else {
+        "null".to_owned()
+    }
+}
+
+fn json_str(s: &str) -> String {
+    serde_json::to_string(s).unwrap_or_else(|_| "\"?\"".to_owned())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_line_has_design_fields_and_parses() {
+        let mut v = Verdict::EMPTY;
+        v.n_classes = 2;
+        v.masses[0] = 0.9;
+        v.masses[1] = 0.05;
+        v.masses[2] = 0.05;
+        v.class_id = Some(0);
+        v.belief = 0.9;
+        v.plausibility = 0.95;
+        v.uncertainty = 0.05;
+        v.window = 7;
+        let classes = vec!["normal".to_owned(), "inner_0.007".to_owned()];
+        let mut s = String::new();
+        v.write_json("joint3", &classes, Some(12.34), Some("normal"), &mut s);
+        let j: serde_json::Value = serde_json::from_str(&s).unwrap();
+        assert_eq!(j["sensor"], "joint3");
+        assert_eq!(j["class"], "normal");
+        assert_eq!(j["class_id"], 0);
+        assert_eq!(j["window"], 7);
+        assert_eq!(j["masses"]["*"], 0.05);
+        assert_eq!(j["latency_us"], 12.3);
+        assert_eq!(j["label"], "normal");
+        v.class_id = None;
+        s.clear();
+        v.write_json("joint3", &classes, None, None, &mut s);
+        let j: serde_json::Value = serde_json::from_str(&s).unwrap();
+        assert_eq!(j["class"], "undecided");
+        assert!(j["class_id"].is_null());
+        assert!(j.get("latency_us").is_none());
+    }
+}

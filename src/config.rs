@@ -287,7 +287,11 @@ impl EngineConfigFile {
     pub fn validate(&self, base_dir: &Path) -> Result<EngineConfig, ConfigError> {
         let max_sensors = self.engine.max_sensors.unwrap_or(DEFAULT_MAX_SENSORS);
         if !(1..=4096).contains(&max_sensors) {
-            return Err(invalid("engine.max_sensors", "an integer in 1..=4096", max_sensors));
+            return Err(invalid(
+                "engine.max_sensors",
+                "an integer in 1..=4096",
+                max_sensors,
+            ));
         }
         let resolve = |p: &Path| {
             if p.is_absolute() {
@@ -323,11 +327,19 @@ impl EngineConfigFile {
             let name = match s.name.as_deref() {
                 Some(n) if !n.is_empty() => n.to_owned(),
                 _ => {
-                    return Err(invalid(&format!("sensor[{i}].name"), "a non-empty sensor name", "nothing"));
+                    return Err(invalid(
+                        &format!("sensor[{i}].name"),
+                        "a non-empty sensor name",
+                        "nothing",
+                    ));
                 }
             };
             if sensors.iter().any(|(n, _)| *n == name) {
-                return Err(invalid(&format!("sensor[{i}].name"), "a name not used by another sensor", &name));
+                return Err(invalid(
+                    &format!("sensor[{i}].name"),
+                    "a name not used by another sensor",
+                    &name,
+                ));
             }
             let bundle = s
                 .bundle
@@ -356,7 +368,11 @@ impl EngineConfigFile {
             ));
         }
         if sensors.len() > max_sensors {
-            return Err(invalid("sensor", "no more sensors than engine.max_sensors", sensors.len()));
+            return Err(invalid(
+                "sensor",
+                "no more sensors than engine.max_sensors",
+                sensors.len(),
+            ));
         }
         let f = &self.fusion;
         let unit = |field: &str, v: Option<f64>| -> Result<Option<f64>, ConfigError> {
@@ -368,7 +384,11 @@ impl EngineConfigFile {
             }
         };
         let fusion = FusionOverrides {
-            rule: f.rule.as_deref().map(|r| FusionRule::parse(r, "fusion.rule")).transpose()?,
+            rule: f
+                .rule
+                .as_deref()
+                .map(|r| FusionRule::parse(r, "fusion.rule"))
+                .transpose()?,
             conflict_threshold: unit("fusion.conflict_threshold", f.conflict_threshold)?,
             temporal_window: match f.temporal_window {
                 Some(w) if !(1..=64).contains(&w) => {
@@ -384,7 +404,13 @@ impl EngineConfigFile {
         let resample_auto = match self.resample.mode.as_deref() {
             None | Some("auto") => true,
             Some("off") => false,
-            Some(other) => return Err(invalid("resample.mode", "auto or off", format!("{other:?}"))),
+            Some(other) => {
+                return Err(invalid(
+                    "resample.mode",
+                    "auto or off",
+                    format!("{other:?}"),
+                ));
+            }
         };
         Ok(EngineConfig {
             max_sensors,
@@ -431,7 +457,10 @@ mod tests {
         assert_eq!(c.max_sensors, 8);
         assert_eq!(c.sensors[0].0, "joint3");
         assert_eq!(c.sensors[0].1.channel, 1);
-        assert_eq!(c.sensors[0].1.bundle, Path::new("/etc/robodiag/models/default"));
+        assert_eq!(
+            c.sensors[0].1.bundle,
+            Path::new("/etc/robodiag/models/default")
+        );
         assert_eq!(c.fusion.rule, Some(FusionRule::Auto));
         assert_eq!(c.fusion.temporal_window, Some(5));
         assert!(!c.resample_auto);
@@ -440,14 +469,29 @@ mod tests {
     #[test]
     fn errors_name_the_field() {
         let cases = [
-            ("[fusion]\nrule = \"magic\"\n[default_sensor]\nbundle = \"b\"", "fusion.rule"),
-            ("[fusion]\nmin_belief = 1.5\n[default_sensor]\nbundle = \"b\"", "fusion.min_belief"),
-            ("[fusion]\ntemporal_window = 0\n[default_sensor]\nbundle = \"b\"", "fusion.temporal_window"),
-            ("[engine]\nmax_sensors = 0\n[default_sensor]\nbundle = \"b\"", "engine.max_sensors"),
+            (
+                "[fusion]\nrule = \"magic\"\n[default_sensor]\nbundle = \"b\"",
+                "fusion.rule",
+            ),
+            (
+                "[fusion]\nmin_belief = 1.5\n[default_sensor]\nbundle = \"b\"",
+                "fusion.min_belief",
+            ),
+            (
+                "[fusion]\ntemporal_window = 0\n[default_sensor]\nbundle = \"b\"",
+                "fusion.temporal_window",
+            ),
+            (
+                "[engine]\nmax_sensors = 0\n[default_sensor]\nbundle = \"b\"",
+                "engine.max_sensors",
+            ),
             ("[[sensor]]\nbundle = \"b\"", "sensor[0].name"),
             ("[[sensor]]\nname = \"a\"", "sensor[0].bundle"),
             ("", "sensor"),
-            ("[resample]\nmode = \"sometimes\"\n[default_sensor]\nbundle = \"b\"", "resample.mode"),
+            (
+                "[resample]\nmode = \"sometimes\"\n[default_sensor]\nbundle = \"b\"",
+                "resample.mode",
+            ),
         ];
         for (text, field) in cases {
             let err = EngineConfig::from_toml_str(text, Path::new(".")).unwrap_err();

@@ -5,6 +5,7 @@
 //! crates so that a user needs one dependency.
 
 pub mod config;
+pub mod stream;
 pub mod verdict;
 
 pub use config::{ConfigError, EngineConfig};

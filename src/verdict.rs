@@ -110,7 +110,11 @@ impl Verdict {
     ) {
         out.push('{');
         let _ = write!(out, "\"sensor\":{}", json_str(sensor_name));
-        let _ = write!(out, ",\"window\":{},\"t_end_ns\":{}", self.window, self.t_end_ns);
+        let _ = write!(
+            out,
+            ",\"window\":{},\"t_end_ns\":{}",
+            self.window, self.t_end_ns
+        );
         match self.class_id {
             Some(id) => {
                 let name = class_names.get(usize::from(id)).map_or("?", String::as_str);
@@ -145,7 +149,11 @@ impl Verdict {
             let _ = write!(out, ",\"decimation\":{}", self.decimation);
         }
         if let Some(l) = latency_us {
-            let _ = write!(out, ",\"latency_us\":{}", json_f64((l * 10.0).round() / 10.0));
+            let _ = write!(
+                out,
+                ",\"latency_us\":{}",
+                json_f64((l * 10.0).round() / 10.0)
+            );
         }
         if let Some(label) = label {
             let _ = write!(out, ",\"label\":{}", json_str(label));

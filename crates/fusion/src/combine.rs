@@ -1,0 +1,499 @@
+//! Combination rules over general mass functions (allocating; the planned, allocation-free path for a
+//! fixed frame is [`crate::FusionPlan`]).
+//!
+//! | rule | what it does | `weights` |
+//! |---|---|---|
+//! | [`Rule::Dempster`] | conjunctive combination, conflict renormalised away, applied n − 1 times | none |
+//! | [`Rule::Yager`] | n-way conjunctive combination, the conflicting mass goes to Θ | none |
+//! | [`Rule::Murphy`] | average the n mass functions, combine the average with itself n − 1 times (Dempster) | 1/n each |
+//! | [`Rule::Deng`] | Deng et al. 2004: pairwise Jousselme distances, similarity 1 − d, support Σ_{j≠i} Sim_ij, credibility, weighted average, n − 1 self-combinations | credibility |
+//! | [`Rule::Improved`] | the first paper's eq. 5–7: Jousselme distance of each evidence to the mean, support 1 − d, credibility, weighted average, n − 1 self-combinations | credibility |
+//! | [`Rule::Pcr5`] | proportional conflict redistribution no. 5, exactly two sources | none |
+//!
+//! **Conflict.** For every rule, [`Fusion::conflict`] is the *evidence conflict* of the inputs: the largest
+//! pairwise Dempster conflict `K_ij = Σ_{A∩B=∅} m_i(A) m_j(B)` over all pairs of sources (0 for one
+//! source). For two sources it is the classical K of Dempster's rule (0.79 for the first two evidences
+//! of Deng's example; 0.9999 for Zadeh's). It does not depend on the rule, so it is the number the
+//! [`AutoCombiner`] compares with its threshold. The conflict of each step of a sequential Dempster
+//! combination is what [`dempster`] returns.
+//!
+//! **Reading of the paper's eq. 5–7.** The paper writes `c_i = (√2/2)·c(w_i, w̄)`, support `Sw_i = 1 − c_i`,
+//! `Crd_i = Sup_i / Σ Sup`. With `c(·,·)` the D-weighted norm `sqrt((m1−m2)ᵀ D (m1−m2))` this is exactly
+//! the Jousselme distance of each evidence to the mean evidence, and `Sup_i = 1 − d_i` (not a sum over
+//! the other evidences, as in Deng). That reading reproduces the issue's numbers (weights .2332, .1112,
+//! .2191, .2191, .2175 and A = .9841 at n = 5); summing similarities over the others (Deng-style) or
+//! using 1 − d² does not. The fused average is then combined with itself n − 1 times by Dempster's rule.
+//!
+//! **Degenerate weights.** When all supports are 0 (for example Deng with one source, or two sources
+//! at distance 1), the credibility weights are uniform (1/n).
+//!
+//! ```
+//! use robodiag_fusion::{combine, FocalSet, MassFunction, Rule};
+//!
+//! let a = FocalSet::singleton(0);
+//! let b = FocalSet::singleton(1);
+//! let c = FocalSet::singleton(2);
+//! // Zadeh's example.
+//! let m1 = MassFunction::new(3, [(a, 0.99), (b, 0.01)])?;
+//! let m2 = MassFunction::new(3, [(c, 0.99), (b, 0.01)])?;
+//! let d = combine(Rule::Dempster, &[m1.clone(), m2.clone()])?;
+//! assert!((d.mass.mass(b) - 1.0).abs() < 1e-9);
+//! assert!((d.conflict - 0.9999).abs() < 1e-9);
+//! let i = combine(Rule::Improved, &[m1, m2])?;
+//! assert!((i.mass.mass(a) - 0.4999).abs() < 1e-4);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::str::FromStr;
+
+use crate::frame::FocalSet;
+use crate::mass::{MassError, MassFunction, jousselme_distance};
+
+/// When `1 − K` is at most this, Dempster's rule reports total conflict instead of dividing by ~0.
+pub const TOTAL_CONFLICT_EPS: f64 = 1e-12;
+
+/// A combination rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Rule {
+    /// Dempster's rule, applied sequentially.
+    Dempster,
+    /// Yager's rule: conflict to Θ.
+    Yager,
+    /// Murphy's averaging (2000).
+    Murphy,
+    /// Deng et al. 2004, distance-weighted averaging.
+    Deng,
+    /// The first paper's improved rule (distance to the mean evidence).
+    Improved,
+    /// PCR5, two sources.
+    Pcr5,
+}
+
+impl Rule {
+    /// All rules, in the order of the CLI's `--rule` list.
+    pub const ALL: [Rule; 6] = [
+        Rule::Dempster,
+        Rule::Yager,
+        Rule::Murphy,
+        Rule::Deng,
+        Rule::Improved,
+        Rule::Pcr5,
+    ];
+
+    /// The rule's name as the CLI and bundles spell it (`"dempster"`, …, `"pcr5"`).
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Rule::Dempster => "dempster",
+            Rule::Yager => "yager",
+            Rule::Murphy => "murphy",
+            Rule::Deng => "deng",
+            Rule::Improved => "improved",
+            Rule::Pcr5 => "pcr5",
+        }
+    }
+
+    /// Whether the rule reports credibility weights (Murphy's are uniform).
+    #[must_use]
+    pub const fn has_weights(self) -> bool {
+        matches!(self, Rule::Murphy | Rule::Deng | Rule::Improved)
+    }
+}
+
+impl fmt::Display for Rule {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A rule name that is not one of [`Rule::ALL`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "unknown fusion rule {got:?}; expected one of dempster, yager, murphy, deng, improved, pcr5"
+)]
+pub struct ParseRuleError {
+    /// The name given.
+    pub got: String,
+}
+
+impl FromStr for Rule {
+    type Err = ParseRuleError;
+
+    fn from_str(s: &str) -> Result<Rule, ParseRuleError> {
+        Rule::ALL
+            .into_iter()
+            .find(|r| r.name() == s)
+            .ok_or_else(|| ParseRuleError { got: s.to_owned() })
+    }
+}
+
+/// Errors combining evidence.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CombineError {
+    /// Nothing to combine.
+    #[error("no evidence to combine; expected at least one mass function")]
+    NoEvidence,
+    /// Evidences over frames of different sizes.
+    #[error(
+        "evidence {index} is over a frame of {got} hypotheses, expected {expected} (as evidence 0)"
+    )]
+    FrameMismatch {
+        /// Which evidence.
+        index: usize,
+        /// The first evidence's frame size.
+        expected: usize,
+        /// This one's.
+        got: usize,
+    },
+    /// Dempster's rule met total conflict (K = 1): the evidences share no hypothesis.
+    #[error(
+        "total conflict (K = 1) combining evidence {index} with the evidence before it: Dempster's rule is undefined"
+    )]
+    TotalConflict {
+        /// The evidence whose combination hit K = 1 (for the averaging rules, the step number).
+        index: usize,
+    },
+    /// PCR5 got other than two sources.
+    #[error("pcr5 combines exactly 2 sources, got {got}")]
+    Pcr5Sources {
+        /// The number of sources.
+        got: usize,
+    },
+    /// A conflict threshold outside [0, 1].
+    #[error("conflict threshold must be in [0, 1], got {threshold}")]
+    BadThreshold {
+        /// The value.
+        threshold: f64,
+    },
+    /// More evidences than the workspace was sized for.
+    #[error("{got} evidences, but the workspace holds at most {max}")]
+    TooManyEvidences {
+        /// Capacity.
+        max: usize,
+        /// Count given.
+        got: usize,
+    },
+    /// A flat evidence buffer whose length is not a multiple of the plan's width.
+    #[error("evidence buffer of {got} values is not a whole number of rows of {width}")]
+    BadEvidenceLength {
+        /// The plan's dense width.
+        width: usize,
+        /// The buffer length.
+        got: usize,
+    },
+    /// An output buffer of the wrong length.
+    #[error("output buffer has {got} values, expected {expected}")]
+    BadOutputLength {
+        /// Expected length.
+        expected: usize,
+        /// Given length.
+        got: usize,
+    },
+    /// A dense evidence row that is not a valid mass function.
+    #[error("evidence {index} is not a valid mass function: {source}")]
+    InvalidEvidence {
+        /// Which evidence.
+        index: usize,
+        /// What is wrong with it.
+        source: MassError,
+    },
+}
+
+/// The result of a combination.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fusion {
+    /// The fused mass function.
+    pub mass: MassFunction,
+    /// The evidence conflict: the largest pairwise Dempster K among the sources (see the module docs).
+    pub conflict: f64,
+    /// Credibility weights, one per source, for Murphy (uniform), Deng and Improved; `None` otherwise.
+    pub weights: Option<Vec<f64>>,
+    /// The rule that produced `mass` (for [`AutoCombiner`], the one it picked).
+    pub rule: Rule,
+}
+
+type Acc = BTreeMap<FocalSet, f64>;
+
+fn conjunctive_acc(m1: &[(FocalSet, f64)], m2: &[(FocalSet, f64)]) -> (Acc, f64) {
+    let mut acc = Acc::new();
+    let mut k = 0.0;
+    for &(a, x) in m1 {
+        for &(b, y) in m2 {
+            let c = a.intersection(b);
+            if c.is_empty() {
+                k += x * y;
+            } else {
+                *acc.entry(c).or_insert(0.0) += x * y;
+            }
+        }
+    }
+    (acc, k)
+}
+
+/// The Dempster conflict `K = Σ_{A∩B=∅} m1(A) m2(B)` of two mass functions.
+#[must_use]
+pub fn pairwise_conflict(m1: &MassFunction, m2: &MassFunction) -> f64 {
+    let mut k = 0.0;
+    for &(a, x) in m1.focal_elements() {
+        for &(b, y) in m2.focal_elements() {
+            if a.intersection(b).is_empty() {
+                k += x * y;
+            }
+        }
+    }
+    k
+}
+
+/// The largest pairwise Dempster conflict among `evidences` (0 for fewer than two).
+#[must_use]
+pub fn evidence_conflict(evidences: &[MassFunction]) -> f64 {
+    let mut k: f64 = 0.0;
+    for (i, a) in evidences.iter().enumerate() {
+        for b in &evidences[i + 1..] {
+            k = k.max(pairwise_conflict(a, b));
+        }
+    }
+    k
+}
+
+/// Dempster's rule for two mass functions: returns the combination and its conflict K (allocates).
+///
+/// # Errors
+///
+/// [`CombineError::FrameMismatch`], or [`CombineError::TotalConflict`] (index 1) when `1 − K` ≤
+/// [`TOTAL_CONFLICT_EPS`].
+pub fn dempster(m1: &MassFunction, m2: &MassFunction) -> Result<(MassFunction, f64), CombineError> {
+    check_frames(&[m1, m2])?;
+    dempster_step(m1, m2, 1)
+}
+
+fn dempster_step(
+    m1: &MassFunction,
+    m2: &MassFunction,
+    index: usize,
+) -> Result<(MassFunction, f64), CombineError> {
+    let (acc, k) = conjunctive_acc(m1.focal_elements(), m2.focal_elements());
+    let norm: f64 = acc.values().sum();
+    if norm <= TOTAL_CONFLICT_EPS {
+        return Err(CombineError::TotalConflict { index });
+    }
+    let focal = acc.into_iter().map(|(s, m)| (s, m / norm)).collect();
+    Ok((MassFunction::from_parts(m1.frame_len(), focal), k))
+}
+
+fn check_frames(evidences: &[&MassFunction]) -> Result<(), CombineError> {
+    let Some(first) = evidences.first() else {
+        return Err(CombineError::NoEvidence);
+    };
+    let expected = first.frame_len();
+    for (index, m) in evidences.iter().enumerate() {
+        if m.frame_len() != expected {
+            return Err(CombineError::FrameMismatch {
+                index,
+                expected,
+                got: m.frame_len(),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn weighted_average(evidences: &[MassFunction], weights: &[f64]) -> MassFunction {
+    let mut acc = Acc::new();
+    for (m, &w) in evidences.iter().zip(weights) {
+        for &(s, x) in m.focal_elements() {
+            *acc.entry(s).or_insert(0.0) += w * x;
+        }
+    }
+    MassFunction::from_parts(evidences[0].frame_len(), acc.into_iter().collect())
+}
+
+fn normalise_supports(mut support: Vec<f64>) -> Vec<f64> {
+    let total: f64 = support.iter().sum();
+    let n = support.len() as f64;
+    if total > 0.0 {
+        for s in &mut support {
+            *s /= total;
+        }
+    } else {
+        support.fill(1.0 / n);
+    }
+    support
+}
+
+/// Deng et al. 2004 credibility weights: `Sup_i = Σ_{j≠i} (1 − d_J(m_i, m_j))`, `Crd_i = Sup_i / Σ Sup`
+/// (allocates; uniform when all supports are 0). Frames are not checked here.
+#[must_use]
+pub fn deng_weights(evidences: &[MassFunction]) -> Vec<f64> {
+    let n = evidences.len();
+    let mut support = vec![0.0; n];
+    for i in 0..n {
+        for j in i + 1..n {
+            let sim = 1.0 - jousselme_distance(&evidences[i], &evidences[j]);
+            support[i] += sim;
+            support[j] += sim;
+        }
+    }
+    normalise_supports(support)
+}
+
+/// The improved rule's credibility weights (the first paper's eq. 5–7): `d_i = d_J(m_i, m̄)` with `m̄` the
+/// mean evidence, `Sup_i = 1 − d_i`, `Crd_i = Sup_i / Σ Sup` (allocates). Frames are not checked here.
+#[must_use]
+pub fn improved_weights(evidences: &[MassFunction]) -> Vec<f64> {
+    let n = evidences.len();
+    let mean = weighted_average(evidences, &vec![1.0 / n as f64; n]);
+    let support = evidences
+        .iter()
+        .map(|m| 1.0 - jousselme_distance(m, &mean))
+        .collect();
+    normalise_supports(support)
+}
+
+fn self_combine(m: &MassFunction, times: usize) -> Result<MassFunction, CombineError> {
+    let mut acc = m.clone();
+    for step in 0..times {
+        acc = dempster_step(&acc, m, step + 1)?.0;
+    }
+    Ok(acc)
+}
+
+fn yager(evidences: &[MassFunction]) -> MassFunction {
+    let mut focal: Vec<(FocalSet, f64)> = evidences[0].focal_elements().to_vec();
+    let mut empty = 0.0;
+    for m in &evidences[1..] {
+        // Unnormalised conjunctive combination, carrying the mass of ∅ along.
+        // ∅ ∩ anything = ∅: the mass already on ∅ stays there (times m's total mass, 1); `k` is the new
+        // conflict of the non-empty part.
+        let (acc, k) = conjunctive_acc(&focal, m.focal_elements());
+        empty += k;
+        focal = acc.into_iter().collect();
+    }
+    let theta = evidences[0].theta();
+    match focal.iter_mut().find(|(s, _)| *s == theta) {
+        Some(entry) => entry.1 += empty,
+        None => focal.push((theta, empty)),
+    }
+    MassFunction::from_parts(evidences[0].frame_len(), focal)
+}
+
+fn pcr5(m1: &MassFunction, m2: &MassFunction) -> MassFunction {
+    let (mut acc, _) = conjunctive_acc(m1.focal_elements(), m2.focal_elements());
+    for &(x, a) in m1.focal_elements() {
+        for &(y, b) in m2.focal_elements() {
+            if x.intersection(y).is_empty() {
+                // The partial conflict a·b goes back to X and Y in proportion to a and b.
+                let s = a + b;
+                if s > 0.0 {
+                    *acc.entry(x).or_insert(0.0) += a * a * b / s;
+                    *acc.entry(y).or_insert(0.0) += b * b * a / s;
+                }
+            }
+        }
+    }
+    MassFunction::from_parts(m1.frame_len(), acc.into_iter().collect())
+}
+
+/// Combines `evidences` with `rule` (allocates). See the module docs for each rule and the conflict.
+///
+/// # Errors
+///
+/// [`CombineError::NoEvidence`], [`CombineError::FrameMismatch`], [`CombineError::Pcr5Sources`], and
+/// [`CombineError::TotalConflict`] (Dempster only in practice: the averaging rules combine a mass function
+/// with itself, which cannot be in total conflict).
+pub fn combine(rule: Rule, evidences: &[MassFunction]) -> Result<Fusion, CombineError> {
+    let refs: Vec<&MassFunction> = evidences.iter().collect();
+    check_frames(&refs)?;
+    let n = evidences.len();
+    let conflict = evidence_conflict(evidences);
+    let (mass, weights) = match rule {
+        Rule::Dempster => {
+            let mut acc = evidences[0].clone();
+            for (index, m) in evidences.iter().enumerate().skip(1) {
+                acc = dempster_step(&acc, m, index)?.0;
+            }
+            (acc, None)
+        }
+        Rule::Yager => (yager(evidences), None),
+        Rule::Pcr5 => {
+            if n != 2 {
+                return Err(CombineError::Pcr5Sources { got: n });
+            }
+            (pcr5(&evidences[0], &evidences[1]), None)
+        }
+        Rule::Murphy | Rule::Deng | Rule::Improved => {
+            let weights = match rule {
+                Rule::Murphy => vec![1.0 / n as f64; n],
+                Rule::Deng => deng_weights(evidences),
+                _ => improved_weights(evidences),
+            };
+            let avg = weighted_average(evidences, &weights);
+            (self_combine(&avg, n - 1)?, Some(weights))
+        }
+    };
+    Ok(Fusion {
+        mass,
+        conflict,
+        weights,
+        rule,
+    })
+}
+
+/// Picks the rule by conflict: Dempster's when the evidence conflict is below `threshold`, the improved
+/// rule otherwise (and also when Dempster's rule meets total conflict in a sequential step, which can
+/// happen with low pairwise conflict, e.g. {A,B}, {B,C}, {A,C}). [`Fusion::rule`] says which was used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutoCombiner {
+    threshold: f64,
+}
+
+impl AutoCombiner {
+    /// A combiner switching at `threshold` (the paper's "high conflict" level; bundles carry it as
+    /// `fusion.conflict_threshold`).
+    ///
+    /// # Errors
+    ///
+    /// [`CombineError::BadThreshold`] outside [0, 1] or NaN.
+    pub fn new(threshold: f64) -> Result<AutoCombiner, CombineError> {
+        if (0.0..=1.0).contains(&threshold) {
+            Ok(AutoCombiner { threshold })
+        } else {
+            Err(CombineError::BadThreshold { threshold })
+        }
+    }
+
+    /// The threshold.
+    #[must_use]
+    pub fn threshold(&self) -> f64 {
+        self.threshold
+    }
+
+    /// The rule this combiner uses for an evidence conflict `conflict`.
+    #[must_use]
+    pub fn pick(&self, conflict: f64) -> Rule {
+        if conflict < self.threshold {
+            Rule::Dempster
+        } else {
+            Rule::Improved
+        }
+    }
+
+    /// Combines `evidences` with the rule picked by their conflict (allocates).
+    ///
+    /// # Errors
+    ///
+    /// [`CombineError::NoEvidence`], [`CombineError::FrameMismatch`].
+    pub fn combine(&self, evidences: &[MassFunction]) -> Result<Fusion, CombineError> {
+        let refs: Vec<&MassFunction> = evidences.iter().collect();
+        check_frames(&refs)?;
+        let rule = self.pick(evidence_conflict(evidences));
+        match combine(rule, evidences) {
+            Err(CombineError::TotalConflict { .. }) if rule == Rule::Dempster => {
+                combine(Rule::Improved, evidences)
+            }
+            other => other,
+        }
+    }
+}

@@ -1,4 +1,26 @@
 //! Features for robodiag: wavelet-packet energy entropy, permutation and multiscale permutation entropy, the
 //! cloud model, time-domain statistics, bearing fault-band energies, and the pipeline specs that chain them.
+//!
+//! | module | holds |
+//! |---|---|
+//! | [`permutation`] | [`permutation::PermutationEntropyPlan`], [`permutation::MultiscalePermutationEntropyPlan`] |
+//! | [`energy`] | node energies, the energy-entropy vector and its normalizations (first paper, §3.2) |
+//! | [`cloud`] | backward / forward normal cloud generators (second paper, §3.3) |
+//! | [`stats`] | time-domain statistics (RMS, kurtosis, crest, …) |
+//! | [`bearing`] | bearing geometry, defect frequencies and envelope fault-band levels |
+//!
+//! Every stage is *plan, then process*: a plan validates its options once and says how much scratch it
+//! needs; `process` takes input, scratch and output and never allocates.
+//!
+//! ```
+//! use robodiag_features::stats::{time_stats_into, N_TIME_STATS};
+//! let mut out = [0.0; N_TIME_STATS];
+//! time_stats_into(&[0.0, 3.0, 0.0, -3.0], &mut out).unwrap();
+//! assert_eq!(out[2], 3.0); // peak
+//! ```
 
 pub mod bearing;
+pub mod cloud;
+pub mod energy;
+pub mod permutation;
+pub mod stats;

@@ -7,7 +7,7 @@
 //! - [`MassFunction`] is a validated basic belief assignment with [`MassFunction::belief`],
 //!   [`MassFunction::plausibility`], [`MassFunction::pignistic`], Shafer [`MassFunction::discount`] and
 //!   [`MassFunction::from_probabilities`] (classifier output → evidence); [`jousselme_distance`].
-//! - [`combine`] with a [`Rule`] — Dempster, Yager, Murphy, Deng et al. 2004, the first paper's improved
+//! - [`combine()`] with a [`Rule`] — Dempster, Yager, Murphy, Deng et al. 2004, the first paper's improved
 //!   rule, PCR5 — returns a [`Fusion`] (fused mass, conflict, credibility weights, rule).
 //!   [`AutoCombiner`] picks Dempster below a conflict threshold and the improved rule above it.
 //!   The [`combine`](mod@combine) module documents each rule and its conflict.

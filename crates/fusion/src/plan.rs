@@ -6,7 +6,7 @@
 //! represents each mass function as a dense row of `plan.width()` masses in the order of
 //! [`FusionPlan::sets`]. [`FusionPlan::process_combine`] takes a flat buffer of rows, a
 //! [`FusionWorkspace`] made once by [`FusionPlan::workspace`] and an output row, and allocates nothing.
-//! It gives the same results as [`crate::combine`] (tested), including the conflict and the weights.
+//! It gives the same results as [`crate::combine()`] (tested), including the conflict and the weights.
 //!
 //! [`EvidenceHistory`] keeps the last W rows of a sensor (temporal fusion) in a fixed buffer; the same
 //! type serves as a batch of evidences across sensors and models (`clear`, then `push`). All rules here

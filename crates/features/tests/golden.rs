@@ -1,0 +1,84 @@
+//! Golden tests against the reference Python libraries (vectors and their scripts in `tests/data/`).
+
+use robodiag_features::permutation::{
+    MultiscaleOptions, MultiscalePermutationEntropyPlan, PermutationEntropyOptions,
+    PermutationEntropyPlan,
+};
+use robodiag_features::stats::{N_TIME_STATS, time_stats_into};
+use serde_json::Value;
+
+fn load(rel: &str) -> Value {
+    let path = format!("{}/tests/data/{rel}", env!("CARGO_MANIFEST_DIR"));
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}")))
+        .unwrap()
+}
+
+fn vec_f64(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn permutation_entropy_matches_antropy() {
+    let g = load("permutation/pe_golden.json");
+    let cases = g["pe"].as_array().unwrap();
+    assert!(cases.len() > 20);
+    for c in cases {
+        let plan = PermutationEntropyPlan::new(PermutationEntropyOptions {
+            order: c["order"].as_u64().unwrap() as usize,
+            delay: c["delay"].as_u64().unwrap() as usize,
+            normalize: c["normalize"].as_bool().unwrap(),
+            weighted: false,
+        })
+        .unwrap();
+        let x = vec_f64(&c["x"]);
+        let mut scratch = vec![f64::NAN; plan.scratch_len()];
+        let got = plan.process(&x, &mut scratch).unwrap();
+        let want = c["pe"].as_f64().unwrap();
+        assert!(
+            (got - want).abs() < 1e-12,
+            "{}: {got} vs antropy {want}",
+            c["name"]
+        );
+    }
+}
+
+#[test]
+fn multiscale_permutation_entropy_matches_antropy_per_scale() {
+    let g = load("permutation/pe_golden.json");
+    for c in g["mpe"].as_array().unwrap() {
+        let x = vec_f64(&c["x"]);
+        let opts = MultiscaleOptions {
+            pe: PermutationEntropyOptions::default(),
+            scales: c["scales"].as_u64().unwrap() as usize,
+        };
+        let plan = MultiscalePermutationEntropyPlan::new(opts, x.len()).unwrap();
+        let mut scratch = vec![-7.0; plan.scratch_len()];
+        let mut out = vec![0.0; plan.n_outputs()];
+        plan.process(&x, &mut scratch, &mut out).unwrap();
+        let want = vec_f64(&c["mpe"]);
+        for (g, w) in out.iter().zip(&want) {
+            assert!((g - w).abs() < 1e-12, "{out:?} vs {want:?}");
+        }
+    }
+}
+
+#[test]
+fn time_statistics_match_scipy() {
+    let g = load("stats/stats_golden.json");
+    for c in g["cases"].as_array().unwrap() {
+        let x = vec_f64(&c["x"]);
+        let mut out = [0.0; N_TIME_STATS];
+        time_stats_into(&x, &mut out).unwrap();
+        for (i, (got, want)) in out.iter().zip(vec_f64(&c["stats"])).enumerate() {
+            assert!(
+                (got - want).abs() <= 1e-10 * want.abs().max(1.0),
+                "{} stat {i}: {got} vs {want}",
+                c["name"]
+            );
+        }
+    }
+}

@@ -23,4 +23,5 @@ pub mod bearing;
 pub mod cloud;
 pub mod energy;
 pub mod permutation;
+pub mod spec;
 pub mod stats;

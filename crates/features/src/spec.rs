@@ -1,0 +1,1153 @@
+//! Pipeline specs: a serde/TOML description of a whole feature chain, validated, with a stable hash.
+//!
+//! A spec names the **channels** it reads (in order; see below), the **window** and **hop** in samples,
+//! and a list of **feature blocks**. Each block reads one channel, runs its own optional denoising and
+//! decomposition, and writes a fixed number of features; the feature vector is the blocks' outputs
+//! concatenated in order. So a combined pipeline (WPT energy entropy *and* bearing physics on one channel,
+//! or MPE of one channel plus the cloud of another) is just a longer block list.
+//!
+//! ```toml
+//! name = "my-pipeline"
+//! window = 1050
+//! hop = 525
+//! channels = ["DE"]
+//!
+//! [[blocks]]
+//! kind = "wpt-energy-entropy"
+//! channel = "DE"
+//! wavelet = "db4"
+//! level = 7
+//!
+//! [[blocks]]
+//! kind = "statistics"
+//! channel = "DE"
+//! ```
+//!
+//! Block kinds (`kind`): `wpt-energy-entropy`, `mpe` (optionally of VMD modes), `cloud`, `statistics`,
+//! `fault-bands`. Unknown kinds or fields are errors naming them; every field has a default except the
+//! channel. [`PipelineSpec::validate`] checks everything that does not need the sample rate (lengths
+//! against the window, embeddings, names), [`crate::extractor::FeatureExtractor::new`] the rest.
+//!
+//! # Channels
+//!
+//! `channels` are names. The `robodiag features` command maps a recording's channels onto them by name
+//! first (a CWRU sensor `105_DE` has the one channel `DE`); a sensor whose channels do not all match by name
+//! but has exactly as many channels as the spec is mapped by position (so the built-in single-channel
+//! pipelines, whose channel is called `vibration`, run on any one-channel sensor).
+//!
+//! # Hash
+//!
+//! [`PipelineSpec::hash`] is the lowercase hex SHA-256 of [`PipelineSpec::canonical_json`]: the spec with
+//! every default filled in, serialized as compact JSON in field-declaration order (so the same pipeline
+//! written in TOML with or without its defaults, in any key order, hashes the same). The `description`
+//! is not part of the hash.
+//!
+//! ```
+//! use robodiag_features::spec::PipelineSpec;
+//! let spec = PipelineSpec::builtin("wpt-energy-entropy").unwrap();
+//! assert_eq!(spec.window, 1050);
+//! let again = PipelineSpec::from_toml_str(&spec.to_toml_string().unwrap()).unwrap();
+//! assert_eq!(spec.hash(), again.hash());
+//! assert_eq!(spec.hash().len(), 64);
+//! ```
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::bearing::{BearingGeometry, BearingGeometryError, FaultBandError, FaultBandOptions};
+use crate::cloud::{CloudVariance, HyperEntropyPolicy};
+use crate::energy::{EnergySource, EntropyNormalization, NormalizationError};
+use crate::permutation::{
+    MultiscaleOptions, MultiscalePermutationEntropyPlan, PermutationEntropyError,
+    PermutationEntropyOptions,
+};
+
+/// The spec format version this build writes and reads.
+pub const SPEC_VERSION: u32 = 1;
+
+/// Names of the built-in pipelines.
+pub const BUILTIN_NAMES: [&str; 3] = ["wpt-energy-entropy", "vmd-mpe-cloud", "bearing-physics"];
+
+/// A whole feature pipeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineSpec {
+    /// The pipeline's name (written into feature sidecars and model bundles).
+    pub name: String,
+    /// Spec format version ([`SPEC_VERSION`]).
+    #[serde(default = "spec_version")]
+    pub version: u32,
+    /// Free text; not hashed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// The sample rate the pipeline is meant for; when set, data at another rate is refused.
+    #[serde(default)]
+    pub sample_rate_hz: Option<f64>,
+    /// Window length in samples.
+    pub window: usize,
+    /// Hop between window starts in samples (`hop = window`: no overlap).
+    pub hop: usize,
+    /// The channels the blocks read, in the order `process_window` takes them.
+    pub channels: Vec<String>,
+    /// The feature blocks; the feature vector is their outputs concatenated.
+    pub blocks: Vec<BlockSpec>,
+}
+
+fn spec_version() -> u32 {
+    SPEC_VERSION
+}
+
+/// One feature block.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum BlockSpec {
+    /// Wavelet-packet energy-entropy vector (first paper): `2^level` features.
+    WptEnergyEntropy(WptEnergyEntropySpec),
+    /// Multiscale permutation entropy of the signal or of selected VMD modes: `imfs × scales` features.
+    Mpe(MpeSpec),
+    /// Backward cloud (Ex, En, He): 3 features.
+    Cloud(CloudSpec),
+    /// Time-domain statistics: 11 features.
+    Statistics(StatisticsSpec),
+    /// Bearing fault-band levels of the envelope spectrum: `5 (harmonics + 1) + 2` features.
+    FaultBands(FaultBandsSpec),
+}
+
+/// Denoising before a block's features.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "method", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum DenoiseSpec {
+    /// Wavelet-packet threshold denoising (the first paper's §3.1).
+    Wavelet {
+        /// Wavelet name (PyWavelets' names).
+        #[serde(default = "default_wavelet")]
+        wavelet: String,
+        /// Decomposition level of the denoiser.
+        #[serde(default = "default_denoise_level")]
+        level: usize,
+        /// Extension mode.
+        #[serde(default = "default_mode")]
+        mode: String,
+        /// Soft (true) or hard thresholding.
+        #[serde(default = "yes")]
+        soft: bool,
+    },
+    /// Sliding-window Kalman filter (the second paper).
+    Kalman {
+        /// Process-noise variance `q`.
+        #[serde(default = "default_kalman_q")]
+        process_noise: f64,
+        /// Measurement-noise variance `r`.
+        #[serde(default = "default_kalman_r")]
+        measurement_noise: f64,
+    },
+}
+
+fn default_wavelet() -> String {
+    "db4".to_owned()
+}
+fn default_mode() -> String {
+    "symmetric".to_owned()
+}
+fn default_denoise_level() -> usize {
+    3
+}
+fn default_kalman_q() -> f64 {
+    1e-5
+}
+fn default_kalman_r() -> f64 {
+    1e-2
+}
+fn yes() -> bool {
+    true
+}
+
+/// Node order of the energy-entropy vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NodeOrder {
+    /// Rising frequency band (PyWavelets' `"freq"`).
+    #[default]
+    Frequency,
+    /// Path order (`a…a`, `a…ad`, …; PyWavelets' `"natural"`).
+    Natural,
+}
+
+/// `kind = "wpt-energy-entropy"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WptEnergyEntropySpec {
+    /// Input channel.
+    pub channel: String,
+    /// Feature-name prefix (default `wpt_ee`).
+    #[serde(default)]
+    pub prefix: Option<String>,
+    /// Optional denoising first.
+    #[serde(default)]
+    pub denoise: Option<DenoiseSpec>,
+    /// Wavelet name (default `db4`).
+    #[serde(default = "default_wavelet")]
+    pub wavelet: String,
+    /// Decomposition level `K` (default 7 → 128 features).
+    #[serde(default = "default_wpt_level")]
+    pub level: usize,
+    /// Extension mode (default `symmetric`, PyWavelets' default).
+    #[serde(default = "default_mode")]
+    pub mode: String,
+    /// Energies from reconstructed nodes (the paper) or from coefficients.
+    #[serde(default)]
+    pub energy: EnergySource,
+    /// Output node order.
+    #[serde(default)]
+    pub order: NodeOrder,
+    /// Scaling of the entropy vector (default: the paper's eq. 4, within the window).
+    #[serde(default)]
+    pub normalization: EntropyNormalization,
+}
+
+fn default_wpt_level() -> usize {
+    7
+}
+
+/// Which VMD modes the MPE block uses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "by", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ImfSelection {
+    /// The `count` lowest-frequency modes (the second paper's "first three IMFs").
+    Lowest {
+        /// How many.
+        count: usize,
+    },
+    /// The `count` modes with the most energy in the window, most energetic first.
+    Energy {
+        /// How many.
+        count: usize,
+    },
+    /// These modes (0-based, rising centre frequency).
+    Indices {
+        /// Mode indices.
+        indices: Vec<usize>,
+    },
+}
+
+impl ImfSelection {
+    /// Number of modes selected.
+    pub fn count(&self) -> usize {
+        match self {
+            Self::Lowest { count } | Self::Energy { count } => *count,
+            Self::Indices { indices } => indices.len(),
+        }
+    }
+}
+
+/// VMD settings of an MPE block.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VmdSpec {
+    /// Number of modes `K` (default 8).
+    #[serde(default = "default_vmd_modes")]
+    pub modes: usize,
+    /// Bandwidth penalty `α` (default 2000).
+    #[serde(default = "default_vmd_alpha")]
+    pub alpha: f64,
+    /// Dual-ascent step `τ` (default 0).
+    #[serde(default)]
+    pub tau: f64,
+    /// Convergence tolerance (default 1e-7, vmdpy's absolute measure).
+    #[serde(default = "default_vmd_tol")]
+    pub tol: f64,
+    /// Sweep cap (default 499, vmdpy's).
+    #[serde(default = "default_vmd_iter")]
+    pub max_iterations: usize,
+    /// Which modes feed the MPE (default the 3 lowest).
+    #[serde(default = "default_imfs")]
+    pub imfs: ImfSelection,
+}
+
+fn default_vmd_modes() -> usize {
+    8
+}
+fn default_vmd_alpha() -> f64 {
+    2000.0
+}
+fn default_vmd_tol() -> f64 {
+    1e-7
+}
+fn default_vmd_iter() -> usize {
+    499
+}
+fn default_imfs() -> ImfSelection {
+    ImfSelection::Lowest { count: 3 }
+}
+
+/// `kind = "mpe"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpeSpec {
+    /// Input channel.
+    pub channel: String,
+    /// Feature-name prefix (default `mpe`).
+    #[serde(default)]
+    pub prefix: Option<String>,
+    /// Optional denoising first.
+    #[serde(default)]
+    pub denoise: Option<DenoiseSpec>,
+    /// Decompose by VMD and take the MPE of the selected modes; absent: MPE of the signal itself.
+    #[serde(default)]
+    pub vmd: Option<VmdSpec>,
+    /// Embedding order `m` (default 3).
+    #[serde(default = "default_order")]
+    pub order: usize,
+    /// Embedding delay (default 1).
+    #[serde(default = "default_delay")]
+    pub delay: usize,
+    /// Scales `1..=S` (default 5).
+    #[serde(default = "default_scales")]
+    pub scales: usize,
+    /// Weighted PE (default false).
+    #[serde(default)]
+    pub weighted: bool,
+    /// Normalize by `log₂ m!` (default true).
+    #[serde(default = "yes")]
+    pub normalize: bool,
+}
+
+fn default_order() -> usize {
+    3
+}
+fn default_delay() -> usize {
+    1
+}
+fn default_scales() -> usize {
+    5
+}
+
+/// `kind = "cloud"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CloudSpec {
+    /// Input channel.
+    pub channel: String,
+    /// Feature-name prefix (default `cloud`).
+    #[serde(default)]
+    pub prefix: Option<String>,
+    /// Optional denoising first.
+    #[serde(default)]
+    pub denoise: Option<DenoiseSpec>,
+    /// Variance used for He.
+    #[serde(default)]
+    pub variance: CloudVariance,
+    /// The `S² < En²` case.
+    #[serde(default)]
+    pub negative: HyperEntropyPolicy,
+}
+
+/// `kind = "statistics"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StatisticsSpec {
+    /// Input channel.
+    pub channel: String,
+    /// Feature-name prefix (default `stat`).
+    #[serde(default)]
+    pub prefix: Option<String>,
+    /// Optional denoising first.
+    #[serde(default)]
+    pub denoise: Option<DenoiseSpec>,
+}
+
+/// Where the shaft speed of a fault-band block comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpeedSource {
+    /// The window context's rpm (the recording label's), falling back to `rpm` when it has none.
+    #[default]
+    Label,
+    /// Always the configured `rpm`.
+    Fixed,
+}
+
+/// `kind = "fault-bands"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultBandsSpec {
+    /// Input channel.
+    pub channel: String,
+    /// Feature-name prefix (default `fb`).
+    #[serde(default)]
+    pub prefix: Option<String>,
+    /// Optional denoising first.
+    #[serde(default)]
+    pub denoise: Option<DenoiseSpec>,
+    /// The bearing (default: the CWRU drive-end SKF 6205).
+    #[serde(default = "default_bearing")]
+    pub bearing: BearingGeometry,
+    /// Speed source.
+    #[serde(default)]
+    pub speed: SpeedSource,
+    /// Configured shaft speed in rpm.
+    #[serde(default)]
+    pub rpm: Option<f64>,
+    /// Band-pass (Hz) applied before the envelope, to isolate the resonance the impacts excite; absent:
+    /// the whole band.
+    #[serde(default)]
+    pub envelope_band_hz: Option<[f64; 2]>,
+    /// Band layout and scale.
+    #[serde(default)]
+    pub bands: FaultBandOptions,
+}
+
+fn default_bearing() -> BearingGeometry {
+    BearingGeometry::SKF_6205
+}
+
+/// What is wrong with one field.
+#[derive(Debug, thiserror::Error)]
+pub enum Problem {
+    /// Empty string or list.
+    #[error("must not be empty")]
+    Empty,
+    /// Below a minimum.
+    #[error("must be at least {min}, got {got}")]
+    TooSmall {
+        /// Minimum.
+        min: usize,
+        /// Given.
+        got: usize,
+    },
+    /// Not a positive finite number.
+    #[error("must be a positive finite number, got {got}")]
+    NotPositive {
+        /// Given.
+        got: f64,
+    },
+    /// A channel name not in `channels`.
+    #[error("channel {name:?} is not one of the spec's channels {known:?}")]
+    UnknownChannel {
+        /// The name.
+        name: String,
+        /// The spec's channels.
+        known: Vec<String>,
+    },
+    /// A repeated name.
+    #[error("{name:?} appears twice")]
+    Duplicate {
+        /// The name.
+        name: String,
+    },
+    /// Unsupported version.
+    #[error("version {got} is not supported (this build reads {supported})")]
+    Version {
+        /// Given.
+        got: u32,
+        /// Supported.
+        supported: u32,
+    },
+    /// The window is too short for what the block needs.
+    #[error("the window of {window} samples is too short: at least {needed} needed")]
+    WindowTooShort {
+        /// Window.
+        window: usize,
+        /// Needed.
+        needed: usize,
+    },
+    /// A mode index is out of range.
+    #[error("mode index {index} is out of range for {modes} modes")]
+    ModeIndex {
+        /// Index.
+        index: usize,
+        /// Modes.
+        modes: usize,
+    },
+    /// `speed = "fixed"` without `rpm`.
+    #[error("speed = \"fixed\" needs `rpm`")]
+    MissingRpm,
+    /// A band `[lo, hi]` that is not `0 <= lo < hi`.
+    #[error("band [{lo}, {hi}] Hz must have 0 <= lo < hi")]
+    Band {
+        /// Low edge.
+        lo: f64,
+        /// High edge.
+        hi: f64,
+    },
+    /// Unsupported here (the name of the thing).
+    #[error("{what} is not supported")]
+    Unsupported {
+        /// What.
+        what: &'static str,
+    },
+    /// Permutation-entropy settings.
+    #[error(transparent)]
+    Permutation(#[from] PermutationEntropyError),
+    /// Normalization bounds.
+    #[error(transparent)]
+    Normalization(#[from] NormalizationError),
+    /// Bearing geometry.
+    #[error(transparent)]
+    Bearing(#[from] BearingGeometryError),
+    /// Fault-band options.
+    #[error(transparent)]
+    FaultBand(#[from] FaultBandError),
+    /// A DSP stage refused its settings (wavelet, WPT, VMD, …).
+    #[error("{0}")]
+    Dsp(Box<dyn std::error::Error + Send + Sync>),
+}
+
+impl Problem {
+    /// Wraps a DSP error.
+    pub fn dsp(err: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self::Dsp(Box::new(err))
+    }
+}
+
+/// A spec that does not parse or does not validate.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    /// TOML syntax, an unknown stage (`kind`) or field, or a wrong type (the message names the key).
+    #[error("pipeline spec: {0}")]
+    Toml(#[from] toml::de::Error),
+    /// JSON syntax, an unknown stage or field, or a wrong type.
+    #[error("pipeline spec (JSON): {0}")]
+    Json(#[from] serde_json::Error),
+    /// Not a built-in name.
+    #[error("unknown built-in pipeline {name:?}; expected one of {expected:?}")]
+    UnknownBuiltin {
+        /// The name given.
+        name: String,
+        /// The built-ins.
+        expected: [&'static str; 3],
+    },
+    /// A field with a bad value.
+    #[error("pipeline spec {pipeline:?}: `{field}`: {problem}")]
+    Invalid {
+        /// The pipeline's name.
+        pipeline: String,
+        /// The field's path, e.g. `blocks[0].level`.
+        field: String,
+        /// What is wrong.
+        problem: Problem,
+    },
+}
+
+impl BlockSpec {
+    /// The block's kind as written in TOML.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::WptEnergyEntropy(_) => "wpt-energy-entropy",
+            Self::Mpe(_) => "mpe",
+            Self::Cloud(_) => "cloud",
+            Self::Statistics(_) => "statistics",
+            Self::FaultBands(_) => "fault-bands",
+        }
+    }
+
+    /// The channel it reads.
+    pub fn channel(&self) -> &str {
+        match self {
+            Self::WptEnergyEntropy(b) => &b.channel,
+            Self::Mpe(b) => &b.channel,
+            Self::Cloud(b) => &b.channel,
+            Self::Statistics(b) => &b.channel,
+            Self::FaultBands(b) => &b.channel,
+        }
+    }
+
+    /// Its denoising stage.
+    pub fn denoise(&self) -> Option<&DenoiseSpec> {
+        match self {
+            Self::WptEnergyEntropy(b) => b.denoise.as_ref(),
+            Self::Mpe(b) => b.denoise.as_ref(),
+            Self::Cloud(b) => b.denoise.as_ref(),
+            Self::Statistics(b) => b.denoise.as_ref(),
+            Self::FaultBands(b) => b.denoise.as_ref(),
+        }
+    }
+
+    fn prefix(&self) -> &str {
+        let (given, default) = match self {
+            Self::WptEnergyEntropy(b) => (&b.prefix, "wpt_ee"),
+            Self::Mpe(b) => (&b.prefix, "mpe"),
+            Self::Cloud(b) => (&b.prefix, "cloud"),
+            Self::Statistics(b) => (&b.prefix, "stat"),
+            Self::FaultBands(b) => (&b.prefix, "fb"),
+        };
+        given.as_deref().unwrap_or(default)
+    }
+
+    /// The block's feature names, in output order (allocates).
+    pub fn feature_names(&self) -> Vec<String> {
+        let p = self.prefix();
+        match self {
+            Self::WptEnergyEntropy(b) => {
+                let n = 1usize << b.level.min(16);
+                (0..n).map(|j| format!("{p}_{j:03}")).collect()
+            }
+            Self::Mpe(b) => match &b.vmd {
+                None => (1..=b.scales).map(|s| format!("{p}_s{s}")).collect(),
+                Some(v) => {
+                    let mut names = Vec::new();
+                    for k in 0..v.imfs.count() {
+                        let tag = match &v.imfs {
+                            ImfSelection::Lowest { .. } => format!("imf{}", k + 1),
+                            ImfSelection::Energy { .. } => format!("imf_e{}", k + 1),
+                            ImfSelection::Indices { indices } => format!("imf{}", indices[k] + 1),
+                        };
+                        for s in 1..=b.scales {
+                            names.push(format!("{p}_{tag}_s{s}"));
+                        }
+                    }
+                    names
+                }
+            },
+            Self::Cloud(_) => ["ex", "en", "he"]
+                .iter()
+                .map(|s| format!("{p}_{s}"))
+                .collect(),
+            Self::Statistics(_) => crate::stats::TIME_STAT_NAMES
+                .iter()
+                .map(|s| format!("{p}_{s}"))
+                .collect(),
+            Self::FaultBands(b) => {
+                let mut names = Vec::new();
+                for kind in crate::bearing::FaultKind::ALL {
+                    names.push(format!("{p}_{}", kind.name()));
+                    for h in 1..=b.bands.harmonics {
+                        names.push(format!("{p}_{}_h{h}", kind.name()));
+                    }
+                }
+                names.push(format!("{p}_bpfi_sidebands"));
+                names.push(format!("{p}_broadband_db"));
+                names
+            }
+        }
+    }
+}
+
+impl PipelineSpec {
+    /// A built-in pipeline:
+    ///
+    /// - `wpt-energy-entropy` — the first paper: db4, level 7 → 128 features, window 1050 (hop 1050), channel
+    ///   `vibration`, energies of the reconstructed nodes, eq. (4) normalization. The paper's wavelet
+    ///   denoising is an option: add `denoise = { method = "wavelet" }` to the block.
+    /// - `vmd-mpe-cloud` — the second paper at 512 Hz: window 2500, hop 410 (0.8 s); channel `vibration`:
+    ///   Kalman filter, VMD α 2000 K 8, MPE m 3 scales 1..5 of the three lowest modes → 15; channel
+    ///   `inductance`: Kalman filter, backward cloud → 3; 18 in all. Choose the modes by energy with
+    ///   `imfs = { by = "energy", count = 3 }`.
+    /// - `bearing-physics` — time-domain statistics (11) and envelope fault bands (22; CWRU SKF 6205, speed
+    ///   from the label, envelope of the 2–5.5 kHz band) on channel `vibration`, window 8192, hop 4096.
+    ///
+    /// # Errors
+    ///
+    /// [`SpecError::UnknownBuiltin`].
+    pub fn builtin(name: &str) -> Result<Self, SpecError> {
+        let vib = || "vibration".to_owned();
+        match name {
+            "wpt-energy-entropy" => Ok(Self {
+                name: name.to_owned(),
+                version: SPEC_VERSION,
+                description: Some(
+                    "First paper: WPT db4 level 7 energy-entropy vector (128)".to_owned(),
+                ),
+                sample_rate_hz: None,
+                window: 1050,
+                hop: 1050,
+                channels: vec![vib()],
+                blocks: vec![BlockSpec::WptEnergyEntropy(WptEnergyEntropySpec {
+                    channel: vib(),
+                    prefix: None,
+                    denoise: None,
+                    wavelet: default_wavelet(),
+                    level: 7,
+                    mode: default_mode(),
+                    energy: EnergySource::Reconstructed,
+                    order: NodeOrder::Frequency,
+                    normalization: EntropyNormalization::WindowMinMax,
+                })],
+            }),
+            "vmd-mpe-cloud" => {
+                let kalman = DenoiseSpec::Kalman {
+                    process_noise: default_kalman_q(),
+                    measurement_noise: default_kalman_r(),
+                };
+                Ok(Self {
+                    name: name.to_owned(),
+                    version: SPEC_VERSION,
+                    description: Some(
+                        "Second paper: Kalman, VMD a2000 K8, MPE m3 s1..5 of IMF 1-3 (15) + cloud of channel 2 (3)"
+                            .to_owned(),
+                    ),
+                    sample_rate_hz: Some(512.0),
+                    window: 2500,
+                    hop: 410,
+                    channels: vec![vib(), "inductance".to_owned()],
+                    blocks: vec![
+                        BlockSpec::Mpe(MpeSpec {
+                            channel: vib(),
+                            prefix: None,
+                            denoise: Some(kalman.clone()),
+                            vmd: Some(VmdSpec {
+                                modes: 8,
+                                alpha: 2000.0,
+                                tau: 0.0,
+                                tol: default_vmd_tol(),
+                                max_iterations: default_vmd_iter(),
+                                imfs: ImfSelection::Lowest { count: 3 },
+                            }),
+                            order: 3,
+                            delay: 1,
+                            scales: 5,
+                            weighted: false,
+                            normalize: true,
+                        }),
+                        BlockSpec::Cloud(CloudSpec {
+                            channel: "inductance".to_owned(),
+                            prefix: None,
+                            denoise: Some(kalman),
+                            variance: CloudVariance::Sample,
+                            negative: HyperEntropyPolicy::Clamp,
+                        }),
+                    ],
+                })
+            }
+            "bearing-physics" => Ok(Self {
+                name: name.to_owned(),
+                version: SPEC_VERSION,
+                description: Some(
+                    "Time-domain statistics + envelope fault bands (SKF 6205)".to_owned(),
+                ),
+                sample_rate_hz: None,
+                window: 8192,
+                hop: 4096,
+                channels: vec![vib()],
+                blocks: vec![
+                    BlockSpec::Statistics(StatisticsSpec {
+                        channel: vib(),
+                        prefix: None,
+                        denoise: None,
+                    }),
+                    BlockSpec::FaultBands(FaultBandsSpec {
+                        channel: vib(),
+                        prefix: None,
+                        denoise: None,
+                        bearing: BearingGeometry::SKF_6205,
+                        speed: SpeedSource::Label,
+                        rpm: None,
+                        envelope_band_hz: Some([2000.0, 5500.0]),
+                        bands: FaultBandOptions::default(),
+                    }),
+                ],
+            }),
+            _ => Err(SpecError::UnknownBuiltin {
+                name: name.to_owned(),
+                expected: BUILTIN_NAMES,
+            }),
+        }
+    }
+
+    /// Parses and validates a TOML spec.
+    ///
+    /// # Errors
+    ///
+    /// [`SpecError::Toml`] (syntax, unknown `kind` or field — the message names it) or
+    /// [`SpecError::Invalid`] from [`Self::validate`].
+    pub fn from_toml_str(text: &str) -> Result<Self, SpecError> {
+        let spec: Self = toml::from_str(text)?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// Parses and validates a JSON spec (as written into sidecars and bundles).
+    ///
+    /// # Errors
+    ///
+    /// [`SpecError::Json`] or [`SpecError::Invalid`].
+    pub fn from_json_str(text: &str) -> Result<Self, SpecError> {
+        let spec: Self = serde_json::from_str(text)?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// The spec as TOML (all defaults written out).
+    ///
+    /// # Errors
+    ///
+    /// Only if a value has no TOML form (never for a validated spec).
+    pub fn to_toml_string(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
+    }
+
+    /// The spec as a JSON value (all defaults written out), as the sidecar's `pipeline.spec`.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("a spec always serializes to JSON")
+    }
+
+    /// The canonical serialization that [`Self::hash`] digests: compact JSON, defaults filled in, fields
+    /// in declaration order, without `description`.
+    pub fn canonical_json(&self) -> String {
+        let mut copy = self.clone();
+        copy.description = None;
+        serde_json::to_string(&copy).expect("a spec always serializes to JSON")
+    }
+
+    /// Lowercase hex SHA-256 of [`Self::canonical_json`].
+    pub fn hash(&self) -> String {
+        let digest = Sha256::digest(self.canonical_json().as_bytes());
+        digest.iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// The feature names of the whole pipeline, in output order (allocates).
+    pub fn feature_names(&self) -> Vec<String> {
+        self.blocks
+            .iter()
+            .flat_map(BlockSpec::feature_names)
+            .collect()
+    }
+
+    /// The number of features.
+    pub fn n_features(&self) -> usize {
+        self.blocks.iter().map(|b| b.feature_names().len()).sum()
+    }
+
+    fn invalid(&self, field: impl Into<String>, problem: impl Into<Problem>) -> SpecError {
+        SpecError::Invalid {
+            pipeline: self.name.clone(),
+            field: field.into(),
+            problem: problem.into(),
+        }
+    }
+
+    /// Checks everything that does not depend on the sample rate: names, channels, window and hop, every
+    /// block's settings against the window (WPT level, embedding × scales, VMD modes), and duplicate
+    /// feature names.
+    ///
+    /// # Errors
+    ///
+    /// [`SpecError::Invalid`] naming the field, e.g. `blocks[0].level`.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        if self.name.trim().is_empty() {
+            return Err(self.invalid("name", Problem::Empty));
+        }
+        if self.version != SPEC_VERSION {
+            return Err(self.invalid(
+                "version",
+                Problem::Version {
+                    got: self.version,
+                    supported: SPEC_VERSION,
+                },
+            ));
+        }
+        if let Some(fs) = self.sample_rate_hz
+            && !(fs.is_finite() && fs > 0.0)
+        {
+            return Err(self.invalid("sample_rate_hz", Problem::NotPositive { got: fs }));
+        }
+        if self.window < 2 {
+            return Err(self.invalid(
+                "window",
+                Problem::TooSmall {
+                    min: 2,
+                    got: self.window,
+                },
+            ));
+        }
+        if self.hop < 1 {
+            return Err(self.invalid(
+                "hop",
+                Problem::TooSmall {
+                    min: 1,
+                    got: self.hop,
+                },
+            ));
+        }
+        if self.channels.is_empty() {
+            return Err(self.invalid("channels", Problem::Empty));
+        }
+        for (i, c) in self.channels.iter().enumerate() {
+            if c.trim().is_empty() {
+                return Err(self.invalid(format!("channels[{i}]"), Problem::Empty));
+            }
+            if self.channels[..i].contains(c) {
+                return Err(self.invalid(
+                    format!("channels[{i}]"),
+                    Problem::Duplicate { name: c.clone() },
+                ));
+            }
+        }
+        if self.blocks.is_empty() {
+            return Err(self.invalid("blocks", Problem::Empty));
+        }
+        for (i, block) in self.blocks.iter().enumerate() {
+            let at = |f: &str| format!("blocks[{i}].{f}");
+            if !self.channels.iter().any(|c| c == block.channel()) {
+                return Err(self.invalid(
+                    at("channel"),
+                    Problem::UnknownChannel {
+                        name: block.channel().to_owned(),
+                        known: self.channels.clone(),
+                    },
+                ));
+            }
+            if let Some(d) = block.denoise() {
+                self.validate_denoise(d, &at("denoise"))?;
+            }
+            self.validate_block(block, &at)?;
+        }
+        let names = self.feature_names();
+        let mut sorted: Vec<&String> = names.iter().collect();
+        sorted.sort();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(self.invalid("blocks[].prefix", Problem::Duplicate { name: w[0].clone() }));
+        }
+        Ok(())
+    }
+
+    fn validate_denoise(&self, d: &DenoiseSpec, at: &str) -> Result<(), SpecError> {
+        match d {
+            DenoiseSpec::Wavelet {
+                wavelet,
+                level,
+                mode,
+                ..
+            } => {
+                let w = robodiag_dsp::wavelet::Wavelet::from_name(wavelet)
+                    .map_err(|e| self.invalid(format!("{at}.wavelet"), Problem::dsp(e)))?;
+                let mode: robodiag_dsp::wpt::Mode = mode
+                    .parse()
+                    .map_err(|e| self.invalid(format!("{at}.mode"), Problem::dsp(e)))?;
+                robodiag_dsp::wpt::WptPlan::<f64>::new(&w, self.window, *level, mode)
+                    .map_err(|e| self.invalid(format!("{at}.level"), Problem::dsp(e)))?;
+            }
+            DenoiseSpec::Kalman {
+                process_noise,
+                measurement_noise,
+            } => {
+                for (f, v) in [
+                    ("process_noise", *process_noise),
+                    ("measurement_noise", *measurement_noise),
+                ] {
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(
+                            self.invalid(format!("{at}.{f}"), Problem::NotPositive { got: v })
+                        );
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_block(
+        &self,
+        block: &BlockSpec,
+        at: &dyn Fn(&str) -> String,
+    ) -> Result<(), SpecError> {
+        match block {
+            BlockSpec::WptEnergyEntropy(b) => {
+                let w = robodiag_dsp::wavelet::Wavelet::from_name(&b.wavelet)
+                    .map_err(|e| self.invalid(at("wavelet"), Problem::dsp(e)))?;
+                let mode: robodiag_dsp::wpt::Mode = b
+                    .mode
+                    .parse()
+                    .map_err(|e| self.invalid(at("mode"), Problem::dsp(e)))?;
+                robodiag_dsp::wpt::WptPlan::<f64>::new(&w, self.window, b.level, mode)
+                    .map_err(|e| self.invalid(at("level"), Problem::dsp(e)))?;
+                b.normalization
+                    .validate(1 << b.level)
+                    .map_err(|e| self.invalid(at("normalization"), e))?;
+            }
+            BlockSpec::Mpe(b) => {
+                let opts = MultiscaleOptions {
+                    pe: PermutationEntropyOptions {
+                        order: b.order,
+                        delay: b.delay,
+                        normalize: b.normalize,
+                        weighted: b.weighted,
+                    },
+                    scales: b.scales,
+                };
+                if let Err(e) = MultiscalePermutationEntropyPlan::new(opts, self.window) {
+                    let field = match e {
+                        PermutationEntropyError::Order { .. } => "order",
+                        PermutationEntropyError::Delay { .. } => "delay",
+                        PermutationEntropyError::Scales { .. } => "scales",
+                        PermutationEntropyError::TooShort { needed, .. } => {
+                            return Err(self.invalid(
+                                at("scales"),
+                                Problem::WindowTooShort {
+                                    window: self.window,
+                                    needed,
+                                },
+                            ));
+                        }
+                        _ => "order",
+                    };
+                    return Err(self.invalid(at(field), e));
+                }
+                if let Some(v) = &b.vmd {
+                    let count = v.imfs.count();
+                    if count == 0 {
+                        return Err(self.invalid(at("vmd.imfs"), Problem::Empty));
+                    }
+                    if count > v.modes {
+                        return Err(self.invalid(
+                            at("vmd.imfs"),
+                            Problem::ModeIndex {
+                                index: count - 1,
+                                modes: v.modes,
+                            },
+                        ));
+                    }
+                    if let ImfSelection::Indices { indices } = &v.imfs {
+                        for (j, &index) in indices.iter().enumerate() {
+                            if index >= v.modes {
+                                return Err(self.invalid(
+                                    at(&format!("vmd.imfs.indices[{j}]")),
+                                    Problem::ModeIndex {
+                                        index,
+                                        modes: v.modes,
+                                    },
+                                ));
+                            }
+                        }
+                    }
+                    robodiag_dsp::vmd::VmdPlan::<f64>::new(self.window, vmd_options(v))
+                        .map_err(|e| self.invalid(at("vmd"), Problem::dsp(e)))?;
+                }
+            }
+            BlockSpec::Cloud(_) | BlockSpec::Statistics(_) => {}
+            BlockSpec::FaultBands(b) => {
+                b.bearing
+                    .validate()
+                    .map_err(|e| self.invalid(at("bearing"), e))?;
+                if let Some(rpm) = b.rpm
+                    && !(rpm.is_finite() && rpm > 0.0)
+                {
+                    return Err(self.invalid(at("rpm"), Problem::NotPositive { got: rpm }));
+                }
+                if b.speed == SpeedSource::Fixed && b.rpm.is_none() {
+                    return Err(self.invalid(at("rpm"), Problem::MissingRpm));
+                }
+                if let Some([lo, hi]) = b.envelope_band_hz
+                    && !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi)
+                {
+                    return Err(self.invalid(at("envelope_band_hz"), Problem::Band { lo, hi }));
+                }
+                // Checks the band options (the spectrum layout is checked with the sample rate).
+                crate::bearing::FaultBandPlan::new(b.bearing, b.bands, 2, 1.0)
+                    .map_err(|e| self.invalid(at("bands"), e))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The VMD options of a spec.
+pub fn vmd_options(v: &VmdSpec) -> robodiag_dsp::vmd::VmdOptions {
+    robodiag_dsp::vmd::VmdOptions {
+        tau: v.tau,
+        tol: v.tol,
+        max_iterations: v.max_iterations,
+        ..robodiag_dsp::vmd::VmdOptions::reference(v.modes, v.alpha)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_validate_and_count() {
+        for (name, n) in [
+            ("wpt-energy-entropy", 128),
+            ("vmd-mpe-cloud", 18),
+            ("bearing-physics", 33),
+        ] {
+            let s = PipelineSpec::builtin(name).unwrap();
+            s.validate().unwrap();
+            assert_eq!(s.n_features(), n, "{name}");
+            // TOML and JSON round trips keep the hash.
+            let t = PipelineSpec::from_toml_str(&s.to_toml_string().unwrap()).unwrap();
+            assert_eq!(t, s);
+            let j = PipelineSpec::from_json_str(&s.to_json().to_string()).unwrap();
+            assert_eq!(j.hash(), s.hash());
+        }
+        assert!(matches!(
+            PipelineSpec::builtin("nope"),
+            Err(SpecError::UnknownBuiltin { .. })
+        ));
+        assert_eq!(
+            PipelineSpec::builtin("wpt-energy-entropy")
+                .unwrap()
+                .feature_names()[0],
+            "wpt_ee_000"
+        );
+    }
+
+    #[test]
+    fn defaults_and_key_order_do_not_change_the_hash() {
+        let short = "name = \"wpt-energy-entropy\"\nwindow = 1050\nhop = 1050\nchannels = [\"vibration\"]\n\
+                     [[blocks]]\nkind = \"wpt-energy-entropy\"\nchannel = \"vibration\"\n";
+        let mut a = PipelineSpec::from_toml_str(short).unwrap();
+        a.description = None;
+        let b = PipelineSpec::builtin("wpt-energy-entropy").unwrap();
+        assert_eq!(a.hash(), b.hash());
+        let reordered = "hop = 1050\nchannels = [\"vibration\"]\nwindow = 1050\nname = \"wpt-energy-entropy\"\n\
+                     [[blocks]]\nchannel = \"vibration\"\nlevel = 7\nkind = \"wpt-energy-entropy\"\n";
+        assert_eq!(
+            PipelineSpec::from_toml_str(reordered).unwrap().hash(),
+            b.hash()
+        );
+        let other = short.replace("hop = 1050", "hop = 525");
+        assert_ne!(
+            PipelineSpec::from_toml_str(&other).unwrap().hash(),
+            b.hash()
+        );
+    }
+
+    fn err(text: &str) -> String {
+        PipelineSpec::from_toml_str(text).unwrap_err().to_string()
+    }
+
+    const HEAD: &str = "name = \"t\"\nwindow = 1050\nhop = 100\nchannels = [\"DE\"]\n[[blocks]]\n";
+
+    #[test]
+    fn errors_name_the_field() {
+        let e = err(&format!(
+            "{HEAD}kind = \"fourier-magic\"\nchannel = \"DE\"\n"
+        ));
+        assert!(e.contains("fourier-magic"), "{e}");
+        let e = err(&format!(
+            "{HEAD}kind = \"statistics\"\nchannel = \"DE\"\ncolour = 3\n"
+        ));
+        assert!(e.contains("colour"), "{e}");
+        let e = err(&format!("{HEAD}kind = \"statistics\"\nchannel = \"FE\"\n"));
+        assert!(e.contains("blocks[0].channel") && e.contains("FE"), "{e}");
+        let e = err(&format!(
+            "{HEAD}kind = \"wpt-energy-entropy\"\nchannel = \"DE\"\nlevel = 8\n"
+        ));
+        assert!(e.contains("blocks[0].level"), "{e}");
+        let e = err(&format!(
+            "{HEAD}kind = \"mpe\"\nchannel = \"DE\"\nscales = 400\n"
+        ));
+        assert!(
+            e.contains("blocks[0].scales") && e.contains("too short"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "{HEAD}kind = \"mpe\"\nchannel = \"DE\"\norder = 12\n"
+        ));
+        assert!(e.contains("blocks[0].order"), "{e}");
+        let e = err(&format!(
+            "{HEAD}kind = \"fault-bands\"\nchannel = \"DE\"\nspeed = \"fixed\"\n"
+        ));
+        assert!(e.contains("blocks[0].rpm"), "{e}");
+        let e = err(&HEAD
+            .replace("window = 1050", "window = 1")
+            .replace("[[blocks]]\n", "blocks = []\n"));
+        assert!(e.contains("`window`"), "{e}");
+        let e = err(&format!(
+            "{HEAD}kind = \"statistics\"\nchannel = \"DE\"\n[[blocks]]\nkind = \"statistics\"\nchannel = \"DE\"\n"
+        ));
+        assert!(e.contains("appears twice"), "{e}");
+    }
+}

@@ -5,6 +5,23 @@
 //! Every stage follows *plan, then process*: a `*Plan` validates its configuration once, precomputes its
 //! tables and says how much scratch it needs; its `process_*` call takes input, output and scratch and never
 //! allocates.
+//!
+//! # API summary (for the stages built on this crate)
+//!
+//! - [`wavelet::Wavelet`]: `Wavelet::from_name("db4")?` (db1–db10, sym2–sym10, coif1–coif5; an unknown name
+//!   errors with the list), `dec_lo()/dec_hi()/rec_lo()/rec_hi()`, `filter_len()`, `max_level(n)`.
+//! - [`wpt::WptPlan<T>`] (`T` = `f32` or `f64`): `WptPlan::<f64>::new(&wavelet, n, level, Mode::Symmetric)?`;
+//!   `nodes()`, `node_len()`, `output_len()`, `scratch_len()`;
+//!   `process_decompose(&x, &mut coeffs, &mut scratch)` (level-L nodes, natural order, node `i` at
+//!   `coeffs[i * node_len()..]`); `node_energies(&coeffs, &mut energies)`;
+//!   `process_reconstruct_node(&coeffs, i, &mut out_n, &mut scratch)` (node `i` alone, others zeroed, to the input
+//!   length), `process_reconstruct_nodes(&coeffs, &mut out_nodes_x_n, &mut scratch)`,
+//!   `process_reconstruct(&coeffs, &mut out_n, &mut scratch)`; orders and bands: `frequency_to_natural(p)`,
+//!   `natural_to_frequency(i)`, `node_path(i)` (`"ada"`), `path_to_natural("ada")`, `node_band(i, fs)`;
+//!   the whole tree (levels 0..=L) for best-basis work: `process_decompose_tree`, `tree_len()`,
+//!   `tree_node_offset(l, i)`. [`wpt::energy`] is the sum of squares of a slice.
+//!
+//! Parity: PyWavelets 1.9 `WaveletPacket` (all wavelets and modes, ≤ 1e-10 in f64).
 
 pub mod real;
 pub mod resample;

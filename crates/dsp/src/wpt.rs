@@ -1,0 +1,880 @@
+//! The wavelet packet transform (WPT), planned once for (wavelet, signal length, level, extension mode).
+//!
+//! Decomposition follows PyWavelets 1.9's `WaveletPacket` exactly (≤ 1e-10 in f64 on the golden vectors in
+//! `tests/data/wpt/`): each node is split by PyWavelets' `dwt` in the chosen [`Mode`] into an approximation
+//! (`'a'`, low-pass) and a detail (`'d'`, high-pass) child, of length `floor((n + F - 1) / 2)` (or `ceil(n / 2)`
+//! in [`Mode::Periodization`]). Reconstruction follows `WaveletPacket.reconstruct(update=False)`: each parent is
+//! PyWavelets' `idwt` of its two children, trimmed to the parent's length.
+//!
+//! Layout: the level-L nodes are one flat buffer of `nodes() × node_len()` values, node `i` (natural order, the
+//! order of `WaveletPacket.get_level(L, "natural")`) at `i * node_len()`. Natural index `i` has path bits
+//! `'a' = 0`, `'d' = 1`, most significant first (`"ada"` = 0b010 = 2). [`WptPlan::frequency_to_natural`] maps
+//! frequency order (PyWavelets' `"freq"`, the Gray code) to natural.
+//!
+//! A "reconstructed node" (the first paper's §3.2) is the signal rebuilt from one level-L node with all the other
+//! nodes of that level set to zero: [`WptPlan::process_reconstruct_node`].
+//!
+//! All six modes reconstruct perfectly (tested ≤ 1e-12 relative for every wavelet, mode and a sweep of lengths):
+//! PyWavelets' redundant boundary coefficients make `symmetric`, `zero`, `constant`, `reflect` and `periodic`
+//! invertible, and `periodization` is an orthogonal transform of the (odd-length: last sample repeated) signal.
+//!
+//! ```
+//! use robodiag_dsp::wavelet::Wavelet;
+//! use robodiag_dsp::wpt::{Mode, WptPlan};
+//!
+//! let x: Vec<f64> = (0..1050).map(|i| (i as f64 * 0.1).sin()).collect();
+//! let plan = WptPlan::<f64>::new(&Wavelet::from_name("db4")?, x.len(), 3, Mode::Symmetric)?;
+//! let mut coeffs = vec![0.0; plan.output_len()];
+//! let mut scratch = vec![0.0; plan.scratch_len()];
+//! plan.process_decompose(&x, &mut coeffs, &mut scratch)?;
+//! let mut energies = vec![0.0; plan.nodes()];
+//! plan.node_energies(&coeffs, &mut energies)?;
+//! // Orthogonal-ish: node energies add up to about the signal energy.
+//! let e: f64 = x.iter().map(|v| v * v).sum();
+//! assert!((energies.iter().sum::<f64>() / e - 1.0).abs() < 0.05);
+//! // Rebuild the signal.
+//! let mut y = vec![0.0; x.len()];
+//! plan.process_reconstruct(&coeffs, &mut y, &mut scratch)?;
+//! assert!(x.iter().zip(&y).all(|(a, b)| (a - b).abs() < 1e-10));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use core::fmt;
+use core::str::FromStr;
+
+use crate::real::{Real, first_non_finite};
+use crate::wavelet::Wavelet;
+
+/// Deepest supported decomposition level.
+pub const MAX_LEVEL: usize = 8;
+
+/// Signal extension mode at the boundaries (PyWavelets' names and definitions).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// Half-sample symmetric: `… x1 x0 | x0 x1 … xn-1 | xn-1 xn-2 …` (PyWavelets' default).
+    Symmetric,
+    /// Periodic with output length `ceil(n/2)`; odd `n` first repeats the last sample.
+    Periodization,
+    /// Zero padding.
+    Zero,
+    /// Edge values repeated.
+    Constant,
+    /// Whole-sample symmetric: `… x2 x1 | x0 x1 … xn-1 | xn-2 xn-3 …`.
+    Reflect,
+    /// Periodic extension with PyWavelets' redundant output length.
+    Periodic,
+}
+
+impl Mode {
+    /// All modes.
+    pub const ALL: [Mode; 6] = [
+        Mode::Symmetric,
+        Mode::Periodization,
+        Mode::Zero,
+        Mode::Constant,
+        Mode::Reflect,
+        Mode::Periodic,
+    ];
+
+    /// PyWavelets' name of the mode.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Symmetric => "symmetric",
+            Mode::Periodization => "periodization",
+            Mode::Zero => "zero",
+            Mode::Constant => "constant",
+            Mode::Reflect => "reflect",
+            Mode::Periodic => "periodic",
+        }
+    }
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Error from parsing a [`Mode`] or an [`Order`] name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ParseNameError {
+    /// Not a known mode name.
+    #[error(
+        "unknown extension mode {name:?}; expected one of symmetric, periodization, zero, constant, reflect, periodic"
+    )]
+    Mode {
+        /// What was given.
+        name: String,
+    },
+    /// Not a known node order.
+    #[error("unknown node order {name:?}; expected natural or freq")]
+    Order {
+        /// What was given.
+        name: String,
+    },
+}
+
+impl FromStr for Mode {
+    type Err = ParseNameError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Mode::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| ParseNameError::Mode { name: s.to_owned() })
+    }
+}
+
+/// Node order at a level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Order {
+    /// Natural (path) order: `aa, ad, da, dd`.
+    #[default]
+    Natural,
+    /// Frequency order (Gray code): `aa, ad, dd, da`.
+    Frequency,
+}
+
+impl FromStr for Order {
+    type Err = ParseNameError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "natural" => Ok(Order::Natural),
+            "freq" | "frequency" => Ok(Order::Frequency),
+            _ => Err(ParseNameError::Order { name: s.to_owned() }),
+        }
+    }
+}
+
+/// Errors from [`WptPlan::new`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum WptPlanError {
+    /// Level 0 or deeper than [`MAX_LEVEL`].
+    #[error("decomposition level {level} is out of range; expected 1..={max}")]
+    LevelOutOfRange {
+        /// Requested level.
+        level: usize,
+        /// Deepest supported level.
+        max: usize,
+    },
+    /// The signal is too short for the level (PyWavelets' `dwt_max_level` rule).
+    #[error(
+        "signal of {len} samples is too short for a level-{level} decomposition with a {filter_len}-tap filter; \
+         expected at least {min_len} samples (deepest level for {len} samples: {max_level})"
+    )]
+    SignalTooShort {
+        /// Signal length.
+        len: usize,
+        /// Requested level.
+        level: usize,
+        /// Filter length.
+        filter_len: usize,
+        /// Shortest signal for that level: `(F - 1) · 2^level`.
+        min_len: usize,
+        /// Deepest level this length allows.
+        max_level: usize,
+    },
+}
+
+/// Errors from the `process_*` calls of [`WptPlan`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum WptError {
+    /// A buffer has the wrong length.
+    #[error("{buffer} has {actual} values; expected {expected}")]
+    Length {
+        /// Which buffer (`"input"`, `"output"`, `"coefficients"`, …).
+        buffer: &'static str,
+        /// Required length.
+        expected: usize,
+        /// Given length.
+        actual: usize,
+    },
+    /// The scratch buffer is too short.
+    #[error("scratch has {actual} values; expected at least {expected}")]
+    Scratch {
+        /// Required length ([`WptPlan::scratch_len`]).
+        expected: usize,
+        /// Given length.
+        actual: usize,
+    },
+    /// A NaN or infinite input sample.
+    #[error("input sample {index} is NaN or infinite; expected finite samples")]
+    NonFinite {
+        /// Index of the first bad sample.
+        index: usize,
+    },
+    /// A node index past the level's node count.
+    #[error("node {node} does not exist; expected 0..{nodes}")]
+    NodeOutOfRange {
+        /// Requested node.
+        node: usize,
+        /// Nodes at the level.
+        nodes: usize,
+    },
+}
+
+/// A planned wavelet packet transform for one (wavelet, length, level, mode).
+#[derive(Debug, Clone)]
+pub struct WptPlan<T: Real> {
+    wavelet: &'static str,
+    f: usize,
+    mode: Mode,
+    level: usize,
+    /// `lens[l]`: node length at level `l` (`lens[0]` = signal length).
+    lens: Vec<usize>,
+    /// `tree_offsets[l]`: start of level `l` in the tree layout; `tree_offsets[L+1]` = tree length.
+    tree_offsets: Vec<usize>,
+    /// Decomposition filters reversed (`dec_lo` reversed is `rec_lo`).
+    an_lo: Vec<T>,
+    an_hi: Vec<T>,
+    /// Polyphase synthesis filters, reversed: `[lo even, lo odd, hi even, hi odd]`, each `F/2` long.
+    syn: [Vec<T>; 4],
+    pingpong: usize,
+    ext: usize,
+}
+
+impl<T: Real> WptPlan<T> {
+    /// Plans a level-`level` packet decomposition of `n`-sample signals.
+    ///
+    /// # Errors
+    ///
+    /// [`WptPlanError::LevelOutOfRange`] for level 0 or above [`MAX_LEVEL`]; [`WptPlanError::SignalTooShort`] when
+    /// `n < (F - 1) · 2^level` (so also for `n = 0`).
+    pub fn new(
+        wavelet: &Wavelet,
+        n: usize,
+        level: usize,
+        mode: Mode,
+    ) -> Result<Self, WptPlanError> {
+        if level == 0 || level > MAX_LEVEL {
+            return Err(WptPlanError::LevelOutOfRange {
+                level,
+                max: MAX_LEVEL,
+            });
+        }
+        let f = wavelet.filter_len();
+        let max_level = wavelet.max_level(n);
+        if level > max_level {
+            return Err(WptPlanError::SignalTooShort {
+                len: n,
+                level,
+                filter_len: f,
+                min_len: (f - 1) << level,
+                max_level,
+            });
+        }
+        let mut lens = vec![n];
+        for l in 0..level {
+            let m = lens[l];
+            lens.push(match mode {
+                Mode::Periodization => m.div_ceil(2),
+                _ => (m + f - 1) / 2,
+            });
+        }
+        let mut tree_offsets = vec![0];
+        for (l, &len) in lens.iter().enumerate() {
+            let last = tree_offsets[l];
+            tree_offsets.push(last + (len << l));
+        }
+        let conv = |v: &[f64]| v.iter().map(|&c| T::from_f64(c)).collect::<Vec<T>>();
+        let an_lo = conv(&wavelet.dec_lo().iter().rev().copied().collect::<Vec<_>>());
+        let an_hi = conv(&wavelet.dec_hi().iter().rev().copied().collect::<Vec<_>>());
+        let h2 = f / 2;
+        let poly = |g: &[f64], odd: usize| -> Vec<T> {
+            (0..h2)
+                .map(|t| T::from_f64(g[2 * (h2 - 1 - t) + odd]))
+                .collect()
+        };
+        let syn = [
+            poly(wavelet.rec_lo(), 0),
+            poly(wavelet.rec_lo(), 1),
+            poly(wavelet.rec_hi(), 0),
+            poly(wavelet.rec_hi(), 1),
+        ];
+        let pingpong = (1..level).map(|l| lens[l] << l).max().unwrap_or(0).max(n);
+        let ext = n + 2 * f + 2;
+        Ok(Self {
+            wavelet: wavelet.name(),
+            f,
+            mode,
+            level,
+            lens,
+            tree_offsets,
+            an_lo,
+            an_hi,
+            syn,
+            pingpong,
+            ext,
+        })
+    }
+
+    /// The wavelet's name.
+    pub fn wavelet_name(&self) -> &'static str {
+        self.wavelet
+    }
+
+    /// The extension mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The decomposition level L.
+    pub fn level(&self) -> usize {
+        self.level
+    }
+
+    /// Signal length.
+    pub fn signal_len(&self) -> usize {
+        self.lens[0]
+    }
+
+    /// Number of nodes at level L (`2^L`).
+    pub fn nodes(&self) -> usize {
+        1 << self.level
+    }
+
+    /// Length of one level-L node.
+    pub fn node_len(&self) -> usize {
+        self.lens[self.level]
+    }
+
+    /// Node length at level `l` (`0..=L`; level 0 is the signal).
+    ///
+    /// # Panics
+    ///
+    /// If `l > L` (a programming error, not input).
+    pub fn level_len(&self, l: usize) -> usize {
+        self.lens[l]
+    }
+
+    /// Length of the level-L coefficient buffer: `nodes() * node_len()`.
+    pub fn output_len(&self) -> usize {
+        self.nodes() * self.node_len()
+    }
+
+    /// Scratch length every `process_*` call of this plan needs.
+    pub fn scratch_len(&self) -> usize {
+        2 * self.pingpong + self.ext
+    }
+
+    /// Length of the full tree buffer (levels 0..=L) of [`process_decompose_tree`](Self::process_decompose_tree).
+    pub fn tree_len(&self) -> usize {
+        self.tree_offsets[self.level + 1]
+    }
+
+    /// Where node `index` of level `l` starts in the tree buffer (its length is [`level_len(l)`](Self::level_len)).
+    ///
+    /// # Panics
+    ///
+    /// If `l > L` (a programming error, not input).
+    pub fn tree_node_offset(&self, l: usize, index: usize) -> usize {
+        self.tree_offsets[l] + index * self.lens[l]
+    }
+
+    /// Natural index of the node at frequency position `p` (Gray code: `p ^ (p >> 1)`).
+    pub fn frequency_to_natural(p: usize) -> usize {
+        p ^ (p >> 1)
+    }
+
+    /// Frequency position of the node with natural index `i` (inverse Gray code).
+    pub fn natural_to_frequency(i: usize) -> usize {
+        let mut p = i;
+        let mut shift = 1;
+        while (i >> shift) > 0 {
+            p ^= i >> shift;
+            shift += 1;
+        }
+        p
+    }
+
+    /// The PyWavelets path (`'a'`/`'d'`, length L) of natural node `i`. Allocates.
+    pub fn node_path(&self, i: usize) -> String {
+        (0..self.level)
+            .map(|k| {
+                if (i >> (self.level - 1 - k)) & 1 == 0 {
+                    'a'
+                } else {
+                    'd'
+                }
+            })
+            .collect()
+    }
+
+    /// Natural index of a level-L path such as `"ada"`; `None` if it is not L letters of `a`/`d`.
+    pub fn path_to_natural(&self, path: &str) -> Option<usize> {
+        if path.len() != self.level {
+            return None;
+        }
+        path.bytes().try_fold(0usize, |acc, b| match b {
+            b'a' => Some(acc << 1),
+            b'd' => Some((acc << 1) | 1),
+            _ => None,
+        })
+    }
+
+    /// Frequency band `[low, high)` in Hz of natural node `i` for a signal sampled at `sample_rate` Hz: frequency
+    /// position `p` covers `[p, p + 1) · sample_rate / 2^(L+1)`. (The nominal band; real filters overlap.)
+    pub fn node_band(&self, i: usize, sample_rate: f64) -> (f64, f64) {
+        let p = Self::natural_to_frequency(i) as f64;
+        let w = sample_rate / (2.0 * self.nodes() as f64);
+        (p * w, (p + 1.0) * w)
+    }
+
+    /// Level-L node indices in the given order (natural indices). Allocates.
+    pub fn node_order(&self, order: Order) -> Vec<usize> {
+        (0..self.nodes())
+            .map(|p| match order {
+                Order::Natural => p,
+                Order::Frequency => Self::frequency_to_natural(p),
+            })
+            .collect()
+    }
+
+    fn check(buffer: &'static str, expected: usize, actual: usize) -> Result<(), WptError> {
+        if expected == actual {
+            Ok(())
+        } else {
+            Err(WptError::Length {
+                buffer,
+                expected,
+                actual,
+            })
+        }
+    }
+
+    fn check_scratch(&self, scratch: &[T]) -> Result<(), WptError> {
+        if scratch.len() < self.scratch_len() {
+            Err(WptError::Scratch {
+                expected: self.scratch_len(),
+                actual: scratch.len(),
+            })
+        } else {
+            Ok(())
+        }
+    }
+
+    fn check_input(&self, x: &[T]) -> Result<(), WptError> {
+        Self::check("input", self.lens[0], x.len())?;
+        match first_non_finite(x) {
+            Some(index) => Err(WptError::NonFinite { index }),
+            None => Ok(()),
+        }
+    }
+
+    /// Decomposes `x` (length [`signal_len`](Self::signal_len)) into the level-L nodes, natural order, written to
+    /// `out` (length [`output_len`](Self::output_len)). Does not allocate.
+    ///
+    /// # Errors
+    ///
+    /// [`WptError::Length`] / [`WptError::Scratch`] for wrong buffer lengths, [`WptError::NonFinite`] for a NaN or
+    /// infinite sample.
+    pub fn process_decompose(
+        &self,
+        x: &[T],
+        out: &mut [T],
+        scratch: &mut [T],
+    ) -> Result<(), WptError> {
+        self.check_input(x)?;
+        Self::check("output", self.output_len(), out.len())?;
+        self.check_scratch(scratch)?;
+        let (pa, rest) = scratch.split_at_mut(self.pingpong);
+        let (pb, rest) = rest.split_at_mut(self.pingpong);
+        let ext = &mut rest[..self.ext];
+        if self.level == 1 {
+            self.split_level(x, 0, out, ext);
+            return Ok(());
+        }
+        self.split_level(x, 0, pa, ext);
+        let mut src_is_a = true;
+        for l in 1..self.level {
+            let last = l + 1 == self.level;
+            let (src, dst): (&[T], &mut [T]) = match (src_is_a, last) {
+                (true, true) => (&*pa, &mut *out),
+                (false, true) => (&*pb, &mut *out),
+                (true, false) => (&*pa, &mut *pb),
+                (false, false) => (&*pb, &mut *pa),
+            };
+            self.split_level(src, l, dst, ext);
+            src_is_a = !src_is_a;
+        }
+        Ok(())
+    }
+
+    /// Decomposes `x` into every level 0..=L, written to `tree` (length [`tree_len`](Self::tree_len); node `i` of
+    /// level `l` at [`tree_node_offset(l, i)`](Self::tree_node_offset); level 0 is a copy of `x`). Does not
+    /// allocate. Best-basis selection and packet denoising work on this layout.
+    ///
+    /// # Errors
+    ///
+    /// As [`process_decompose`](Self::process_decompose).
+    pub fn process_decompose_tree(
+        &self,
+        x: &[T],
+        tree: &mut [T],
+        scratch: &mut [T],
+    ) -> Result<(), WptError> {
+        self.check_input(x)?;
+        Self::check("tree", self.tree_len(), tree.len())?;
+        self.check_scratch(scratch)?;
+        let ext = &mut scratch[..self.ext];
+        tree[..x.len()].copy_from_slice(x);
+        for l in 0..self.level {
+            let (head, tail) = tree.split_at_mut(self.tree_offsets[l + 1]);
+            let src = &head[self.tree_offsets[l]..];
+            let dst = &mut tail[..self.lens[l + 1] << (l + 1)];
+            self.split_level(src, l, dst, ext);
+        }
+        Ok(())
+    }
+
+    /// Reconstructs the signal from all level-L nodes (`coeffs`, natural order) into `out` (signal length), like
+    /// PyWavelets' `WaveletPacket.reconstruct(update=False)`. Does not allocate.
+    ///
+    /// # Errors
+    ///
+    /// [`WptError::Length`] / [`WptError::Scratch`] for wrong buffer lengths.
+    pub fn process_reconstruct(
+        &self,
+        coeffs: &[T],
+        out: &mut [T],
+        scratch: &mut [T],
+    ) -> Result<(), WptError> {
+        Self::check("coefficients", self.output_len(), coeffs.len())?;
+        Self::check("output", self.lens[0], out.len())?;
+        self.check_scratch(scratch)?;
+        let (pa, rest) = scratch.split_at_mut(self.pingpong);
+        let (pb, rest) = rest.split_at_mut(self.pingpong);
+        let ext = &mut rest[..self.ext];
+        if self.level == 1 {
+            self.merge_level(coeffs, 1, out, ext);
+            return Ok(());
+        }
+        self.merge_level(coeffs, self.level, pa, ext);
+        let mut src_is_a = true;
+        for l in (1..self.level).rev() {
+            let last = l == 1;
+            let (src, dst): (&[T], &mut [T]) = match (src_is_a, last) {
+                (true, true) => (&*pa, &mut *out),
+                (false, true) => (&*pb, &mut *out),
+                (true, false) => (&*pa, &mut *pb),
+                (false, false) => (&*pb, &mut *pa),
+            };
+            self.merge_level(src, l, dst, ext);
+            src_is_a = !src_is_a;
+        }
+        Ok(())
+    }
+
+    /// Reconstructs natural node `node` alone (every other level-L node zero) into `out` (signal length): the
+    /// first paper's "reconstructed node". Does not allocate; costs about one full reconstruction of one path.
+    ///
+    /// # Errors
+    ///
+    /// [`WptError::Length`] / [`WptError::Scratch`] for wrong buffer lengths, [`WptError::NodeOutOfRange`].
+    pub fn process_reconstruct_node(
+        &self,
+        coeffs: &[T],
+        node: usize,
+        out: &mut [T],
+        scratch: &mut [T],
+    ) -> Result<(), WptError> {
+        Self::check("coefficients", self.output_len(), coeffs.len())?;
+        Self::check("output", self.lens[0], out.len())?;
+        self.check_scratch(scratch)?;
+        if node >= self.nodes() {
+            return Err(WptError::NodeOutOfRange {
+                node,
+                nodes: self.nodes(),
+            });
+        }
+        let nl = self.node_len();
+        self.reconstruct_path(
+            &coeffs[node * nl..(node + 1) * nl],
+            self.level,
+            node,
+            out,
+            scratch,
+        );
+        Ok(())
+    }
+
+    /// Reconstructs every level-L node alone: row `i` of `out` (`nodes() × signal_len()`, natural order) is
+    /// [`process_reconstruct_node`](Self::process_reconstruct_node) of node `i`. The rows sum to the full
+    /// reconstruction. Does not allocate.
+    ///
+    /// # Errors
+    ///
+    /// As [`process_reconstruct_node`](Self::process_reconstruct_node).
+    pub fn process_reconstruct_nodes(
+        &self,
+        coeffs: &[T],
+        out: &mut [T],
+        scratch: &mut [T],
+    ) -> Result<(), WptError> {
+        Self::check("coefficients", self.output_len(), coeffs.len())?;
+        Self::check("output", self.nodes() * self.lens[0], out.len())?;
+        self.check_scratch(scratch)?;
+        let nl = self.node_len();
+        let n = self.lens[0];
+        for (i, row) in out.chunks_exact_mut(n).enumerate() {
+            self.reconstruct_path(&coeffs[i * nl..(i + 1) * nl], self.level, i, row, scratch);
+        }
+        Ok(())
+    }
+
+    /// Energy (sum of squares) of each level-L node of `coeffs` into `energies` (length [`nodes`](Self::nodes)),
+    /// natural order.
+    ///
+    /// # Errors
+    ///
+    /// [`WptError::Length`] for wrong buffer lengths.
+    pub fn node_energies(&self, coeffs: &[T], energies: &mut [T]) -> Result<(), WptError> {
+        Self::check("coefficients", self.output_len(), coeffs.len())?;
+        Self::check("energies", self.nodes(), energies.len())?;
+        for (e, node) in energies
+            .iter_mut()
+            .zip(coeffs.chunks_exact(self.node_len()))
+        {
+            *e = energy(node);
+        }
+        Ok(())
+    }
+
+    /// Allocating convenience: decomposes `x` and returns the level-L nodes (natural order, flat).
+    ///
+    /// # Errors
+    ///
+    /// As [`process_decompose`](Self::process_decompose).
+    pub fn decompose(&self, x: &[T]) -> Result<Vec<T>, WptError> {
+        let mut out = vec![T::ZERO; self.output_len()];
+        let mut scratch = vec![T::ZERO; self.scratch_len()];
+        self.process_decompose(x, &mut out, &mut scratch)?;
+        Ok(out)
+    }
+
+    // ---- internals -------------------------------------------------------------------------------------------
+
+    /// Rebuilds a level-`level` node (natural index `node`, data `c`) alone up to level 0 in `out`.
+    pub(crate) fn reconstruct_path(
+        &self,
+        c: &[T],
+        level: usize,
+        node: usize,
+        out: &mut [T],
+        scratch: &mut [T],
+    ) {
+        let (pa, rest) = scratch.split_at_mut(self.pingpong);
+        let (pb, rest) = rest.split_at_mut(self.pingpong);
+        let ext = &mut rest[..self.ext];
+        let mut cur_in_a = None::<bool>;
+        for l in (1..=level).rev() {
+            let hi = (node >> (level - l)) & 1 == 1;
+            let plen = self.lens[l - 1];
+            let clen = self.lens[l];
+            let (src, dst): (&[T], &mut [T]) = match (cur_in_a, l == 1) {
+                (None, true) => (c, &mut *out),
+                (None, false) => (c, &mut pa[..plen]),
+                (Some(true), true) => (&pa[..clen], &mut *out),
+                (Some(false), true) => (&pb[..clen], &mut *out),
+                (Some(true), false) => (&pa[..clen], &mut pb[..plen]),
+                (Some(false), false) => (&pb[..clen], &mut pa[..plen]),
+            };
+            let (e, o) = if hi {
+                (&self.syn[2], &self.syn[3])
+            } else {
+                (&self.syn[0], &self.syn[1])
+            };
+            self.synth(src, e, o, None, &mut dst[..plen], ext);
+            cur_in_a = Some(!cur_in_a.unwrap_or(false));
+        }
+    }
+
+    /// Splits every node of level `l` (in `src`) into its two children at level `l + 1` (in `dst`).
+    fn split_level(&self, src: &[T], l: usize, dst: &mut [T], ext: &mut [T]) {
+        let n = self.lens[l];
+        let nc = self.lens[l + 1];
+        for (p, node) in src.chunks_exact(n).take(1 << l).enumerate() {
+            let (lo, hi) = dst[2 * p * nc..(2 * p + 2) * nc].split_at_mut(nc);
+            self.dwt(node, lo, hi, ext);
+        }
+    }
+
+    /// Merges the children at level `l` (in `src`) into the nodes of level `l - 1` (in `dst`).
+    pub(crate) fn merge_level(&self, src: &[T], l: usize, dst: &mut [T], ext: &mut [T]) {
+        let nc = self.lens[l];
+        let np = self.lens[l - 1];
+        for (p, out) in dst.chunks_exact_mut(np).take(1 << (l - 1)).enumerate() {
+            let a = &src[2 * p * nc..(2 * p + 1) * nc];
+            let d = &src[(2 * p + 1) * nc..(2 * p + 2) * nc];
+            self.synth(
+                a,
+                &self.syn[0],
+                &self.syn[1],
+                Some((d, &self.syn[2], &self.syn[3])),
+                out,
+                ext,
+            );
+        }
+    }
+
+    /// Merges two children into `out` (a parent of length `out.len()`): used by basis reconstruction.
+    #[allow(dead_code)] // used by basis reconstruction
+    pub(crate) fn merge_pair(&self, a: &[T], d: &[T], out: &mut [T], ext: &mut [T]) {
+        self.synth(
+            a,
+            &self.syn[0],
+            &self.syn[1],
+            Some((d, &self.syn[2], &self.syn[3])),
+            out,
+            ext,
+        );
+    }
+
+    /// One DWT step of `x` into `lo` and `hi` (PyWavelets' `dwt`).
+    fn dwt(&self, x: &[T], lo: &mut [T], hi: &mut [T], ext: &mut [T]) {
+        let n = x.len();
+        let f = self.f;
+        let nc = lo.len();
+        let elen = 2 * nc + f - 2;
+        let ext = &mut ext[..elen];
+        match self.mode {
+            Mode::Periodization => {
+                let m = n + n % 2;
+                let shift = 1 - (f / 2) as isize;
+                for (e, v) in ext.iter_mut().enumerate() {
+                    let i = (e as isize + shift).rem_euclid(m as isize) as usize;
+                    *v = x[i.min(n - 1)];
+                }
+            }
+            mode => {
+                // ext[e] = X(e + 2 - F): copy the middle, extend the edges.
+                let off = f - 2;
+                let mid_end = (off + n).min(elen);
+                ext[off..mid_end].copy_from_slice(&x[..mid_end - off]);
+                for e in (0..off).chain(mid_end..elen) {
+                    ext[e] = extend(x, e as isize - off as isize, mode);
+                }
+            }
+        }
+        for (o, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
+            let w = &ext[2 * o..2 * o + f];
+            let mut sl = T::ZERO;
+            let mut sh = T::ZERO;
+            for ((&xv, &cl), &ch) in w.iter().zip(&self.an_lo).zip(&self.an_hi) {
+                sl += xv * cl;
+                sh += xv * ch;
+            }
+            *l = sl;
+            *h = sh;
+        }
+    }
+
+    /// PyWavelets' `idwt` (one or two branches), first `out.len()` samples.
+    fn synth(
+        &self,
+        a: &[T],
+        ae: &[T],
+        ao: &[T],
+        d: Option<(&[T], &[T], &[T])>,
+        out: &mut [T],
+        ext: &mut [T],
+    ) {
+        let h2 = self.f / 2;
+        let nc = a.len();
+        match self.mode {
+            Mode::Periodization => {
+                // Periodic coefficients shifted by s, output offset r (see module notes in the tests).
+                let s = h2 / 2; // ceil((h2 - 1) / 2)
+                let r = 2 * s + 1 - h2;
+                let elen = nc + h2;
+                let (ea, ed) = ext.split_at_mut(elen);
+                for (k, v) in ea.iter_mut().enumerate() {
+                    *v = a[(k + nc * (s / nc + 1) - s) % nc];
+                }
+                let dd = d.map(|(d, de, dox)| {
+                    let ed = &mut ed[..elen];
+                    for (k, v) in ed.iter_mut().enumerate() {
+                        *v = d[(k + nc * (s / nc + 1) - s) % nc];
+                    }
+                    (&*ed, de, dox)
+                });
+                synth_valid(&ea[..elen], ae, ao, dd, out, r);
+            }
+            _ => synth_valid(a, ae, ao, d, out, 0),
+        }
+    }
+}
+
+/// `out[i] = z[i + r]` with `z[2q] = Σ_t c[q+t]·e[t]` and `z[2q+1] = Σ_t c[q+t]·o[t]` (plus the second branch).
+#[inline]
+fn synth_valid<T: Real>(
+    a: &[T],
+    ae: &[T],
+    ao: &[T],
+    d: Option<(&[T], &[T], &[T])>,
+    out: &mut [T],
+    r: usize,
+) {
+    let h2 = ae.len();
+    for (i, y) in out.iter_mut().enumerate() {
+        let k = i + r;
+        let q = k / 2;
+        let (fa, fd) = if k.is_multiple_of(2) {
+            (ae, 0)
+        } else {
+            (ao, 1)
+        };
+        let wa = &a[q..q + h2];
+        let mut s = T::ZERO;
+        for (&c, &g) in wa.iter().zip(fa) {
+            s += c * g;
+        }
+        if let Some((d, de, dox)) = d {
+            let fdd = if fd == 0 { de } else { dox };
+            for (&c, &g) in d[q..q + h2].iter().zip(fdd) {
+                s += c * g;
+            }
+        }
+        *y = s;
+    }
+}
+
+/// The extended signal at index `i` (outside `0..n`) for a non-periodization mode.
+fn extend<T: Real>(x: &[T], i: isize, mode: Mode) -> T {
+    let n = x.len() as isize;
+    if (0..n).contains(&i) {
+        return x[i as usize];
+    }
+    match mode {
+        Mode::Zero => T::ZERO,
+        Mode::Constant => {
+            if i < 0 {
+                x[0]
+            } else {
+                x[n as usize - 1]
+            }
+        }
+        Mode::Periodic => x[i.rem_euclid(n) as usize],
+        Mode::Symmetric => {
+            let m = i.rem_euclid(2 * n);
+            x[if m < n { m } else { 2 * n - 1 - m } as usize]
+        }
+        Mode::Reflect => {
+            if n == 1 {
+                return x[0];
+            }
+            let m = i.rem_euclid(2 * n - 2);
+            x[if m < n { m } else { 2 * n - 2 - m } as usize]
+        }
+        Mode::Periodization => unreachable!("periodization is handled separately"),
+    }
+}
+
+/// Sum of squares.
+#[inline]
+pub fn energy<T: Real>(x: &[T]) -> T {
+    let mut s = T::ZERO;
+    for &v in x {
+        s += v * v;
+    }
+    s
+}

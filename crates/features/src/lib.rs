@@ -8,6 +8,10 @@
 //! | [`cloud`] | backward / forward normal cloud generators (second paper, §3.3) |
 //! | [`stats`] | time-domain statistics (RMS, kurtosis, crest, …) |
 //! | [`bearing`] | bearing geometry, defect frequencies and envelope fault-band levels |
+//! | [`envelope`] | the envelope power spectrum the fault bands read |
+//! | [`spec`] | [`spec::PipelineSpec`]: TOML/JSON pipelines, validation, stable hash, built-ins |
+//! | [`extractor`] | [`extractor::FeatureExtractor`]: a spec planned for a sample rate, one window → one row |
+//! | [`sidecar`] | the JSON sidecar of a feature file |
 //!
 //! Every stage is *plan, then process*: a plan validates its options once and says how much scratch it
 //! needs; `process` takes input, scratch and output and never allocates.
@@ -22,6 +26,9 @@
 pub mod bearing;
 pub mod cloud;
 pub mod energy;
+pub mod envelope;
+pub mod extractor;
 pub mod permutation;
+pub mod sidecar;
 pub mod spec;
 pub mod stats;

@@ -459,6 +459,14 @@ pub enum Problem {
         /// Modes.
         modes: usize,
     },
+    /// The data's sample rate differs from the spec's.
+    #[error("the spec is for {spec} Hz, the data is at {data} Hz")]
+    SampleRate {
+        /// The spec's rate.
+        spec: f64,
+        /// The data's rate.
+        data: f64,
+    },
     /// `speed = "fixed"` without `rpm`.
     #[error("speed = \"fixed\" needs `rpm`")]
     MissingRpm,

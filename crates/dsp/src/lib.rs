@@ -23,6 +23,9 @@
 //!
 //! Parity: PyWavelets 1.9 `WaveletPacket` (all wavelets and modes, ≤ 1e-10 in f64).
 
+pub mod basis;
+pub mod denoise;
+pub mod metrics;
 pub mod real;
 pub mod resample;
 pub mod vmd;

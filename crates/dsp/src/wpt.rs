@@ -717,7 +717,6 @@ impl<T: Real> WptPlan<T> {
     }
 
     /// Merges two children into `out` (a parent of length `out.len()`): used by basis reconstruction.
-    #[allow(dead_code)] // used by basis reconstruction
     pub(crate) fn merge_pair(&self, a: &[T], d: &[T], out: &mut [T], ext: &mut [T]) {
         self.synth(
             a,

@@ -82,3 +82,49 @@ fn time_statistics_match_scipy() {
         }
     }
 }
+
+/// The first paper's energy entropy on PyWavelets nodes, through the extractor (both energy sources, both
+/// node orders, both modes, levels 3/4/7).
+#[test]
+fn energy_entropy_matches_pywavelets_nodes() {
+    use robodiag_features::extractor::{FeatureExtractor, WindowContext};
+    use robodiag_features::spec::PipelineSpec;
+    let g = load("energy/energy_golden.json");
+    let cases = g["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 6);
+    for c in cases {
+        let x = vec_f64(&c["x"]);
+        for (energy, src) in [("reconstructed", "rec"), ("coefficients", "coef")] {
+            for (order, key) in [("frequency", "freq"), ("natural", "natural")] {
+                for (norm, suffix) in [("none", ""), ("window-min-max", "minmax_")] {
+                    let toml = format!(
+                        "name = \"g\"\nwindow = {n}\nhop = {n}\nchannels = [\"x\"]\n[[blocks]]\n\
+                         kind = \"wpt-energy-entropy\"\nchannel = \"x\"\nwavelet = \"{w}\"\nlevel = {l}\n\
+                         mode = \"{m}\"\nenergy = \"{energy}\"\norder = \"{order}\"\n\
+                         normalization = {{ method = \"{norm}\" }}\n",
+                        n = x.len(),
+                        w = c["wavelet"].as_str().unwrap(),
+                        l = c["level"],
+                        m = c["mode"].as_str().unwrap(),
+                    );
+                    let spec = PipelineSpec::from_toml_str(&toml).unwrap();
+                    let mut fx = FeatureExtractor::new(&spec, 12_000.0).unwrap();
+                    let mut row = vec![0.0; fx.n_features()];
+                    fx.process_window(&[&x], &WindowContext::default(), &mut row)
+                        .unwrap();
+                    let want = vec_f64(&c[format!("{src}_entropy_{suffix}{key}")]);
+                    assert_eq!(row.len(), want.len());
+                    for (j, (g, w)) in row.iter().zip(&want).enumerate() {
+                        assert!(
+                            (g - w).abs() < 1e-9,
+                            "{} {} L{} {energy} {order} {norm} node {j}: {g} vs {w}",
+                            c["n"],
+                            c["mode"],
+                            c["level"]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

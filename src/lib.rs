@@ -5,10 +5,12 @@
 //! crates so that a user needs one dependency.
 
 pub mod config;
+pub mod engine;
 pub mod stream;
 pub mod verdict;
 
 pub use config::{ConfigError, EngineConfig};
+pub use engine::{Engine, EngineError, EngineHealth, PushError};
 pub use robodiag_dsp as dsp;
 pub use robodiag_features as features;
 pub use robodiag_fusion as fusion;

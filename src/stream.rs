@@ -270,7 +270,7 @@ impl StreamFront {
     ) -> Result<BlockReport, BlockError> {
         let mut report = BlockReport::default();
         let nch = block.n_channels;
-        if nch == 0 || block.samples.len() % nch != 0 {
+        if nch == 0 || !block.samples.len().is_multiple_of(nch) {
             self.reset();
             self.next_seq = None;
             return Err(BlockError::Shape {
@@ -501,7 +501,7 @@ mod tests {
             .push(&block(&[1.0; 8], 1, 1500.0, 6), &mut sink)
             .unwrap_err();
         assert!(matches!(err, BlockError::Rate { .. }), "{err}");
-        drop(sink);
+
         assert_eq!(got, vec![vec![9.0, 10.0, 11.0, 12.0]]);
     }
 

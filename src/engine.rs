@@ -1,0 +1,742 @@
+//! The sans-IO worker: sample blocks in, one [`Verdict`] per window out.
+//!
+//! [`Engine::new`] loads every model bundle the configuration names, checks that each bundle's pipeline is
+//! one robodiag can plan (its spec's hash must match the bundle's), and plans the fusion. Sensors are
+//! registered the first time they publish (up to `max_sensors`): each gets its own stream front
+//! ([`crate::stream`]), feature extractor, scratch, evidence history and counters, all allocated then.
+//! After that, [`Engine::push`] allocates nothing per window (a counting-allocator test checks it).
+//!
+//! Per window: features → preprocessing → every model's class probabilities → one mass function per model,
+//! Shafer-discounted by the model's reliability → the last `temporal_window` windows of the sensor and the
+//! latest evidence of the other sensors of its group → the configured rule → the decision rule → a verdict.
+//! A gap, a NaN block or a rate change resets that sensor's stream and its evidence history.
+//!
+//! The engine has no clock, thread or file in its hot path; the daemon and `robodiag replay` drive it
+//! identically, so a replay reproduces the daemon's verdicts.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use robodiag_features::extractor::{FeatureExtractor, WindowContext};
+use robodiag_features::spec::PipelineSpec;
+use robodiag_fusion::{
+    AutoCombiner, Decision, DecisionOptions, EvidenceHistory, FusionPlan, FusionWorkspace, Rule,
+};
+use robodiag_models::Bundle;
+
+use crate::config::{EngineConfig, FusionRule, SensorConfig};
+use crate::stream::{
+    BlockError, BlockReport, MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions,
+    WindowRef,
+};
+use crate::verdict::{MAX_CLASSES, RuleUsed, Verdict};
+
+/// Most sensors in one fusion group.
+pub const MAX_GROUP_MEMBERS: usize = 8;
+
+/// Why an engine cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// A bundle failed to load.
+    #[error("model bundle {dir}: {source}")]
+    Bundle {
+        /// The bundle directory.
+        dir: PathBuf,
+        /// What was wrong.
+        #[source]
+        source: robodiag_models::BundleError,
+    },
+    /// The bundle's pipeline spec is not one this build can plan.
+    #[error("model bundle {dir}: pipeline `{name}`: {message}")]
+    Pipeline {
+        /// The bundle directory.
+        dir: PathBuf,
+        /// The pipeline's name.
+        name: String,
+        /// What was wrong.
+        message: String,
+    },
+    /// The bundle has more classes than a verdict holds.
+    #[error("model bundle {dir}: {classes} classes, a verdict holds at most {MAX_CLASSES}")]
+    TooManyClasses {
+        /// The bundle directory.
+        dir: PathBuf,
+        /// Its class count.
+        classes: usize,
+    },
+    /// The fusion settings are unusable.
+    #[error("model bundle {dir}: fusion settings: {message}")]
+    Fusion {
+        /// The bundle directory.
+        dir: PathBuf,
+        /// What was wrong.
+        message: String,
+    },
+}
+
+/// Why a block was refused. The engine keeps running; the counters say what happened.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PushError {
+    /// A new sensor beyond `max_sensors`, or a sensor the config does not know and no default applies.
+    #[error("sensor {sensor}: refused ({reason})")]
+    SensorRefused {
+        /// The sensor.
+        sensor: String,
+        /// Why.
+        reason: &'static str,
+    },
+    /// The sensor's pipeline could not be planned for it.
+    #[error("sensor {sensor}: {message}")]
+    SensorSetup {
+        /// The sensor.
+        sensor: String,
+        /// What was wrong.
+        message: String,
+    },
+    /// The block could not be used (shape, channel, rate); the sensor's stream was reset.
+    #[error(transparent)]
+    Block(#[from] BlockError),
+    /// A window's features or inference failed (non-finite features, for instance); the sensor's stream
+    /// was reset.
+    #[error("sensor {sensor}, window {window}: {message}")]
+    Window {
+        /// The sensor.
+        sensor: String,
+        /// The window index.
+        window: u64,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// Counters since the engine started.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EngineHealth {
+    /// Blocks received.
+    pub blocks: u64,
+    /// Windows processed.
+    pub windows: u64,
+    /// Verdicts with a class.
+    pub decided: u64,
+    /// Verdicts left undecided.
+    pub undecided: u64,
+    /// Sequence gaps.
+    pub gaps: u64,
+    /// Non-finite samples (their blocks were dropped).
+    pub bad_samples: u64,
+    /// Blocks dropped for non-finite samples.
+    pub bad_blocks: u64,
+    /// Sample-rate changes.
+    pub rate_changes: u64,
+    /// Stream resets (gaps, bad blocks, rate changes, unusable blocks, failed windows).
+    pub resets: u64,
+    /// Blocks refused (unusable shape, rate or channel).
+    pub refused_blocks: u64,
+    /// Blocks from sensors refused (over `max_sensors`, or unknown with no default).
+    pub refused_sensor_blocks: u64,
+    /// Windows whose features or inference failed.
+    pub failed_windows: u64,
+}
+
+/// A loaded bundle with its planned fusion.
+#[derive(Debug)]
+struct BundleRuntime {
+    dir: PathBuf,
+    bundle: Bundle,
+    spec: PipelineSpec,
+    plan: FusionPlan,
+    rule: RuleChoice,
+    decision: DecisionOptions,
+    temporal_window: usize,
+    across_group: bool,
+    /// `plan.sets()` index of each singleton class, and of Θ.
+    singleton_index: Vec<usize>,
+    theta_index: usize,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum RuleChoice {
+    Fixed(Rule),
+    Auto(AutoCombiner),
+}
+
+/// One sensor's state, allocated when it first publishes.
+#[derive(Debug)]
+struct Sensor {
+    name: String,
+    bundle: usize,
+    group: Option<usize>,
+    front: StreamFront,
+    work: SensorWork,
+}
+
+/// The per-window working state of a sensor (split from the stream front so both can be borrowed).
+#[derive(Debug)]
+struct SensorWork {
+    extractor: FeatureExtractor,
+    context: WindowContext,
+    features: Vec<f64>,
+    scratch: Vec<f64>,
+    per_model: Vec<f64>,
+    voted: Vec<f64>,
+    row: Vec<f64>,
+    /// The last `temporal_window` windows' evidence rows (one per model per window).
+    history: EvidenceHistory,
+    /// This window's rows plus the group's, assembled for one combination.
+    batch: EvidenceHistory,
+    ws: FusionWorkspace,
+    fused: Vec<f64>,
+    class_counts: Vec<u64>,
+}
+
+/// The streaming worker. See the module docs.
+#[derive(Debug)]
+pub struct Engine {
+    config: EngineConfig,
+    bundles: Vec<BundleRuntime>,
+    sensors: Vec<Sensor>,
+    /// Each sensor's latest window's evidence rows, for the other members of its group; empty after a
+    /// reset. Kept apart from `sensors` so a sensor can read its group's while it is being processed.
+    latest: Vec<EvidenceHistory>,
+    by_name: HashMap<String, usize>,
+    /// Group name and its member sensors.
+    groups: Vec<(String, Vec<usize>)>,
+    health: EngineHealth,
+}
+
+impl Engine {
+    /// Loads the bundles of `config` and plans their fusion.
+    ///
+    /// # Errors
+    ///
+    /// [`EngineError`] naming the bundle and what was wrong with it.
+    pub fn new(config: &EngineConfig) -> Result<Self, EngineError> {
+        let mut engine = Engine {
+            config: config.clone(),
+            bundles: Vec::new(),
+            sensors: Vec::new(),
+            latest: Vec::new(),
+            by_name: HashMap::new(),
+            groups: Vec::new(),
+            health: EngineHealth::default(),
+        };
+        let dirs: Vec<PathBuf> = config
+            .default_sensor
+            .iter()
+            .map(|s| s.bundle.clone())
+            .chain(config.sensors.iter().map(|(_, s)| s.bundle.clone()))
+            .collect();
+        for dir in dirs {
+            engine.bundle_index(&dir)?;
+        }
+        Ok(engine)
+    }
+
+    /// The index of the bundle at `dir`, loading it on first use.
+    fn bundle_index(&mut self, dir: &Path) -> Result<usize, EngineError> {
+        if let Some(i) = self.bundles.iter().position(|b| b.dir == dir) {
+            return Ok(i);
+        }
+        let rt = load_bundle(dir, &self.config)?;
+        self.bundles.push(rt);
+        Ok(self.bundles.len() - 1)
+    }
+
+    /// The counters.
+    pub fn health(&self) -> &EngineHealth {
+        &self.health
+    }
+
+    /// Number of sensors registered so far.
+    pub fn n_sensors(&self) -> usize {
+        self.sensors.len()
+    }
+
+    /// The name of sensor `index` (as in [`Verdict::sensor`]); `"?"` for an unknown index.
+    pub fn sensor_name(&self, index: u32) -> &str {
+        self.sensors
+            .get(index as usize)
+            .map_or("?", |s| s.name.as_str())
+    }
+
+    /// The index of a registered sensor.
+    pub fn sensor_index(&self, name: &str) -> Option<u32> {
+        self.by_name
+            .get(name)
+            .map(|&i| u32::try_from(i).unwrap_or(u32::MAX))
+    }
+
+    /// The class names of sensor `index`'s bundle (empty for an unknown index).
+    pub fn class_names(&self, index: u32) -> &[String] {
+        self.sensors
+            .get(index as usize)
+            .map_or(&[], |s| self.bundles[s.bundle].bundle.classes())
+    }
+
+    /// The class names of the first bundle (the default sensor's, when there is one).
+    pub fn default_class_names(&self) -> &[String] {
+        self.bundles.first().map_or(&[], |b| b.bundle.classes())
+    }
+
+    /// Verdict counts per class of sensor `index` (empty for an unknown index).
+    pub fn class_counts(&self, index: u32) -> &[u64] {
+        self.sensors
+            .get(index as usize)
+            .map_or(&[], |s| s.work.class_counts.as_slice())
+    }
+
+    /// The first bundle's pipeline: name, window length, hop (pipeline samples) and sample rate (NaN when
+    /// the pipeline takes any rate).
+    pub fn pipeline_summary(&self) -> Option<(String, usize, usize, f64)> {
+        let b = self.bundles.first()?;
+        Some((
+            b.bundle.pipeline().name.clone(),
+            b.spec.window,
+            b.spec.hop,
+            b.spec.sample_rate_hz.unwrap_or(f64::NAN),
+        ))
+    }
+
+    /// Resets every sensor's stream and evidence (the start of a new recording, say).
+    pub fn reset_all(&mut self) {
+        for (s, latest) in self.sensors.iter_mut().zip(&mut self.latest) {
+            s.front.reset();
+            s.work.history.clear();
+            latest.clear();
+        }
+    }
+
+    /// Feeds one block; `on_verdict` is called for every window it completes, in order.
+    ///
+    /// # Errors
+    ///
+    /// [`PushError`] when the block or its sensor is refused, or a window fails; the engine counts it,
+    /// resets what it must and stays usable.
+    pub fn push(
+        &mut self,
+        block: &SampleBlockRef<'_>,
+        on_verdict: &mut dyn FnMut(&Verdict),
+    ) -> Result<BlockReport, PushError> {
+        self.health.blocks += 1;
+        let idx = match self.by_name.get(block.sensor) {
+            Some(&i) => i,
+            None => match self.register(block.sensor, block.sample_rate_hz) {
+                Ok(i) => i,
+                Err(e) => {
+                    self.health.refused_sensor_blocks += 1;
+                    return Err(e);
+                }
+            },
+        };
+        let Engine {
+            bundles,
+            sensors,
+            latest,
+            groups,
+            health,
+            ..
+        } = self;
+        let sensor = &mut sensors[idx];
+        let bundle = &bundles[sensor.bundle];
+        let members: &[usize] = match sensor.group {
+            Some(g) if bundle.across_group => &groups[g].1,
+            _ => &[],
+        };
+        let Sensor { front, work, .. } = sensor;
+        let mut failure: Option<PushError> = None;
+        let sensor_id = u32::try_from(idx).unwrap_or(u32::MAX);
+        let pushed = front.push(block, &mut |w: WindowRef<'_>| {
+            if failure.is_some() {
+                return;
+            }
+            health.windows += 1;
+            match work.process(bundle, &w, idx, members, latest, sensor_id) {
+                Ok(v) => {
+                    if v.class_id.is_some() {
+                        health.decided += 1;
+                    } else {
+                        health.undecided += 1;
+                    }
+                    on_verdict(&v);
+                }
+                Err(message) => {
+                    failure = Some(PushError::Window {
+                        sensor: block.sensor.to_owned(),
+                        window: w.index,
+                        message,
+                    });
+                }
+            }
+        });
+        let report = match pushed {
+            Ok(r) => r,
+            Err(e) => {
+                health.refused_blocks += 1;
+                health.resets += 1;
+                work.history.clear();
+                latest[idx].clear();
+                return Err(e.into());
+            }
+        };
+        if report.gap {
+            health.gaps += 1;
+        }
+        if report.rate_changed {
+            health.rate_changes += 1;
+        }
+        if report.bad_samples > 0 {
+            health.bad_samples += report.bad_samples as u64;
+            health.bad_blocks += 1;
+        }
+        if report.reset {
+            health.resets += 1;
+            if report.windows == 0 {
+                // No window restarted the stream yet: forget its evidence now, for the group's sake.
+                work.history.clear();
+                latest[idx].clear();
+            }
+        }
+        if let Some(err) = failure {
+            health.failed_windows += 1;
+            health.resets += 1;
+            front.reset();
+            work.history.clear();
+            latest[idx].clear();
+            return Err(err);
+        }
+        Ok(report)
+    }
+
+    /// Registers a new sensor. A pipeline without a fixed rate runs at the rate of the sensor's first block.
+    fn register(&mut self, name: &str, first_rate_hz: f64) -> Result<usize, PushError> {
+        if self.sensors.len() >= self.config.max_sensors {
+            return Err(PushError::SensorRefused {
+                sensor: name.to_owned(),
+                reason: "max_sensors reached",
+            });
+        }
+        let sc: SensorConfig = match self.config.sensors.iter().find(|(n, _)| n == name) {
+            Some((_, s)) => s.clone(),
+            None => match &self.config.default_sensor {
+                Some(d) => d.clone(),
+                None => {
+                    return Err(PushError::SensorRefused {
+                        sensor: name.to_owned(),
+                        reason: "not in the config and no [default_sensor]",
+                    });
+                }
+            },
+        };
+        let setup = |message: String| PushError::SensorSetup {
+            sensor: name.to_owned(),
+            message,
+        };
+        let b = self
+            .bundle_index(&sc.bundle)
+            .map_err(|e| setup(e.to_string()))?;
+        let rt = &self.bundles[b];
+        let rate = rt.spec.sample_rate_hz.unwrap_or(first_rate_hz);
+        let extractor = FeatureExtractor::new(&rt.spec, rate).map_err(|e| setup(e.to_string()))?;
+        let n_pipeline_channels = extractor.channels().len();
+        if n_pipeline_channels > MAX_PIPELINE_CHANNELS {
+            return Err(setup(format!(
+                "the pipeline reads {n_pipeline_channels} channels, at most {MAX_PIPELINE_CHANNELS} are supported"
+            )));
+        }
+        let front = StreamFront::new(StreamOptions {
+            window_len: extractor.window_len(),
+            hop: extractor.hop(),
+            pipeline_rate_hz: rate,
+            channels: (0..n_pipeline_channels).map(|c| sc.channel + c).collect(),
+            resample_auto: self.config.resample_auto,
+        })
+        .map_err(|e| setup(e.to_string()))?;
+        let n_models = rt.bundle.n_models();
+        let k = rt.bundle.n_classes();
+        let width = rt.plan.width();
+        let members_max = if rt.across_group {
+            MAX_GROUP_MEMBERS
+        } else {
+            1
+        };
+        let per_window = n_models;
+        let history_cap = rt.temporal_window * per_window;
+        let batch_cap = history_cap + (members_max - 1) * per_window;
+        let history = rt
+            .plan
+            .history(history_cap)
+            .map_err(|e| setup(e.to_string()))?;
+        let batch = rt
+            .plan
+            .history(batch_cap)
+            .map_err(|e| setup(e.to_string()))?;
+        let latest = rt
+            .plan
+            .history(per_window)
+            .map_err(|e| setup(e.to_string()))?;
+        let work = SensorWork {
+            features: vec![0.0; extractor.n_features()],
+            context: WindowContext::default(),
+            extractor,
+            scratch: vec![0.0; rt.bundle.predict_scratch_len()],
+            per_model: vec![0.0; n_models * k],
+            voted: vec![0.0; k],
+            row: vec![0.0; width],
+            history,
+            batch,
+            ws: rt.plan.workspace(batch_cap),
+            fused: vec![0.0; width],
+            class_counts: vec![0; k],
+        };
+        let idx = self.sensors.len();
+        let group = match sc.group.as_deref() {
+            None => None,
+            Some(template) => {
+                let gname = group_name(template, name);
+                let g = match self.groups.iter().position(|(n, _)| *n == gname) {
+                    Some(g) => g,
+                    None => {
+                        self.groups
+                            .push((gname, Vec::with_capacity(MAX_GROUP_MEMBERS)));
+                        self.groups.len() - 1
+                    }
+                };
+                let members = &mut self.groups[g].1;
+                let same_bundle = members.iter().all(|&m| self.sensors[m].bundle == b);
+                if members.len() < MAX_GROUP_MEMBERS && same_bundle {
+                    members.push(idx);
+                    Some(g)
+                } else {
+                    None
+                }
+            }
+        };
+        self.sensors.push(Sensor {
+            name: name.to_owned(),
+            bundle: b,
+            group,
+            front,
+            work,
+        });
+        self.latest.push(latest);
+        self.by_name.insert(name.to_owned(), idx);
+        Ok(idx)
+    }
+}
+
+/// Expands a group template: `{prefix}` is the sensor name up to its last `_` (`105_DE` → `105`).
+fn group_name(template: &str, sensor: &str) -> String {
+    let prefix = sensor.rsplit_once('_').map_or(sensor, |(p, _)| p);
+    template.replace("{prefix}", prefix)
+}
+
+impl SensorWork {
+    /// Features, inference, evidence, fusion and decision for one window.
+    fn process(
+        &mut self,
+        rt: &BundleRuntime,
+        w: &WindowRef<'_>,
+        me: usize,
+        members: &[usize],
+        latest: &mut [EvidenceHistory],
+        sensor_id: u32,
+    ) -> Result<Verdict, String> {
+        let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
+        let channels = w.channels_into(&mut refs);
+        self.extractor
+            .process_window(channels, &self.context, &mut self.features)
+            .map_err(|e| e.to_string())?;
+        rt.bundle
+            .predict_models_into(
+                &self.features,
+                &mut self.scratch,
+                &mut self.per_model,
+                &mut self.voted,
+            )
+            .map_err(|e| e.to_string())?;
+        let k = rt.bundle.n_classes();
+        let reliabilities = rt.bundle.reliabilities();
+        if w.index == 0 {
+            // The first window of a (re)started stream: nothing older belongs with it.
+            self.history.clear();
+        }
+        // This window's evidence: one row per model, discounted by the model's reliability.
+        let mine = &mut latest[me];
+        mine.clear();
+        for (m, probs) in self.per_model.chunks_exact(k).enumerate() {
+            rt.plan
+                .evidence_from_probabilities(probs, reliabilities[m], &mut self.row)
+                .map_err(|e| e.to_string())?;
+            // The ring holds whole windows: W × models rows, the oldest window overwritten first.
+            self.history.push(&self.row).map_err(|e| e.to_string())?;
+            mine.push(&self.row).map_err(|e| e.to_string())?;
+        }
+        self.batch.clear();
+        for row in self.history.iter_oldest_first() {
+            self.batch.push(row).map_err(|e| e.to_string())?;
+        }
+        for &g in members {
+            if g == me {
+                continue;
+            }
+            for row in latest[g].iter_oldest_first() {
+                if self.batch.len() < self.batch.capacity() {
+                    self.batch.push(row).map_err(|e| e.to_string())?;
+                }
+            }
+        }
+        let summary = if self.batch.len() == 1 {
+            self.fused.copy_from_slice(self.batch.evidences());
+            None
+        } else {
+            Some(
+                match rt.rule {
+                    RuleChoice::Fixed(rule) => rt.plan.process_combine(
+                        rule,
+                        self.batch.evidences(),
+                        &mut self.ws,
+                        &mut self.fused,
+                    ),
+                    RuleChoice::Auto(auto) => rt.plan.process_auto(
+                        &auto,
+                        self.batch.evidences(),
+                        &mut self.ws,
+                        &mut self.fused,
+                    ),
+                }
+                .map_err(|e| e.to_string())?,
+            )
+        };
+        let decision = rt.plan.decide(&self.fused, &rt.decision);
+        let mut v = Verdict::EMPTY;
+        v.sensor = sensor_id;
+        v.window = w.index;
+        v.t_end_ns = w.t_end_ns;
+        v.decimation = w.decimation;
+        v.n_classes = u16::try_from(k).unwrap_or(u16::MAX);
+        for (c, &i) in rt.singleton_index.iter().enumerate() {
+            v.masses[c] = self.fused[i];
+        }
+        v.masses[k] = self.fused[rt.theta_index];
+        let theta = v.masses[k];
+        let (class, best) = match decision {
+            Decision::Class { class, .. } => (Some(class), class),
+            Decision::Undecided { best, .. } => (None, best),
+        };
+        v.class_id = class.and_then(|c| u16::try_from(c).ok());
+        if let Some(c) = class {
+            self.class_counts[c] += 1;
+        }
+        // Singletons and Θ only: Bel({c}) = m({c}), Pl({c}) = m({c}) + m(Θ).
+        v.belief = v.masses[best];
+        v.plausibility = v.masses[best] + theta;
+        v.uncertainty = theta;
+        match summary {
+            Some(s) => {
+                v.conflict = s.conflict;
+                v.rule = rule_used(s.rule);
+                v.evidences = u32::try_from(s.evidences).unwrap_or(u32::MAX);
+            }
+            None => {
+                v.conflict = 0.0;
+                v.rule = RuleUsed::Single;
+                v.evidences = 1;
+            }
+        }
+        Ok(v)
+    }
+}
+
+fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, EngineError> {
+    let bundle = Bundle::load(dir).map_err(|source| EngineError::Bundle {
+        dir: dir.to_owned(),
+        source,
+    })?;
+    let pipe = bundle.pipeline();
+    let pipeline_err = |message: String| EngineError::Pipeline {
+        dir: dir.to_owned(),
+        name: pipe.name.clone(),
+        message,
+    };
+    let spec = PipelineSpec::from_json_str(&pipe.spec.to_string())
+        .map_err(|e| pipeline_err(e.to_string()))?;
+    let hash = spec.hash();
+    bundle
+        .check_pipeline(&hash)
+        .map_err(|e| pipeline_err(e.to_string()))?;
+    let k = bundle.n_classes();
+    if k > MAX_CLASSES {
+        return Err(EngineError::TooManyClasses {
+            dir: dir.to_owned(),
+            classes: k,
+        });
+    }
+    let fusion_err = |message: String| EngineError::Fusion {
+        dir: dir.to_owned(),
+        message,
+    };
+    let plan = FusionPlan::singletons_and_theta(k).map_err(|e| fusion_err(e.to_string()))?;
+    let fs = bundle.fusion();
+    let o = &config.fusion;
+    let rule_name = match o.rule {
+        Some(r) => r,
+        None => FusionRule::parse(fs.rule.name(), "bundle fusion.rule")
+            .map_err(|e| fusion_err(e.to_string()))?,
+    };
+    let threshold = o.conflict_threshold.unwrap_or(fs.conflict_threshold);
+    let rule = match fusion_rule(rule_name) {
+        Some(r) => RuleChoice::Fixed(r),
+        None => {
+            RuleChoice::Auto(AutoCombiner::new(threshold).map_err(|e| fusion_err(e.to_string()))?)
+        }
+    };
+    let decision = DecisionOptions {
+        min_belief: o.min_belief.unwrap_or(fs.min_belief),
+        max_uncertainty: o.max_uncertainty.unwrap_or(fs.max_uncertainty),
+        min_margin: o.min_margin.unwrap_or(fs.min_margin),
+        ..DecisionOptions::default()
+    };
+    decision.validate().map_err(|e| fusion_err(e.to_string()))?;
+    let sets = plan.sets();
+    let singleton_index: Vec<usize> = (0..k)
+        .map(|c| {
+            sets.iter()
+                .position(|s| *s == robodiag_fusion::FocalSet::singleton(c))
+        })
+        .collect::<Option<_>>()
+        .ok_or_else(|| fusion_err("the fusion plan lacks a singleton".into()))?;
+    Ok(BundleRuntime {
+        dir: dir.to_owned(),
+        theta_index: plan.theta_index(),
+        singleton_index,
+        temporal_window: o.temporal_window.unwrap_or(fs.temporal_window),
+        across_group: o.across_group.unwrap_or(true),
+        bundle,
+        spec,
+        plan,
+        rule,
+        decision,
+    })
+}
+
+fn rule_used(rule: Rule) -> RuleUsed {
+    match rule {
+        Rule::Dempster => RuleUsed::Dempster,
+        Rule::Yager => RuleUsed::Yager,
+        Rule::Murphy => RuleUsed::Murphy,
+        Rule::Deng => RuleUsed::Deng,
+        Rule::Improved => RuleUsed::Improved,
+        Rule::Pcr5 => RuleUsed::Pcr5,
+    }
+}
+
+fn fusion_rule(rule: FusionRule) -> Option<Rule> {
+    match rule {
+        FusionRule::Dempster => Some(Rule::Dempster),
+        FusionRule::Improved => Some(Rule::Improved),
+        FusionRule::Murphy => Some(Rule::Murphy),
+        FusionRule::Deng => Some(Rule::Deng),
+        FusionRule::Yager => Some(Rule::Yager),
+        FusionRule::Auto => None,
+    }
+}

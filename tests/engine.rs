@@ -1,0 +1,194 @@
+//! The engine end to end on a synthetic bundle: windows, resets, decimation, groups, determinism, errors.
+
+mod common;
+
+use common::{signal, write_test_bundle};
+use robodiag::config::{EngineConfig, SensorConfig};
+use robodiag::stream::SampleBlockRef;
+use robodiag::{Engine, EngineError, PushError, Verdict};
+
+fn block<'a>(
+    sensor: &'a str,
+    samples: &'a [f32],
+    rate: f64,
+    seq: u64,
+    t_ns: u64,
+) -> SampleBlockRef<'a> {
+    SampleBlockRef {
+        sensor,
+        n_channels: 1,
+        sample_rate_hz: rate,
+        t_first_ns: t_ns,
+        sequence: seq,
+        samples,
+    }
+}
+
+/// Feeds `x` in blocks of `block_len` and returns the verdicts.
+fn run(engine: &mut Engine, sensor: &str, x: &[f32], block_len: usize, rate: f64) -> Vec<Verdict> {
+    let mut out = Vec::new();
+    for (seq, chunk) in x.chunks(block_len).enumerate() {
+        let t = (seq * block_len) as u64 * 1_000_000_000 / rate as u64;
+        engine
+            .push(&block(sensor, chunk, rate, seq as u64, t), &mut |v| {
+                out.push(*v)
+            })
+            .unwrap();
+    }
+    out
+}
+
+fn default_engine(tag: &str) -> Engine {
+    Engine::new(&EngineConfig::builtin_default(write_test_bundle(tag))).unwrap()
+}
+
+#[test]
+fn one_verdict_per_window_and_valid_masses() {
+    let mut e = default_engine("windows");
+    let x = signal(12_000, 1);
+    let v = run(&mut e, "s1", &x, 300, 12_000.0);
+    // window 256, hop 128: 1 + (12000 - 256) / 128 windows.
+    assert_eq!(v.len(), 1 + (12_000 - 256) / 128);
+    for (i, verdict) in v.iter().enumerate() {
+        assert_eq!(verdict.window, i as u64);
+        let sum: f64 = verdict.masses().iter().sum();
+        assert!((sum - 1.0).abs() < 1e-9, "masses sum to {sum}");
+        assert!(verdict.masses().iter().all(|&m| (0.0..=1.0).contains(&m)));
+        assert!(verdict.belief <= verdict.plausibility);
+        // Two models: the first window has 2 evidences, then up to 3 windows × 2 models.
+        assert_eq!(verdict.evidences, (2 * (i + 1)).min(6) as u32);
+    }
+    assert_eq!(e.health().windows, v.len() as u64);
+    assert_eq!(e.n_sensors(), 1);
+    assert_eq!(e.sensor_name(0), "s1");
+}
+
+#[test]
+fn deterministic_and_independent_of_block_size() {
+    let x = signal(9_000, 2);
+    let a = run(&mut default_engine("det-a"), "s", &x, 256, 12_000.0);
+    let b = run(&mut default_engine("det-b"), "s", &x, 256, 12_000.0);
+    assert_eq!(a, b);
+    let c = run(&mut default_engine("det-c"), "s", &x, 1000, 12_000.0);
+    assert_eq!(a.len(), c.len());
+    for (p, q) in a.iter().zip(&c) {
+        // Same windows, same masses; only the window's end time is computed from another block start.
+        assert_eq!(p.masses, q.masses);
+        assert_eq!(p.class_id, q.class_id);
+    }
+}
+
+#[test]
+fn gaps_nan_and_rate_changes_reset_and_are_counted() {
+    let mut e = default_engine("resets");
+    let x = signal(4_000, 3);
+    let mut out = Vec::new();
+    let mut sink = |v: &Verdict| out.push(*v);
+    e.push(&block("s", &x[..1000], 12_000.0, 0, 0), &mut sink)
+        .unwrap();
+    // Sequence 5 after 0: a gap.
+    let r = e
+        .push(&block("s", &x[1000..2000], 12_000.0, 5, 1), &mut sink)
+        .unwrap();
+    assert!(r.gap && r.reset);
+    let mut bad = x[2000..2500].to_vec();
+    bad[17] = f32::NAN;
+    let r = e
+        .push(&block("s", &bad, 12_000.0, 6, 2), &mut sink)
+        .unwrap();
+    assert_eq!(r.bad_samples, 1);
+    assert_eq!(r.windows, 0);
+    let r = e
+        .push(&block("s", &x[2500..4000], 12_000.0, 7, 3), &mut sink)
+        .unwrap();
+    assert!(!r.reset);
+    let h = e.health().clone();
+    assert_eq!((h.gaps, h.bad_samples, h.bad_blocks), (1, 1, 1));
+
+    // Window indices restart after each reset, and the first verdict after a reset fuses one window only.
+    let restarts: Vec<u64> = out
+        .iter()
+        .filter(|v| v.window == 0)
+        .map(|v| u64::from(v.evidences))
+        .collect();
+    assert_eq!(restarts, vec![2, 2, 2]);
+    // A rate the pipeline cannot take is refused, counted, and the sensor keeps working afterwards.
+    let err = e
+        .push(&block("s", &x[..600], 7_000.0, 8, 4), &mut |_| {})
+        .unwrap_err();
+    assert!(matches!(err, PushError::Block(_)), "{err}");
+    assert_eq!(e.health().refused_blocks, 1);
+    let mut n = 0;
+    e.push(&block("s", &x[..600], 12_000.0, 9, 5), &mut |_| n += 1)
+        .unwrap();
+    assert_eq!(n, 3);
+}
+
+#[test]
+fn integer_multiple_rates_are_decimated_and_say_so() {
+    let mut e = default_engine("decimate");
+    let x = signal(48_000, 4);
+    let v = run(&mut e, "fast", &x, 512, 48_000.0);
+    assert_eq!(v.len(), 1 + (12_000 - 256) / 128);
+    assert!(v.iter().all(|v| v.decimation == 4));
+    let mut line = String::new();
+    v[0].write_json("fast", e.class_names(0), None, None, &mut line);
+    assert!(line.contains("\"decimation\":4"), "{line}");
+}
+
+#[test]
+fn group_members_fuse_each_others_latest_evidence() {
+    let bundle = write_test_bundle("group");
+    let mut config = EngineConfig::builtin_default(bundle.clone());
+    config.default_sensor = Some(SensorConfig {
+        bundle,
+        channel: 0,
+        group: Some("{prefix}".into()),
+    });
+    let mut e = Engine::new(&config).unwrap();
+    let (a, b) = (signal(2_000, 5), signal(2_000, 6));
+    let mut evidences = Vec::new();
+    for (seq, (ca, cb)) in a.chunks(500).zip(b.chunks(500)).enumerate() {
+        for (name, chunk) in [("r1_DE", ca), ("r1_FE", cb)] {
+            e.push(&block(name, chunk, 12_000.0, seq as u64, 0), &mut |v| {
+                evidences.push((v.sensor, v.evidences))
+            })
+            .unwrap();
+        }
+    }
+    // After both have a window, each verdict fuses its own history plus the other's latest 2 rows.
+    let last_de = evidences.iter().rev().find(|(s, _)| *s == 0).unwrap().1;
+    let last_fe = evidences.iter().rev().find(|(s, _)| *s == 1).unwrap().1;
+    assert_eq!((last_de, last_fe), (8, 8));
+}
+
+#[test]
+fn refuses_sensors_beyond_the_maximum_and_bad_bundles() {
+    let mut config = EngineConfig::builtin_default(write_test_bundle("max"));
+    config.max_sensors = 1;
+    let mut e = Engine::new(&config).unwrap();
+    let x = signal(300, 7);
+    e.push(&block("a", &x, 12_000.0, 0, 0), &mut |_| {})
+        .unwrap();
+    let err = e
+        .push(&block("b", &x, 12_000.0, 0, 0), &mut |_| {})
+        .unwrap_err();
+    assert!(matches!(err, PushError::SensorRefused { .. }), "{err}");
+    assert_eq!(e.health().refused_sensor_blocks, 1);
+
+    // A bundle whose recorded hash is not its spec's: refused, naming the bundle.
+    let dir = write_test_bundle("badhash");
+    let path = dir.join("bundle.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut j: serde_json::Value = serde_json::from_str(&text).unwrap();
+    j["pipeline"]["hash"] = serde_json::json!("0000");
+    std::fs::write(&path, serde_json::to_vec(&j).unwrap()).unwrap();
+    let err = Engine::new(&EngineConfig::builtin_default(dir.clone())).unwrap_err();
+    assert!(matches!(err, EngineError::Pipeline { .. }), "{err}");
+    assert!(
+        err.to_string().contains(&dir.display().to_string()),
+        "{err}"
+    );
+    let err = Engine::new(&EngineConfig::builtin_default("/nonexistent/bundle")).unwrap_err();
+    assert!(matches!(err, EngineError::Bundle { .. }), "{err}");
+}

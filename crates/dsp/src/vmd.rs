@@ -1,1 +1,0 @@
-//! Variational mode decomposition (work in progress).

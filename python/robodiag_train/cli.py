@@ -1,16 +1,75 @@
-"""The ``robodiag-train`` console script."""
+"""The ``robodiag-train`` console script: train and export robodiag model bundles from ``robodiag
+features`` output.
+
+    robodiag-train dbn|forest|extra-trees|bundle --features F.npy --out DIR [--trials N] [--seed S]
+"""
 
 import argparse
 import sys
 
+from .data import FeatureFileError
+from .dbn import DbnOptions
+from .train import TrainError, train_bundle
+
+MODELS = {
+    "dbn": ["dbn"],
+    "forest": ["random_forest"],
+    "extra-trees": ["extra_trees"],
+    "bundle": ["dbn", "random_forest"],
+}
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="robodiag-train", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command")
+    for cmd, help_ in [("dbn", "a deep belief network (RBM pre-training + back-prop fine-tuning)"),
+                       ("forest", "a random forest with Bayesian optimization"),
+                       ("extra-trees", "extra trees with Bayesian optimization"),
+                       ("bundle", "the DBN and the forest in one bundle with fusion settings")]:
+        p = sub.add_parser(cmd, help=help_)
+        p.add_argument("--features", required=True, help="F.npy written by `robodiag features` (sidecar F.json beside it)")
+        p.add_argument("--out", required=True, help="bundle directory to write")
+        p.add_argument("--trials", type=int, default=30, help="Bayesian-optimization evaluations (default 30)")
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--cv-folds", type=int, default=5)
+        p.add_argument("--train-fraction", type=float, default=0.7)
+        p.add_argument("--val-fraction", type=float, default=0.2, help="last part of the training windows used for reliabilities")
+        p.add_argument("--scaler", choices=["none", "min-max", "z-score"], default=None,
+                       help="default: min-max when a DBN is trained, else none")
+        p.add_argument("--pca", type=int, default=None, help="PCA components (forest / extra trees only)")
+        p.add_argument("--with-extra-trees", action="store_true", help="bundle: add an extra-trees model")
+        p.add_argument("--hidden", default="100,36", help="DBN hidden widths (default 100,36)")
+        p.add_argument("--learning-rate", type=float, default=0.05)
+        p.add_argument("--momentum", type=float, default=0.6)
+        p.add_argument("--batch-size", type=int, default=100)
+        p.add_argument("--pretrain-epochs", type=int, default=100)
+        p.add_argument("--finetune-epochs", type=int, default=180)
+    return parser
+
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="robodiag-train", description=__doc__)
-    parser.add_subparsers(dest="command")
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
+    models = list(MODELS[args.command])
+    if args.command == "bundle" and args.with_extra_trees:
+        models.append("extra_trees")
+    try:
+        hidden = tuple(int(h) for h in args.hidden.split(",") if h.strip())
+        opts = DbnOptions(hidden=hidden, learning_rate=args.learning_rate, momentum=args.momentum,
+                          batch_size=args.batch_size, pretrain_epochs=args.pretrain_epochs,
+                          finetune_epochs=args.finetune_epochs, seed=args.seed)
+        train_bundle(args.features, args.out, models, trials=args.trials, seed=args.seed, scaler=args.scaler,
+                     pca=args.pca, cv_folds=args.cv_folds, train_fraction=args.train_fraction,
+                     val_fraction=args.val_fraction, dbn_options=opts,
+                     log=lambda m: print(m, file=sys.stderr))
+    except (FeatureFileError, TrainError, ValueError) as e:
+        print(f"robodiag-train: error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}/bundle.json", file=sys.stderr)
     return 0
 
 

@@ -24,6 +24,9 @@ pub enum Command {
     /// Run one DSP stage on a signal file (.npy in, .npy out).
     #[command(subcommand)]
     Dsp(commands::dsp::DspCommand),
+    /// Show a model bundle, or predict class probabilities for a feature file.
+    #[command(subcommand)]
+    Model(commands::model::ModelCommand),
 }
 
 /// Parses `args` (the program name first) and runs the command.
@@ -50,5 +53,6 @@ where
 pub fn dispatch(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Dsp(cmd) => commands::dsp::run(cmd),
+        Command::Model(cmd) => commands::model::run(cmd),
     }
 }

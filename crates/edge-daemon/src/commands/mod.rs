@@ -1,3 +1,4 @@
 //! One module per command of the `robodiag` binary.
 
 pub mod dsp;
+pub mod model;

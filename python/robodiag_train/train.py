@@ -1,0 +1,200 @@
+"""Training and export of a robodiag bundle (schema: ``crates/models/src/bundle.rs``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from sklearn.decomposition import PCA
+from sklearn.preprocessing import MinMaxScaler, StandardScaler
+
+from . import __version__
+from .data import class_order, load_features, purged_time_folds, time_split
+from .dbn import DbnOptions, train_dbn
+from .forest import export_forest, forest_proba, make_forest, optimize
+from .report import confusion_png, metrics
+
+# Fusion defaults written into bundles (the engine maps them to the fusion crate):
+# - rule "improved": the first paper's distance-weighted D-S combination, robust to one conflicting model.
+# - temporal_window 3: a verdict fuses the evidence of three consecutive windows (the first paper fuses
+#   several windows; three cuts single-window errors without delaying a verdict by more than 2 hops).
+# - conflict_threshold 0.95: above K = 0.95 Dempster's normalisation amplifies noise (Zadeh's paradox);
+#   the engine then reports "undecided" rather than a confident wrong class.
+# - min_belief 0.5: the chosen class must hold the majority of the mass, so no other class can tie it.
+# - max_uncertainty 0.3: mass on Θ comes from discounting by reliability (1 - r per model, shrinking with
+#   each combined evidence); more than 0.3 left means the evidence is too weak to act on.
+# - min_margin 0.1: best and second-best beliefs must differ by 0.1, refusing near ties between adjacent
+#   fault sizes.
+DEFAULT_FUSION = {
+    "rule": "improved",
+    "conflict_threshold": 0.95,
+    "temporal_window": 3,
+    "min_belief": 0.5,
+    "max_uncertainty": 0.3,
+    "min_margin": 0.1,
+}
+
+
+class TrainError(Exception):
+    """Training cannot proceed (message names the file and what is wrong)."""
+
+
+def _fit_preprocessing(X, scaler: str, pca: int | None):
+    steps, spec = [], {}
+    if scaler == "min-max":
+        s = MinMaxScaler().fit(X)
+        steps.append(s)
+        spec["scaler"] = {"kind": "min_max", "scale": s.scale_.tolist(), "min": s.min_.tolist()}
+    elif scaler == "z-score":
+        s = StandardScaler().fit(X)
+        steps.append(s)
+        spec["scaler"] = {"kind": "z_score", "mean": s.mean_.tolist(), "scale": s.scale_.tolist()}
+    elif scaler != "none":
+        raise TrainError(f"--scaler {scaler}: expected none, min-max or z-score")
+    if pca:
+        Z = X
+        for s in steps:
+            Z = s.transform(Z)
+        p = PCA(n_components=int(pca)).fit(Z)
+        steps.append(p)
+        spec["pca"] = {"mean": p.mean_.tolist(), "components": p.components_.tolist(), "whiten": False,
+                       "explained_variance": p.explained_variance_.tolist()}
+    return steps, spec
+
+
+def _apply(steps, X):
+    for s in steps:
+        X = s.transform(X)
+    return X
+
+
+def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=None, pca=None, cv_folds=5,
+                 train_fraction=0.7, val_fraction=0.2, dbn_options: DbnOptions | None = None, log=print):
+    """Trains ``models`` (a list of "dbn", "random_forest", "extra_trees") on a features file and writes
+    a bundle to ``out_dir`` with ``report.json`` and confusion-matrix PNGs. Returns the bundle dict."""
+    t_start = time.time()
+    feats = load_features(features_path)
+    rows = feats.rows
+    labelled = np.array([i for i, c in enumerate(feats.labels) if c is not None], dtype=int)
+    if len(labelled) == 0:
+        raise TrainError(f"{feats.sidecar_path}: no row has a `label` (rows[i].label.class)")
+    classes = class_order(feats.labels[i] for i in labelled)
+    if len(classes) < 2:
+        raise TrainError(f"{feats.sidecar_path}: labels name {len(classes)} class(es), need at least 2")
+    cid = {c: k for k, c in enumerate(classes)}
+    y_all = np.full(len(rows), -1, dtype=int)
+    for i in labelled:
+        y_all[i] = cid[feats.labels[i]]
+
+    train_idx, test_idx, dropped_test = time_split(rows, labelled, train_fraction)
+    fit_idx, val_idx, dropped_val = time_split(rows, train_idx, 1.0 - val_fraction)
+    missing = sorted(set(range(len(classes))) - set(y_all[train_idx]))
+    if missing:
+        raise TrainError(f"{feats.sidecar_path}: classes {[classes[k] for k in missing]} have no training window")
+    if scaler is None:
+        scaler = "min-max" if "dbn" in models else "none"
+    if "dbn" in models and (scaler != "min-max" or pca):
+        raise TrainError("the DBN needs inputs in [0, 1]: use --scaler min-max and no --pca")
+
+    X_all = feats.X
+    steps, pre_spec = _fit_preprocessing(X_all[train_idx], scaler, pca)
+    Z_all = _apply(steps, X_all)
+    n_model_in = Z_all.shape[1]
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    opts = dbn_options or DbnOptions(seed=seed)
+
+    entries, report_models, training_models = [], {}, {}
+    for kind in models:
+        t0 = time.time()
+        info = {}
+        if kind == "dbn":
+            def fit(idx, opts=opts):
+                return train_dbn(Z_all[idx], y_all[idx], len(classes), opts)
+
+            def proba(m, idx):
+                return m.predict_proba(Z_all[idx])
+
+            params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(opts).items()}
+            params["layers"] = [n_model_in, *opts.hidden, len(classes)]
+            name, fname = "dbn", "dbn.json"
+        else:
+            folds = purged_time_folds(rows, train_idx, cv_folds)
+            if len(folds) < 2:
+                raise TrainError(f"{feats.sidecar_path}: too few training windows for {cv_folds}-fold CV")
+            log(f"[{kind}] Bayesian optimization: {trials} trials, {len(folds)} purged time-block folds")
+            params, hist = optimize(kind, Z_all[train_idx], y_all[train_idx], folds, trials, seed)
+            info["search_history"] = hist
+            info["search_space"] = {"n_estimators": [10, 100], "max_depth": [10, 200],
+                                    "min_samples_split": [2, 50], "min_samples_leaf": [1, 20]}
+            info["cv_folds"] = len(folds)
+
+            def fit(idx, kind=kind, params=params):
+                return make_forest(kind, params, seed).fit(Z_all[idx], y_all[idx])
+
+            def proba(m, idx):
+                return forest_proba(m, Z_all[idx], len(classes))
+
+            name, fname = kind, f"{kind}.json"
+        # Reliability: validation accuracy of the model fitted on the earlier part of the training windows.
+        if len(val_idx):
+            m_val = fit(fit_idx)
+            reliability = float((proba(m_val, val_idx).argmax(axis=1) == y_all[val_idx]).mean())
+        else:
+            reliability = 0.5
+        model = fit(train_idx)
+        file = model.to_file(len(classes)) if kind == "dbn" else export_forest(model, kind, len(classes))
+        (out_dir / fname).write_text(json.dumps(file))
+        test_pred = proba(model, test_idx).argmax(axis=1) if len(test_idx) else np.array([], dtype=int)
+        rep = metrics(y_all[test_idx], test_pred, classes)
+        rep["train_accuracy"] = float((proba(model, train_idx).argmax(axis=1) == y_all[train_idx]).mean())
+        rep["validation_accuracy"] = reliability
+        if kind != "dbn":
+            imp = file["feature_importances"]
+            names = feats.feature_names if not pca and len(feats.feature_names) == n_model_in else [f"pc{i}" for i in range(n_model_in)]
+            order = np.argsort(imp)[::-1]
+            rep["feature_importances"] = [{"feature": names[i] if i < len(names) else str(i), "importance": float(imp[i])} for i in order]
+        if rep.get("n"):
+            png = out_dir / f"confusion_{name}.png"
+            confusion_png(rep["confusion_matrix"], classes, f"{name}: test accuracy {rep['accuracy']:.3f}", png)
+            rep["confusion_png"] = png.name
+        info["train_seconds"] = round(time.time() - t0, 3)
+        if kind == "dbn":
+            info["history"] = model.history
+        report_models[name] = rep
+        training_models[name] = info
+        entries.append({"name": name, "kind": kind, "file": fname, "reliability": reliability, "params": params})
+        log(f"[{name}] reliability (validation accuracy) {reliability:.4f}, test accuracy {rep.get('accuracy', float('nan')):.4f}")
+
+    bundle = {
+        "format": "robodiag-bundle",
+        "version": 1,
+        "pipeline": feats.pipeline,
+        "classes": classes,
+        "n_features": int(X_all.shape[1]),
+        "preprocessing": pre_spec,
+        "models": entries,
+        "fusion": dict(DEFAULT_FUSION),
+        "training": {
+            "created_by": f"robodiag-train {__version__}",
+            "features": os.fspath(feats.path),
+            "features_provenance": feats.sidecar.get("provenance"),
+            "seed": seed,
+            "split": {"method": "in time within each recording; straddling windows dropped",
+                      "train_fraction": train_fraction, "validation_fraction_of_train": val_fraction,
+                      "train_rows": int(len(train_idx)), "test_rows": int(len(test_idx)),
+                      "fit_rows": int(len(fit_idx)), "validation_rows": int(len(val_idx)),
+                      "dropped_rows": int(len(dropped_test) + len(dropped_val))},
+            "models": training_models,
+            "seconds": round(time.time() - t_start, 3),
+        },
+    }
+    if feats.feature_names:
+        bundle["feature_names"] = feats.feature_names
+    (out_dir / "bundle.json").write_text(json.dumps(bundle, indent=1))
+    (out_dir / "report.json").write_text(json.dumps({"classes": classes, "models": report_models}, indent=1))
+    return bundle

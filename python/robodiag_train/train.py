@@ -75,7 +75,9 @@ def _apply(steps, X):
 def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=None, pca=None, cv_folds=5,
                  train_fraction=0.7, val_fraction=0.2, dbn_options: DbnOptions | None = None, log=print):
     """Trains ``models`` (a list of "dbn", "random_forest", "extra_trees") on a features file and writes
-    a bundle to ``out_dir`` with ``report.json`` and confusion-matrix PNGs. Returns the bundle dict."""
+    a bundle to ``out_dir`` with ``report.json`` and confusion-matrix PNGs. Returns a dict: ``bundle``
+    (what bundle.json holds), ``models`` (name -> fitted model: scikit-learn estimator or ``Dbn``),
+    ``preprocess`` (the fitted scaler / PCA steps, in order), ``split`` (train / test row indices)."""
     t_start = time.time()
     feats = load_features(features_path)
     rows = feats.rows
@@ -108,7 +110,7 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
     out_dir.mkdir(parents=True, exist_ok=True)
     opts = dbn_options or DbnOptions(seed=seed)
 
-    entries, report_models, training_models = [], {}, {}
+    entries, report_models, training_models, fitted = [], {}, {}, {}
     for kind in models:
         t0 = time.time()
         info = {}
@@ -166,6 +168,7 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
         if kind == "dbn":
             info["history"] = model.history
         report_models[name] = rep
+        fitted[name] = model
         training_models[name] = info
         entries.append({"name": name, "kind": kind, "file": fname, "reliability": reliability, "params": params})
         log(f"[{name}] reliability (validation accuracy) {reliability:.4f}, test accuracy {rep.get('accuracy', float('nan')):.4f}")
@@ -197,4 +200,5 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
         bundle["feature_names"] = feats.feature_names
     (out_dir / "bundle.json").write_text(json.dumps(bundle, indent=1))
     (out_dir / "report.json").write_text(json.dumps({"classes": classes, "models": report_models}, indent=1))
-    return bundle
+    return {"bundle": bundle, "models": fitted, "preprocess": steps,
+            "split": {"train": train_idx, "test": test_idx}}

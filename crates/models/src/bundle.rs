@@ -31,7 +31,7 @@
 //!      "params": { … }}                     optional, any JSON (hyper-parameters, for reports)
 //!   ],
 //!   "fusion": {                             required; see FusionSettings
-//!     "rule": "improved" | "dempster" | "yager" | "murphy" | "deng" | "pcr5",
+//!     "rule": "improved" | "dempster" | "yager" | "murphy" | "deng" | "pcr5" | "auto",
 //!     "conflict_threshold": 0.95, "temporal_window": 3,
 //!     "min_belief": 0.5, "max_uncertainty": 0.3, "min_margin": 0.1
 //!   },
@@ -156,13 +156,16 @@ pub enum FusionRule {
     Deng,
     /// PCR5 (two sources).
     Pcr5,
+    /// Dempster's rule while the conflict stays below `conflict_threshold`, a robust rule above it
+    /// (the fusion crate's `AutoCombiner`).
+    Auto,
     /// The first paper's improved rule: evidence-distance credibility weights, weighted average, then
     /// Dempster's rule.
     Improved,
 }
 
 impl FusionRule {
-    /// The name as bundles spell it (`dempster`, `yager`, `murphy`, `deng`, `improved`, `pcr5`), the same as
+    /// The name as bundles spell it (`dempster`, `yager`, `murphy`, `deng`, `improved`, `pcr5`, `auto`), the same as
     /// the fusion crate's `Rule::name`.
     pub fn name(self) -> &'static str {
         match self {
@@ -171,6 +174,7 @@ impl FusionRule {
             Self::Murphy => "murphy",
             Self::Deng => "deng",
             Self::Pcr5 => "pcr5",
+            Self::Auto => "auto",
             Self::Improved => "improved",
         }
     }

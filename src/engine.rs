@@ -449,6 +449,7 @@ impl Engine {
             pipeline_rate_hz: rate,
             channels: (0..n_pipeline_channels).map(|c| sc.channel + c).collect(),
             resample_auto: self.config.resample_auto,
+            lowpass_hz: None,
         })
         .map_err(|e| setup(e.to_string()))?;
         let n_models = rt.bundle.n_models();

@@ -62,7 +62,13 @@ pub struct StreamOptions {
     pub channels: Vec<usize>,
     /// Decimate integer-multiple rates (else refuse them).
     pub resample_auto: bool,
+    /// Low-pass every pipeline channel at this frequency (after any decimation), with a
+    /// [`LOWPASS_TAPS`]-tap Hamming FIR; `None`: no filter.
+    pub lowpass_hz: Option<f64>,
 }
+
+/// Taps of the conditioning low-pass filter.
+pub const LOWPASS_TAPS: usize = 101;
 
 /// Invalid stream options.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -82,6 +88,14 @@ pub enum StreamOptionsError {
     Channels {
         /// Channels given.
         count: usize,
+    },
+    /// The low-pass cutoff is not below the pipeline's Nyquist frequency.
+    #[error("stream: the low-pass cutoff must be in (0, {nyquist}) Hz, got {cutoff}")]
+    Lowpass {
+        /// Cutoff given.
+        cutoff: f64,
+        /// Half the pipeline rate.
+        nyquist: f64,
     },
     /// The pipeline rate is not positive and finite.
     #[error("stream: the pipeline sample rate must be positive and finite, got {rate}")]
@@ -199,6 +213,8 @@ pub struct StreamFront {
     plans: Vec<(usize, DecimatorPlan)>,
     /// Decimated outputs of one input frame per channel.
     dec_out: Vec<f64>,
+    /// The conditioning low-pass, one per pipeline channel (empty: none).
+    lowpass: Vec<Decimator>,
 }
 
 impl StreamFront {
@@ -226,7 +242,17 @@ impl StreamFront {
             });
         }
         let n = opts.channels.len();
+        let lowpass = match opts.lowpass_hz {
+            None => Vec::new(),
+            Some(cutoff) => {
+                let nyquist = opts.pipeline_rate_hz / 2.0;
+                let plan = DecimatorPlan::lowpass(cutoff / nyquist, LOWPASS_TAPS)
+                    .map_err(|_| StreamOptionsError::Lowpass { cutoff, nyquist })?;
+                (0..n).map(|_| Decimator::new(&plan)).collect()
+            }
+        };
         Ok(Self {
+            lowpass,
             buf: vec![0.0; n * opts.window_len],
             filled: 0,
             windows: 0,
@@ -255,6 +281,7 @@ impl StreamFront {
         self.filled = 0;
         self.windows = 0;
         self.decimators.iter_mut().for_each(Decimator::reset);
+        self.lowpass.iter_mut().for_each(Decimator::reset);
     }
 
     /// Feeds one block; calls `on_window` for every window it completes.
@@ -346,15 +373,19 @@ impl StreamFront {
             } else {
                 let mut produced = false;
                 for (k, &c) in self.opts.channels.iter().enumerate() {
-                    let x = [f64::from(frame[c])];
-                    let mut y = [0.0];
-                    produced = self.decimators[k].process(&x, &mut y) == 1;
-                    self.dec_out[k] = y[0];
+                    if let Some(y) = self.decimators[k].process_one(f64::from(frame[c])) {
+                        self.dec_out[k] = y;
+                        produced = true;
+                    }
                 }
                 produced
             };
             if !produced {
                 continue;
+            }
+            for (v, lp) in self.dec_out.iter_mut().zip(&mut self.lowpass) {
+                // Factor 1: every input produces an output.
+                *v = lp.process_one(*v).unwrap_or(*v);
             }
             let wl = self.opts.window_len;
             for (k, &v) in self.dec_out.iter().enumerate() {
@@ -452,6 +483,7 @@ mod tests {
             pipeline_rate_hz: 1000.0,
             channels,
             resample_auto: true,
+            lowpass_hz: None,
         }
     }
 
@@ -531,6 +563,33 @@ mod tests {
     }
 
     #[test]
+    fn lowpass_removes_content_above_the_cutoff() {
+        let o = StreamOptions {
+            lowpass_hz: Some(200.0),
+            ..opts(1000, 1000, vec![0])
+        };
+        let mut f = StreamFront::new(o).unwrap();
+        // 50 Hz passes, 400 Hz goes.
+        let x: Vec<f32> = (0..3000)
+            .map(|i| {
+                let t = i as f64 / 1000.0;
+                ((2.0 * std::f64::consts::PI * 50.0 * t).sin()
+                    + (2.0 * std::f64::consts::PI * 400.0 * t).sin()) as f32
+            })
+            .collect();
+        let mut last = Vec::new();
+        f.push(&block(&x, 1, 1000.0, 0), &mut |w| {
+            last = w.channel(0).to_vec()
+        })
+        .unwrap();
+        let peak = last.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(
+            (peak - 1.0).abs() < 0.05,
+            "peak {peak}: the 50 Hz tone should pass alone"
+        );
+    }
+
+    #[test]
     fn bad_shapes_and_options() {
         let mut f = StreamFront::new(opts(4, 2, vec![0, 2])).unwrap();
         assert!(matches!(
@@ -544,5 +603,14 @@ mod tests {
         assert!(StreamFront::new(opts(4, 5, vec![0])).is_err());
         assert!(StreamFront::new(opts(0, 0, vec![0])).is_err());
         assert!(StreamFront::new(opts(4, 2, vec![])).is_err());
+        let lp = |hz| StreamOptions {
+            lowpass_hz: Some(hz),
+            ..opts(4, 2, vec![0])
+        };
+        assert!(matches!(
+            StreamFront::new(lp(500.0)),
+            Err(StreamOptionsError::Lowpass { .. })
+        ));
+        assert!(StreamFront::new(lp(400.0)).is_ok());
     }
 }

@@ -26,8 +26,19 @@ pub enum DecimatorError {
         /// The factor given.
         factor: usize,
     },
-    /// Filter taps given by the caller are empty or not finite.
-    #[error("decimation filter taps must be non-empty and finite ({len} taps given)")]
+    /// A low-pass cutoff outside (0, 1) × Nyquist.
+    #[error(
+        "low-pass cutoff must be strictly between 0 and 1 times the Nyquist frequency, got {cutoff}"
+    )]
+    Cutoff {
+        /// The cutoff given.
+        cutoff: f64,
+    },
+    /// Filter taps given by the caller are empty or not finite, or a low-pass tap count is not odd in
+    /// 3..=4097.
+    #[error(
+        "filter taps must be non-empty and finite, and a low-pass needs an odd count in 3..=4097 ({len} taps given)"
+    )]
     Taps {
         /// Number of taps given.
         len: usize,
@@ -82,6 +93,26 @@ impl DecimatorPlan {
         Ok(Self { factor, taps })
     }
 
+    /// A plain low-pass FIR (no decimation: factor 1) of `numtaps` taps (odd, ≥ 3), Hamming-windowed
+    /// sinc with its cutoff at `cutoff` × Nyquist (0 < cutoff < 1), unit gain at DC — what
+    /// `scipy.signal.firwin(numtaps, cutoff, window='hamming')` designs.
+    ///
+    /// # Errors
+    ///
+    /// [`DecimatorError::Cutoff`] or [`DecimatorError::Taps`] for a bad cutoff or tap count.
+    pub fn lowpass(cutoff: f64, numtaps: usize) -> Result<Self, DecimatorError> {
+        if !(cutoff.is_finite() && cutoff > 0.0 && cutoff < 1.0) {
+            return Err(DecimatorError::Cutoff { cutoff });
+        }
+        if numtaps < 3 || numtaps % 2 == 0 || numtaps > 4097 {
+            return Err(DecimatorError::Taps { len: numtaps });
+        }
+        Ok(Self {
+            factor: 1,
+            taps: hamming_sinc(numtaps, cutoff),
+        })
+    }
+
     /// The decimation factor.
     pub fn factor(&self) -> usize {
         self.factor
@@ -96,6 +127,22 @@ impl DecimatorPlan {
     pub fn delay(&self) -> f64 {
         (self.taps.len() - 1) as f64 / 2.0
     }
+}
+
+/// `n` taps of a Hamming-windowed sinc with cutoff `cutoff` × Nyquist, scaled to unit DC gain.
+fn hamming_sinc(n: usize, cutoff: f64) -> Vec<f64> {
+    let mid = (n - 1) as f64 / 2.0;
+    let mut taps: Vec<f64> = (0..n)
+        .map(|i| {
+            let m = i as f64 - mid;
+            let window =
+                0.54 - 0.46 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
+            cutoff * sinc(cutoff * m) * window
+        })
+        .collect();
+    let sum: f64 = taps.iter().sum();
+    taps.iter_mut().for_each(|t| *t /= sum);
+    taps
 }
 
 fn sinc(x: f64) -> f64 {
@@ -139,6 +186,13 @@ impl Decimator {
     /// The most outputs `input_len` inputs can produce.
     pub fn max_output_len(plan: &DecimatorPlan, input_len: usize) -> usize {
         input_len.div_ceil(plan.factor)
+    }
+
+    /// Filters one sample; returns the output when this input completes one (every `factor`-th input).
+    #[inline]
+    pub fn process_one(&mut self, x: f64) -> Option<f64> {
+        let mut y = [0.0];
+        (self.process(&[x], &mut y) == 1).then_some(y[0])
     }
 
     /// Back to the initial state.
@@ -194,6 +248,9 @@ mod tests {
         );
         assert!(DecimatorPlan::with_taps(2, vec![]).is_err());
         assert!(DecimatorPlan::with_taps(2, vec![f64::NAN]).is_err());
+        assert!(DecimatorPlan::lowpass(1.0, 81).is_err());
+        assert!(DecimatorPlan::lowpass(0.5, 80).is_err());
+        assert_eq!(DecimatorPlan::lowpass(0.5, 81).unwrap().factor(), 1);
     }
 
     #[test]

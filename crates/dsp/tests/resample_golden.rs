@@ -39,3 +39,33 @@ fn matches_scipy_decimation_fir_in_any_chunking() {
         }
     }
 }
+
+#[test]
+fn lowpass_matches_scipy_firwin_and_lfilter() {
+    let text = include_str!("data/resample/lowpass_golden.json");
+    let golden: serde_json::Value = serde_json::from_str(text).unwrap();
+    for case in golden["cases"].as_array().unwrap() {
+        let vec = |k: &str| -> Vec<f64> {
+            case[k]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        };
+        let cutoff = case["cutoff"].as_f64().unwrap();
+        let n = case["numtaps"].as_u64().unwrap() as usize;
+        let plan = DecimatorPlan::lowpass(cutoff, n).unwrap();
+        for (a, b) in plan.taps().iter().zip(vec("taps")) {
+            assert!((a - b).abs() < 1e-15, "tap {a} vs scipy {b}");
+        }
+        let mut d = Decimator::new(&plan);
+        let y: Vec<f64> = vec("x")
+            .iter()
+            .map(|&x| d.process_one(x).unwrap())
+            .collect();
+        for (a, b) in y.iter().zip(vec("y")) {
+            assert!((a - b).abs() < 1e-12, "{a} vs scipy {b}");
+        }
+    }
+}

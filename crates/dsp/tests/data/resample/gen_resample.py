@@ -18,3 +18,13 @@ for q in (2, 3, 4):
     cases.append({"factor": q, "taps": b.tolist(), "x": x.tolist(), "y": y.tolist()})
 with open("resample_golden.json", "w") as f:
     json.dump({"source": "scipy " + __import__("scipy").__version__, "cases": cases}, f)
+
+# Plain low-pass filters (factor 1), as the engine's conditioning stage designs them.
+lowpass = []
+for cutoff, n in ((0.8, 101), (0.5, 61)):
+    b = signal.firwin(n, cutoff, window="hamming")
+    x = rng.standard_normal(257)
+    lowpass.append({"cutoff": cutoff, "numtaps": n, "taps": b.tolist(), "x": x.tolist(),
+                    "y": signal.lfilter(b, 1.0, x).tolist()})
+with open("lowpass_golden.json", "w") as f:
+    json.dump({"source": "scipy " + __import__("scipy").__version__, "cases": lowpass}, f)

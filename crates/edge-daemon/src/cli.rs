@@ -21,6 +21,11 @@ pub struct Cli {
 /// The commands of the `robodiag` binary.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Write a deterministic synthetic sample log with a known fault.
+    Simulate(commands::simulate::SimulateArgs),
+    /// Import a data set into an MCAP sample log.
+    #[command(subcommand)]
+    Import(commands::import::ImportCommand),
     /// Run one DSP stage on a signal file (.npy in, .npy out).
     #[command(subcommand)]
     Dsp(commands::dsp::DspCommand),
@@ -52,6 +57,8 @@ where
 /// Whatever the command reports.
 pub fn dispatch(command: Command) -> anyhow::Result<()> {
     match command {
+        Command::Simulate(args) => commands::simulate::run(args),
+        Command::Import(cmd) => commands::import::run(cmd),
         Command::Dsp(cmd) => commands::dsp::run(cmd),
         Command::Model(cmd) => commands::model::run(cmd),
     }

@@ -2,3 +2,5 @@
 
 pub mod dsp;
 pub mod model;
+pub mod import;
+pub mod simulate;

@@ -57,6 +57,8 @@ pub enum SkipReason {
     TooFewMessages,
     /// The channel's schema id was never defined.
     MissingSchema,
+    /// Messages refer to a channel id that no Channel record defines (before them).
+    UndefinedChannel,
 }
 
 impl std::fmt::Display for SkipReason {
@@ -67,6 +69,7 @@ impl std::fmt::Display for SkipReason {
             Self::NotJsonSamples => "JSON messages are not robodiag sample arrays",
             Self::TooFewMessages => "fewer than two Imu messages, no sample rate",
             Self::MissingSchema => "schema not defined in the file",
+            Self::UndefinedChannel => "channel not defined in the file",
         })
     }
 }
@@ -181,6 +184,7 @@ impl LogReader {
             order: 0,
         };
         let mut messages = 0u64;
+        let mut orphans: BTreeMap<u16, u64> = BTreeMap::new();
         let mut rest = buf;
         while let Some(event) = reader.next_event() {
             match event.map_err(mcap_err)? {
@@ -209,10 +213,10 @@ impl LogReader {
                         Record::Message { header, data } => {
                             messages += 1;
                             let Some(state) = channels.get_mut(&header.channel_id) else {
-                                return Err(mcap_err(mcap::McapError::UnknownChannel(
-                                    header.sequence,
-                                    header.channel_id,
-                                )));
+                                // A message whose channel was never defined (before it): counted
+                                // and reported, not decodable.
+                                *orphans.entry(header.channel_id).or_insert(0u64) += 1;
+                                continue;
                             };
                             decode_message(
                                 &path,
@@ -275,6 +279,16 @@ impl LogReader {
                     reason,
                 });
             }
+        }
+        for (id, n) in orphans {
+            skipped.push(SkippedChannel {
+                topic: format!("(undefined channel {id})"),
+                schema_name: String::new(),
+                schema_encoding: String::new(),
+                message_encoding: String::new(),
+                messages: n,
+                reason: SkipReason::UndefinedChannel,
+            });
         }
         pending.blocks.sort_by_key(|(t, order, _, _)| (*t, *order));
         // Sensor summaries, in order of first appearance.

@@ -32,6 +32,12 @@ pub enum Command {
     /// Show a model bundle, or predict class probabilities for a feature file.
     #[command(subcommand)]
     Model(commands::model::ModelCommand),
+    /// The main job: samples in from shared memory, verdicts and health out, until SIGINT/SIGTERM.
+    Daemon(commands::daemon::DaemonArgs),
+    /// Feed recorded samples (MCAP log or .npy) into shared memory as a sensor would.
+    Publish(commands::publish::PublishArgs),
+    /// Print verdicts (or health) from shared memory as JSON lines.
+    Listen(commands::listen::ListenArgs),
 }
 
 /// Parses `args` (the program name first) and runs the command.
@@ -61,5 +67,8 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Import(cmd) => commands::import::run(cmd),
         Command::Dsp(cmd) => commands::dsp::run(cmd),
         Command::Model(cmd) => commands::model::run(cmd),
+        Command::Daemon(args) => commands::daemon::run(args),
+        Command::Publish(args) => commands::publish::run(args),
+        Command::Listen(args) => commands::listen::run(args),
     }
 }

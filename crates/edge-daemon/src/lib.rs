@@ -5,6 +5,9 @@
 
 pub mod cli;
 pub mod commands;
+pub mod daemon;
 pub mod log;
 pub mod npy;
+pub mod transport;
+pub mod wire;
 pub mod simulate;

@@ -1,6 +1,9 @@
 //! One module per command of the `robodiag` binary.
 
+pub mod daemon;
 pub mod dsp;
-pub mod model;
 pub mod import;
+pub mod listen;
+pub mod model;
+pub mod publish;
 pub mod simulate;

@@ -1,0 +1,308 @@
+//! `robodiag daemon`: the main job — samples in from iceoryx2 shared memory, verdicts and health out,
+//! until SIGINT/SIGTERM.
+//!
+//! Config: `--config FILE` (the engine's TOML plus an optional `[daemon]` section, see
+//! [`crate::daemon::DaemonSection`]); without one, the built-in default
+//! ([`robodiag::EngineConfig::builtin_default`]) on the bundle given by `--bundle DIR`, else the bundled
+//! model, looked up in order at `$ROBODIAG_MODEL`, `./models/default` (the current directory is a
+//! checkout) and `models/default` of the checkout the binary was built in (`target/<profile>/robodiag` →
+//! three levels up). `--bundle` with `--config` replaces the config's `[default_sensor]` bundle.
+//!
+//! At start it removes iceoryx2 resources left by crashed processes (each logged to stderr). On stop it
+//! drains what is queued, publishes a final health report, prints it to stderr and exits 0.
+//!
+//! `--demo [LOG]` also starts `robodiag publish LOG` (the bundled demo log by default) as a child process
+//! and stops by itself when it has published everything and the verdicts are out: the README's one-line
+//! demonstration through real shared memory.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use robodiag::stream::SampleBlockRef;
+use robodiag::{Engine, EngineConfig, Verdict};
+
+use crate::daemon::{self, DaemonOptions, DiagCounters, Diagnoser, FakeDiagnoser, ServiceNames};
+use crate::transport::Transport;
+use crate::transport::shm::ShmTransport;
+use crate::wire;
+
+/// Arguments of `robodiag daemon`.
+#[derive(Debug, Clone, Args)]
+pub struct DaemonArgs {
+    /// Config file (TOML): the engine's sections plus `[daemon]`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Model bundle directory (default: the bundled model).
+    #[arg(long)]
+    pub bundle: Option<PathBuf>,
+    /// Prepended to every service name (e.g. `test-1234/`), overriding `daemon.service_prefix`.
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Print every verdict as a JSON line on stdout.
+    #[arg(long)]
+    pub print: bool,
+    /// Health period in seconds, overriding `daemon.health_period_s`.
+    #[arg(long)]
+    pub health_period: Option<f64>,
+    /// Also publish this log (the bundled demo log without a value) from a child `robodiag publish`,
+    /// and stop when it is done.
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    pub demo: Option<PathBuf>,
+    /// Speed of the `--demo` publisher (multiple of real time; 0 = as fast as possible).
+    #[arg(long, default_value_t = 10.0)]
+    pub demo_speed: f64,
+    /// Testing aid: a stand-in engine emitting one verdict per N frames (no bundle needed).
+    #[arg(long, hide = true)]
+    pub fake_engine: Option<usize>,
+}
+
+impl Diagnoser for Engine {
+    type Error = robodiag::PushError;
+
+    fn push(
+        &mut self,
+        block: &SampleBlockRef<'_>,
+        on_verdict: &mut dyn FnMut(&Verdict),
+    ) -> Result<(), Self::Error> {
+        Engine::push(self, block, on_verdict).map(|_| ())
+    }
+
+    fn sensor_name(&self, index: u32) -> &str {
+        Engine::sensor_name(self, index)
+    }
+
+    fn class_names(&self, index: u32) -> &[String] {
+        Engine::class_names(self, index)
+    }
+
+    fn counters(&self) -> DiagCounters {
+        let h = self.health();
+        DiagCounters {
+            windows: h.windows,
+            undecided: h.undecided,
+            gaps: h.gaps,
+            bad_samples: h.bad_samples,
+            resets: h.resets,
+            rate_changes: h.rate_changes,
+            refused_sensors: h.refused_sensor_blocks,
+            errors: h.refused_blocks + h.failed_windows,
+            n_sensors: u32::try_from(self.n_sensors()).unwrap_or(u32::MAX),
+        }
+    }
+}
+
+const NO_DEFAULT_BUNDLE: &str = "no model bundle given and no bundled model found (looked at $ROBODIAG_MODEL, \
+./models/default and models/default beside the binary's checkout); pass --bundle DIR";
+
+/// `rel` in the current directory, else in the checkout the binary was built in.
+fn find_in_checkout(rel: &str, ok: impl Fn(&std::path::Path) -> bool) -> Option<PathBuf> {
+    let rel = std::path::Path::new(rel);
+    if ok(rel) {
+        return Some(rel.to_owned());
+    }
+    let exe = std::env::current_exe().ok()?;
+    let p = exe.parent()?.parent()?.parent()?.join(rel);
+    ok(&p).then_some(p)
+}
+
+fn default_bundle_dir() -> Option<PathBuf> {
+    if let Some(dir) = std::env::var_os("ROBODIAG_MODEL") {
+        return Some(PathBuf::from(dir));
+    }
+    find_in_checkout("models/default", |p| p.join("bundle.json").is_file())
+}
+
+fn default_demo_log() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("ROBODIAG_DEMO_LOG") {
+        return Some(PathBuf::from(p));
+    }
+    find_in_checkout("demo/demo.mcap", |p| p.is_file())
+}
+
+fn configure(args: &DaemonArgs) -> anyhow::Result<(DaemonOptions, Option<EngineConfig>)> {
+    let (mut opts, engine) = match &args.config {
+        Some(path) => {
+            let (o, mut e) = daemon::load_config(path)?;
+            if let Some(b) = &args.bundle {
+                match e.default_sensor.as_mut() {
+                    Some(d) => d.bundle = b.clone(),
+                    None => bail!(
+                        "--bundle given, but {} has no [default_sensor] to apply it to",
+                        path.display()
+                    ),
+                }
+            }
+            (o, Some(e))
+        }
+        None if args.fake_engine.is_some() => (DaemonOptions::default(), None),
+        None => {
+            let bundle = match &args.bundle {
+                Some(b) => b.clone(),
+                None => default_bundle_dir().context(NO_DEFAULT_BUNDLE)?,
+            };
+            (
+                DaemonOptions::default(),
+                Some(EngineConfig::builtin_default(bundle)),
+            )
+        }
+    };
+    if let Some(p) = &args.prefix {
+        opts.services = ServiceNames::with_prefix(p);
+    }
+    if let Some(s) = args.health_period {
+        if !(s.is_finite() && (0.01..=3600.0).contains(&s)) {
+            bail!("--health-period must be seconds in 0.01..=3600, got {s}");
+        }
+        opts.health_period = Duration::from_secs_f64(s);
+    }
+    if let Some(e) = &engine {
+        opts.max_sensors = e.max_sensors;
+    }
+    Ok((opts, engine))
+}
+
+/// Runs `robodiag daemon`.
+///
+/// # Errors
+///
+/// An invalid config (naming the field), a bundle that does not load, a transport failure.
+pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
+    let (opts, engine_config) = configure(&args)?;
+    let demo_log = match &args.demo {
+        None => None,
+        Some(p) if p.as_os_str().is_empty() => Some(default_demo_log().context(
+            "--demo without a log: no bundled demo log found (looked at $ROBODIAG_DEMO_LOG, ./demo/demo.mcap and \
+             demo/demo.mcap beside the binary's checkout)",
+        )?),
+        Some(p) => Some(p.clone()),
+    };
+    let transport = ShmTransport::new("robodiag-daemon");
+    let stale = transport.cleanup_stale()?;
+    for who in &stale.dead {
+        eprintln!("robodiag daemon: found stale iceoryx2 resources of dead {who}");
+    }
+    if !stale.dead.is_empty() {
+        eprintln!(
+            "robodiag daemon: removed the resources of {} of {} dead node(s)",
+            stale.removed,
+            stale.dead.len()
+        );
+    }
+    if stale.inaccessible > 0 {
+        eprintln!(
+            "robodiag daemon: {} iceoryx2 node(s) belong to another user and cannot be checked (run every robodiag \
+             process as one user)",
+            stale.inaccessible
+        );
+    }
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut signals = signal_hook::iterator::Signals::new([
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+    ])
+    .context("cannot install the SIGINT/SIGTERM handlers")?;
+    let signal_handle = signals.handle();
+    let sig_thread = {
+        let stop = stop.clone();
+        let transport = transport.clone();
+        let service = opts.services.samples.clone();
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                let name = if sig == signal_hook::consts::SIGINT {
+                    "SIGINT"
+                } else {
+                    "SIGTERM"
+                };
+                eprintln!("robodiag daemon: {name}: draining and stopping");
+                stop.store(true, Ordering::Release);
+                if let Err(e) = transport.wake(&service) {
+                    eprintln!("robodiag daemon: cannot wake the ingest thread: {e}");
+                }
+            }
+        })
+    };
+
+    let demo_thread = match demo_log {
+        None => None,
+        Some(log) => {
+            let exe =
+                std::env::current_exe().context("cannot find the robodiag binary for --demo")?;
+            let prefix = args.prefix.clone().unwrap_or_default();
+            let mut cmd = std::process::Command::new(exe);
+            cmd.arg("publish")
+                .arg(&log)
+                .arg("--speed")
+                .arg(args.demo_speed.to_string());
+            if !prefix.is_empty() {
+                cmd.arg("--prefix").arg(&prefix);
+            }
+            cmd.arg("--service").arg(&opts.services.samples);
+            let mut child = cmd
+                .spawn()
+                .with_context(|| format!("cannot start `robodiag publish {}`", log.display()))?;
+            let stop = stop.clone();
+            let transport = transport.clone();
+            let service = opts.services.samples.clone();
+            Some(std::thread::spawn(move || {
+                match child.wait() {
+                    Ok(status) if status.success() => {}
+                    Ok(status) => {
+                        eprintln!("robodiag daemon: the demo publisher exited with {status}")
+                    }
+                    Err(e) => eprintln!("robodiag daemon: waiting for the demo publisher: {e}"),
+                }
+                // Let the last notifications arrive, then stop like on SIGTERM.
+                std::thread::sleep(Duration::from_millis(200));
+                stop.store(true, Ordering::Release);
+                let _ = transport.wake(&service);
+            }))
+        }
+    };
+
+    eprintln!(
+        "robodiag daemon: listening on {:?}, publishing {:?} and {:?} (health every {:.3} s)",
+        opts.services.samples,
+        opts.services.verdicts,
+        opts.services.health,
+        opts.health_period.as_secs_f64()
+    );
+    let mut line = String::new();
+    let mut printer = |v: &wire::Verdict| {
+        use std::io::Write as _;
+        line.clear();
+        v.write_json(&mut line);
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "{line}");
+    };
+    let print: Option<&mut (dyn FnMut(&wire::Verdict) + Send)> =
+        if args.print { Some(&mut printer) } else { None };
+    let result = match (engine_config, args.fake_engine) {
+        (_, Some(n)) => daemon::run(
+            &transport,
+            &opts,
+            FakeDiagnoser::new(n, opts.max_sensors),
+            &stop,
+            print,
+        ),
+        (Some(cfg), None) => {
+            let engine = Engine::new(&cfg)?;
+            daemon::run(&transport, &opts, engine, &stop, print)
+        }
+        (None, None) => unreachable!("configure gives an engine config unless --fake-engine"),
+    };
+    signal_handle.close();
+    let _ = sig_thread.join();
+    if let Some(t) = demo_thread {
+        let _ = t.join();
+    }
+    let health = result?;
+    let mut json = String::new();
+    health.write_json(&mut json);
+    eprintln!("robodiag daemon: final health {json}");
+    Ok(())
+}

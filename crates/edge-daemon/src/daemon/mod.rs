@@ -1,0 +1,805 @@
+//! The edge daemon: samples in from shared memory, verdicts and health out.
+//!
+//! ```text
+//! publishers ──"robodiag/samples"──▶ ingest thread ──lock-free SPSC rings──▶ worker thread ──▶ "robodiag/verdicts"
+//!                                     (woken by events,    (queue: dropped      (engine; health     "robodiag/health"
+//!                                      drains everything)   and counted on full) every period)
+//! ```
+//!
+//! - **Ingest** ([`run`], on the calling thread) sleeps in [`Subscriber::wait`] until a publisher
+//!   notifies (no busy polling), drains every pending block, validates it and copies it into the
+//!   [`queue`]. A full ring drops the block and counts it (`overruns`, `dropped_frames`); the sensor's
+//!   next block shows a sequence jump, so the engine resets that sensor rather than splice across the
+//!   hole. Every `maintenance_period` it removes dead iceoryx2 nodes and logs it.
+//! - **Worker** (a scoped thread) pops blocks, feeds the [`Diagnoser`], publishes each verdict (with the
+//!   latency from the publisher's send to now and the engine's compute time) and a [`wire::Health`] every
+//!   `health_period`. Publishing never blocks: a subscriber whose buffer is full misses the verdict and
+//!   the miss is counted (`verdicts_undelivered`); every computed verdict is published and counted.
+//! - **Stop**: when `stop` is set (SIGINT/SIGTERM in the binary) and the ingest is woken (see
+//!   [`Transport::wake`]), ingest drains what is pending and ends; the worker processes everything
+//!   queued, publishes a last health report marked final and ends; [`run`] returns it.
+//!
+//! After start-up nothing here allocates per block or per window: rings, scratch, the verdict list and the
+//! class-name tables are sized once (the allocation test in `tests/daemon_alloc.rs` checks it). Log lines
+//! on events (overruns, peers gone) do allocate.
+//!
+//! ```
+//! use std::sync::atomic::{AtomicBool, Ordering};
+//! use std::time::Duration;
+//! use robodiag_edge_daemon::daemon::{self, DaemonOptions, FakeDiagnoser};
+//! use robodiag_edge_daemon::transport::inproc::InProcTransport;
+//! use robodiag_edge_daemon::transport::Transport;
+//!
+//! let t = InProcTransport::new();
+//! let opts = DaemonOptions { health_period: Duration::from_millis(50), ..DaemonOptions::default() };
+//! let stop = AtomicBool::new(true); // stop at once: drain, final health, return
+//! t.wake(&opts.services.samples).unwrap();
+//! let health = daemon::run(&t, &opts, FakeDiagnoser::new(10, 4), &stop, None).unwrap();
+//! assert_eq!(health.is_final, 1);
+//! ```
+
+pub mod diagnoser;
+pub mod health;
+pub mod queue;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use robodiag::MAX_CLASSES;
+use robodiag::stream::SampleBlockRef;
+use serde::Deserialize;
+
+pub use diagnoser::{DiagCounters, Diagnoser, FakeDiagnoser};
+
+use crate::transport::{OnFull, Publisher, Subscriber, Transport, TransportError};
+use crate::wire::{self, CLASS_NAME_LEN, HealthCounters};
+use health::TwoIntervals;
+
+/// The three service names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    /// Sample blocks in.
+    pub samples: String,
+    /// Verdicts out.
+    pub verdicts: String,
+    /// Health out.
+    pub health: String,
+}
+
+impl Default for ServiceNames {
+    fn default() -> Self {
+        Self::with_prefix("")
+    }
+}
+
+impl ServiceNames {
+    /// `<prefix>robodiag/samples`, `<prefix>robodiag/verdicts`, `<prefix>robodiag/health`.
+    pub fn with_prefix(prefix: &str) -> Self {
+        Self {
+            samples: format!("{prefix}robodiag/samples"),
+            verdicts: format!("{prefix}robodiag/verdicts"),
+            health: format!("{prefix}robodiag/health"),
+        }
+    }
+}
+
+/// The daemon's own settings (the `[daemon]` section of the config).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DaemonOptions {
+    /// Service names.
+    pub services: ServiceNames,
+    /// Health report period.
+    pub health_period: Duration,
+    /// Dead-node cleanup period.
+    pub maintenance_period: Duration,
+    /// Sample ring capacity (samples = frames × channels).
+    pub ring_samples: usize,
+    /// Header ring capacity (blocks).
+    pub ring_blocks: usize,
+    /// Most sensors (sizes per-sensor tables; the engine has its own maximum).
+    pub max_sensors: usize,
+    /// Pin the ingest thread to this CPU.
+    pub cpu_ingest: Option<usize>,
+    /// Pin the worker thread to this CPU.
+    pub cpu_worker: Option<usize>,
+}
+
+impl Default for DaemonOptions {
+    fn default() -> Self {
+        Self {
+            services: ServiceNames::default(),
+            health_period: Duration::from_secs(1),
+            maintenance_period: Duration::from_secs(1),
+            ring_samples: 1 << 20,
+            ring_blocks: 4096,
+            max_sensors: robodiag::config::DEFAULT_MAX_SENSORS,
+            cpu_ingest: None,
+            cpu_worker: None,
+        }
+    }
+}
+
+/// `[daemon]` as written in TOML.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaemonSection {
+    /// Prepended to every service name (e.g. `"test-1234/"`).
+    pub service_prefix: Option<String>,
+    /// Sample service (default `robodiag/samples`).
+    pub samples_service: Option<String>,
+    /// Verdict service (default `robodiag/verdicts`).
+    pub verdicts_service: Option<String>,
+    /// Health service (default `robodiag/health`).
+    pub health_service: Option<String>,
+    /// Health period, seconds (default 1).
+    pub health_period_s: Option<f64>,
+    /// Dead-node cleanup period, seconds (default 1).
+    pub cleanup_period_s: Option<f64>,
+    /// Sample ring capacity in samples (default 1 Mi = 4 MiB).
+    pub ring_samples: Option<usize>,
+    /// Header ring capacity in blocks (default 4096).
+    pub ring_blocks: Option<usize>,
+    /// CPU for the ingest thread.
+    pub cpu_ingest: Option<usize>,
+    /// CPU for the worker thread.
+    pub cpu_worker: Option<usize>,
+}
+
+/// A bad daemon configuration or a failed run.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The config file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML is malformed or `[daemon]` has an unknown field.
+    #[error("{path}: {message}")]
+    Toml {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message (names the key).
+        message: String,
+    },
+    /// A `[daemon]` field is out of range.
+    #[error("config field `daemon.{field}`: {expected}, got {got}")]
+    Invalid {
+        /// The field.
+        field: &'static str,
+        /// What is allowed.
+        expected: &'static str,
+        /// What came.
+        got: String,
+    },
+    /// The engine part of the config is invalid.
+    #[error(transparent)]
+    Engine(#[from] robodiag::ConfigError),
+    /// A transport failure.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// CPU pinning failed.
+    #[error("cannot pin the {thread} thread to CPU {cpu}: {source}")]
+    Pin {
+        /// `ingest` or `worker`.
+        thread: &'static str,
+        /// The CPU.
+        cpu: usize,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The worker thread panicked.
+    #[error("the worker thread panicked")]
+    WorkerPanicked,
+}
+
+impl DaemonSection {
+    /// Validates the section into options.
+    ///
+    /// # Errors
+    ///
+    /// [`DaemonError::Invalid`] naming the field.
+    pub fn validate(&self) -> Result<DaemonOptions, DaemonError> {
+        let mut o = DaemonOptions::default();
+        let prefix = self.service_prefix.as_deref().unwrap_or("");
+        o.services = ServiceNames::with_prefix(prefix);
+        for (field, value, slot) in [
+            (
+                "samples_service",
+                &self.samples_service,
+                &mut o.services.samples,
+            ),
+            (
+                "verdicts_service",
+                &self.verdicts_service,
+                &mut o.services.verdicts,
+            ),
+            (
+                "health_service",
+                &self.health_service,
+                &mut o.services.health,
+            ),
+        ] {
+            if let Some(v) = value {
+                if v.is_empty() || v.len() > 200 {
+                    return Err(DaemonError::Invalid {
+                        field,
+                        expected: "a service name of 1..=200 bytes",
+                        got: format!("{v:?}"),
+                    });
+                }
+                *slot = format!("{prefix}{v}");
+            }
+        }
+        let period = |field: &'static str, v: Option<f64>, default: Duration| match v {
+            None => Ok(default),
+            Some(s) if s.is_finite() && (0.01..=3600.0).contains(&s) => {
+                Ok(Duration::from_secs_f64(s))
+            }
+            Some(s) => Err(DaemonError::Invalid {
+                field,
+                expected: "seconds in 0.01..=3600",
+                got: s.to_string(),
+            }),
+        };
+        o.health_period = period("health_period_s", self.health_period_s, o.health_period)?;
+        o.maintenance_period = period(
+            "cleanup_period_s",
+            self.cleanup_period_s,
+            o.maintenance_period,
+        )?;
+        if let Some(n) = self.ring_samples {
+            if !(wire::BLOCK_CAPACITY..=(1 << 28)).contains(&n) {
+                return Err(DaemonError::Invalid {
+                    field: "ring_samples",
+                    expected: "4096..=268435456 samples",
+                    got: n.to_string(),
+                });
+            }
+            o.ring_samples = n;
+        }
+        if let Some(n) = self.ring_blocks {
+            if !(1..=(1 << 20)).contains(&n) {
+                return Err(DaemonError::Invalid {
+                    field: "ring_blocks",
+                    expected: "1..=1048576 blocks",
+                    got: n.to_string(),
+                });
+            }
+            o.ring_blocks = n;
+        }
+        let n_cpus = std::thread::available_parallelism()
+            .map_or(1024, |n| n.get())
+            .max(1024);
+        for (field, cpu) in [
+            ("cpu_ingest", self.cpu_ingest),
+            ("cpu_worker", self.cpu_worker),
+        ] {
+            if let Some(c) = cpu
+                && c >= n_cpus
+            {
+                return Err(DaemonError::Invalid {
+                    field,
+                    expected: "a CPU index below 1024",
+                    got: c.to_string(),
+                });
+            }
+        }
+        o.cpu_ingest = self.cpu_ingest;
+        o.cpu_worker = self.cpu_worker;
+        Ok(o)
+    }
+}
+
+/// Reads a config file: the `[daemon]` section into [`DaemonOptions`], everything else into the engine's
+/// [`robodiag::EngineConfig`] (relative bundle paths resolve against the file's directory).
+///
+/// # Errors
+///
+/// [`DaemonError`] naming the file or the field.
+pub fn load_config(path: &Path) -> Result<(DaemonOptions, robodiag::EngineConfig), DaemonError> {
+    let text = std::fs::read_to_string(path).map_err(|source| DaemonError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let toml_err = |message: String| DaemonError::Toml {
+        path: path.to_owned(),
+        message: message.replace('\n', " "),
+    };
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| toml_err(e.to_string()))?;
+    let section: DaemonSection = match table.remove("daemon") {
+        Some(v) => v
+            .try_into()
+            .map_err(|e: toml::de::Error| toml_err(format!("[daemon]: {e}")))?,
+        None => DaemonSection::default(),
+    };
+    let opts = section.validate()?;
+    let engine_text = toml::to_string(&table).map_err(|e| toml_err(e.to_string()))?;
+    let engine =
+        robodiag::EngineConfig::from_toml_str(&engine_text, base).map_err(|e| match e {
+            robodiag::ConfigError::Toml { message, .. } => robodiag::ConfigError::Toml {
+                path: path.to_owned(),
+                message,
+            },
+            other => other,
+        })?;
+    Ok((opts, engine))
+}
+
+/// Wall clock, ns since the Unix epoch.
+pub fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+/// Pins the calling thread to one CPU.
+///
+/// # Errors
+///
+/// The OS error (e.g. the CPU does not exist or is not allowed).
+pub fn pin_current_thread(cpu: usize) -> std::io::Result<()> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput));
+    }
+    // SAFETY: cpu_set_t is a plain bit array for which all-zero is the valid empty set; `cpu` is below
+    // CPU_SETSIZE (checked above), so CPU_SET stays inside it; `set` is a valid, initialized cpu_set_t
+    // and the size passed is its size; pid 0 means the calling thread.
+    let rc = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Counters the ingest thread shares with the worker.
+#[derive(Debug, Default)]
+struct IngestStats {
+    blocks: AtomicU64,
+    frames: AtomicU64,
+    overruns: AtomicU64,
+    dropped_frames: AtomicU64,
+    bad_blocks: AtomicU64,
+    publishers_gone: AtomicU64,
+    dead_nodes_cleaned: AtomicU64,
+    ring_max_fill: AtomicU64,
+}
+
+/// Logs the first 10 events of a kind, then every 1000th.
+fn should_log(count: u64) -> bool {
+    count <= 10 || count.is_multiple_of(1000)
+}
+
+/// Runs the daemon until `stop` is set and the sample subscriber is woken; returns the final health.
+/// `print` is called with every verdict published (the binary's `--print`).
+///
+/// # Errors
+///
+/// [`DaemonError::Transport`] when a service cannot be opened or fails, [`DaemonError::Pin`] when
+/// pinning fails.
+pub fn run<T: Transport, D: Diagnoser>(
+    transport: &T,
+    opts: &DaemonOptions,
+    diag: D,
+    stop: &AtomicBool,
+    print: Option<&mut (dyn FnMut(&wire::Verdict) + Send)>,
+) -> Result<wire::Health, DaemonError> {
+    let stats = IngestStats::default();
+    let (mut producer, consumer) =
+        queue::queue(opts.ring_samples, opts.ring_blocks, opts.max_sensors);
+    let ring_capacity = producer.capacity() as u64;
+    let mut sub = transport.subscriber::<wire::SampleBlock>(&opts.services.samples)?;
+    std::thread::scope(|scope| {
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), DaemonError>>();
+        let stats_ref = &stats;
+        let worker = std::thread::Builder::new()
+            .name("robodiag-worker".into())
+            .spawn_scoped(scope, move || -> Result<wire::Health, DaemonError> {
+                let setup = (|| {
+                    if let Some(cpu) = opts.cpu_worker {
+                        pin_current_thread(cpu).map_err(|source| DaemonError::Pin {
+                            thread: "worker",
+                            cpu,
+                            source,
+                        })?;
+                    }
+                    let v = transport
+                        .publisher::<wire::Verdict>(&opts.services.verdicts, OnFull::Discard)?;
+                    let h = transport
+                        .publisher::<wire::Health>(&opts.services.health, OnFull::Discard)?;
+                    Ok((v, h))
+                })();
+                let (vpub, hpub) = match setup {
+                    Ok(p) => {
+                        let _ = ready_tx.send(Ok(()));
+                        p
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return Err(DaemonError::WorkerPanicked);
+                    }
+                };
+                let mut w = Worker::new(diag, vpub, hpub, opts, stats_ref, ring_capacity, print);
+                Ok(w.run(consumer))
+            })
+            .map_err(|source| DaemonError::Io {
+                path: PathBuf::from("<worker thread>"),
+                source,
+            })?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                let _ = worker.join();
+                return Err(e);
+            }
+            Err(_) => {
+                let _ = worker.join();
+                return Err(DaemonError::WorkerPanicked);
+            }
+        }
+        if let Some(cpu) = opts.cpu_ingest {
+            pin_current_thread(cpu).map_err(|source| DaemonError::Pin {
+                thread: "ingest",
+                cpu,
+                source,
+            })?;
+        }
+        let ingest_result = ingest(&mut sub, &mut producer, opts, stop, &stats, worker.thread());
+        drop(producer);
+        worker.thread().unpark();
+        let health = worker.join().map_err(|_| DaemonError::WorkerPanicked)??;
+        ingest_result?;
+        Ok(health)
+    })
+}
+
+fn ingest<S: Subscriber<wire::SampleBlock>>(
+    sub: &mut S,
+    producer: &mut queue::QueueProducer,
+    opts: &DaemonOptions,
+    stop: &AtomicBool,
+    stats: &IngestStats,
+    worker: &std::thread::Thread,
+) -> Result<(), DaemonError> {
+    let mut next_maintenance = Instant::now() + opts.maintenance_period;
+    let mut handle = |b: &wire::SampleBlock| {
+        let now = wall_ns();
+        if let Err(e) = b.validate() {
+            let n = stats.bad_blocks.fetch_add(1, Ordering::Relaxed) + 1;
+            if should_log(n) {
+                eprintln!("robodiag daemon: refused a sample block ({e}); {n} so far");
+            }
+            return;
+        }
+        stats.blocks.fetch_add(1, Ordering::Relaxed);
+        stats
+            .frames
+            .fetch_add(u64::from(b.n_frames), Ordering::Relaxed);
+        match producer.push(b, now) {
+            queue::PushOutcome::Queued => {
+                let fill = producer.fill() as u64;
+                stats.ring_max_fill.fetch_max(fill, Ordering::Relaxed);
+            }
+            queue::PushOutcome::Dropped => {
+                let n = stats.overruns.fetch_add(1, Ordering::Relaxed) + 1;
+                stats
+                    .dropped_frames
+                    .fetch_add(u64::from(b.n_frames), Ordering::Relaxed);
+                stats
+                    .ring_max_fill
+                    .store(producer.capacity() as u64, Ordering::Relaxed);
+                if should_log(n) {
+                    eprintln!(
+                        "robodiag daemon: overrun: ring full, dropped block {} of sensor {} ({} frames); {n} overruns so far",
+                        b.sequence,
+                        b.sensor_name().unwrap_or("?"),
+                        b.n_frames
+                    );
+                }
+            }
+        }
+    };
+    loop {
+        let stopping = stop.load(Ordering::Acquire);
+        let timeout = if stopping {
+            Duration::ZERO
+        } else {
+            next_maintenance.saturating_duration_since(Instant::now())
+        };
+        let woke = sub.wait(timeout)?;
+        if woke.publishers_died > 0 {
+            stats
+                .publishers_gone
+                .fetch_add(woke.publishers_died, Ordering::Relaxed);
+            eprintln!(
+                "robodiag daemon: {} sample publisher(s) died; their resources were cleaned up",
+                woke.publishers_died
+            );
+        }
+        if woke.publishers_left > 0 {
+            stats
+                .publishers_gone
+                .fetch_add(woke.publishers_left, Ordering::Relaxed);
+            eprintln!(
+                "robodiag daemon: {} sample publisher(s) left",
+                woke.publishers_left
+            );
+        }
+        let mut got = false;
+        while sub.receive(&mut handle)? {
+            got = true;
+        }
+        if got {
+            worker.unpark();
+        }
+        if Instant::now() >= next_maintenance {
+            let m = sub.maintain();
+            if m.cleaned > 0 || m.failed > 0 {
+                stats
+                    .dead_nodes_cleaned
+                    .fetch_add(m.cleaned, Ordering::Relaxed);
+                eprintln!(
+                    "robodiag daemon: cleaned up {} dead iceoryx2 node(s){}",
+                    m.cleaned,
+                    if m.failed > 0 {
+                        format!(", {} could not be cleaned", m.failed)
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+            next_maintenance = Instant::now() + opts.maintenance_period;
+        }
+        if stopping {
+            return Ok(());
+        }
+    }
+}
+
+type ClassTable = [[u8; CLASS_NAME_LEN]; MAX_CLASSES];
+
+struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
+    diag: D,
+    vpub: VP,
+    hpub: HP,
+    opts: &'a DaemonOptions,
+    stats: &'a IngestStats,
+    ring_capacity: u64,
+    print: Option<&'p mut (dyn FnMut(&wire::Verdict) + Send)>,
+    scratch: Vec<f32>,
+    verdicts: Vec<robodiag::Verdict>,
+    tables: Vec<Option<Box<ClassTable>>>,
+    health_table: Option<(u16, Box<ClassTable>)>,
+    out: Box<wire::Verdict>,
+    latency: TwoIntervals,
+    compute: TwoIntervals,
+    verdict_count: u64,
+    undecided: u64,
+    per_class: [u64; MAX_CLASSES],
+    prev: HealthCounters,
+    health_seq: u64,
+    started: Instant,
+    last_report: Instant,
+    rss_start: u64,
+    errors_logged: u64,
+}
+
+impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Health>>
+    Worker<'a, 'p, D, VP, HP>
+{
+    fn new(
+        diag: D,
+        vpub: VP,
+        hpub: HP,
+        opts: &'a DaemonOptions,
+        stats: &'a IngestStats,
+        ring_capacity: u64,
+        print: Option<&'p mut (dyn FnMut(&wire::Verdict) + Send)>,
+    ) -> Self {
+        let now = Instant::now();
+        Self {
+            diag,
+            vpub,
+            hpub,
+            opts,
+            stats,
+            ring_capacity,
+            print,
+            scratch: vec![0.0; wire::BLOCK_CAPACITY],
+            verdicts: Vec::with_capacity(256),
+            tables: (0..opts.max_sensors.max(1)).map(|_| None).collect(),
+            health_table: None,
+            out: Box::default(),
+            latency: TwoIntervals::default(),
+            compute: TwoIntervals::default(),
+            verdict_count: 0,
+            undecided: 0,
+            per_class: [0; MAX_CLASSES],
+            prev: HealthCounters::default(),
+            health_seq: 0,
+            started: now,
+            last_report: now,
+            rss_start: health::rss_bytes(),
+            errors_logged: 0,
+        }
+    }
+
+    fn run(&mut self, mut consumer: queue::QueueConsumer) -> wire::Health {
+        let mut next_health = Instant::now() + self.opts.health_period;
+        let mut scratch = std::mem::take(&mut self.scratch);
+        loop {
+            let mut worked = false;
+            while let Some((header, samples)) = consumer.pop(&mut scratch) {
+                worked = true;
+                self.process(&header, samples);
+                if Instant::now() >= next_health {
+                    self.publish_health(false);
+                    next_health = Instant::now() + self.opts.health_period;
+                }
+            }
+            if Instant::now() >= next_health {
+                self.publish_health(false);
+                next_health = Instant::now() + self.opts.health_period;
+            }
+            if consumer.is_abandoned() && consumer.is_empty() {
+                break;
+            }
+            if !worked {
+                std::thread::park_timeout(next_health.saturating_duration_since(Instant::now()));
+            }
+        }
+        self.scratch = scratch;
+        self.publish_health(true)
+    }
+
+    fn process(&mut self, header: &queue::BlockHeader, samples: &[f32]) {
+        let sensor = wire::decode_name(&header.sensor).unwrap_or("?");
+        let block = SampleBlockRef {
+            sensor,
+            n_channels: usize::from(header.n_channels),
+            sample_rate_hz: header.sample_rate_hz,
+            t_first_ns: header.t_first_ns,
+            sequence: header.sequence,
+            samples,
+        };
+        self.verdicts.clear();
+        let verdicts = &mut self.verdicts;
+        let t0 = Instant::now();
+        let res = self.diag.push(&block, &mut |v| verdicts.push(*v));
+        let compute_ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        if let Err(e) = res {
+            self.errors_logged += 1;
+            if should_log(self.errors_logged) {
+                eprintln!("robodiag daemon: sensor {sensor}: {e}");
+            }
+        }
+        for i in 0..self.verdicts.len() {
+            let v = self.verdicts[i];
+            let idx = v.sensor as usize;
+            if idx >= self.tables.len() {
+                self.tables.resize_with(idx + 1, || None);
+            }
+            if self.tables[idx].is_none() {
+                let mut t: Box<ClassTable> = Box::new([[0; CLASS_NAME_LEN]; MAX_CLASSES]);
+                let names = self.diag.class_names(v.sensor);
+                if let Err(e) = wire::encode_class_names(names, &mut t) {
+                    eprintln!("robodiag daemon: sensor {sensor}: class names: {e}");
+                }
+                if self.health_table.is_none() {
+                    self.health_table = Some((names.len().min(MAX_CLASSES) as u16, t.clone()));
+                }
+                self.tables[idx] = Some(t);
+            }
+            let Some(table) = self.tables[idx].as_deref() else {
+                continue;
+            };
+            let now = wall_ns();
+            let since = if header.t_sent_ns > 0 {
+                header.t_sent_ns
+            } else {
+                header.t_received_ns
+            };
+            let latency_ns = now.saturating_sub(since);
+            let name = self.diag.sensor_name(v.sensor);
+            if let Err(e) = self.out.fill_from(&v, name, table) {
+                eprintln!("robodiag daemon: sensor {name}: {e}");
+            }
+            self.out.latency_ns = latency_ns;
+            self.out.compute_ns = compute_ns;
+            self.out.sequence = self.verdict_count;
+            let out = &*self.out;
+            if let Err(e) = self.vpub.publish(&mut |w: &mut wire::Verdict| *w = *out) {
+                eprintln!("robodiag daemon: publishing a verdict: {e}");
+            }
+            self.verdict_count += 1;
+            match v.class_id {
+                Some(c) if usize::from(c) < MAX_CLASSES => self.per_class[usize::from(c)] += 1,
+                Some(_) => {}
+                None => self.undecided += 1,
+            }
+            self.latency.record(latency_ns);
+            self.compute.record(compute_ns);
+            if let Some(p) = self.print.as_mut() {
+                p(&self.out);
+            }
+        }
+    }
+
+    fn totals(&self) -> HealthCounters {
+        let d = self.diag.counters();
+        let s = self.stats;
+        let ld = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        let mut c = HealthCounters {
+            blocks: ld(&s.blocks),
+            frames: ld(&s.frames),
+            windows: d.windows,
+            verdicts: self.verdict_count,
+            undecided: self.undecided,
+            gaps: d.gaps,
+            overruns: ld(&s.overruns),
+            dropped_frames: ld(&s.dropped_frames),
+            bad_samples: d.bad_samples,
+            bad_blocks: ld(&s.bad_blocks),
+            rate_changes: d.rate_changes,
+            resets: d.resets,
+            refused_sensors: d.refused_sensors,
+            engine_errors: d.errors,
+            verdicts_undelivered: self.vpub.undelivered(),
+            publishers_gone: ld(&s.publishers_gone),
+            dead_nodes_cleaned: ld(&s.dead_nodes_cleaned),
+            per_class: self.per_class,
+            ..HealthCounters::default()
+        };
+        health::fill_latency(&self.latency.total, &self.compute.total, &mut c);
+        c
+    }
+
+    fn publish_health(&mut self, is_final: bool) -> wire::Health {
+        let now = Instant::now();
+        let total = self.totals();
+        let mut last = health::delta(&total, &self.prev);
+        health::fill_latency(&self.latency.last, &self.compute.last, &mut last);
+        self.latency.last.clear();
+        self.compute.last.clear();
+        self.prev = total;
+        let mut h = wire::Health {
+            sequence: self.health_seq,
+            t_ns: wall_ns(),
+            uptime_ns: u64::try_from(now.duration_since(self.started).as_nanos())
+                .unwrap_or(u64::MAX),
+            interval_ns: u64::try_from(now.duration_since(self.last_report).as_nanos())
+                .unwrap_or(u64::MAX),
+            rss_bytes: health::rss_bytes(),
+            rss_start_bytes: self.rss_start,
+            ring_capacity: self.ring_capacity,
+            ring_max_fill: self.stats.ring_max_fill.load(Ordering::Relaxed),
+            total,
+            last,
+            n_sensors: self.diag.counters().n_sensors,
+            is_final: u8::from(is_final),
+            ..wire::Health::default()
+        };
+        if let Some((n, t)) = &self.health_table {
+            h.n_classes = *n;
+            h.class_names = **t;
+        }
+        self.health_seq += 1;
+        self.last_report = now;
+        if let Err(e) = self.hpub.publish(&mut |w: &mut wire::Health| *w = h) {
+            eprintln!("robodiag daemon: publishing health: {e}");
+        }
+        h
+    }
+}

@@ -1,0 +1,816 @@
+//! The fixed-size, `#[repr(C)]`, zero-copy types the daemon exchanges over shared memory.
+//!
+//! Three types travel between processes, each on its own iceoryx2 publish-subscribe service:
+//!
+//! | type | default service | sent by | holds |
+//! |---|---|---|---|
+//! | [`SampleBlock`] | `robodiag/samples` | sensors (`robodiag publish`) | up to [`BLOCK_CAPACITY`] interleaved `f32` samples of one sensor |
+//! | [`Verdict`] | `robodiag/verdicts` | the daemon | one fused verdict, with the sensor and class names |
+//! | [`Health`] | `robodiag/health` | the daemon, every health period | counters since start and since the last report |
+//!
+//! **Names travel with the data.** A sensor is named by a NUL-padded UTF-8 byte array of
+//! [`NAME_LEN`] bytes in every block, and every verdict carries its sensor's name and its bundle's class
+//! names ([`CLASS_NAME_LEN`] bytes each). No name table has to be exchanged first, so a listener that
+//! joins late (or a daemon restarted under a running sensor) can print every message on its own. The
+//! class names cost 768 bytes per verdict, which is nothing next to a sample block. The numeric
+//! `sensor_id` fields are informational (the publisher's id; the engine's sensor index in a verdict).
+//!
+//! **Timestamps.** `t_first_ns` / `t_end_ns` are the samples' own clock (the sensor's, or the log's).
+//! `t_sent_ns` is the publisher's wall clock (`CLOCK_REALTIME`, ns since the Unix epoch) at send; the
+//! daemon measures sample-to-verdict latency from it. Both ends run on one machine, so one clock.
+//!
+//! Every type starts with a `version` ([`WIRE_VERSION`]); a block of another version is refused and
+//! counted. Sizes are asserted at compile time, so a layout change cannot slip through unnoticed.
+//!
+//! ```
+//! use robodiag_edge_daemon::wire::{SampleBlock, BLOCK_CAPACITY};
+//!
+//! let mut block = SampleBlock::default();
+//! block.set_header("joint3", 1, 12_000.0, 7, 0).unwrap();
+//! block.samples_mut(256).unwrap().fill(0.5);
+//! assert_eq!(block.sensor_name(), Ok("joint3"));
+//! assert_eq!(block.samples().map(<[f32]>::len), Ok(256));
+//! assert!(256 <= BLOCK_CAPACITY);
+//! ```
+
+use std::fmt::Write as _;
+
+use iceoryx2::prelude::ZeroCopySend;
+use robodiag::{MAX_CLASSES, RuleUsed};
+
+/// Layout version of every wire type.
+pub const WIRE_VERSION: u16 = 1;
+/// Most interleaved samples (frames × channels) one [`SampleBlock`] holds.
+pub const BLOCK_CAPACITY: usize = 4096;
+/// Most channels per sensor.
+pub const MAX_CHANNELS: usize = 8;
+/// Most frames per block at [`MAX_CHANNELS`] channels (a 1-channel block holds [`BLOCK_CAPACITY`] frames).
+pub const MAX_FRAMES_AT_MAX_CHANNELS: usize = BLOCK_CAPACITY / MAX_CHANNELS;
+/// Bytes of a sensor name (UTF-8, NUL-padded; a name of exactly this length has no NUL).
+pub const NAME_LEN: usize = 32;
+/// Bytes of a class name (UTF-8, NUL-padded).
+pub const CLASS_NAME_LEN: usize = 24;
+
+/// A name that does not fit a fixed byte array, or bytes that are not a name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum NameError {
+    /// The name is longer than the array.
+    #[error("name {name:?} is {len} bytes long, at most {max} fit the wire format")]
+    TooLong {
+        /// The name (truncated to 64 characters).
+        name: String,
+        /// Its length in bytes.
+        len: usize,
+        /// The array's length.
+        max: usize,
+    },
+    /// The name is empty.
+    #[error("empty name")]
+    Empty,
+    /// The bytes are not UTF-8.
+    #[error("name bytes are not UTF-8")]
+    NotUtf8,
+}
+
+/// What is wrong with a [`SampleBlock`]'s header.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BlockError {
+    /// Another layout version.
+    #[error("sample block version {got}, expected {expected}")]
+    Version {
+        /// [`WIRE_VERSION`].
+        expected: u16,
+        /// What came.
+        got: u16,
+    },
+    /// Channel count outside 1..=[`MAX_CHANNELS`].
+    #[error("sample block has {got} channels, expected 1..={max}")]
+    Channels {
+        /// [`MAX_CHANNELS`].
+        max: usize,
+        /// What came.
+        got: usize,
+    },
+    /// More samples than [`BLOCK_CAPACITY`] or no frame at all.
+    #[error(
+        "sample block has {frames} frames of {channels} channels, expected 1..={capacity} samples"
+    )]
+    Frames {
+        /// Frames claimed.
+        frames: usize,
+        /// Channels claimed.
+        channels: usize,
+        /// [`BLOCK_CAPACITY`].
+        capacity: usize,
+    },
+    /// Sample rate not finite and positive.
+    #[error("sample block has sample rate {got} Hz, expected a finite rate > 0")]
+    SampleRate {
+        /// What came.
+        got: f64,
+    },
+    /// A bad sensor name.
+    #[error("sample block sensor name: {0}")]
+    Name(#[from] NameError),
+}
+
+/// Writes `name` into a NUL-padded byte array.
+///
+/// # Errors
+///
+/// [`NameError::TooLong`] or [`NameError::Empty`].
+pub fn encode_name<const N: usize>(name: &str, out: &mut [u8; N]) -> Result<(), NameError> {
+    if name.is_empty() {
+        return Err(NameError::Empty);
+    }
+    if name.len() > N {
+        return Err(NameError::TooLong {
+            name: name.chars().take(64).collect(),
+            len: name.len(),
+            max: N,
+        });
+    }
+    out.fill(0);
+    out[..name.len()].copy_from_slice(name.as_bytes());
+    Ok(())
+}
+
+/// Reads a NUL-padded name.
+///
+/// # Errors
+///
+/// [`NameError::Empty`] or [`NameError::NotUtf8`].
+pub fn decode_name(bytes: &[u8]) -> Result<&str, NameError> {
+    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+    if end == 0 {
+        return Err(NameError::Empty);
+    }
+    std::str::from_utf8(&bytes[..end]).map_err(|_| NameError::NotUtf8)
+}
+
+/// Flag bit of [`SampleBlock::flags`]: the publisher restarted its stream (sequence restarts).
+pub const FLAG_STREAM_START: u32 = 1;
+
+/// One block of one sensor's samples, interleaved (`f0c0 f0c1 … f1c0 …`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("robodiag::wire::SampleBlock.v1")]
+pub struct SampleBlock {
+    /// Per-sensor block counter; a jump is a gap.
+    pub sequence: u64,
+    /// Timestamp of the first frame, ns (the sensor's clock).
+    pub t_first_ns: u64,
+    /// Publisher's wall clock at send, ns since the Unix epoch (0: unknown).
+    pub t_sent_ns: u64,
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// [`WIRE_VERSION`].
+    pub version: u16,
+    /// Channels per frame, 1..=[`MAX_CHANNELS`].
+    pub n_channels: u16,
+    /// Frames in this block; `n_frames × n_channels ≤ BLOCK_CAPACITY`.
+    pub n_frames: u32,
+    /// The publisher's numeric id for the sensor (informational).
+    pub sensor_id: u32,
+    /// Flag bits, e.g. [`FLAG_STREAM_START`].
+    pub flags: u32,
+    /// Sensor name, UTF-8, NUL-padded.
+    pub sensor: [u8; NAME_LEN],
+    /// The samples; only the first `n_frames × n_channels` are meaningful.
+    pub samples: [f32; BLOCK_CAPACITY],
+}
+
+const _: () = assert!(std::mem::size_of::<SampleBlock>() == 48 + NAME_LEN + 4 * BLOCK_CAPACITY);
+
+impl Default for SampleBlock {
+    fn default() -> Self {
+        Self {
+            sequence: 0,
+            t_first_ns: 0,
+            t_sent_ns: 0,
+            sample_rate_hz: 0.0,
+            version: WIRE_VERSION,
+            n_channels: 0,
+            n_frames: 0,
+            sensor_id: 0,
+            flags: 0,
+            sensor: [0; NAME_LEN],
+            samples: [0.0; BLOCK_CAPACITY],
+        }
+    }
+}
+
+impl SampleBlock {
+    /// Sets every header field but the frame count (set by [`Self::samples_mut`]).
+    ///
+    /// # Errors
+    ///
+    /// [`BlockError`] for a bad name, channel count or rate.
+    pub fn set_header(
+        &mut self,
+        sensor: &str,
+        n_channels: usize,
+        sample_rate_hz: f64,
+        sequence: u64,
+        t_first_ns: u64,
+    ) -> Result<(), BlockError> {
+        if !(1..=MAX_CHANNELS).contains(&n_channels) {
+            return Err(BlockError::Channels {
+                max: MAX_CHANNELS,
+                got: n_channels,
+            });
+        }
+        if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
+            return Err(BlockError::SampleRate {
+                got: sample_rate_hz,
+            });
+        }
+        encode_name(sensor, &mut self.sensor)?;
+        self.version = WIRE_VERSION;
+        self.n_channels = n_channels as u16;
+        self.sample_rate_hz = sample_rate_hz;
+        self.sequence = sequence;
+        self.t_first_ns = t_first_ns;
+        Ok(())
+    }
+
+    /// Sets the frame count and returns the samples to fill (`n_frames × n_channels` of them).
+    ///
+    /// # Errors
+    ///
+    /// [`BlockError::Frames`] when they do not fit, [`BlockError::Channels`] before [`Self::set_header`].
+    pub fn samples_mut(&mut self, n_frames: usize) -> Result<&mut [f32], BlockError> {
+        let channels = usize::from(self.n_channels);
+        if !(1..=MAX_CHANNELS).contains(&channels) {
+            return Err(BlockError::Channels {
+                max: MAX_CHANNELS,
+                got: channels,
+            });
+        }
+        let n = n_frames.saturating_mul(channels);
+        if n_frames == 0 || n > BLOCK_CAPACITY {
+            return Err(BlockError::Frames {
+                frames: n_frames,
+                channels,
+                capacity: BLOCK_CAPACITY,
+            });
+        }
+        self.n_frames = n_frames as u32;
+        Ok(&mut self.samples[..n])
+    }
+
+    /// Checks the header as a receiver must before trusting it.
+    ///
+    /// # Errors
+    ///
+    /// The first [`BlockError`] found.
+    pub fn validate(&self) -> Result<(), BlockError> {
+        if self.version != WIRE_VERSION {
+            return Err(BlockError::Version {
+                expected: WIRE_VERSION,
+                got: self.version,
+            });
+        }
+        let channels = usize::from(self.n_channels);
+        if !(1..=MAX_CHANNELS).contains(&channels) {
+            return Err(BlockError::Channels {
+                max: MAX_CHANNELS,
+                got: channels,
+            });
+        }
+        let frames = self.n_frames as usize;
+        if frames == 0 || frames * channels > BLOCK_CAPACITY {
+            return Err(BlockError::Frames {
+                frames,
+                channels,
+                capacity: BLOCK_CAPACITY,
+            });
+        }
+        if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
+            return Err(BlockError::SampleRate {
+                got: self.sample_rate_hz,
+            });
+        }
+        decode_name(&self.sensor)?;
+        Ok(())
+    }
+
+    /// The sensor name.
+    ///
+    /// # Errors
+    ///
+    /// [`NameError`] when the bytes are not a name.
+    pub fn sensor_name(&self) -> Result<&str, NameError> {
+        decode_name(&self.sensor)
+    }
+
+    /// The meaningful samples.
+    ///
+    /// # Errors
+    ///
+    /// [`BlockError::Frames`] when the header claims more than the capacity.
+    pub fn samples(&self) -> Result<&[f32], BlockError> {
+        let channels = usize::from(self.n_channels);
+        let n = (self.n_frames as usize).saturating_mul(channels);
+        if n > BLOCK_CAPACITY {
+            return Err(BlockError::Frames {
+                frames: self.n_frames as usize,
+                channels,
+                capacity: BLOCK_CAPACITY,
+            });
+        }
+        Ok(&self.samples[..n])
+    }
+}
+
+/// `class_id` of an undecided [`Verdict`].
+pub const UNDECIDED: i32 = -1;
+
+/// One verdict on the wire: [`robodiag::Verdict`] plus names and latency.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("robodiag::wire::Verdict.v1")]
+pub struct Verdict {
+    /// Window index in the sensor's stream.
+    pub window: u64,
+    /// Timestamp of the window's last frame, ns (the samples' clock).
+    pub t_end_ns: u64,
+    /// Sample-to-verdict latency: from the publisher's send of the block that completed the window to
+    /// the daemon's publish of this verdict, ns.
+    pub latency_ns: u64,
+    /// Time the engine spent on the block that completed the window, ns.
+    pub compute_ns: u64,
+    /// The daemon's verdict counter since it started (a jump means a verdict was missed).
+    pub sequence: u64,
+    /// Fused masses; `masses[..n_classes]` singletons, `masses[n_classes]` Θ.
+    pub masses: [f64; MAX_CLASSES + 1],
+    /// Belief of the chosen class.
+    pub belief: f64,
+    /// Plausibility of the chosen class.
+    pub plausibility: f64,
+    /// Mass on Θ.
+    pub uncertainty: f64,
+    /// Conflict K.
+    pub conflict: f64,
+    /// Decided class, or [`UNDECIDED`].
+    pub class_id: i32,
+    /// The engine's sensor index.
+    pub sensor_id: u32,
+    /// Evidences fused.
+    pub evidences: u32,
+    /// Decimation applied before the pipeline.
+    pub decimation: u32,
+    /// [`WIRE_VERSION`].
+    pub version: u16,
+    /// Number of classes.
+    pub n_classes: u16,
+    /// [`RuleUsed`] as its `u8` discriminant.
+    pub rule: u8,
+    /// Zero.
+    pub reserved: [u8; 3],
+    /// Sensor name, UTF-8, NUL-padded.
+    pub sensor: [u8; NAME_LEN],
+    /// Class names (first `n_classes`), UTF-8, NUL-padded.
+    pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
+}
+
+impl Default for Verdict {
+    fn default() -> Self {
+        Self {
+            window: 0,
+            t_end_ns: 0,
+            latency_ns: 0,
+            compute_ns: 0,
+            sequence: 0,
+            masses: [0.0; MAX_CLASSES + 1],
+            belief: 0.0,
+            plausibility: 0.0,
+            uncertainty: 0.0,
+            conflict: 0.0,
+            class_id: UNDECIDED,
+            sensor_id: 0,
+            evidences: 0,
+            decimation: 1,
+            version: WIRE_VERSION,
+            n_classes: 0,
+            rule: RuleUsed::Single as u8,
+            reserved: [0; 3],
+            sensor: [0; NAME_LEN],
+            class_names: [[0; CLASS_NAME_LEN]; MAX_CLASSES],
+        }
+    }
+}
+
+/// The rule for a wire discriminant (`None` for an unknown one).
+pub fn rule_from_u8(v: u8) -> Option<RuleUsed> {
+    Some(match v {
+        0 => RuleUsed::Dempster,
+        1 => RuleUsed::Improved,
+        2 => RuleUsed::Murphy,
+        3 => RuleUsed::Deng,
+        4 => RuleUsed::Yager,
+        5 => RuleUsed::Pcr5,
+        6 => RuleUsed::Single,
+        _ => return None,
+    })
+}
+
+/// Encodes a table of class names for [`Verdict::class_names`] / [`Health::class_names`].
+///
+/// # Errors
+///
+/// [`NameError`] for a name that does not fit, or more than [`MAX_CLASSES`] names.
+pub fn encode_class_names(
+    names: &[String],
+    out: &mut [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
+) -> Result<(), NameError> {
+    if names.len() > MAX_CLASSES {
+        return Err(NameError::TooLong {
+            name: format!("{} class names", names.len()),
+            len: names.len(),
+            max: MAX_CLASSES,
+        });
+    }
+    for (slot, name) in out.iter_mut().zip(names) {
+        encode_name(name, slot)?;
+    }
+    for slot in out.iter_mut().skip(names.len()) {
+        slot.fill(0);
+    }
+    Ok(())
+}
+
+impl Verdict {
+    /// Fills this wire verdict from an engine verdict. `class_names` is the table pre-encoded with
+    /// [`encode_class_names`] (copied, so the worker encodes each bundle's names once).
+    ///
+    /// # Errors
+    ///
+    /// [`NameError`] when the sensor name does not fit.
+    pub fn fill_from(
+        &mut self,
+        v: &robodiag::Verdict,
+        sensor: &str,
+        class_names: &[[u8; CLASS_NAME_LEN]; MAX_CLASSES],
+    ) -> Result<(), NameError> {
+        encode_name(sensor, &mut self.sensor)?;
+        self.version = WIRE_VERSION;
+        self.window = v.window;
+        self.t_end_ns = v.t_end_ns;
+        self.masses = v.masses;
+        self.belief = v.belief;
+        self.plausibility = v.plausibility;
+        self.uncertainty = v.uncertainty;
+        self.conflict = v.conflict;
+        self.class_id = v.class_id.map_or(UNDECIDED, i32::from);
+        self.sensor_id = v.sensor;
+        self.evidences = v.evidences;
+        self.decimation = v.decimation;
+        self.n_classes = v.n_classes;
+        self.rule = v.rule as u8;
+        self.reserved = [0; 3];
+        self.class_names = *class_names;
+        Ok(())
+    }
+
+    /// The engine verdict this carries (latency and names aside).
+    pub fn to_engine(&self) -> robodiag::Verdict {
+        robodiag::Verdict {
+            sensor: self.sensor_id,
+            window: self.window,
+            t_end_ns: self.t_end_ns,
+            class_id: u16::try_from(self.class_id).ok(),
+            n_classes: self.n_classes.min(MAX_CLASSES as u16),
+            masses: self.masses,
+            belief: self.belief,
+            plausibility: self.plausibility,
+            uncertainty: self.uncertainty,
+            conflict: self.conflict,
+            rule: rule_from_u8(self.rule).unwrap_or(RuleUsed::Single),
+            evidences: self.evidences,
+            decimation: self.decimation,
+        }
+    }
+
+    /// The class names (allocates: for printing).
+    pub fn class_name_list(&self) -> Vec<String> {
+        self.class_names
+            .iter()
+            .take(usize::from(self.n_classes).min(MAX_CLASSES))
+            .map(|b| decode_name(b).unwrap_or("?").to_owned())
+            .collect()
+    }
+
+    /// Appends the verdict as the JSON line of [`robodiag::Verdict::write_json`], with `latency_us`.
+    pub fn write_json(&self, out: &mut String) {
+        let names = self.class_name_list();
+        let sensor = decode_name(&self.sensor).unwrap_or("?");
+        self.to_engine().write_json(
+            sensor,
+            &names,
+            Some(self.latency_ns as f64 / 1e3),
+            None,
+            out,
+        );
+    }
+}
+
+/// Health counters over an interval (since start, or since the last report).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("robodiag::wire::HealthCounters.v1")]
+pub struct HealthCounters {
+    /// Sample blocks received from shared memory.
+    pub blocks: u64,
+    /// Frames received.
+    pub frames: u64,
+    /// Windows processed by the engine.
+    pub windows: u64,
+    /// Verdicts computed and published.
+    pub verdicts: u64,
+    /// Verdicts that were undecided.
+    pub undecided: u64,
+    /// Sequence gaps seen by the engine (an overrun also causes one).
+    pub gaps: u64,
+    /// Overrun events: blocks dropped because the ring was full.
+    pub overruns: u64,
+    /// Frames dropped in overruns.
+    pub dropped_frames: u64,
+    /// Bad (NaN / infinite) samples.
+    pub bad_samples: u64,
+    /// Blocks refused before the engine (bad header, version, name).
+    pub bad_blocks: u64,
+    /// Sample-rate changes.
+    pub rate_changes: u64,
+    /// Sensor stream resets in the engine.
+    pub resets: u64,
+    /// Sensors refused (beyond the maximum, or unknown without a default).
+    pub refused_sensors: u64,
+    /// Blocks the engine refused with an error.
+    pub engine_errors: u64,
+    /// Verdict deliveries that failed because a subscriber's buffer was full (per subscriber).
+    pub verdicts_undelivered: u64,
+    /// Sample publishers that went away (cleanly or dead).
+    pub publishers_gone: u64,
+    /// Dead iceoryx2 nodes cleaned up.
+    pub dead_nodes_cleaned: u64,
+    /// Sample-to-verdict latency, median, ns.
+    pub latency_p50_ns: u64,
+    /// Sample-to-verdict latency, 99th percentile, ns.
+    pub latency_p99_ns: u64,
+    /// Sample-to-verdict latency, maximum, ns.
+    pub latency_max_ns: u64,
+    /// Engine compute time per verdict-producing block, median, ns.
+    pub compute_p50_ns: u64,
+    /// Engine compute time, 99th percentile, ns.
+    pub compute_p99_ns: u64,
+    /// Engine compute time, maximum, ns.
+    pub compute_max_ns: u64,
+    /// Verdicts per class id (of the table in [`Health::class_names`]).
+    pub per_class: [u64; MAX_CLASSES],
+}
+
+/// One health report.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("robodiag::wire::Health.v1")]
+pub struct Health {
+    /// Report counter since the daemon started.
+    pub sequence: u64,
+    /// Wall clock at the report, ns since the Unix epoch.
+    pub t_ns: u64,
+    /// Time since the daemon started, ns.
+    pub uptime_ns: u64,
+    /// Time covered by [`Self::last`], ns.
+    pub interval_ns: u64,
+    /// Resident memory now, bytes.
+    pub rss_bytes: u64,
+    /// Resident memory at the first report, bytes.
+    pub rss_start_bytes: u64,
+    /// Ring capacity, frames × channels (samples).
+    pub ring_capacity: u64,
+    /// Highest ring fill seen since start, samples.
+    pub ring_max_fill: u64,
+    /// Counters since the daemon started.
+    pub total: HealthCounters,
+    /// Counters since the last report.
+    pub last: HealthCounters,
+    /// Sensors the engine knows.
+    pub n_sensors: u32,
+    /// [`WIRE_VERSION`].
+    pub version: u16,
+    /// Classes in [`Self::class_names`].
+    pub n_classes: u16,
+    /// 1 on the last report before the daemon exits.
+    pub is_final: u8,
+    /// Zero.
+    pub reserved: [u8; 7],
+    /// Class names the per-class counters refer to (of the first sensor that produced a verdict).
+    pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
+}
+
+impl Default for Health {
+    fn default() -> Self {
+        Self {
+            sequence: 0,
+            t_ns: 0,
+            uptime_ns: 0,
+            interval_ns: 0,
+            rss_bytes: 0,
+            rss_start_bytes: 0,
+            ring_capacity: 0,
+            ring_max_fill: 0,
+            total: HealthCounters::default(),
+            last: HealthCounters::default(),
+            n_sensors: 0,
+            version: WIRE_VERSION,
+            n_classes: 0,
+            is_final: 0,
+            reserved: [0; 7],
+            class_names: [[0; CLASS_NAME_LEN]; MAX_CLASSES],
+        }
+    }
+}
+
+impl HealthCounters {
+    fn write_json(&self, class_names: &[[u8; CLASS_NAME_LEN]], out: &mut String) {
+        let _ = write!(
+            out,
+            "{{\"blocks\":{},\"frames\":{},\"windows\":{},\"verdicts\":{},\"undecided\":{},\"gaps\":{},\
+             \"overruns\":{},\"dropped_frames\":{},\"bad_samples\":{},\"bad_blocks\":{},\"rate_changes\":{},\
+             \"resets\":{},\"refused_sensors\":{},\"engine_errors\":{},\"verdicts_undelivered\":{},\
+             \"publishers_gone\":{},\"dead_nodes_cleaned\":{},\"latency_us\":{{\"p50\":{},\"p99\":{},\"max\":{}}},\
+             \"compute_us\":{{\"p50\":{},\"p99\":{},\"max\":{}}},\"per_class\":{{",
+            self.blocks,
+            self.frames,
+            self.windows,
+            self.verdicts,
+            self.undecided,
+            self.gaps,
+            self.overruns,
+            self.dropped_frames,
+            self.bad_samples,
+            self.bad_blocks,
+            self.rate_changes,
+            self.resets,
+            self.refused_sensors,
+            self.engine_errors,
+            self.verdicts_undelivered,
+            self.publishers_gone,
+            self.dead_nodes_cleaned,
+            us(self.latency_p50_ns),
+            us(self.latency_p99_ns),
+            us(self.latency_max_ns),
+            us(self.compute_p50_ns),
+            us(self.compute_p99_ns),
+            us(self.compute_max_ns),
+        );
+        for (i, (count, name)) in self.per_class.iter().zip(class_names).enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            let name = decode_name(name).unwrap_or("?");
+            let _ = write!(
+                out,
+                "{}:{count}",
+                serde_json::to_string(name).unwrap_or_else(|_| "\"?\"".into())
+            );
+        }
+        out.push_str("}}");
+    }
+}
+
+fn us(ns: u64) -> f64 {
+    (ns as f64 / 100.0).round() / 10.0
+}
+
+impl Health {
+    /// Appends the report as one JSON line (no newline): `{"health":seq, "final":…, "uptime_s":…,
+    /// "rss_bytes":…, "rss_start_bytes":…, "ring_capacity":…, "ring_max_fill":…, "n_sensors":…,
+    /// "total":{counters}, "last":{counters}}`; latencies in µs, `per_class` by class name.
+    pub fn write_json(&self, out: &mut String) {
+        let n = usize::from(self.n_classes).min(MAX_CLASSES);
+        let _ = write!(
+            out,
+            "{{\"health\":{},\"final\":{},\"t_ns\":{},\"uptime_s\":{},\"interval_s\":{},\"rss_bytes\":{},\
+             \"rss_start_bytes\":{},\"ring_capacity\":{},\"ring_max_fill\":{},\"n_sensors\":{},\"total\":",
+            self.sequence,
+            self.is_final != 0,
+            self.t_ns,
+            self.uptime_ns as f64 / 1e9,
+            self.interval_ns as f64 / 1e9,
+            self.rss_bytes,
+            self.rss_start_bytes,
+            self.ring_capacity,
+            self.ring_max_fill,
+            self.n_sensors,
+        );
+        self.total.write_json(&self.class_names[..n], out);
+        out.push_str(",\"last\":");
+        self.last.write_json(&self.class_names[..n], out);
+        out.push('}');
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_refuse_what_does_not_fit() {
+        let mut b = [0u8; 8];
+        encode_name("abc", &mut b).unwrap();
+        assert_eq!(decode_name(&b), Ok("abc"));
+        encode_name("12345678", &mut b).unwrap();
+        assert_eq!(decode_name(&b), Ok("12345678"));
+        assert!(matches!(
+            encode_name("123456789", &mut b),
+            Err(NameError::TooLong { len: 9, max: 8, .. })
+        ));
+        assert_eq!(encode_name("", &mut b), Err(NameError::Empty));
+        assert_eq!(decode_name(&[0xff, 0xfe, 0]), Err(NameError::NotUtf8));
+    }
+
+    #[test]
+    fn block_header_is_validated() {
+        let mut b = SampleBlock::default();
+        assert!(b.validate().is_err());
+        b.set_header("s", 2, 100.0, 0, 0).unwrap();
+        assert!(matches!(
+            b.samples_mut(BLOCK_CAPACITY / 2 + 1),
+            Err(BlockError::Frames { .. })
+        ));
+        b.samples_mut(10).unwrap().fill(1.0);
+        b.validate().unwrap();
+        assert_eq!(b.samples().unwrap().len(), 20);
+        b.n_channels = 9;
+        assert_eq!(b.validate(), Err(BlockError::Channels { max: 8, got: 9 }));
+        b.n_channels = 2;
+        b.version = 7;
+        assert_eq!(
+            b.validate(),
+            Err(BlockError::Version {
+                expected: 1,
+                got: 7
+            })
+        );
+        b.version = WIRE_VERSION;
+        b.sample_rate_hz = f64::NAN;
+        assert!(matches!(b.validate(), Err(BlockError::SampleRate { .. })));
+        assert!(matches!(
+            b.set_header("s", 0, 1.0, 0, 0),
+            Err(BlockError::Channels { got: 0, .. })
+        ));
+    }
+
+    #[test]
+    fn verdict_round_trips_through_the_wire_type() {
+        let mut v = robodiag::Verdict::EMPTY;
+        v.sensor = 3;
+        v.window = 42;
+        v.t_end_ns = 99;
+        v.class_id = Some(1);
+        v.n_classes = 2;
+        v.masses[0] = 0.25;
+        v.masses[1] = 0.7;
+        v.masses[2] = 0.05;
+        v.belief = 0.7;
+        v.plausibility = 0.75;
+        v.rule = RuleUsed::Improved;
+        v.evidences = 3;
+        let names = vec!["normal".to_owned(), "inner_0.007".to_owned()];
+        let mut table = [[0u8; CLASS_NAME_LEN]; MAX_CLASSES];
+        encode_class_names(&names, &mut table).unwrap();
+        let mut w = Verdict::default();
+        w.fill_from(&v, "105_DE", &table).unwrap();
+        w.latency_ns = 12_340;
+        assert_eq!(w.to_engine(), v);
+        let mut a = String::new();
+        w.write_json(&mut a);
+        let mut b = String::new();
+        v.write_json("105_DE", &names, Some(12.34), None, &mut b);
+        assert_eq!(a, b);
+        v.class_id = None;
+        w.fill_from(&v, "105_DE", &table).unwrap();
+        assert_eq!(w.class_id, UNDECIDED);
+        assert_eq!(w.to_engine(), v);
+    }
+
+    #[test]
+    fn health_json_parses() {
+        let mut h = Health {
+            n_classes: 1,
+            ..Health::default()
+        };
+        encode_name("normal", &mut h.class_names[0]).unwrap();
+        h.total.per_class[0] = 5;
+        h.total.latency_p99_ns = 12_345;
+        h.is_final = 1;
+        let mut s = String::new();
+        h.write_json(&mut s);
+        let j: serde_json::Value = serde_json::from_str(&s).unwrap();
+        assert_eq!(j["final"], true);
+        assert_eq!(j["total"]["per_class"]["normal"], 5);
+        assert_eq!(j["total"]["latency_us"]["p99"], 12.3);
+    }
+}

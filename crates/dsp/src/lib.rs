@@ -22,14 +22,34 @@
 //!   `tree_node_offset(l, i)`. [`wpt::energy`] is the sum of squares of a slice.
 //!
 //! Parity: PyWavelets 1.9 `WaveletPacket` (all wavelets and modes, ≤ 1e-10 in f64).
+//! - [`basis::Basis`]: best basis by [`basis::Cost`] (Shannon, log-energy, threshold) on the tree;
+//!   `Basis::new(&plan)`, `process_select(&plan, &tree, cost)`, `leaves()`, `process_reconstruct`.
+//! - [`denoise::DenoisePlan<T>`]: `DenoisePlan::new(n, &DenoiseOptions { wavelet, level, mode, basis, rule,
+//!   thresholding, noise })?`, `process_denoise(&x, &mut out, &mut scratch)` (`&mut self`), `scratch_len()`.
+//! - [`metrics`]: `snr_db(&clean, &est)?`, `rmse(&clean, &est)?`.
+//! - [`kalman::KalmanPlan`]: `KalmanPlan::new(n, KalmanOptions::default())?` (constant level / velocity, noise
+//!   estimated per window by default), `process_window(&x, &mut out, &mut scratch) -> NoiseUsed`.
+//! - [`envelope::EnvelopePlan`]: `EnvelopePlan::new(n)?` (optionally `.with_band(fs, lo, hi)?`, an FFT-bin mask),
+//!   `process_analytic`, `process_envelope(&x, &mut env, &mut scratch)`,
+//!   `envelope_spectrum(&x, &mut spectrum /* n/2+1 */, &mut scratch /* Complex<f64>, scratch_len() */)`,
+//!   `bin_frequency(k, fs)`.
+//! - [`window::Windower<T>`]: `Windower::new(channels, len, hop)?`, `push(&interleaved, |win| …)`; the window is
+//!   channel-major (`win.channel(c)`), with `index()` and `first_frame()`.
+//! - [`ring`]: `ring::<f32>(capacity)? -> (Producer, Consumer)`; `push`, `push_slice`, `pop`, `pop_slice`,
+//!   `slots`, `is_abandoned`.
 
 pub mod basis;
 pub mod denoise;
+pub mod envelope;
+pub mod kalman;
 pub mod metrics;
 pub mod real;
 pub mod resample;
+pub mod ring;
+mod sync;
 pub mod vmd;
 pub mod wavelet;
+pub mod window;
 pub mod wpt;
 
 pub use real::Real;

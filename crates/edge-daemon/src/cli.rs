@@ -32,6 +32,8 @@ pub enum Command {
     /// Show a model bundle, or predict class probabilities for a feature file.
     #[command(subcommand)]
     Model(commands::model::ModelCommand),
+    /// Combine mass functions given as JSON (Dempster–Shafer fusion) and print the result as JSON.
+    Fuse(commands::fuse::FuseArgs),
     /// The main job: samples in from shared memory, verdicts and health out, until SIGINT/SIGTERM.
     Daemon(commands::daemon::DaemonArgs),
     /// Feed recorded samples (MCAP log or .npy) into shared memory as a sensor would.
@@ -67,6 +69,7 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Import(cmd) => commands::import::run(cmd),
         Command::Dsp(cmd) => commands::dsp::run(cmd),
         Command::Model(cmd) => commands::model::run(cmd),
+        Command::Fuse(args) => commands::fuse::run(args),
         Command::Daemon(args) => commands::daemon::run(args),
         Command::Publish(args) => commands::publish::run(args),
         Command::Listen(args) => commands::listen::run(args),

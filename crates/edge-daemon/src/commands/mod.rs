@@ -2,6 +2,7 @@
 
 pub mod daemon;
 pub mod dsp;
+pub mod fuse;
 pub mod import;
 pub mod listen;
 pub mod model;

@@ -105,9 +105,11 @@ impl<T: WireType> Publisher<T> for InProcPublisher<T> {
     fn publish(&mut self, fill: &mut dyn FnMut(&mut T)) -> Result<usize, TransportError> {
         *self.scratch = T::default();
         fill(&mut self.scratch);
-        let queues = lock(&self.service.queues).clone();
+        // Under the service lock (no copy of the list: publishing allocates nothing). A subscriber being
+        // dropped meanwhile waits for the lock; `Wait` is bounded, so it does not wait forever.
+        let queues = lock(&self.service.queues);
         let mut reached = 0;
-        for q in &queues {
+        for q in queues.iter() {
             let mut st = lock(&q.state);
             if st.closed {
                 continue;

@@ -126,6 +126,12 @@ fn skip_reasons_are_reported() {
     assert_eq!(quat.reason, SkipReason::UnsupportedRosType);
     assert_eq!(quat.schema_name, "capstan/msg/Quaternions");
     assert_eq!(quat.messages, 250);
+    let text = quat.to_string();
+    assert!(
+        text.contains("/BNO055_imu/quaternion (capstan/msg/Quaternions, cdr)")
+            && text.contains("250 messages"),
+        "{text}"
+    );
     let r =
         LogReader::open(data.join("mcap-conformance/mcap-crate-0.26.0/compressed.mcap")).unwrap();
     assert!(

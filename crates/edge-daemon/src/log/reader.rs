@@ -91,6 +91,22 @@ pub struct SkippedChannel {
     pub reason: SkipReason,
 }
 
+impl std::fmt::Display for SkippedChannel {
+    /// `topic (schema, encoding): reason, N messages`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let schema = if self.schema_name.is_empty() {
+            "no schema"
+        } else {
+            &self.schema_name
+        };
+        write!(
+            f,
+            "{} ({schema}, {}): {}, {} messages",
+            self.topic, self.message_encoding, self.reason, self.messages
+        )
+    }
+}
+
 /// A log read into memory.
 ///
 /// [`LogReader::open`] reads and decodes the whole file at once (a linear scan of every record, so

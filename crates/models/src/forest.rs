@@ -483,22 +483,51 @@ impl Forest {
         Ok(())
     }
 
-    /// The walk on checked slices.
+    /// The walk on checked slices. Trees are walked four at a time in lockstep (four independent
+    /// dependency chains hide the load latency of each step); the leaf rows are still added in tree order,
+    /// so the sums are the same as one tree at a time.
     #[inline]
     pub(crate) fn predict_checked(&self, features: &[f64], out: &mut [f64]) {
         debug_assert_eq!(features.len(), self.n_features);
         debug_assert_eq!(out.len(), self.n_classes);
         out.fill(0.0);
         let k = self.n_classes;
-        for &root in &self.roots {
-            let row = self.leaf_row(root, features);
+        let mut add = |row: usize| {
             for (o, v) in out.iter_mut().zip(&self.leaf_values[row * k..row * k + k]) {
                 *o += v;
             }
+        };
+        let mut quads = self.roots.chunks_exact(4);
+        for q in &mut quads {
+            for row in self.leaf_rows4([q[0], q[1], q[2], q[3]], features) {
+                add(row);
+            }
+        }
+        for &root in quads.remainder() {
+            add(self.leaf_row(root, features));
         }
         let n = self.roots.len() as f64;
         for o in out.iter_mut() {
             *o /= n;
+        }
+    }
+
+    #[inline]
+    fn leaf_rows4(&self, mut idx: [u32; 4], features: &[f64]) -> [usize; 4] {
+        loop {
+            let mut moved = false;
+            for i in &mut idx {
+                debug_assert!((*i as usize) < self.nodes.len());
+                let node = self.nodes[*i as usize];
+                if node.feature != LEAF {
+                    let x = features[node.feature as usize] as f32;
+                    *i = node.left + u32::from(x > node.threshold);
+                    moved = true;
+                }
+            }
+            if !moved {
+                return idx.map(|i| self.nodes[i as usize].left as usize);
+            }
         }
     }
 

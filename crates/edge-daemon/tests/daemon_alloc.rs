@@ -1,0 +1,132 @@
+//! The daemon's steady state allocates nothing per block or per window (STYLE.md §4): the real engine on
+//! the engine tests' bundle, the ingest and worker threads, the rings, verdict and health publishing —
+//! over the in-process transport, counted by a global allocator once every sensor has been seen.
+
+#[path = "../../../tests/common/mod.rs"]
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use robodiag::{Engine, EngineConfig};
+use robodiag_edge_daemon::daemon::{self, DaemonOptions};
+use robodiag_edge_daemon::transport::inproc::InProcTransport;
+use robodiag_edge_daemon::transport::{OnFull, Publisher, Subscriber, Transport};
+use robodiag_edge_daemon::wire::{self, SampleBlock};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: forwards to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: the caller's contract is the system allocator's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: as above.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: as above.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn steady_state_allocates_nothing() {
+    let bundle = common::write_test_bundle("daemon-alloc");
+    let engine = Engine::new(&EngineConfig::builtin_default(&bundle)).unwrap();
+    let t = InProcTransport::new();
+    let opts = DaemonOptions {
+        health_period: Duration::from_millis(20),
+        ..DaemonOptions::default()
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut verdicts = t
+        .subscriber::<wire::Verdict>(&opts.services.verdicts)
+        .unwrap();
+    let mut health = t.subscriber::<wire::Health>(&opts.services.health).unwrap();
+    let (tt, oo, ss) = (t.clone(), opts.clone(), stop.clone());
+    let d = std::thread::spawn(move || daemon::run(&tt, &oo, engine, &ss, None).unwrap());
+    let mut publ = t
+        .publisher::<SampleBlock>(
+            &opts.services.samples,
+            OnFull::Wait(Duration::from_secs(10)),
+        )
+        .unwrap();
+    while publ.subscribers() == 0 {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let signals: Vec<Vec<f32>> = (0..3).map(|s| common::signal(256 * 400, 7 + s)).collect();
+    let names = ["j1", "j2", "j3"];
+    let mut got = 0u64;
+    let mut seq = 0u64;
+    let mut run = |blocks: u64, got: &mut u64, seq: &mut u64| {
+        for _ in 0..blocks {
+            for (name, sig) in names.iter().zip(&signals) {
+                let start = (*seq as usize * 256) % (sig.len() - 256);
+                let s = *seq;
+                publ.publish(&mut |b: &mut SampleBlock| {
+                    b.set_header(name, 1, 12_000.0, s, s * 21_333_333).unwrap();
+                    b.samples_mut(256)
+                        .unwrap()
+                        .copy_from_slice(&sig[start..start + 256]);
+                })
+                .unwrap();
+            }
+            *seq += 1;
+        }
+        // Two windows (hop 128) per 256-frame block per sensor, after the first window fills.
+        let want = *got + blocks * 2 * names.len() as u64;
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while *got < want.saturating_sub(names.len() as u64 * 2) {
+            assert!(
+                Instant::now() < deadline,
+                "watchdog: {got} of {want} verdicts"
+            );
+            verdicts.wait(Duration::from_millis(50)).unwrap();
+            while verdicts
+                .receive(&mut |_: &wire::Verdict| *got += 1)
+                .unwrap()
+            {}
+            while health.receive(&mut |_: &wire::Health| {}).unwrap() {}
+        }
+    };
+    run(20, &mut got, &mut seq); // warm-up: sensors registered, tables built
+    std::thread::sleep(Duration::from_millis(100));
+    COUNTING.store(true, Ordering::SeqCst);
+    let before = got;
+    run(100, &mut got, &mut seq);
+    std::thread::sleep(Duration::from_millis(60)); // at least one health report inside the window
+    COUNTING.store(false, Ordering::SeqCst);
+    let allocs = ALLOCS.load(Ordering::SeqCst);
+    stop.store(true, Ordering::Release);
+    t.wake(&opts.services.samples).unwrap();
+    let h = d.join().unwrap();
+    assert!(
+        got - before >= 500,
+        "{} verdicts in the counted phase",
+        got - before
+    );
+    assert_eq!(h.total.overruns, 0);
+    assert_eq!(
+        allocs,
+        0,
+        "allocations in the steady state ({} verdicts)",
+        got - before
+    );
+}

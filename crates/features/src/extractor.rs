@@ -98,14 +98,14 @@ pub enum FeatureError {
         block: usize,
     },
     /// A stage failed on this window.
-    #[error("features: block {block} ({kind}): {source}")]
+    #[error("features: block {block} ({kind}): {error}")]
     Stage {
         /// Block index.
         block: usize,
         /// Block kind.
         kind: &'static str,
-        /// The stage's error.
-        source: StageError,
+        /// The stage's error (included in the message, so not also a `source`).
+        error: StageError,
     },
 }
 
@@ -458,10 +458,10 @@ impl FeatureExtractor {
             let o = &mut out[offset..offset + block.n_out];
             offset += block.n_out;
             let kind = block.kind;
-            let stage = |source: StageError| FeatureError::Stage {
+            let stage = |error: StageError| FeatureError::Stage {
                 block: bi,
                 kind,
-                source,
+                error,
             };
             match &mut block.runner {
                 Runner::Wpt(w) => run_wpt(w, x, o).map_err(stage)?,

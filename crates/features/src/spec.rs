@@ -512,11 +512,18 @@ impl Problem {
 #[derive(Debug, thiserror::Error)]
 pub enum SpecError {
     /// TOML syntax, an unknown stage (`kind`) or field, or a wrong type (the message names the key).
-    #[error("pipeline spec: {0}")]
-    Toml(#[from] toml::de::Error),
+    #[error("pipeline spec: line {line}, column {column}: {message}")]
+    Toml {
+        /// 1-based line of the offending key or value (0 when unknown).
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// The parser's message (names the unknown variant or field and what was expected).
+        message: String,
+    },
     /// JSON syntax, an unknown stage or field, or a wrong type.
     #[error("pipeline spec (JSON): {0}")]
-    Json(#[from] serde_json::Error),
+    Json(serde_json::Error),
     /// Not a built-in name.
     #[error("unknown built-in pipeline {name:?}; expected one of {expected:?}")]
     UnknownBuiltin {
@@ -759,7 +766,19 @@ impl PipelineSpec {
     /// [`SpecError::Toml`] (syntax, unknown `kind` or field — the message names it) or
     /// [`SpecError::Invalid`] from [`Self::validate`].
     pub fn from_toml_str(text: &str) -> Result<Self, SpecError> {
-        let spec: Self = toml::from_str(text)?;
+        let spec: Self = toml::from_str(text).map_err(|e| {
+            let (line, column) = e.span().map_or((0, 0), |span| {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+                (line, column)
+            });
+            SpecError::Toml {
+                line,
+                column,
+                message: e.message().trim().replace('\n', " "),
+            }
+        })?;
         spec.validate()?;
         Ok(spec)
     }
@@ -770,7 +789,7 @@ impl PipelineSpec {
     ///
     /// [`SpecError::Json`] or [`SpecError::Invalid`].
     pub fn from_json_str(text: &str) -> Result<Self, SpecError> {
-        let spec: Self = serde_json::from_str(text)?;
+        let spec: Self = serde_json::from_str(text).map_err(SpecError::Json)?;
         spec.validate()?;
         Ok(spec)
     }

@@ -34,6 +34,8 @@ pub enum Command {
     Model(commands::model::ModelCommand),
     /// Combine mass functions given as JSON (Dempster–Shafer fusion) and print the result as JSON.
     Fuse(commands::fuse::FuseArgs),
+    /// Windows + features for training: F.npy (rows × features) and the F.json sidecar.
+    Features(commands::features::FeaturesArgs),
     /// The main job: samples in from shared memory, verdicts and health out, until SIGINT/SIGTERM.
     Daemon(commands::daemon::DaemonArgs),
     /// Feed recorded samples (MCAP log or .npy) into shared memory as a sensor would.
@@ -70,6 +72,7 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Dsp(cmd) => commands::dsp::run(cmd),
         Command::Model(cmd) => commands::model::run(cmd),
         Command::Fuse(args) => commands::fuse::run(args),
+        Command::Features(args) => commands::features::run(args),
         Command::Daemon(args) => commands::daemon::run(args),
         Command::Publish(args) => commands::publish::run(args),
         Command::Listen(args) => commands::listen::run(args),

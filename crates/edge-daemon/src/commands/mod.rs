@@ -2,6 +2,7 @@
 
 pub mod daemon;
 pub mod dsp;
+pub mod features;
 pub mod fuse;
 pub mod import;
 pub mod listen;

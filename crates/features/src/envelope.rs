@@ -5,9 +5,9 @@
 //! (the resonance band the impacts excite: every bin outside it is zeroed too), the envelope `|z|` with its
 //! mean removed, and its one-sided power spectrum `|FFT(env)|² / n` on bins `k · fs / n`, `k = 0 ..= n/2`.
 //!
-//! This is a small planned stage kept in this crate because `robodiag-dsp`'s envelope helpers had not
-//! landed when the fault-band features were written; it should move onto them when they do. Allocates
-//! only in [`EnvelopeSpectrumPlan::new`].
+//! This small planned stage was written before `robodiag-dsp::envelope` landed; moving the fault bands onto
+//! that module is a follow-up (the two should agree; this one is checked by the doc example and the CWRU
+//! test). Allocates only in [`EnvelopeSpectrumPlan::new`].
 //!
 //! ```
 //! use robodiag_features::envelope::EnvelopeSpectrumPlan;

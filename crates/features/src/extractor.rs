@@ -22,6 +22,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use robodiag_dsp::denoise::DenoisePlan;
+use robodiag_dsp::kalman::{KalmanError, KalmanPlan};
 use robodiag_dsp::vmd::{VmdOutput, VmdPlan, VmdProcessError, VmdScratch};
 use robodiag_dsp::wavelet::Wavelet;
 use robodiag_dsp::wpt::{Mode, WptError, WptPlan};
@@ -112,9 +114,12 @@ pub enum FeatureError {
 /// The error of one stage inside [`FeatureError::Stage`].
 #[derive(Debug, thiserror::Error)]
 pub enum StageError {
-    /// Wavelet packet transform.
+    /// Wavelet packet transform (also the wavelet denoiser).
     #[error(transparent)]
     Wpt(#[from] WptError),
+    /// Kalman filter.
+    #[error(transparent)]
+    Kalman(#[from] KalmanError),
     /// VMD.
     #[error(transparent)]
     Vmd(#[from] VmdProcessError),
@@ -186,8 +191,21 @@ enum Runner {
     Fault(Box<FaultRunner>),
 }
 
+enum Denoiser {
+    Kalman {
+        plan: KalmanPlan,
+        scratch: Vec<f64>,
+    },
+    Wavelet {
+        plan: Box<DenoisePlan<f64>>,
+        scratch: Vec<f64>,
+    },
+}
+
 struct Block {
     kind: &'static str,
+    denoiser: Option<Denoiser>,
+    denoised: Vec<f64>,
     channel: usize,
     n_out: usize,
     runner: Runner,
@@ -226,7 +244,7 @@ impl FeatureExtractor {
     ///
     /// [`SpecError::Invalid`] naming the field: anything [`PipelineSpec::validate`] refuses, a sample rate
     /// that is not positive or differs from the spec's `sample_rate_hz`, an envelope band above Nyquist, or
-    /// a denoising method this build does not have yet.
+    /// or denoising settings the DSP stage refuses.
     pub fn new(spec: &PipelineSpec, sample_rate_hz: f64) -> Result<Self, SpecError> {
         spec.validate()?;
         if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
@@ -254,17 +272,27 @@ impl FeatureExtractor {
         let mut blocks = Vec::with_capacity(spec.blocks.len());
         for (i, b) in spec.blocks.iter().enumerate() {
             let at = |f: &str| format!("blocks[{i}].{f}");
-            if let Some(d) = b.denoise() {
-                let what = match d {
-                    DenoiseSpec::Wavelet { .. } => {
-                        "denoise method \"wavelet\" (robodiag-dsp's denoiser has not landed)"
-                    }
-                    DenoiseSpec::Kalman { .. } => {
-                        "denoise method \"kalman\" (robodiag-dsp's Kalman filter has not landed)"
-                    }
-                };
-                return Err(invalid(spec, at("denoise"), Problem::Unsupported { what }));
-            }
+            let denoiser = match b.denoise() {
+                None => None,
+                Some(d @ DenoiseSpec::Kalman { .. }) => {
+                    let plan = crate::spec::kalman_options(d)
+                        .and_then(|o| KalmanPlan::new(n, o).map_err(Problem::dsp))
+                        .map_err(|p| invalid(spec, at("denoise"), p))?;
+                    Some(Denoiser::Kalman {
+                        scratch: vec![0.0; plan.scratch_len()],
+                        plan,
+                    })
+                }
+                Some(d @ DenoiseSpec::Wavelet { .. }) => {
+                    let plan = crate::spec::wavelet_denoise_options(d)
+                        .and_then(|o| DenoisePlan::<f64>::new(n, &o).map_err(Problem::dsp))
+                        .map_err(|p| invalid(spec, at("denoise"), p))?;
+                    Some(Denoiser::Wavelet {
+                        scratch: vec![0.0; plan.scratch_len()],
+                        plan: Box::new(plan),
+                    })
+                }
+            };
             let channel = spec
                 .channels
                 .iter()
@@ -361,6 +389,8 @@ impl FeatureExtractor {
             };
             blocks.push(Block {
                 kind: b.kind(),
+                denoised: vec![0.0; if denoiser.is_some() { n } else { 0 }],
+                denoiser,
                 channel,
                 n_out,
                 runner,
@@ -454,7 +484,6 @@ impl FeatureExtractor {
         }
         let mut offset = 0;
         for (bi, block) in self.blocks.iter_mut().enumerate() {
-            let x = channels[block.channel];
             let o = &mut out[offset..offset + block.n_out];
             offset += block.n_out;
             let kind = block.kind;
@@ -462,6 +491,20 @@ impl FeatureExtractor {
                 block: bi,
                 kind,
                 error,
+            };
+            let raw = channels[block.channel];
+            let x: &[f64] = match &mut block.denoiser {
+                None => raw,
+                Some(Denoiser::Kalman { plan, scratch }) => {
+                    plan.process_window(raw, &mut block.denoised, scratch)
+                        .map_err(|e| stage(e.into()))?;
+                    &block.denoised
+                }
+                Some(Denoiser::Wavelet { plan, scratch }) => {
+                    plan.process_denoise(raw, &mut block.denoised, scratch)
+                        .map_err(|e| stage(e.into()))?;
+                    &block.denoised
+                }
             };
             match &mut block.runner {
                 Runner::Wpt(w) => run_wpt(w, x, o).map_err(stage)?,

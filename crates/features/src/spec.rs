@@ -83,6 +83,11 @@ pub struct PipelineSpec {
     /// The sample rate the pipeline is meant for; when set, data at another rate is refused.
     #[serde(default)]
     pub sample_rate_hz: Option<f64>,
+    /// Low-pass cutoff in Hz applied to every channel before the blocks, in the stream (a causal
+    /// 101-tap Hamming FIR run by `robodiag::stream::StreamFront`, so the engine and `robodiag features`
+    /// filter identically); `None`: no filter. Not serialized when absent, so older hashes are unchanged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lowpass_hz: Option<f64>,
     /// Window length in samples.
     pub window: usize,
     /// Hop between window starts in samples (`hop = window`: no overlap).
@@ -132,15 +137,26 @@ pub enum DenoiseSpec {
         #[serde(default = "yes")]
         soft: bool,
     },
-    /// Sliding-window Kalman filter (the second paper).
+    /// Sliding-window Kalman filter (the second paper), each window filtered on its own.
     Kalman {
-        /// Process-noise variance `q`.
-        #[serde(default = "default_kalman_q")]
-        process_noise: f64,
-        /// Measurement-noise variance `r`.
-        #[serde(default = "default_kalman_r")]
-        measurement_noise: f64,
+        /// Process-noise variance `q`; with `measurement_noise`, fixed noise. Absent (both): estimated
+        /// from each window (robodiag-dsp's default).
+        #[serde(default)]
+        process_noise: Option<f64>,
+        /// Measurement-noise variance `r` (see `process_noise`).
+        #[serde(default)]
+        measurement_noise: Option<f64>,
+        /// Constant-velocity model (level and slope) instead of constant level.
+        #[serde(default)]
+        velocity: bool,
+        /// Multiplies the process noise (smaller = smoother; default 1).
+        #[serde(default = "one")]
+        q_scale: f64,
     },
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 fn default_wavelet() -> String {
@@ -151,12 +167,6 @@ fn default_mode() -> String {
 }
 fn default_denoise_level() -> usize {
     3
-}
-fn default_kalman_q() -> f64 {
-    1e-5
-}
-fn default_kalman_r() -> f64 {
-    1e-2
 }
 fn yes() -> bool {
     true
@@ -664,6 +674,7 @@ impl PipelineSpec {
                     "First paper: WPT db4 level 7 energy-entropy vector (128)".to_owned(),
                 ),
                 sample_rate_hz: None,
+                lowpass_hz: None,
                 window: 1050,
                 hop: 1050,
                 channels: vec![vib()],
@@ -681,8 +692,10 @@ impl PipelineSpec {
             }),
             "vmd-mpe-cloud" => {
                 let kalman = DenoiseSpec::Kalman {
-                    process_noise: default_kalman_q(),
-                    measurement_noise: default_kalman_r(),
+                    process_noise: None,
+                    measurement_noise: None,
+                    velocity: false,
+                    q_scale: 1.0,
                 };
                 Ok(Self {
                     name: name.to_owned(),
@@ -692,6 +705,7 @@ impl PipelineSpec {
                             .to_owned(),
                     ),
                     sample_rate_hz: Some(512.0),
+                lowpass_hz: None,
                     window: 2500,
                     hop: 410,
                     channels: vec![vib(), "inductance".to_owned()],
@@ -731,6 +745,7 @@ impl PipelineSpec {
                     "Time-domain statistics + envelope fault bands (SKF 6205)".to_owned(),
                 ),
                 sample_rate_hz: None,
+                lowpass_hz: None,
                 window: 8192,
                 hop: 4096,
                 channels: vec![vib()],
@@ -944,20 +959,12 @@ impl PipelineSpec {
                 robodiag_dsp::wpt::WptPlan::<f64>::new(&w, self.window, *level, mode)
                     .map_err(|e| self.invalid(format!("{at}.level"), Problem::dsp(e)))?;
             }
-            DenoiseSpec::Kalman {
-                process_noise,
-                measurement_noise,
-            } => {
-                for (f, v) in [
-                    ("process_noise", *process_noise),
-                    ("measurement_noise", *measurement_noise),
-                ] {
-                    if !(v.is_finite() && v > 0.0) {
-                        return Err(
-                            self.invalid(format!("{at}.{f}"), Problem::NotPositive { got: v })
-                        );
-                    }
-                }
+            DenoiseSpec::Kalman { .. } => {
+                kalman_options(d)
+                    .and_then(|o| {
+                        robodiag_dsp::kalman::KalmanPlan::new(self.window, o).map_err(Problem::dsp)
+                    })
+                    .map_err(|p| self.invalid(at.to_owned(), p))?;
             }
         }
         Ok(())
@@ -1066,6 +1073,88 @@ impl PipelineSpec {
         }
         Ok(())
     }
+}
+
+/// The Kalman options of a `method = "kalman"` stage.
+///
+/// # Errors
+///
+/// [`Problem::NotPositive`] for a bad variance or scale, [`Problem::Unsupported`] when only one of the two
+/// noise variances is given.
+pub fn kalman_options(d: &DenoiseSpec) -> Result<robodiag_dsp::kalman::KalmanOptions, Problem> {
+    use robodiag_dsp::kalman::{KalmanModel, KalmanNoise, KalmanOptions};
+    let DenoiseSpec::Kalman {
+        process_noise,
+        measurement_noise,
+        velocity,
+        q_scale,
+    } = d
+    else {
+        return Err(Problem::Unsupported {
+            what: "a non-Kalman stage",
+        });
+    };
+    let noise = match (process_noise, measurement_noise) {
+        (None, None) => KalmanNoise::Estimated,
+        (Some(q), Some(r)) => {
+            for v in [*q, *r] {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(Problem::NotPositive { got: v });
+                }
+            }
+            KalmanNoise::Fixed { q: *q, r: *r }
+        }
+        _ => {
+            return Err(Problem::Unsupported {
+                what: "giving only one of process_noise / measurement_noise",
+            });
+        }
+    };
+    if !(q_scale.is_finite() && *q_scale > 0.0) {
+        return Err(Problem::NotPositive { got: *q_scale });
+    }
+    Ok(KalmanOptions {
+        model: if *velocity {
+            KalmanModel::ConstantVelocity
+        } else {
+            KalmanModel::ConstantLevel
+        },
+        noise,
+        q_scale: *q_scale,
+    })
+}
+
+/// The denoising options of a `method = "wavelet"` stage.
+///
+/// # Errors
+///
+/// [`Problem::Dsp`] for an unknown extension mode.
+pub fn wavelet_denoise_options(
+    d: &DenoiseSpec,
+) -> Result<robodiag_dsp::denoise::DenoiseOptions, Problem> {
+    use robodiag_dsp::denoise::{DenoiseOptions, Thresholding};
+    let DenoiseSpec::Wavelet {
+        wavelet,
+        level,
+        mode,
+        soft,
+    } = d
+    else {
+        return Err(Problem::Unsupported {
+            what: "a non-wavelet stage",
+        });
+    };
+    Ok(DenoiseOptions {
+        wavelet: wavelet.clone(),
+        level: *level,
+        mode: mode.parse().map_err(Problem::dsp)?,
+        thresholding: if *soft {
+            Thresholding::Soft
+        } else {
+            Thresholding::Hard
+        },
+        ..DenoiseOptions::default()
+    })
 }
 
 /// The VMD options of a spec.

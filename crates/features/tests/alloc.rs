@@ -70,6 +70,13 @@ fn process_window_does_not_allocate() {
         12_000.0,
     );
     check(&PipelineSpec::builtin("bearing-physics").unwrap(), 12_000.0);
+    check(&PipelineSpec::builtin("vmd-mpe-cloud").unwrap(), 512.0);
+    let denoised = PipelineSpec::from_toml_str(
+        "name = \"denoised\"\nwindow = 1050\nhop = 1050\nchannels = [\"vibration\"]\n\
+         [[blocks]]\nkind = \"wpt-energy-entropy\"\nchannel = \"vibration\"\ndenoise = { method = \"wavelet\" }\n",
+    )
+    .unwrap();
+    check(&denoised, 12_000.0);
     let combined = PipelineSpec::from_toml_str(
         "name = \"combined\"\nwindow = 1000\nhop = 500\nchannels = [\"vibration\", \"inductance\"]\n\
          [[blocks]]\nkind = \"wpt-energy-entropy\"\nchannel = \"vibration\"\nlevel = 4\n\

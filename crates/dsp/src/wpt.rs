@@ -754,16 +754,21 @@ impl<T: Real> WptPlan<T> {
                 }
             }
         }
-        for (o, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
-            let w = &ext[2 * o..2 * o + f];
-            let mut sl = T::ZERO;
-            let mut sh = T::ZERO;
-            for ((&xv, &cl), &ch) in w.iter().zip(&self.an_lo).zip(&self.an_hi) {
-                sl += xv * cl;
-                sh += xv * ch;
-            }
-            *l = sl;
-            *h = sh;
+        let (al, ah) = (&self.an_lo[..], &self.an_hi[..]);
+        match f {
+            2 => conv2::<T, 2>(ext, al, ah, lo, hi),
+            4 => conv2::<T, 4>(ext, al, ah, lo, hi),
+            6 => conv2::<T, 6>(ext, al, ah, lo, hi),
+            8 => conv2::<T, 8>(ext, al, ah, lo, hi),
+            10 => conv2::<T, 10>(ext, al, ah, lo, hi),
+            12 => conv2::<T, 12>(ext, al, ah, lo, hi),
+            14 => conv2::<T, 14>(ext, al, ah, lo, hi),
+            16 => conv2::<T, 16>(ext, al, ah, lo, hi),
+            18 => conv2::<T, 18>(ext, al, ah, lo, hi),
+            20 => conv2::<T, 20>(ext, al, ah, lo, hi),
+            24 => conv2::<T, 24>(ext, al, ah, lo, hi),
+            30 => conv2::<T, 30>(ext, al, ah, lo, hi),
+            _ => conv2_dyn(ext, al, ah, lo, hi),
         }
     }
 
@@ -800,6 +805,40 @@ impl<T: Real> WptPlan<T> {
             }
             _ => synth_valid(a, ae, ao, d, out, 0),
         }
+    }
+}
+
+/// `lo[o] = Σ_m al[m]·ext[2o+m]`, `hi[o]` likewise, for a filter length known at compile time.
+#[inline]
+fn conv2<T: Real, const F: usize>(ext: &[T], al: &[T], ah: &[T], lo: &mut [T], hi: &mut [T]) {
+    let al: &[T; F] = al.try_into().expect("filter length matches F");
+    let ah: &[T; F] = ah.try_into().expect("filter length matches F");
+    for (o, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
+        let w: &[T; F] = ext[2 * o..2 * o + F].try_into().expect("window of F samples");
+        let mut sl = T::ZERO;
+        let mut sh = T::ZERO;
+        for m in 0..F {
+            sl += w[m] * al[m];
+            sh += w[m] * ah[m];
+        }
+        *l = sl;
+        *h = sh;
+    }
+}
+
+/// [`conv2`] for any filter length.
+fn conv2_dyn<T: Real>(ext: &[T], al: &[T], ah: &[T], lo: &mut [T], hi: &mut [T]) {
+    let f = al.len();
+    for (o, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
+        let w = &ext[2 * o..2 * o + f];
+        let mut sl = T::ZERO;
+        let mut sh = T::ZERO;
+        for ((&xv, &cl), &ch) in w.iter().zip(al).zip(ah) {
+            sl += xv * cl;
+            sh += xv * ch;
+        }
+        *l = sl;
+        *h = sh;
     }
 }
 

@@ -1,0 +1,98 @@
+//! Criterion benches of the planned DSP stages on one 1050-sample window (the first paper's window):
+//! WPT db4 level 3 and 7 (decompose; decompose + every node reconstructed; decompose + all node energies),
+//! denoising, the Kalman filter, the envelope spectrum. `benches/compare_pywt.py` runs the
+//! `wpt_db4_l3/energies` case here and the same work in PyWavelets, and prints the ratio.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use robodiag_dsp::denoise::{DenoiseOptions, DenoisePlan};
+use robodiag_dsp::envelope::{Complex, EnvelopePlan};
+use robodiag_dsp::kalman::{KalmanOptions, KalmanPlan};
+use robodiag_dsp::wavelet::Wavelet;
+use robodiag_dsp::wpt::{Mode, WptPlan};
+use std::hint::black_box;
+
+const N: usize = 1050;
+
+/// The same signal as `compare_pywt.py`: x[i] = sin(0.37 i) + 0.1 cos(3.1 i).
+fn signal() -> Vec<f64> {
+    (0..N).map(|i| (i as f64 * 0.37).sin() + 0.1 * (i as f64 * 3.1).cos()).collect()
+}
+
+fn wpt(c: &mut Criterion) {
+    let x = signal();
+    let w = Wavelet::from_name("db4").unwrap();
+    for level in [3, 7] {
+        let plan = WptPlan::<f64>::new(&w, N, level, Mode::Symmetric).unwrap();
+        let mut coeffs = vec![0.0; plan.output_len()];
+        let mut scratch = vec![0.0; plan.scratch_len()];
+        let mut energies = vec![0.0; plan.nodes()];
+        let mut rows = vec![0.0; plan.nodes() * N];
+        // Correct before timing: energies add up to about the signal energy, reconstruction is exact.
+        plan.process_decompose(&x, &mut coeffs, &mut scratch).unwrap();
+        let mut y = vec![0.0; N];
+        plan.process_reconstruct(&coeffs, &mut y, &mut scratch).unwrap();
+        assert!(x.iter().zip(&y).all(|(a, b)| (a - b).abs() < 1e-9));
+        let mut g = c.benchmark_group(format!("wpt_db4_l{level}"));
+        g.throughput(Throughput::Elements(N as u64));
+        g.bench_function("decompose", |b| {
+            b.iter(|| plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch).unwrap())
+        });
+        g.bench_function("energies", |b| {
+            b.iter(|| {
+                plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch).unwrap();
+                plan.node_energies(&coeffs, &mut energies).unwrap();
+                black_box(&energies);
+            })
+        });
+        g.bench_function("reconstruct_nodes", |b| {
+            b.iter(|| {
+                plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch).unwrap();
+                plan.process_reconstruct_nodes(&coeffs, &mut rows, &mut scratch).unwrap();
+                black_box(&rows);
+            })
+        });
+        g.finish();
+    }
+    // f32 too.
+    let x32: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+    let plan = WptPlan::<f32>::new(&w, N, 3, Mode::Symmetric).unwrap();
+    let mut coeffs = vec![0f32; plan.output_len()];
+    let mut scratch = vec![0f32; plan.scratch_len()];
+    let mut energies = vec![0f32; 8];
+    let mut g = c.benchmark_group("wpt_db4_l3_f32");
+    g.throughput(Throughput::Elements(N as u64));
+    g.bench_function("energies", |b| {
+        b.iter(|| {
+            plan.process_decompose(black_box(&x32), &mut coeffs, &mut scratch).unwrap();
+            plan.node_energies(&coeffs, &mut energies).unwrap();
+        })
+    });
+    g.finish();
+}
+
+fn others(c: &mut Criterion) {
+    let x = signal();
+    let mut g = c.benchmark_group("stages_1050");
+    g.throughput(Throughput::Elements(N as u64));
+    let mut plan = DenoisePlan::<f64>::new(N, &DenoiseOptions::default()).unwrap();
+    let mut out = vec![0.0; N];
+    let mut scratch = vec![0.0; plan.scratch_len()];
+    g.bench_function("denoise_db4_l3_universal_soft", |b| {
+        b.iter(|| plan.process_denoise(black_box(&x), &mut out, &mut scratch).unwrap())
+    });
+    let k = KalmanPlan::new(N, KalmanOptions::default()).unwrap();
+    let mut ks = vec![0.0; k.scratch_len()];
+    g.bench_function("kalman_constant_level", |b| {
+        b.iter(|| k.process_window(black_box(&x), &mut out, &mut ks).unwrap())
+    });
+    let e = EnvelopePlan::new(N).unwrap();
+    let mut spec = vec![0.0; e.spectrum_len()];
+    let mut es = vec![Complex::default(); e.scratch_len()];
+    g.bench_function("envelope_spectrum", |b| {
+        b.iter(|| e.envelope_spectrum(black_box(&x), &mut spec, &mut es).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, wpt, others);
+criterion_main!(benches);

@@ -94,8 +94,16 @@ pub use options::{MIN_LEN, VMDPY_MAX_ITERATIONS, VmdInit, VmdOptions, VmdPlanErr
 use kernel::{ModeSums, SweepBufs, SweepCoef};
 
 /// The sample types a [`VmdPlan`] runs on: `f32` and `f64`.
-pub trait VmdFloat: Real + FftNum {}
-impl<T: Real + FftNum> VmdFloat for T {}
+pub trait VmdFloat: Real + FftNum {
+    /// The largest finite value, as `f64`.
+    const MAX_F64: f64;
+}
+impl VmdFloat for f32 {
+    const MAX_F64: f64 = f32::MAX as f64;
+}
+impl VmdFloat for f64 {
+    const MAX_F64: f64 = f64::MAX;
+}
 
 /// `v` as `T` (rounded for `f32`).
 #[inline(always)]
@@ -403,6 +411,8 @@ impl<T: VmdFloat> VmdPlan<T> {
             tau: cast::<T>(options.tau),
             dc: options.dc,
             norms: options.variant == VmdVariant::Paper,
+            // Shared divisions need the product of four denominators (each < 1 + α/4) to fit.
+            pair: (1.0 + alpha / 4.0).powi(4) < T::MAX_F64 / 16.0,
         };
         Ok(Self {
             n: len,

@@ -1,0 +1,229 @@
+//! VMD throughput: K = 8, α = 2000 (the paper's window setting) at N = 1024 … 16384, cold and warm-started.
+//!
+//! Run briefly: `cargo bench -p robodiag-dsp --bench vmd -- --warm-up-time 1 --measurement-time 3`.
+//! Before criterion runs, a summary table prints sweeps per window (cold and warm), time per window, sweeps
+//! per second and the cost growth per doubling of N. Criterion's throughput is in sweeps per second.
+//!
+//! `VMD_BENCH_INPUT=x.npy` (a 1-D float64 `.npy`) switches to the comparison mode used by
+//! `compare_vmdpy.py`: decompose that signal (K = 8, α = 2000, vmdpy's defaults) repeatedly and print one
+//! `VMD_RUST ...` line with the result and the time per call; no criterion run.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, Throughput};
+use robodiag_dsp::vmd::{VmdOptions, VmdOutput, VmdPlan, VmdScratch};
+
+#[path = "../tests/vmd_common/mod.rs"]
+mod vmd_common;
+
+const K: usize = 8;
+const ALPHA: f64 = 2000.0;
+const SIZES: [usize; 6] = [1024, 2048, 2500, 4096, 8192, 16384];
+/// Windows per criterion iteration (consecutive, non-overlapping, from one stationary signal).
+const WINDOWS: usize = 4;
+
+/// A stationary vibration-like signal: five tones (cycles per sample) plus deterministic white noise.
+fn stream(len: usize) -> Vec<f64> {
+    let tones = [
+        (1.0, 0.011),
+        (0.6, 0.047),
+        (0.35, 0.093),
+        (0.2, 0.17),
+        (0.1, 0.31),
+    ];
+    let mut state = 0x5EED_u64;
+    (0..len)
+        .map(|i| {
+            let t = i as f64;
+            let s: f64 = tones
+                .iter()
+                .map(|&(a, f)| a * (2.0 * std::f64::consts::PI * f * t).cos())
+                .sum();
+            // SplitMix64 → uniform [-0.5, 0.5) × 0.2.
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            s + 0.2 * ((z >> 11) as f64 / 9_007_199_254_740_992.0 - 0.5)
+        })
+        .collect()
+}
+
+struct Setup {
+    n: usize,
+    plan: VmdPlan<f64>,
+    windows: Vec<Vec<f64>>,
+    out: VmdOutput<f64>,
+    scratch: VmdScratch<f64>,
+}
+
+impl Setup {
+    fn new(n: usize) -> Self {
+        let x = stream(n * WINDOWS);
+        let plan = VmdPlan::new(n, VmdOptions::reference(K, ALPHA)).expect("plan");
+        let windows = x.chunks_exact(n).map(<[f64]>::to_vec).collect();
+        let out = plan.make_output();
+        let scratch = plan.make_scratch();
+        Self {
+            n,
+            plan,
+            windows,
+            out,
+            scratch,
+        }
+    }
+
+    /// Sweeps over all windows, cold.
+    fn cold(&mut self) -> usize {
+        let mut sweeps = 0;
+        for w in &self.windows {
+            self.plan
+                .process(w, &mut self.out, &mut self.scratch)
+                .expect("process");
+            sweeps += self.out.iterations();
+        }
+        sweeps
+    }
+
+    /// Sweeps over all windows, each warm-started from the previous one (the first from the last of the
+    /// previous pass, as in a running stream).
+    fn warm(&mut self) -> usize {
+        let mut sweeps = 0;
+        for w in &self.windows {
+            self.plan
+                .process_warm(w, &mut self.out, &mut self.scratch)
+                .expect("process");
+            sweeps += self.out.iterations();
+        }
+        sweeps
+    }
+}
+
+fn time_it(mut f: impl FnMut() -> usize, budget: Duration) -> (Duration, usize) {
+    let start = Instant::now();
+    let mut reps = 0u32;
+    while reps < 2 || start.elapsed() < budget {
+        black_box(f());
+        reps += 1;
+    }
+    (start.elapsed() / reps, reps as usize)
+}
+
+fn summary() {
+    eprintln!(
+        "VMD summary (K = {K}, alpha = {ALPHA}, Reference variant, {WINDOWS} consecutive windows per pass)"
+    );
+    eprintln!(
+        "{:>6} {:>6} {:>6} {:>12} {:>12} {:>12} {:>10} {:>9} {:>9}",
+        "N",
+        "cold",
+        "warm",
+        "cold/window",
+        "warm/window",
+        "sweeps/s",
+        "ns/sweep/N",
+        "x/2N",
+        "saved"
+    );
+    let mut prev: Option<(usize, f64)> = None;
+    for n in SIZES {
+        let mut s = Setup::new(n);
+        let cold_sweeps = s.cold();
+        s.warm(); // prime the warm chain
+        let warm_sweeps = s.warm();
+        let budget = Duration::from_millis(400);
+        let (tc, _) = time_it(|| s.cold(), budget);
+        let (tw, _) = time_it(|| s.warm(), budget);
+        let per_window_c = tc.as_secs_f64() / WINDOWS as f64;
+        let per_window_w = tw.as_secs_f64() / WINDOWS as f64;
+        let per_sweep = tc.as_secs_f64() / cold_sweeps as f64;
+        let growth = prev.map(|(pn, ps)| {
+            // Cost per sweep, normalised to one doubling of N.
+            (per_sweep / ps).powf(1.0 / (n as f64 / pn as f64).log2())
+        });
+        eprintln!(
+            "{:>6} {:>6.1} {:>6.1} {:>10.3}ms {:>10.3}ms {:>12.0} {:>10.3} {:>9} {:>8.1}%",
+            n,
+            cold_sweeps as f64 / WINDOWS as f64,
+            warm_sweeps as f64 / WINDOWS as f64,
+            per_window_c * 1e3,
+            per_window_w * 1e3,
+            1.0 / per_sweep,
+            per_sweep * 1e9 / (n * K) as f64,
+            growth.map_or("-".to_owned(), |g| format!("{g:.2}")),
+            100.0 * (cold_sweeps as f64 - warm_sweeps as f64) / cold_sweeps as f64,
+        );
+        prev = Some((n, per_sweep));
+        let _ = s.n;
+    }
+}
+
+/// CPU time of this thread in seconds (Linux `/proc/self/schedstat`), if available.
+fn cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/schedstat").ok()?;
+    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+fn compare(path: &str) {
+    let (shape, x) = vmd_common::read_npy_f64(std::path::Path::new(path));
+    assert_eq!(shape.len(), 1, "{path}: expected a 1-D array");
+    let n = x.len();
+    let plan = VmdPlan::<f64>::new(n, VmdOptions::reference(K, ALPHA)).expect("plan");
+    let mut out = plan.make_output();
+    let mut scratch = plan.make_scratch();
+    plan.process(&x, &mut out, &mut scratch).expect("process");
+    let cpu0 = cpu_seconds();
+    let (t, reps) = time_it(
+        || {
+            plan.process(black_box(&x), &mut out, &mut scratch)
+                .expect("process");
+            out.iterations()
+        },
+        Duration::from_secs(2),
+    );
+    let cpu = match (cpu0, cpu_seconds()) {
+        (Some(a), Some(b)) => (b - a) / reps as f64,
+        _ => f64::NAN,
+    };
+    let omega: Vec<String> = out
+        .center_frequencies()
+        .iter()
+        .map(|w| format!("{w:.17e}"))
+        .collect();
+    println!(
+        "VMD_RUST n={n} k={K} iterations={} seconds_per_call={:.9e} cpu_seconds_per_call={cpu:.9e} reps={reps} omega={}",
+        out.iterations(),
+        t.as_secs_f64(),
+        omega.join(",")
+    );
+}
+
+fn benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("vmd_k8_alpha2000");
+    g.sample_size(10);
+    for n in SIZES {
+        let mut s = Setup::new(n);
+        let cold_sweeps = s.cold();
+        g.throughput(Throughput::Elements(cold_sweeps as u64));
+        g.bench_with_input(BenchmarkId::new("cold", n), &n, |b, _| b.iter(|| s.cold()));
+        s.warm();
+        let warm_sweeps = s.warm();
+        g.throughput(Throughput::Elements(warm_sweeps as u64));
+        g.bench_with_input(BenchmarkId::new("warm", n), &n, |b, _| b.iter(|| s.warm()));
+    }
+    g.finish();
+}
+
+fn main() {
+    if let Ok(path) = std::env::var("VMD_BENCH_INPUT") {
+        compare(&path);
+        return;
+    }
+    summary();
+    let mut c = Criterion::default().configure_from_args();
+    benches(&mut c);
+    c.final_summary();
+}

@@ -2,11 +2,22 @@
 //!
 //! Each stage has its own submodule with its arguments and its implementation.
 
+pub mod denoise;
+pub mod envelope;
+pub mod wpt;
+
 use clap::Subcommand;
 
 /// The DSP stages the command line exposes.
 #[derive(Debug, Subcommand)]
-pub enum DspCommand {}
+pub enum DspCommand {
+    /// Wavelet packet transform: one row per level-L node (or per reconstructed node).
+    Wpt(wpt::WptArgs),
+    /// Wavelet (packet) threshold denoising; SNR/RMSE against --clean.
+    Denoise(denoise::DenoiseArgs),
+    /// Envelope or envelope spectrum (Hilbert transform), optionally band-passed.
+    Envelope(envelope::EnvelopeArgs),
+}
 
 /// Runs one DSP stage.
 ///
@@ -14,5 +25,9 @@ pub enum DspCommand {}
 ///
 /// Bad input files, invalid stage options, or a failing write.
 pub fn run(cmd: DspCommand) -> anyhow::Result<()> {
-    match cmd {}
+    match cmd {
+        DspCommand::Wpt(a) => wpt::run(a),
+        DspCommand::Denoise(a) => denoise::run(a),
+        DspCommand::Envelope(a) => envelope::run(a),
+    }
 }

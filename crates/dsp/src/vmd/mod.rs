@@ -75,7 +75,7 @@
 //! same); a mode that becomes exactly zero keeps its centre frequency (vmdpy divides 0 by 0);
 //! [`VmdInit::Random`] uses its own seeded generator (vmdpy draws from NumPy's global one); NumPy's BLAS dot
 //! product and pairwise sums are replaced by lane-wise partial sums, so results agree with vmdpy to rounding
-//! (measured: modes within 1e-12, centre frequencies within 1e-14 on the golden set), not bit for bit.
+//! (measured: modes within 2e-14, centre frequencies within 1e-13 on the golden set), not bit for bit.
 //!
 //! `iterations()` always counts the sweeps performed, which for Reference equals the number of rows of
 //! vmdpy's `omega`. A run that reaches the cap returns its result with `converged() == false`.

@@ -528,14 +528,11 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
                 woke.publishers_died
             );
         }
-        if woke.publishers_left > 0 {
-            stats
-                .publishers_gone
-                .fetch_add(woke.publishers_left, Ordering::Relaxed);
-            eprintln!(
-                "robodiag daemon: {} sample publisher(s) left",
-                woke.publishers_left
-            );
+        // A wake-up's own notifier leaves right after waking us: not a sample publisher.
+        let left = woke.publishers_left.saturating_sub(u64::from(woke.woken));
+        if left > 0 {
+            stats.publishers_gone.fetch_add(left, Ordering::Relaxed);
+            eprintln!("robodiag daemon: {left} sample publisher(s) left");
         }
         let mut got = false;
         while sub.receive(&mut handle)? {

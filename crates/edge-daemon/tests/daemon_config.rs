@@ -1,0 +1,97 @@
+//! The daemon's config: the example in `deploy/` parses; every bad field gives one error naming it; the
+//! CLI refuses a bad config with one line and a non-zero exit.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use robodiag_edge_daemon::daemon::load_config;
+
+fn write(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("robodiag-daemon-config-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn the_deploy_example_parses() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/daemon.toml");
+    let (opts, engine) = load_config(&p).unwrap();
+    assert_eq!(opts.services.samples, "robodiag/samples");
+    assert_eq!(opts.health_period, Duration::from_secs(1));
+    assert_eq!(opts.ring_samples, 1 << 20);
+    assert_eq!(engine.max_sensors, 64);
+    assert!(engine.default_sensor.is_some());
+}
+
+#[test]
+fn prefix_and_names_compose() {
+    let p = write(
+        "names.toml",
+        "[default_sensor]\nbundle = \"b\"\n[daemon]\nservice_prefix = \"x/\"\nverdicts_service = \"v\"\n",
+    );
+    let (opts, engine) = load_config(&p).unwrap();
+    assert_eq!(opts.services.samples, "x/robodiag/samples");
+    assert_eq!(opts.services.verdicts, "x/v");
+    assert_eq!(
+        engine.default_sensor.unwrap().bundle,
+        p.parent().unwrap().join("b")
+    );
+}
+
+#[test]
+fn bad_fields_are_named() {
+    let base = "[default_sensor]\nbundle = \"b\"\n";
+    for (extra, field) in [
+        (
+            "[daemon]\nhealth_period_s = 0.0\n",
+            "daemon.health_period_s",
+        ),
+        (
+            "[daemon]\nhealth_period_s = -1.0\n",
+            "daemon.health_period_s",
+        ),
+        (
+            "[daemon]\ncleanup_period_s = 1e9\n",
+            "daemon.cleanup_period_s",
+        ),
+        ("[daemon]\nring_samples = 10\n", "daemon.ring_samples"),
+        ("[daemon]\nring_blocks = 0\n", "daemon.ring_blocks"),
+        ("[daemon]\ncpu_worker = 100000\n", "daemon.cpu_worker"),
+        (
+            "[daemon]\nsamples_service = \"\"\n",
+            "daemon.samples_service",
+        ),
+        ("[daemon]\nhealth_periods = 1\n", "health_periods"),
+        ("[daemon]\nhealth_period_s = \"fast\"\n", "health_period_s"),
+        ("[fusion]\nmin_belief = 2.0\n", "fusion.min_belief"),
+    ] {
+        let p = write("bad.toml", &format!("{base}{extra}"));
+        let err = load_config(&p).unwrap_err().to_string();
+        assert!(err.contains(field), "{extra:?}: {err}");
+    }
+    let err = load_config(Path::new("/nonexistent/robodiag.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("/nonexistent/robodiag.toml"), "{err}");
+}
+
+#[test]
+fn the_cli_refuses_a_bad_config_in_one_line() {
+    let p = write(
+        "cli.toml",
+        "[default_sensor]\nbundle = \"b\"\n[daemon]\nring_blocks = 0\n",
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_robodiag"))
+        .arg("daemon")
+        .arg("--config")
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("daemon.ring_blocks"), "{err}");
+}

@@ -24,6 +24,7 @@
 //! min_belief = 0.5
 //! max_uncertainty = 0.5
 //! min_margin = 0.1
+//! models = ["dbn"]          # use only these models of the bundle (default: all)
 //!
 //! [resample]
 //! mode = "auto"             # auto: decimate integer-multiple rates with an anti-aliasing FIR; off: refuse
@@ -125,6 +126,8 @@ pub struct FusionSection {
     pub min_margin: Option<f64>,
     /// Fuse the sensors of a group (default true).
     pub across_group: Option<bool>,
+    /// Use only these models of the bundle (by name); default: all.
+    pub models: Option<Vec<String>>,
 }
 
 /// `[resample]`.
@@ -178,7 +181,7 @@ impl FusionRule {
 }
 
 /// Fusion overrides: `None` keeps the bundle's setting.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct FusionOverrides {
     /// Rule.
     pub rule: Option<FusionRule>,
@@ -194,6 +197,8 @@ pub struct FusionOverrides {
     pub min_margin: Option<f64>,
     /// Fuse across the sensors of a group.
     pub across_group: Option<bool>,
+    /// Use only these models of the bundle (by name); `None`: all.
+    pub models: Option<Vec<String>>,
 }
 
 /// One sensor's checked settings.
@@ -400,6 +405,16 @@ impl EngineConfigFile {
             max_uncertainty: unit("fusion.max_uncertainty", f.max_uncertainty)?,
             min_margin: unit("fusion.min_margin", f.min_margin)?,
             across_group: f.across_group,
+            models: match &f.models {
+                Some(m) if m.is_empty() => {
+                    return Err(invalid(
+                        "fusion.models",
+                        "at least one model name",
+                        "an empty list",
+                    ));
+                }
+                other => other.clone(),
+            },
         };
         let resample_auto = match self.resample.mode.as_deref() {
             None | Some("auto") => true,

@@ -149,6 +149,8 @@ struct BundleRuntime {
     decision: DecisionOptions,
     temporal_window: usize,
     across_group: bool,
+    /// Which of the bundle's models give evidence (the config may pick a subset).
+    use_model: Vec<bool>,
     /// `plan.sets()` index of each singleton class, and of Θ.
     singleton_index: Vec<usize>,
     theta_index: usize,
@@ -449,7 +451,7 @@ impl Engine {
             pipeline_rate_hz: rate,
             channels: (0..n_pipeline_channels).map(|c| sc.channel + c).collect(),
             resample_auto: self.config.resample_auto,
-            lowpass_hz: None,
+            lowpass_hz: rt.spec.lowpass_hz,
         })
         .map_err(|e| setup(e.to_string()))?;
         let n_models = rt.bundle.n_models();
@@ -460,7 +462,7 @@ impl Engine {
         } else {
             1
         };
-        let per_window = n_models;
+        let per_window = rt.use_model.iter().filter(|&&u| u).count();
         let history_cap = rt.temporal_window * per_window;
         let batch_cap = history_cap + (members_max - 1) * per_window;
         let history = rt
@@ -565,6 +567,9 @@ impl SensorWork {
         let mine = &mut latest[me];
         mine.clear();
         for (m, probs) in self.per_model.chunks_exact(k).enumerate() {
+            if !rt.use_model[m] {
+                continue;
+            }
             rt.plan
                 .evidence_from_probabilities(probs, reliabilities[m], &mut self.row)
                 .map_err(|e| e.to_string())?;
@@ -706,7 +711,24 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         })
         .collect::<Option<_>>()
         .ok_or_else(|| fusion_err("the fusion plan lacks a singleton".into()))?;
+    let names: Vec<&str> = bundle.models().iter().map(|m| m.name.as_str()).collect();
+    let use_model = match &o.models {
+        None => vec![true; names.len()],
+        Some(wanted) => {
+            if let Some(w) = wanted.iter().find(|w| !names.contains(&w.as_str())) {
+                return Err(fusion_err(format!(
+                    "config fusion.models names {w:?}, the bundle has {}",
+                    names.join(", ")
+                )));
+            }
+            names
+                .iter()
+                .map(|n| wanted.iter().any(|w| w == n))
+                .collect()
+        }
+    };
     Ok(BundleRuntime {
+        use_model,
         dir: dir.to_owned(),
         theta_index: plan.theta_index(),
         singleton_index,

@@ -192,3 +192,16 @@ fn refuses_sensors_beyond_the_maximum_and_bad_bundles() {
     let err = Engine::new(&EngineConfig::builtin_default("/nonexistent/bundle")).unwrap_err();
     assert!(matches!(err, EngineError::Bundle { .. }), "{err}");
 }
+
+#[test]
+fn a_config_can_pick_a_subset_of_the_bundles_models() {
+    let mut config = EngineConfig::builtin_default(write_test_bundle("subset"));
+    config.fusion.models = Some(vec!["dbn_b".into()]);
+    let mut e = Engine::new(&config).unwrap();
+    let v = run(&mut e, "s", &signal(2_000, 8), 500, 12_000.0);
+    let counts: Vec<u32> = v.iter().map(|v| v.evidences).collect();
+    assert_eq!(&counts[..4], &[1, 2, 3, 3]);
+    config.fusion.models = Some(vec!["nope".into()]);
+    let err = Engine::new(&config).unwrap_err();
+    assert!(err.to_string().contains("\"nope\""), "{err}");
+}

@@ -45,6 +45,13 @@ def build_parser():
         p.add_argument("--batch-size", type=int, default=100)
         p.add_argument("--pretrain-epochs", type=int, default=100)
         p.add_argument("--finetune-epochs", type=int, default=180)
+    e = sub.add_parser("evaluate", help="score bundles through `robodiag replay` (same load and cross load)")
+    e.add_argument("--features", required=True, help="F.npy of every recording (training windows come from it)")
+    e.add_argument("--test-log", required=True, help="MCAP log of the held-out last 30 %% of every recording")
+    e.add_argument("--out", default="reports", help="directory for accuracy.md and accuracy.json")
+    e.add_argument("--seeds", type=int, default=10)
+    e.add_argument("--trials", type=int, default=12, help="Bayesian-optimization evaluations (seed 0 only)")
+    e.add_argument("--cross-load", action="store_true", help="also train on each load and test on the others")
     return parser
 
 
@@ -54,6 +61,9 @@ def main(argv=None):
     if args.command is None:
         parser.print_help()
         return 0
+    if args.command == "evaluate":
+        from .evaluate import run as evaluate
+        return evaluate(args)
     models = list(MODELS[args.command])
     if args.command == "bundle" and args.with_extra_trees:
         models.append("extra_trees")

@@ -73,11 +73,14 @@ def _apply(steps, X):
 
 
 def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=None, pca=None, cv_folds=5,
-                 train_fraction=0.7, val_fraction=0.2, dbn_options: DbnOptions | None = None, log=print):
+                 train_fraction=0.7, val_fraction=0.2, dbn_options: DbnOptions | None = None, log=print,
+                 forest_params: dict | None = None):
     """Trains ``models`` (a list of "dbn", "random_forest", "extra_trees") on a features file and writes
     a bundle to ``out_dir`` with ``report.json`` and confusion-matrix PNGs. Returns a dict: ``bundle``
     (what bundle.json holds), ``models`` (name -> fitted model: scikit-learn estimator or ``Dbn``),
-    ``preprocess`` (the fitted scaler / PCA steps, in order), ``split`` (train / test row indices)."""
+    ``preprocess`` (the fitted scaler / PCA steps, in order), ``split`` (train / test row indices).
+    ``forest_params`` (kind -> parameters) skips the Bayesian search for those kinds and uses them as given
+    (the evaluation reuses one search across seeds)."""
     t_start = time.time()
     feats = load_features(features_path)
     rows = feats.rows
@@ -128,8 +131,12 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
             folds = purged_time_folds(rows, train_idx, cv_folds)
             if len(folds) < 2:
                 raise TrainError(f"{feats.sidecar_path}: too few training windows for {cv_folds}-fold CV")
-            log(f"[{kind}] Bayesian optimization: {trials} trials, {len(folds)} purged time-block folds")
-            params, hist = optimize(kind, Z_all[train_idx], y_all[train_idx], folds, trials, seed)
+            if forest_params and kind in forest_params:
+                params, hist = dict(forest_params[kind]), []
+                log(f"[{kind}] given parameters {params} (no search)")
+            else:
+                log(f"[{kind}] Bayesian optimization: {trials} trials, {len(folds)} purged time-block folds")
+                params, hist = optimize(kind, Z_all[train_idx], y_all[train_idx], folds, trials, seed)
             info["search_history"] = hist
             info["search_space"] = {"n_estimators": [10, 100], "max_depth": [10, 200],
                                     "min_samples_split": [2, 50], "min_samples_leaf": [1, 20]}

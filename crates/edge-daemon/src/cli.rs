@@ -38,6 +38,8 @@ pub enum Command {
     Features(commands::features::FeaturesArgs),
     /// The main job: samples in from shared memory, verdicts and health out, until SIGINT/SIGTERM.
     Daemon(commands::daemon::DaemonArgs),
+    /// Run a recorded MCAP log through the engine; print a summary (accuracy where labels are present).
+    Replay(commands::replay::ReplayArgs),
     /// Feed recorded samples (MCAP log or .npy) into shared memory as a sensor would.
     Publish(commands::publish::PublishArgs),
     /// Print verdicts (or health) from shared memory as JSON lines.
@@ -74,6 +76,7 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Fuse(args) => commands::fuse::run(args),
         Command::Features(args) => commands::features::run(args),
         Command::Daemon(args) => commands::daemon::run(args),
+        Command::Replay(args) => commands::replay::run(args),
         Command::Publish(args) => commands::publish::run(args),
         Command::Listen(args) => commands::listen::run(args),
     }

@@ -6,8 +6,9 @@
 pub mod cli;
 pub mod commands;
 pub mod daemon;
+pub mod defaults;
 pub mod log;
 pub mod npy;
+pub mod simulate;
 pub mod transport;
 pub mod wire;
-pub mod simulate;

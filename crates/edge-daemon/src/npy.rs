@@ -56,7 +56,9 @@ pub enum NpyError {
         what: &'static str,
     },
     /// The dtype is not one robodiag reads.
-    #[error("{path}: unsupported dtype '{descr}' (expected little-endian float32 '<f4' or float64 '<f8')")]
+    #[error(
+        "{path}: unsupported dtype '{descr}' (expected little-endian float32 '<f4' or float64 '<f8')"
+    )]
     Dtype {
         /// The file.
         path: PathBuf,
@@ -70,7 +72,9 @@ pub enum NpyError {
         path: PathBuf,
     },
     /// The data is shorter or longer than the shape says.
-    #[error("{path}: the header's shape {shape:?} needs {expected} bytes of data, the file has {found}")]
+    #[error(
+        "{path}: the header's shape {shape:?} needs {expected} bytes of data, the file has {found}"
+    )]
     Length {
         /// The file.
         path: PathBuf,
@@ -192,7 +196,13 @@ impl NpyArray {
                 let len = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
                 (len as usize, 12)
             }
-            _ => return Err(NpyError::Version { path: p(), major, minor }),
+            _ => {
+                return Err(NpyError::Version {
+                    path: p(),
+                    major,
+                    minor,
+                });
+            }
         };
         let data_start = start + header_len;
         if bytes.len() < data_start {
@@ -201,10 +211,11 @@ impl NpyArray {
                 what: "file ends inside the header",
             });
         }
-        let header = std::str::from_utf8(&bytes[start..data_start]).map_err(|_| NpyError::Header {
-            path: p(),
-            what: "header is not text",
-        })?;
+        let header =
+            std::str::from_utf8(&bytes[start..data_start]).map_err(|_| NpyError::Header {
+                path: p(),
+                what: "header is not text",
+            })?;
         let descr = dict_value(header, "descr")
             .and_then(|v| v.strip_prefix('\'').or_else(|| v.strip_prefix('"')))
             .and_then(|v| v.split(['\'', '"']).next())
@@ -227,14 +238,18 @@ impl NpyArray {
                 what: "no 'shape' tuple",
             })?;
         let mut shape = Vec::new();
-        for part in shape_text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-            let dim = part
-                .trim_end_matches('L')
-                .parse::<usize>()
-                .map_err(|_| NpyError::Header {
-                    path: p(),
-                    what: "shape entry is not a non-negative integer",
-                })?;
+        for part in shape_text
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+        {
+            let dim =
+                part.trim_end_matches('L')
+                    .parse::<usize>()
+                    .map_err(|_| NpyError::Header {
+                        path: p(),
+                        what: "shape entry is not a non-negative integer",
+                    })?;
             shape.push(dim);
         }
         let count = shape
@@ -335,10 +350,14 @@ impl NpyArray {
             [n] => format!("({n},)"),
             dims => format!(
                 "({})",
-                dims.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ")
+                dims.iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         };
-        let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+        let mut header =
+            format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
         let unpadded = 10 + header.len() + 1;
         let pad = (64 - unpadded % 64) % 64;
         header.extend(std::iter::repeat_n(' ', pad));
@@ -350,8 +369,12 @@ impl NpyArray {
         out.extend_from_slice(&header_len.to_le_bytes());
         out.extend_from_slice(header.as_bytes());
         match &self.data {
-            NpyData::F32(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
-            NpyData::F64(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            NpyData::F32(v) => v
+                .iter()
+                .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            NpyData::F64(v) => v
+                .iter()
+                .for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
         }
         out
     }
@@ -408,7 +431,11 @@ mod tests {
         };
         assert_eq!(roundtrip(&c), c);
         let bytes = b.to_bytes();
-        assert_eq!((bytes.len() - 32) % 64, 0, "data must start on a 64-byte boundary");
+        assert_eq!(
+            (bytes.len() - 32) % 64,
+            0,
+            "data must start on a 64-byte boundary"
+        );
     }
 
     #[test]
@@ -440,15 +467,29 @@ mod tests {
         .to_bytes();
         let p = Path::new("bad.npy");
         let err = NpyArray::from_bytes(&good[..good.len() - 3], p).unwrap_err();
-        assert!(matches!(err, NpyError::Length { expected: 16, found: 13, .. }), "{err}");
+        assert!(
+            matches!(
+                err,
+                NpyError::Length {
+                    expected: 16,
+                    found: 13,
+                    ..
+                }
+            ),
+            "{err}"
+        );
         assert!(err.to_string().starts_with("bad.npy: "));
-        let int = String::from_utf8_lossy(&good).replace("<f4", "<i4");
-        let err = NpyArray::from_bytes(int.as_bytes(), p).unwrap_err();
+        let replace = |from: &[u8], to: &[u8]| -> Vec<u8> {
+            let at = good.windows(from.len()).position(|w| w == from).unwrap();
+            let mut b = good.clone();
+            b[at..at + to.len()].copy_from_slice(to);
+            b
+        };
+        let err = NpyArray::from_bytes(&replace(b"<f4", b"<i4"), p).unwrap_err();
         assert!(matches!(err, NpyError::Dtype { .. }), "{err}");
         let err = NpyArray::from_bytes(b"hello world", p).unwrap_err();
         assert!(matches!(err, NpyError::NotNpy { .. }));
-        let fortran = String::from_utf8_lossy(&good).replace("False", "True ");
-        let err = NpyArray::from_bytes(fortran.as_bytes(), p).unwrap_err();
+        let err = NpyArray::from_bytes(&replace(b"False", b"True "), p).unwrap_err();
         assert!(matches!(err, NpyError::FortranOrder { .. }));
         let err = NpyArray::from_bytes(&good[..20], p).unwrap_err();
         assert!(matches!(err, NpyError::Header { .. }), "{err}");

@@ -11,21 +11,25 @@
 //! one-channel pipelines, whose channel is `vibration`, run on a CWRU sensor `105_DE` with channel `DE`).
 //! Sensors that fit neither way are skipped with a warning (an error if `--sensors` named them).
 //!
-//! Windows start at `0, hop, 2·hop, …` samples of each sensor's whole signal (blocks concatenated); a
-//! trailing part shorter than a window is dropped. `t_start_ns` is the block time of the first sample plus
-//! `start / fs`; `t_end_ns` is `t_start_ns + window / fs`. The shaft speed of a window is the label's `rpm`,
-//! else `--rpm`.
+//! Windowing is the engine's: every sensor's blocks go through a [`robodiag::stream::StreamFront`], the
+//! same stream front `robodiag replay` and the daemon use, so training sees exactly the windows inference
+//! will see — a sensor at an integer multiple of the pipeline's `sample_rate_hz` is decimated, the spec's
+//! `lowpass_hz` is applied, and a sequence gap or a NaN block resets the stream (the window index starts
+//! again from 0; a trailing part shorter than a window is dropped). `t_end_ns` is the time of a window's
+//! last frame, `t_start_ns` is `t_end_ns − (window − 1) / fs`. The shaft speed of a window is the label's
+//! `rpm`, else `--rpm`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, anyhow, bail};
 use clap::Args;
+use robodiag::stream::{MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions};
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::sidecar::{FeatureSidecar, Provenance, RowInfo};
 use robodiag_features::spec::PipelineSpec;
 
-use crate::log::{LogReader, RecordingLabel};
+use crate::log::{LogReader, RecordingLabel, SampleBlock};
 use crate::npy::{NpyArray, NpyData};
 
 /// Arguments of `robodiag features`.
@@ -63,13 +67,12 @@ pub struct FeaturesArgs {
     pub quiet: bool,
 }
 
-/// One sensor's whole signal, de-interleaved.
+/// One sensor's blocks, in order.
 struct SensorSignal {
     name: String,
     channels: Vec<String>,
     fs: f64,
-    t0_ns: u64,
-    data: Vec<Vec<f64>>,
+    blocks: Vec<SampleBlock>,
     label: Option<RecordingLabel>,
 }
 
@@ -117,11 +120,12 @@ fn read_npy(args: &FeaturesArgs, spec: &PipelineSpec) -> anyhow::Result<Vec<Sens
     })?;
     let arr = NpyArray::read_1d_or_2d(&args.input)?;
     let (rows, cols) = arr.rows_cols()?;
-    let flat = arr.data.to_f64();
-    let data: Vec<Vec<f64>> = flat
-        .chunks_exact(cols.max(1))
-        .map(<[f64]>::to_vec)
-        .collect();
+    // Channels × samples in the file; interleaved frames in a block.
+    let flat = arr.data.to_f32();
+    let mut samples = Vec::with_capacity(flat.len());
+    for t in 0..cols {
+        samples.extend((0..rows).map(|c| flat[c * cols + t]));
+    }
     let channels = if !args.channels.is_empty() {
         if args.channels.len() != rows {
             bail!(
@@ -149,12 +153,19 @@ fn read_npy(args: &FeaturesArgs, spec: &PipelineSpec) -> anyhow::Result<Vec<Sens
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "signal".to_owned())
     });
+    let block = SampleBlock {
+        sensor: name.clone(),
+        channels: channels.clone(),
+        sample_rate_hz: fs,
+        t_first_ns: 0,
+        sequence: 0,
+        samples,
+    };
     Ok(vec![SensorSignal {
         name,
         channels,
         fs,
-        t0_ns: 0,
-        data,
+        blocks: vec![block],
         label,
     }])
 }
@@ -172,10 +183,9 @@ fn read_mcap(args: &FeaturesArgs) -> anyhow::Result<Vec<SensorSignal>> {
             SensorSignal {
                 label: labels.get(&info.name).cloned(),
                 name: info.name.clone(),
-                data: vec![Vec::with_capacity(info.frames as usize); info.channels.len()],
+                blocks: Vec::new(),
                 channels: info.channels,
                 fs: info.sample_rate_hz,
-                t0_ns: info.t_first_ns,
             },
         );
     }
@@ -184,25 +194,19 @@ fn read_mcap(args: &FeaturesArgs) -> anyhow::Result<Vec<SensorSignal>> {
             bail!("--sensors: {} has no sensor {p:?}", args.input.display());
         }
     }
-    for block in reader.blocks() {
-        let block = block?;
+    for block in reader.into_blocks() {
         let Some(s) = sensors.get_mut(&block.sensor) else {
             continue;
         };
-        if block.channels != s.channels || (block.sample_rate_hz - s.fs).abs() > 1e-9 * s.fs {
+        if block.channels != s.channels {
             bail!(
-                "{}: sensor {:?} changes channels or sample rate at block {} (features need one layout per sensor)",
+                "{}: sensor {:?} changes channels at block {} (features need one channel layout per sensor)",
                 args.input.display(),
                 block.sensor,
                 block.sequence
             );
         }
-        let nc = s.channels.len();
-        for frame in block.samples.chunks_exact(nc) {
-            for (c, &v) in frame.iter().enumerate() {
-                s.data[c].push(f64::from(v));
-            }
-        }
+        s.blocks.push(block);
     }
     Ok(sensors.into_values().collect())
 }
@@ -240,8 +244,7 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         bail!("--rpm must be a positive number, got {rpm}");
     }
 
-    // Plan: which sensors run, and how many windows each gives.
-    let (window, hop) = (spec.window, spec.hop);
+    // Plan: which sensors run, through which channels.
     let mut jobs = Vec::new();
     for s in &sensors {
         let Some(map) = map_channels(&spec, &s.channels) else {
@@ -255,82 +258,140 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
             eprintln!("robodiag: warning: skipping {msg}");
             continue;
         };
-        let len = s.data.first().map_or(0, Vec::len);
-        if len < window {
+        jobs.push((s, map));
+    }
+    let total_frames: u64 = jobs
+        .iter()
+        .flat_map(|(s, _)| s.blocks.iter())
+        .map(|b| b.frames() as u64)
+        .sum();
+
+    let mut extractors: Vec<(f64, FeatureExtractor)> = Vec::new();
+    let n_features = spec.n_features();
+    let mut matrix = Vec::new();
+    let mut sidecar = FeatureSidecar::new(&spec, Provenance::new(args.input.display().to_string()));
+    let bar = if args.quiet || total_frames < 2_000_000 {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(total_frames)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {percent}% of the frames ({eta})",
+        )
+        .expect("valid template"),
+    );
+    let mut row = vec![0.0; n_features];
+    for (s, map) in jobs {
+        let rate = spec.sample_rate_hz.unwrap_or(s.fs);
+        let idx = match extractors.iter().position(|(fs, _)| *fs == rate) {
+            Some(i) => i,
+            None => {
+                let fx = FeatureExtractor::new(&spec, rate)
+                    .with_context(|| format!("sensor {:?}", s.name))?;
+                extractors.push((rate, fx));
+                extractors.len() - 1
+            }
+        };
+        let fx = &mut extractors[idx].1;
+        let mut front = StreamFront::new(StreamOptions {
+            window_len: spec.window,
+            hop: spec.hop,
+            pipeline_rate_hz: rate,
+            channels: map,
+            resample_auto: true,
+            lowpass_hz: spec.lowpass_hz,
+        })
+        .with_context(|| format!("pipeline {:?} for sensor {:?}", spec.name, s.name))?;
+        bar.set_message(s.name.clone());
+        let ctx = WindowContext {
+            rpm: s.label.as_ref().and_then(|l| l.rpm).or(args.rpm),
+        };
+        let label_json = s.label.as_ref().map(serde_json::to_value).transpose()?;
+        let window_ns = ((spec.window - 1) as f64 * 1e9 / rate).round() as u64;
+        let mut failure: Option<anyhow::Error> = None;
+        let mut resets = 0u64;
+        for block in &s.blocks {
+            let view = SampleBlockRef {
+                sensor: &block.sensor,
+                n_channels: block.channels.len(),
+                sample_rate_hz: block.sample_rate_hz,
+                t_first_ns: block.t_first_ns,
+                sequence: block.sequence,
+                samples: &block.samples,
+            };
+            let report = front
+                .push(&view, &mut |w| {
+                    if failure.is_some() {
+                        return;
+                    }
+                    let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
+                    let chans = w.channels_into(&mut refs);
+                    if let Err(e) = fx.process_window(chans, &ctx, &mut row) {
+                        failure = Some(anyhow!(
+                            "{}: sensor {:?} window {}: {e}",
+                            args.input.display(),
+                            s.name,
+                            w.index
+                        ));
+                        return;
+                    }
+                    matrix.extend_from_slice(&row);
+                    sidecar.rows.push(RowInfo {
+                        sensor: s.name.clone(),
+                        window: w.index,
+                        t_start_ns: w.t_end_ns.saturating_sub(window_ns),
+                        t_end_ns: w.t_end_ns,
+                        label: label_json.clone(),
+                    });
+                })
+                .with_context(|| {
+                    format!(
+                        "{}: sensor {:?} block {}",
+                        args.input.display(),
+                        s.name,
+                        block.sequence
+                    )
+                })?;
+            if report.reset {
+                resets += 1;
+            }
+            if report.bad_samples > 0 {
+                eprintln!(
+                    "robodiag: warning: sensor {:?} block {}: {} non-finite samples, block dropped",
+                    s.name, block.sequence, report.bad_samples
+                );
+            }
+            if let Some(e) = failure.take() {
+                return Err(e);
+            }
+            bar.inc(block.frames() as u64);
+        }
+        if resets > 0 {
             eprintln!(
-                "robodiag: warning: skipping sensor {:?}: {len} samples, shorter than one window ({window})",
+                "robodiag: warning: sensor {:?}: the stream was reset {resets} times (gaps, NaN or rate changes)",
                 s.name
             );
-            continue;
         }
-        jobs.push((s, map, (len - window) / hop + 1));
+        if front.decimation() > 1 {
+            eprintln!(
+                "robodiag: sensor {:?}: {} Hz decimated by {} to the pipeline's {rate} Hz",
+                s.name,
+                s.fs,
+                front.decimation()
+            );
+        }
     }
-    let total: usize = jobs.iter().map(|j| j.2).sum();
-    if total == 0 {
+    bar.finish_and_clear();
+
+    let rows = sidecar.rows.len();
+    if rows == 0 {
         bail!(
             "{}: no sensor gave a window for pipeline {:?}",
             args.input.display(),
             spec.name
         );
     }
-
-    let mut extractors: Vec<(f64, FeatureExtractor)> = Vec::new();
-    let n_features = spec.n_features();
-    let mut matrix = Vec::with_capacity(total * n_features);
-    let mut sidecar = FeatureSidecar::new(&spec, Provenance::new(args.input.display().to_string()));
-    let bar = if args.quiet || total < 200 {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(total as u64)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} windows ({per_sec}, {eta})",
-        )
-        .expect("valid template"),
-    );
-    let mut row = vec![0.0; n_features];
-    for (s, map, n_windows) in jobs {
-        let idx = match extractors.iter().position(|(fs, _)| *fs == s.fs) {
-            Some(i) => i,
-            None => {
-                let fx = FeatureExtractor::new(&spec, s.fs)
-                    .with_context(|| format!("sensor {:?}", s.name))?;
-                extractors.push((s.fs, fx));
-                extractors.len() - 1
-            }
-        };
-        let fx = &mut extractors[idx].1;
-        bar.set_message(s.name.clone());
-        let ctx = WindowContext {
-            rpm: s.label.as_ref().and_then(|l| l.rpm).or(args.rpm),
-        };
-        let label_json = s.label.as_ref().map(serde_json::to_value).transpose()?;
-        let ns_per_sample = 1e9 / s.fs;
-        for w in 0..n_windows {
-            let start = w * hop;
-            let chans: Vec<&[f64]> = map
-                .iter()
-                .map(|&c| &s.data[c][start..start + window])
-                .collect();
-            fx.process_window(&chans, &ctx, &mut row).with_context(|| {
-                format!("{}: sensor {:?} window {w}", args.input.display(), s.name)
-            })?;
-            matrix.extend_from_slice(&row);
-            let t_start_ns = s.t0_ns + (start as f64 * ns_per_sample).round() as u64;
-            sidecar.rows.push(RowInfo {
-                sensor: s.name.clone(),
-                window: w as u64,
-                t_start_ns,
-                t_end_ns: t_start_ns + (window as f64 * ns_per_sample).round() as u64,
-                label: label_json.clone(),
-            });
-            bar.inc(1);
-        }
-    }
-    bar.finish_and_clear();
-
-    let rows = sidecar.rows.len();
     NpyArray {
         shape: vec![rows, n_features],
         data: NpyData::F64(matrix),

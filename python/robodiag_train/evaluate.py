@@ -1,0 +1,191 @@
+"""``robodiag-train evaluate``: accuracy of bundles through the Rust inference path, honestly split.
+
+Everything is scored by the ``robodiag`` binary: bundles are trained here, but every prediction comes from
+``robodiag replay`` (the streaming engine: features, models, D-S fusion, decision) on a held-out log, so the
+numbers are the ones a deployment gets. Undecided verdicts count as errors.
+
+Protocol (DESIGN.md, "Honest evaluation"):
+
+* **same load** — every recording is split in time: bundles train on windows that end in the first 70 %
+  of each recording (``robodiag-train``'s time split) and are scored on ``--test-log``, which holds only the
+  last 30 % (``robodiag import cwru --start 0.7``). Mean ± std over ``--seeds`` training seeds; the
+  forest's Bayesian search runs once (seed 0) and its parameters are reused for the other seeds.
+* **cross load** — train on one motor load (plus the only normal recording, 0 hp), score the nine fault
+  classes of each other load (all 12 pairs); normal is reported apart.
+
+Variants scored per bundle (each a ``robodiag replay`` with a config):
+``dbn`` (DBN, one window), ``dbn+temporal`` (DBN, improved D-S over the last 3 windows),
+``dbn+temporal+channels`` (also DE + FE of one recording), ``forest`` (random forest, one window),
+``fused`` (both models, 3 windows, DE + FE — the default bundle's behaviour).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .data import load_features
+from .train import train_bundle
+
+VARIANTS = {
+    "dbn": {"models": ["dbn"], "temporal_window": 1, "across_group": False},
+    "dbn+temporal": {"models": ["dbn"], "temporal_window": 3, "across_group": False},
+    "dbn+temporal+channels": {"models": ["dbn"], "temporal_window": 3, "across_group": True},
+    "forest": {"models": ["random_forest"], "temporal_window": 1, "across_group": False},
+    "fused": {"temporal_window": 3, "across_group": True},
+}
+
+
+def find_binary() -> str:
+    env = os.environ.get("ROBODIAG_BIN")
+    if env:
+        return env
+    root = Path(__file__).resolve().parents[2]
+    for p in (root / "target/release/robodiag", root / "target/debug/robodiag"):
+        if p.exists():
+            return str(p)
+    raise SystemExit("robodiag-train: error: no robodiag binary (set ROBODIAG_BIN or cargo build --release)")
+
+
+def write_config(path: Path, bundle: Path, variant: dict):
+    lines = ["[default_sensor]", f'bundle = "{bundle}"', 'group = "{prefix}"', "", "[fusion]"]
+    if "models" in variant:
+        lines.append("models = [" + ", ".join(f'"{m}"' for m in variant["models"]) + "]")
+    lines.append(f"temporal_window = {variant['temporal_window']}")
+    lines.append(f"across_group = {'true' if variant['across_group'] else 'false'}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def replay(binary: str, log: Path, config: Path, sensors=None) -> dict:
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
+        summary_path = f.name
+    cmd = [binary, "replay", str(log), "--config", str(config), "--quiet", "--summary-json", summary_path]
+    if sensors:
+        cmd += ["--sensors", ",".join(sensors)]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    with open(summary_path) as f:
+        out = json.load(f)
+    os.unlink(summary_path)
+    return out
+
+
+def subset_features(src_npy: Path, keep: np.ndarray, dst_npy: Path):
+    """A features file with only the rows in ``keep`` (rows are copied, never recomputed)."""
+    X = np.load(src_npy)
+    side = json.loads(src_npy.with_suffix(".json").read_text())
+    side["rows"] = [r for r, k in zip(side["rows"], keep) if k]
+    np.save(dst_npy, X[keep])
+    dst_npy.with_suffix(".json").write_text(json.dumps(side))
+
+
+def score(binary, bundle, log, work, sensors=None) -> dict:
+    out = {}
+    for name, variant in VARIANTS.items():
+        cfg = work / f"{name.replace('+', '_')}.toml"
+        write_config(cfg, bundle, variant)
+        s = replay(binary, log, cfg, sensors)
+        out[name] = s
+    return out
+
+
+def mean_std(xs):
+    a = np.array([x for x in xs if x is not None], dtype=float)
+    return (float(a.mean()), float(a.std())) if a.size else (float("nan"), float("nan"))
+
+
+def run(args) -> int:
+    binary = find_binary()
+    feats_path = Path(args.features)
+    feats = load_features(feats_path)
+    test_log = Path(args.test_log)
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix="robodiag-eval-"))
+    log = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    results = {"same_load": [], "cross_load": [], "commands": {}}
+    t0 = time.time()
+    forest_params = None
+    for seed in range(args.seeds):
+        bdir = work / f"same-{seed}"
+        log(f"[evaluate] same load, seed {seed}: training")
+        trained = train_bundle(feats_path, bdir, ["dbn", "random_forest"], trials=args.trials, seed=seed,
+                               forest_params=forest_params, log=log)
+        if forest_params is None:
+            forest_params = {"random_forest": trained["bundle"]["models"][1]["params"]}
+        results["same_load"].append({"seed": seed, "scores": score(binary, bdir, test_log, work)})
+    loads = sorted({r["label"]["load_hp"] for r in feats.rows if r.get("label") and r["label"]["class"] != "normal"})
+    sensors_by_load = {}
+    for r in feats.rows:
+        lab = r.get("label") or {}
+        if lab.get("class") and lab["class"] != "normal":
+            sensors_by_load.setdefault(lab["load_hp"], set()).add(r["sensor"])
+    normal_sensors = sorted({r["sensor"] for r in feats.rows if (r.get("label") or {}).get("class") == "normal"})
+    for L in loads if args.cross_load else []:
+        keep = np.array([(r.get("label") or {}).get("class") == "normal" or (r.get("label") or {}).get("load_hp") == L
+                         for r in feats.rows])
+        sub = work / f"train-load{L}.npy"
+        subset_features(feats_path, keep, sub)
+        bdir = work / f"cross-{L}"
+        log(f"[evaluate] cross load: training on load {L}")
+        train_bundle(sub, bdir, ["dbn", "random_forest"], trials=args.trials, seed=0,
+                     forest_params=forest_params, log=log)
+        for L2 in loads:
+            if L2 == L:
+                continue
+            sc = score(binary, bdir, test_log, work, sorted(sensors_by_load[L2]))
+            results["cross_load"].append({"train": L, "test": L2, "scores": sc})
+        if normal_sensors:
+            results["cross_load"].append({"train": L, "test": "normal",
+                                          "scores": score(binary, bdir, test_log, work, normal_sensors)})
+    results["elapsed_s"] = time.time() - t0
+    (out_dir / "accuracy.json").write_text(json.dumps(results, indent=1))
+    write_markdown(results, out_dir / "accuracy.md", args)
+    shutil.rmtree(work, ignore_errors=True)
+    return 0
+
+
+def pct(m, s=None):
+    return f"{100 * m:.2f} %" if s is None else f"{100 * m:.2f} ± {100 * s:.2f} %"
+
+
+def write_markdown(results, path: Path, args):
+    lines = ["# Accuracy through the Rust inference path", "",
+             "Produced by `robodiag-train evaluate` (see `python/robodiag_train/evaluate.py` for the protocol);",
+             f"command: `robodiag-train evaluate --features {args.features} --test-log {args.test_log} "
+             f"--seeds {args.seeds} --trials {args.trials}{' --cross-load' if args.cross_load else ''} --out {args.out}`.",
+             "Data: CWRU Bearing Data Center, 12 kHz drive-end faults + the 0 hp normal baseline (48 kHz, "
+             "decimated by the engine). Undecided verdicts count as errors.", ""]
+    if results["same_load"]:
+        lines += [f"## Same load, split in time (mean ± std over {len(results['same_load'])} seeds)", "",
+                  "| variant | accuracy | fault type | undecided | windows |", "|---|---|---|---|---|"]
+        for v in VARIANTS:
+            acc = mean_std([r["scores"][v]["accuracy"] for r in results["same_load"]])
+            ft = mean_std([r["scores"][v]["fault_type_accuracy"] for r in results["same_load"]])
+            und = np.mean([r["scores"][v]["undecided"] / max(1, r["scores"][v]["windows"]) for r in results["same_load"]])
+            win = results["same_load"][0]["scores"][v]["windows"]
+            lines.append(f"| {v} | {pct(*acc)} | {pct(*ft)} | {100 * und:.2f} % | {win} |")
+        lines.append("")
+    if results["cross_load"]:
+        lines += ["## Cross load: train on one load, score the nine fault classes of another", "",
+                  "| variant | mean of 12 pairs | worst pair | normal (0 hp) accuracy, mean over training loads |",
+                  "|---|---|---|---|"]
+        for v in VARIANTS:
+            pairs = [r for r in results["cross_load"] if r["test"] != "normal"]
+            accs = [r["scores"][v]["accuracy"] for r in pairs]
+            norm = [r["scores"][v]["accuracy"] for r in results["cross_load"] if r["test"] == "normal"]
+            lines.append(f"| {v} | {pct(np.mean(accs))} | {pct(np.min(accs))} | {pct(np.mean(norm)) if norm else '-'} |")
+        lines += ["", "Per pair (fused):", "", "| train load | test load | accuracy | fault type |", "|---|---|---|---|"]
+        for r in results["cross_load"]:
+            s = r["scores"]["fused"]
+            lines.append(f"| {r['train']} | {r['test']} | {pct(s['accuracy'])} | {pct(s['fault_type_accuracy'])} |")
+        lines.append("")
+    lines += [f"Evaluation time: {results['elapsed_s']:.0f} s.", ""]
+    path.write_text("\n".join(lines))

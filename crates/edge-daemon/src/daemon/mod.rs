@@ -194,6 +194,9 @@ pub enum DaemonError {
         #[source]
         source: std::io::Error,
     },
+    /// The ring could not be made.
+    #[error("the sample ring: {0}")]
+    Ring(#[from] robodiag_dsp::ring::RingError),
     /// The worker thread panicked.
     #[error("the worker thread panicked")]
     WorkerPanicked,
@@ -398,7 +401,7 @@ pub fn run<T: Transport, D: Diagnoser>(
 ) -> Result<wire::Health, DaemonError> {
     let stats = IngestStats::default();
     let (mut producer, consumer) =
-        queue::queue(opts.ring_samples, opts.ring_blocks, opts.max_sensors);
+        queue::queue(opts.ring_samples, opts.ring_blocks, opts.max_sensors)?;
     let ring_capacity = producer.capacity() as u64;
     let mut sub = transport.subscriber::<wire::SampleBlock>(&opts.services.samples)?;
     std::thread::scope(|scope| {

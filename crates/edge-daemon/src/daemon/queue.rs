@@ -7,9 +7,10 @@
 //! [`BlockHeader::after_drop`]: its sequence number jumps, so the engine resets that sensor's stream and
 //! never splices windows across the hole.
 //!
-//! Both rings are sized once, at start ([`queue`]); nothing here allocates afterwards.
+//! Both rings are our lock-free SPSC ring ([`robodiag_dsp::ring`]), sized once at start ([`queue`]);
+//! nothing here allocates afterwards.
 
-use rtrb::{Consumer, Producer, RingBuffer};
+use robodiag_dsp::ring::{Consumer, Producer, RingError, ring};
 
 use crate::wire::{self, NAME_LEN};
 
@@ -52,26 +53,32 @@ pub enum PushOutcome {
     Dropped,
 }
 
-/// Creates a queue holding up to `sample_capacity` samples and `header_capacity` headers.
+/// Creates a queue holding up to `sample_capacity` samples (at least one block) and `header_capacity`
+/// headers.
+///
+/// # Errors
+///
+/// [`RingError`] for a capacity the ring refuses.
 pub fn queue(
     sample_capacity: usize,
     header_capacity: usize,
     max_sensors: usize,
-) -> (QueueProducer, QueueConsumer) {
-    let (samples_tx, samples_rx) = RingBuffer::new(sample_capacity.max(wire::BLOCK_CAPACITY));
-    let (headers_tx, headers_rx) = RingBuffer::new(header_capacity.max(1));
-    (
+) -> Result<(QueueProducer, QueueConsumer), RingError> {
+    let sample_capacity = sample_capacity.max(wire::BLOCK_CAPACITY);
+    let (samples_tx, samples_rx) = ring(sample_capacity)?;
+    let (headers_tx, headers_rx) = ring(header_capacity.max(1))?;
+    Ok((
         QueueProducer {
             samples: samples_tx,
             headers: headers_tx,
             dropped: Vec::with_capacity(max_sensors),
-            sample_capacity: sample_capacity.max(wire::BLOCK_CAPACITY),
+            sample_capacity,
         },
         QueueConsumer {
             samples: samples_rx,
             headers: headers_rx,
         },
-    )
+    ))
 }
 
 /// The ingest side.
@@ -102,9 +109,9 @@ impl QueueProducer {
             }
             None => false,
         };
-        if self.samples.push_entire_slice(&block.samples[..n]).is_err() {
-            return PushOutcome::Dropped;
-        }
+        // Room for all `n` was checked above and only this thread pushes.
+        let pushed = self.samples.push_slice(&block.samples[..n]);
+        debug_assert_eq!(pushed, n);
         let header = BlockHeader {
             sensor: block.sensor,
             n_channels: block.n_channels,
@@ -122,7 +129,7 @@ impl QueueProducer {
     }
 
     /// Samples queued now.
-    pub fn fill(&self) -> usize {
+    pub fn fill(&mut self) -> usize {
         self.sample_capacity - self.samples.slots()
     }
 
@@ -147,15 +154,14 @@ impl QueueConsumer {
         debug_assert!(n <= out.len());
         // The samples were pushed before the header, so they are there.
         let filled = &mut out[..n];
-        if self.samples.pop_entire_slice(filled).is_err() {
-            return None;
-        }
-        Some((header, filled))
+        let popped = self.samples.pop_slice(filled);
+        debug_assert_eq!(popped, n);
+        Some((header, &filled[..popped]))
     }
 
     /// True when nothing is queued.
-    pub fn is_empty(&self) -> bool {
-        self.headers.is_empty()
+    pub fn is_empty(&mut self) -> bool {
+        self.headers.slots() == 0
     }
 
     /// True when the producer is gone (ingest finished).
@@ -179,7 +185,7 @@ mod tests {
 
     #[test]
     fn overrun_drops_whole_blocks_and_marks_the_next() {
-        let (mut tx, mut rx) = queue(wire::BLOCK_CAPACITY, 16, 4);
+        let (mut tx, mut rx) = queue(wire::BLOCK_CAPACITY, 16, 4).unwrap();
         let mut out = vec![0.0; wire::BLOCK_CAPACITY];
         assert_eq!(tx.push(&block("a", 0, 3000), 0), PushOutcome::Queued);
         assert_eq!(tx.push(&block("a", 1, 3000), 0), PushOutcome::Dropped);

@@ -4,6 +4,7 @@
 
 pub mod denoise;
 pub mod envelope;
+pub mod vmd;
 pub mod wpt;
 
 use clap::Subcommand;
@@ -17,6 +18,8 @@ pub enum DspCommand {
     Denoise(denoise::DenoiseArgs),
     /// Envelope or envelope spectrum (Hilbert transform), optionally band-passed.
     Envelope(envelope::EnvelopeArgs),
+    /// Variational mode decomposition: K x N modes and a JSON sidecar with the centre frequencies.
+    Vmd(vmd::VmdArgs),
 }
 
 /// Runs one DSP stage.
@@ -29,5 +32,6 @@ pub fn run(cmd: DspCommand) -> anyhow::Result<()> {
         DspCommand::Wpt(a) => wpt::run(a),
         DspCommand::Denoise(a) => denoise::run(a),
         DspCommand::Envelope(a) => envelope::run(a),
+        DspCommand::Vmd(a) => vmd::run(a),
     }
 }

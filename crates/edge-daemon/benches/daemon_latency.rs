@@ -25,8 +25,8 @@ use std::time::{Duration, Instant};
 
 use robodiag_edge_daemon::daemon::{ServiceNames, wall_ns};
 use robodiag_edge_daemon::transport::shm::ShmTransport;
-use robodiag_edge_daemon::transport::{OnFull, Publisher, Transport};
-use robodiag_edge_daemon::wire::SampleBlock;
+use robodiag_edge_daemon::transport::{OnFull, Publisher, Subscriber, Transport};
+use robodiag_edge_daemon::wire::{Health, SampleBlock};
 
 const BIN: &str = env!("CARGO_BIN_EXE_robodiag");
 const FRAMES: usize = 256;
@@ -99,6 +99,13 @@ fn main() {
         assert!(Instant::now() < deadline, "the daemon never subscribed");
         std::thread::sleep(Duration::from_millis(10));
     }
+    let mut health = t
+        .subscriber::<Health>(&ServiceNames::with_prefix(&prefix).health)
+        .unwrap();
+    // RSS from the health reports: the first one after 10 % of the run (warm-up: sensors registered,
+    // ring and shared-memory pages touched once) and the last one.
+    let mut rss_warm: Option<(f64, u64)> = None;
+    let mut rss_last = 0u64;
     let signal = common::signal(FRAMES * 4096, 11);
     let names: Vec<String> = (0..o.sensors).map(|i| format!("bench{i:03}")).collect();
     let block_ns = FRAMES as f64 * 1e9 / o.rate;
@@ -125,6 +132,19 @@ fn main() {
             .unwrap();
         }
         seq += 1;
+        if seq % 256 == 0 {
+            let _ = health.wait(Duration::ZERO);
+            let elapsed = start.elapsed().as_secs_f64();
+            while health
+                .receive(&mut |h: &Health| {
+                    rss_last = h.rss_bytes;
+                    if rss_warm.is_none() && elapsed > 0.1 * o.seconds {
+                        rss_warm = Some((elapsed, h.rss_bytes));
+                    }
+                })
+                .unwrap()
+            {}
+        }
     }
     let publish_s = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_millis(500));
@@ -169,9 +189,13 @@ fn main() {
         tot["compute_us"]["p99"],
         tot["compute_us"]["max"]
     );
+    let (warm_s, warm) = rss_warm.unwrap_or((0.0, 0));
     println!(
-        "  RSS start {:.1} MiB, end {:.1} MiB; daemon exit {status}",
+        "  RSS at start {:.1} MiB, after warm-up ({warm_s:.0} s) {:.1} MiB, last report during the run {:.1} MiB, \
+         at exit {:.1} MiB; daemon exit {status}",
         h["rss_start_bytes"].as_f64().unwrap_or(0.0) / 1048576.0,
+        warm as f64 / 1048576.0,
+        rss_last as f64 / 1048576.0,
         h["rss_bytes"].as_f64().unwrap_or(0.0) / 1048576.0
     );
 }

@@ -132,7 +132,7 @@ fn main() {
             .unwrap();
         }
         seq += 1;
-        if seq % 256 == 0 {
+        if seq.is_multiple_of(256) {
             let _ = health.wait(Duration::ZERO);
             let elapsed = start.elapsed().as_secs_f64();
             while health

@@ -25,7 +25,11 @@ pub fn default_demo_log() -> Option<PathBuf> {
     find_in_checkout(Path::new("demo/demo.mcap"), |p| p.is_file())
 }
 
-/// A clear message for when [`default_bundle_dir`] finds nothing.
+/// A clear message for when [`default_bundle_dir`] finds nothing (commands with `--bundle`).
+pub const NO_DEFAULT_BUNDLE_DAEMON: &str = "no model bundle given and no bundled model found (looked at \
+$ROBODIAG_MODEL, ./models/default and models/default beside the binary's checkout); pass --bundle DIR";
+
+/// A clear message for when [`default_bundle_dir`] finds nothing (commands with `--model`).
 pub const NO_DEFAULT_BUNDLE: &str = "no model bundle given and no bundled model found (looked at $ROBODIAG_MODEL, \
 ./models/default and models/default beside the binary's checkout); pass --model DIR";
 

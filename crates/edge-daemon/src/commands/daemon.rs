@@ -15,6 +15,7 @@
 //! and stops by itself when it has published everything and the verdicts are out: the README's one-line
 //! demonstration through real shared memory.
 
+use crate::defaults::{NO_DEFAULT_BUNDLE_DAEMON, default_bundle_dir, default_demo_log};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -50,7 +51,7 @@ pub struct DaemonArgs {
     pub health_period: Option<f64>,
     /// Also publish this log (the bundled demo log without a value) from a child `robodiag publish`,
     /// and stop when it is done.
-    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    #[arg(long, num_args = 0..=1, default_missing_value = BUNDLED_DEMO)]
     pub demo: Option<PathBuf>,
     /// Speed of the `--demo` publisher (multiple of real time; 0 = as fast as possible).
     #[arg(long, default_value_t = 10.0)]
@@ -95,33 +96,8 @@ impl Diagnoser for Engine {
     }
 }
 
-const NO_DEFAULT_BUNDLE: &str = "no model bundle given and no bundled model found (looked at $ROBODIAG_MODEL, \
-./models/default and models/default beside the binary's checkout); pass --bundle DIR";
-
-/// `rel` in the current directory, else in the checkout the binary was built in.
-fn find_in_checkout(rel: &str, ok: impl Fn(&std::path::Path) -> bool) -> Option<PathBuf> {
-    let rel = std::path::Path::new(rel);
-    if ok(rel) {
-        return Some(rel.to_owned());
-    }
-    let exe = std::env::current_exe().ok()?;
-    let p = exe.parent()?.parent()?.parent()?.join(rel);
-    ok(&p).then_some(p)
-}
-
-fn default_bundle_dir() -> Option<PathBuf> {
-    if let Some(dir) = std::env::var_os("ROBODIAG_MODEL") {
-        return Some(PathBuf::from(dir));
-    }
-    find_in_checkout("models/default", |p| p.join("bundle.json").is_file())
-}
-
-fn default_demo_log() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("ROBODIAG_DEMO_LOG") {
-        return Some(PathBuf::from(p));
-    }
-    find_in_checkout("demo/demo.mcap", |p| p.is_file())
-}
+/// `--demo` without a value: the bundled demo log.
+const BUNDLED_DEMO: &str = "@bundled";
 
 fn configure(args: &DaemonArgs) -> anyhow::Result<(DaemonOptions, Option<EngineConfig>)> {
     let (mut opts, engine) = match &args.config {
@@ -142,7 +118,7 @@ fn configure(args: &DaemonArgs) -> anyhow::Result<(DaemonOptions, Option<EngineC
         None => {
             let bundle = match &args.bundle {
                 Some(b) => b.clone(),
-                None => default_bundle_dir().context(NO_DEFAULT_BUNDLE)?,
+                None => default_bundle_dir().context(NO_DEFAULT_BUNDLE_DAEMON)?,
             };
             (
                 DaemonOptions::default(),
@@ -174,7 +150,7 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     let (opts, engine_config) = configure(&args)?;
     let demo_log = match &args.demo {
         None => None,
-        Some(p) if p.as_os_str().is_empty() => Some(default_demo_log().context(
+        Some(p) if p.as_os_str() == BUNDLED_DEMO => Some(default_demo_log().context(
             "--demo without a log: no bundled demo log found (looked at $ROBODIAG_DEMO_LOG, ./demo/demo.mcap and \
              demo/demo.mcap beside the binary's checkout)",
         )?),

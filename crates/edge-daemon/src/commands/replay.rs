@@ -62,9 +62,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     if !(args.speed.is_finite() && args.speed >= 0.0) {
         bail!("--speed must be a finite number ≥ 0, got {}", args.speed);
     }
-    let config = engine_config(args.config.as_deref(), args.model.as_deref())?;
-    let mut engine = Engine::new(&config)?;
+    let mut config = engine_config(args.config.as_deref(), args.model.as_deref())?;
     let reader = LogReader::open(&args.log)?;
+    // Offline, every sensor of the log gets a stream: the daemon's cap is about one core's budget.
+    config.max_sensors = config.max_sensors.max(reader.sensors().len());
+    let mut engine = Engine::new(&config)?;
     let labels: BTreeMap<String, String> = reader
         .labels()
         .iter()

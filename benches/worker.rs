@@ -1,0 +1,92 @@
+//! The whole worker per window: stream front, features, scaler, DBN + forest, discounted evidence,
+//! improved D-S over 3 windows, decision — with the bundled model on a real CWRU recording (inner race
+//! 0.007 in, drive end; a synthetic signal when `../shared/data` is absent).
+//!
+//! `cargo bench --bench worker` reports samples per second; divided by 12 000 it is the real-time factor
+//! of one sensor on one core.
+
+use std::hint::black_box;
+use std::path::Path;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use robodiag::stream::SampleBlockRef;
+use robodiag::{Engine, EngineConfig};
+
+/// A 1-D little-endian f32 .npy file (the CWRU layout), or `None`.
+fn read_f32_npy(path: &Path) -> Option<Vec<f32>> {
+    let bytes = std::fs::read(path).ok()?;
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + header_len]).ok()?;
+    if !header.contains("'<f4'") {
+        return None;
+    }
+    Some(
+        bytes[10 + header_len..]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect(),
+    )
+}
+
+fn signal() -> Vec<f32> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if let Some(x) = read_f32_npy(&root.join("../shared/data/cwru/npy/105_DE.npy")) {
+        return x[..120_000].to_vec();
+    }
+    eprintln!("worker bench: ../shared/data/cwru is absent, using a synthetic signal");
+    (0..120_000)
+        .map(|i| ((i as f32) * 0.05).sin() + 0.3 * ((i as f32) * 1.7).sin())
+        .collect()
+}
+
+fn bench_worker(c: &mut Criterion) {
+    let bundle = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/default");
+    let config = EngineConfig::builtin_default(bundle);
+    let x = signal();
+    let mut group = c.benchmark_group("worker");
+    group.throughput(Throughput::Elements(x.len() as u64));
+    group.sample_size(10);
+    group.bench_function("default_bundle_10s_of_12kHz", |b| {
+        let mut engine = Engine::new(&config).expect("the bundled model loads");
+        let mut seq = 0u64;
+        // Check before timing: the windows come out and are decided.
+        let mut n = 0usize;
+        for chunk in x.chunks(256) {
+            let blk = SampleBlockRef {
+                sensor: "105_DE",
+                n_channels: 1,
+                sample_rate_hz: 12_000.0,
+                t_first_ns: 0,
+                sequence: seq,
+                samples: chunk,
+            };
+            engine.push(&blk, &mut |_| n += 1).unwrap();
+            seq += 1;
+        }
+        assert!(n > 100, "{n} verdicts");
+        b.iter(|| {
+            let mut verdicts = 0usize;
+            for chunk in x.chunks(256) {
+                let blk = SampleBlockRef {
+                    sensor: "105_DE",
+                    n_channels: 1,
+                    sample_rate_hz: 12_000.0,
+                    t_first_ns: 0,
+                    sequence: seq,
+                    samples: chunk,
+                };
+                engine
+                    .push(black_box(&blk), &mut |v| {
+                        verdicts += usize::from(v.class_id.is_some())
+                    })
+                    .unwrap();
+                seq += 1;
+            }
+            black_box(verdicts)
+        });
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_worker);
+criterion_main!(benches);

@@ -735,39 +735,57 @@ impl<T: Real> WptPlan<T> {
         let nc = lo.len();
         let elen = 2 * nc + f - 2;
         let ext = &mut ext[..elen];
+        // Sample `e` of the extended signal goes to `ext[e / 2]` (even `e`) or `ext[half + e / 2]` (odd):
+        // the kernel reads each phase with unit stride.
+        let half = elen / 2;
+        let (ev, od) = ext.split_at_mut(half);
         match self.mode {
             Mode::Periodization => {
                 let m = n + n % 2;
                 let shift = 1 - (f / 2) as isize;
-                for (e, v) in ext.iter_mut().enumerate() {
+                let at = |e: usize| {
                     let i = (e as isize + shift).rem_euclid(m as isize) as usize;
-                    *v = x[i.min(n - 1)];
+                    x[i.min(n - 1)]
+                };
+                for (j, (a, b)) in ev.iter_mut().zip(od.iter_mut()).enumerate() {
+                    *a = at(2 * j);
+                    *b = at(2 * j + 1);
                 }
             }
             mode => {
-                // ext[e] = X(e + 2 - F): copy the middle, extend the edges.
-                let off = f - 2;
-                let mid_end = (off + n).min(elen);
-                ext[off..mid_end].copy_from_slice(&x[..mid_end - off]);
-                for e in (0..off).chain(mid_end..elen) {
-                    ext[e] = extend(x, e as isize - off as isize, mode);
+                // ext sample e = X(e + 2 - F): copy the middle pairwise, extend the edges.
+                let off = (f - 2) / 2;
+                let pairs = (n / 2).min(half - off);
+                for ((a, b), p) in ev[off..off + pairs]
+                    .iter_mut()
+                    .zip(od[off..off + pairs].iter_mut())
+                    .zip(x.chunks_exact(2))
+                {
+                    *a = p[0];
+                    *b = p[1];
+                }
+                let at = |e: usize| extend(x, e as isize - 2 * off as isize, mode);
+                for j in (0..off).chain(off + pairs..half) {
+                    ev[j] = at(2 * j);
+                    od[j] = at(2 * j + 1);
                 }
             }
         }
+        let ext = &*ext;
         let (al, ah) = (&self.an_lo[..], &self.an_hi[..]);
         match f {
-            2 => conv2::<T, 2>(ext, al, ah, lo, hi),
-            4 => conv2::<T, 4>(ext, al, ah, lo, hi),
-            6 => conv2::<T, 6>(ext, al, ah, lo, hi),
-            8 => conv2::<T, 8>(ext, al, ah, lo, hi),
-            10 => conv2::<T, 10>(ext, al, ah, lo, hi),
-            12 => conv2::<T, 12>(ext, al, ah, lo, hi),
-            14 => conv2::<T, 14>(ext, al, ah, lo, hi),
-            16 => conv2::<T, 16>(ext, al, ah, lo, hi),
-            18 => conv2::<T, 18>(ext, al, ah, lo, hi),
-            20 => conv2::<T, 20>(ext, al, ah, lo, hi),
-            24 => conv2::<T, 24>(ext, al, ah, lo, hi),
-            30 => conv2::<T, 30>(ext, al, ah, lo, hi),
+            2 => conv2_poly::<T, 1>(ext, al, ah, lo, hi),
+            4 => conv2_poly::<T, 2>(ext, al, ah, lo, hi),
+            6 => conv2_poly::<T, 3>(ext, al, ah, lo, hi),
+            8 => conv2_poly::<T, 4>(ext, al, ah, lo, hi),
+            10 => conv2_poly::<T, 5>(ext, al, ah, lo, hi),
+            12 => conv2_poly::<T, 6>(ext, al, ah, lo, hi),
+            14 => conv2_poly::<T, 7>(ext, al, ah, lo, hi),
+            16 => conv2_poly::<T, 8>(ext, al, ah, lo, hi),
+            18 => conv2_poly::<T, 9>(ext, al, ah, lo, hi),
+            20 => conv2_poly::<T, 10>(ext, al, ah, lo, hi),
+            24 => conv2_poly::<T, 12>(ext, al, ah, lo, hi),
+            30 => conv2_poly::<T, 15>(ext, al, ah, lo, hi),
             _ => conv2_dyn(ext, al, ah, lo, hi),
         }
     }
@@ -808,37 +826,91 @@ impl<T: Real> WptPlan<T> {
     }
 }
 
-/// `lo[o] = Σ_m al[m]·ext[2o+m]`, `hi[o]` likewise, for a filter length known at compile time.
+/// Outputs per block of [`conv2_poly`]: eight accumulators per filter stay in registers.
+const BLOCK: usize = 8;
+
+/// `lo[o] = Σ_m al[m]·ext[2o+m]`, `hi[o]` likewise, for a filter of `2H` taps known at compile time.
+///
+/// `ext` holds the extended signal split by phase, `[even samples | odd samples]`, so that tap
+/// `m = 2t + p` of output `o` reads sample `o + t` of phase `p`: for a block of [`BLOCK`] outputs every tap
+/// is one contiguous, unit-stride multiply-add the compiler vectorises. The taps are summed in the order
+/// `m = 0, 1, …, 2H − 1`, so the result is bitwise that of the direct loop.
 #[inline]
-fn conv2<T: Real, const F: usize>(ext: &[T], al: &[T], ah: &[T], lo: &mut [T], hi: &mut [T]) {
-    let al: &[T; F] = al.try_into().expect("filter length matches F");
-    let ah: &[T; F] = ah.try_into().expect("filter length matches F");
-    for (o, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
-        let w: &[T; F] = ext[2 * o..2 * o + F].try_into().expect("window of F samples");
+fn conv2_poly<T: Real, const H: usize>(ext: &[T], al: &[T], ah: &[T], lo: &mut [T], hi: &mut [T]) {
+    let nc = lo.len();
+    debug_assert_eq!(hi.len(), nc);
+    debug_assert_eq!(ext.len(), 2 * (nc + H - 1));
+    debug_assert!(al.len() == 2 * H && ah.len() == 2 * H);
+    // Taps by phase: ce[t] = al[2t], co[t] = al[2t + 1] (and likewise for the high-pass filter).
+    let mut le = [T::ZERO; H];
+    let mut lod = [T::ZERO; H];
+    let mut he = [T::ZERO; H];
+    let mut hod = [T::ZERO; H];
+    for t in 0..H {
+        le[t] = al[2 * t];
+        lod[t] = al[2 * t + 1];
+        he[t] = ah[2 * t];
+        hod[t] = ah[2 * t + 1];
+    }
+    let half = nc + H - 1;
+    let (ev, od) = ext.split_at(half);
+    debug_assert_eq!(od.len(), half);
+    let blocks = nc / BLOCK;
+    let (lo_b, lo_r) = lo.split_at_mut(blocks * BLOCK);
+    let (hi_b, hi_r) = hi.split_at_mut(blocks * BLOCK);
+    for (b, (lb, hb)) in lo_b
+        .chunks_exact_mut(BLOCK)
+        .zip(hi_b.chunks_exact_mut(BLOCK))
+        .enumerate()
+    {
+        let base = b * BLOCK;
+        let e = &ev[base..base + BLOCK + H - 1];
+        let o = &od[base..base + BLOCK + H - 1];
+        let mut sl = [T::ZERO; BLOCK];
+        let mut sh = [T::ZERO; BLOCK];
+        for t in 0..H {
+            let (we, wo) = (&e[t..t + BLOCK], &o[t..t + BLOCK]);
+            for j in 0..BLOCK {
+                sl[j] += we[j] * le[t];
+                sh[j] += we[j] * he[t];
+                sl[j] += wo[j] * lod[t];
+                sh[j] += wo[j] * hod[t];
+            }
+        }
+        lb.copy_from_slice(&sl);
+        hb.copy_from_slice(&sh);
+    }
+    for (i, (l, h)) in lo_r.iter_mut().zip(hi_r.iter_mut()).enumerate() {
+        let q = blocks * BLOCK + i;
+        let (e, o) = (&ev[q..q + H], &od[q..q + H]);
         let mut sl = T::ZERO;
         let mut sh = T::ZERO;
-        for m in 0..F {
-            sl += w[m] * al[m];
-            sh += w[m] * ah[m];
+        for t in 0..H {
+            sl += e[t] * le[t];
+            sh += e[t] * he[t];
+            sl += o[t] * lod[t];
+            sh += o[t] * hod[t];
         }
         *l = sl;
         *h = sh;
     }
 }
 
-/// [`conv2`] for any filter length.
+/// [`conv2_poly`] for any filter length.
 fn conv2_dyn<T: Real>(ext: &[T], al: &[T], ah: &[T], lo: &mut [T], hi: &mut [T]) {
-    let f = al.len();
-    for (o, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
-        let w = &ext[2 * o..2 * o + f];
+    let h = al.len() / 2;
+    let (ev, od) = ext.split_at(ext.len() / 2);
+    for (o, (l, hv)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
         let mut sl = T::ZERO;
         let mut sh = T::ZERO;
-        for ((&xv, &cl), &ch) in w.iter().zip(al).zip(ah) {
-            sl += xv * cl;
-            sh += xv * ch;
+        for (t, (&e, &d)) in ev[o..o + h].iter().zip(&od[o..o + h]).enumerate() {
+            sl += e * al[2 * t];
+            sh += e * ah[2 * t];
+            sl += d * al[2 * t + 1];
+            sh += d * ah[2 * t + 1];
         }
         *l = sl;
-        *h = sh;
+        *hv = sh;
     }
 }
 
@@ -908,10 +980,22 @@ fn extend<T: Real>(x: &[T], i: isize, mode: Mode) -> T {
 }
 
 /// Sum of squares.
+///
+/// Summed in eight interleaved partial sums (then added pairwise, then the tail), so the loop vectorises and is
+/// not bound by the latency of one running sum; the result may differ from a sequential sum in the last bits.
 #[inline]
 pub fn energy<T: Real>(x: &[T]) -> T {
-    let mut s = T::ZERO;
-    for &v in x {
+    const L: usize = 8;
+    let chunks = x.chunks_exact(L);
+    let tail = chunks.remainder();
+    let mut acc = [T::ZERO; L];
+    for c in chunks {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a += v * v;
+        }
+    }
+    let mut s = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+    for &v in tail {
         s += v * v;
     }
     s

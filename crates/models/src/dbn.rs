@@ -337,24 +337,26 @@ fn affine(layer: &Layer, input: &[f64], out: &mut [f64]) {
         .zip(layer.weights.chunks_exact(layer.n_in))
         .zip(&layer.bias)
     {
-        *o = dot4(row, input) + b;
+        *o = dot8(row, input) + b;
     }
 }
 
-/// A dot product with four independent accumulators (the compiler vectorises it); the result differs
-/// from a sequential sum only by rounding, well inside the 1e-6 parity tolerance.
+/// A dot product with eight independent accumulators: the compiler vectorises it, and with eight partial
+/// sums the loop is bound by the multiply/add throughput rather than by the latency of each running sum. The
+/// result differs from a sequential sum only by rounding, well inside the 1e-6 parity tolerance.
 #[inline]
-fn dot4(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let ca = a.chunks_exact(4);
-    let cb = b.chunks_exact(4);
+fn dot8(a: &[f64], b: &[f64]) -> f64 {
+    const L: usize = 8;
+    let mut acc = [0.0f64; L];
+    let ca = a.chunks_exact(L);
+    let cb = b.chunks_exact(L);
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
+        for k in 0..L {
             acc[k] += x[k] * y[k];
         }
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + dot(ra, rb)
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + dot(ra, rb)
 }
 
 /// The logistic function; saturates cleanly to 0 and 1.

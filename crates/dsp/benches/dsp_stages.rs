@@ -15,7 +15,9 @@ const N: usize = 1050;
 
 /// The same signal as `compare_pywt.py`: x[i] = sin(0.37 i) + 0.1 cos(3.1 i).
 fn signal() -> Vec<f64> {
-    (0..N).map(|i| (i as f64 * 0.37).sin() + 0.1 * (i as f64 * 3.1).cos()).collect()
+    (0..N)
+        .map(|i| (i as f64 * 0.37).sin() + 0.1 * (i as f64 * 3.1).cos())
+        .collect()
 }
 
 fn wpt(c: &mut Criterion) {
@@ -28,26 +30,34 @@ fn wpt(c: &mut Criterion) {
         let mut energies = vec![0.0; plan.nodes()];
         let mut rows = vec![0.0; plan.nodes() * N];
         // Correct before timing: energies add up to about the signal energy, reconstruction is exact.
-        plan.process_decompose(&x, &mut coeffs, &mut scratch).unwrap();
+        plan.process_decompose(&x, &mut coeffs, &mut scratch)
+            .unwrap();
         let mut y = vec![0.0; N];
-        plan.process_reconstruct(&coeffs, &mut y, &mut scratch).unwrap();
+        plan.process_reconstruct(&coeffs, &mut y, &mut scratch)
+            .unwrap();
         assert!(x.iter().zip(&y).all(|(a, b)| (a - b).abs() < 1e-9));
         let mut g = c.benchmark_group(format!("wpt_db4_l{level}"));
         g.throughput(Throughput::Elements(N as u64));
         g.bench_function("decompose", |b| {
-            b.iter(|| plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch).unwrap())
+            b.iter(|| {
+                plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch)
+                    .unwrap()
+            })
         });
         g.bench_function("energies", |b| {
             b.iter(|| {
-                plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch).unwrap();
+                plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch)
+                    .unwrap();
                 plan.node_energies(&coeffs, &mut energies).unwrap();
                 black_box(&energies);
             })
         });
         g.bench_function("reconstruct_nodes", |b| {
             b.iter(|| {
-                plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch).unwrap();
-                plan.process_reconstruct_nodes(&coeffs, &mut rows, &mut scratch).unwrap();
+                plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch)
+                    .unwrap();
+                plan.process_reconstruct_nodes(&coeffs, &mut rows, &mut scratch)
+                    .unwrap();
                 black_box(&rows);
             })
         });
@@ -63,7 +73,8 @@ fn wpt(c: &mut Criterion) {
     g.throughput(Throughput::Elements(N as u64));
     g.bench_function("energies", |b| {
         b.iter(|| {
-            plan.process_decompose(black_box(&x32), &mut coeffs, &mut scratch).unwrap();
+            plan.process_decompose(black_box(&x32), &mut coeffs, &mut scratch)
+                .unwrap();
             plan.node_energies(&coeffs, &mut energies).unwrap();
         })
     });
@@ -78,7 +89,10 @@ fn others(c: &mut Criterion) {
     let mut out = vec![0.0; N];
     let mut scratch = vec![0.0; plan.scratch_len()];
     g.bench_function("denoise_db4_l3_universal_soft", |b| {
-        b.iter(|| plan.process_denoise(black_box(&x), &mut out, &mut scratch).unwrap())
+        b.iter(|| {
+            plan.process_denoise(black_box(&x), &mut out, &mut scratch)
+                .unwrap()
+        })
     });
     let k = KalmanPlan::new(N, KalmanOptions::default()).unwrap();
     let mut ks = vec![0.0; k.scratch_len()];
@@ -89,7 +103,10 @@ fn others(c: &mut Criterion) {
     let mut spec = vec![0.0; e.spectrum_len()];
     let mut es = vec![Complex::default(); e.scratch_len()];
     g.bench_function("envelope_spectrum", |b| {
-        b.iter(|| e.envelope_spectrum(black_box(&x), &mut spec, &mut es).unwrap())
+        b.iter(|| {
+            e.envelope_spectrum(black_box(&x), &mut spec, &mut es)
+                .unwrap()
+        })
     });
     g.finish();
 }

@@ -94,8 +94,12 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(TOTAL as u64));
     g.sample_size(20);
     for chunk in [64usize, 1024] {
-        g.bench_with_input(BenchmarkId::new("robodiag", chunk), &chunk, |b, &k| b.iter(|| ours(k)));
-        g.bench_with_input(BenchmarkId::new("rtrb", chunk), &chunk, |b, &k| b.iter(|| theirs(k)));
+        g.bench_with_input(BenchmarkId::new("robodiag", chunk), &chunk, |b, &k| {
+            b.iter(|| ours(k))
+        });
+        g.bench_with_input(BenchmarkId::new("rtrb", chunk), &chunk, |b, &k| {
+            b.iter(|| theirs(k))
+        });
     }
     g.finish();
 }

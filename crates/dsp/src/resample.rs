@@ -221,7 +221,7 @@ impl Decimator {
             if self.phase == 0 {
                 // history[pos..pos + n] is oldest → newest.
                 let window = &self.history[self.pos..self.pos + n];
-                out[written] = window.iter().zip(&self.taps).map(|(h, t)| h * t).sum();
+                out[written] = dot(window, &self.taps);
                 written += 1;
                 self.phase = self.factor - 1;
             } else {
@@ -230,6 +230,24 @@ impl Decimator {
         }
         written
     }
+}
+
+/// `Σ a[i] b[i]` with four independent accumulators, so the compiler can keep them in vector lanes (a
+/// single running sum must be added in order and does not vectorize).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = [0.0f64; 4];
+    let (a4, a_rest) = a.split_at(a.len() - a.len() % 4);
+    let (b4, b_rest) = b.split_at(a4.len());
+    for (x, y) in a4.chunks_exact(4).zip(b4.chunks_exact(4)) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let tail: f64 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
 #[cfg(test)]

@@ -180,7 +180,9 @@ impl EnvelopeSpectrumPlan {
         let inv_n = 1.0 / self.n as f64;
         let mut mean = 0.0;
         for c in self.buf.iter_mut() {
-            let e = c.norm() * inv_n;
+            // |c| without `hypot`'s overflow care: envelope values are far from the f64 limits, and this is
+            // the hot loop of the fault-band features (hypot cost 10 % of a replay).
+            let e = (c.re * c.re + c.im * c.im).sqrt() * inv_n;
             *c = Complex64::new(e, 0.0);
             mean += e;
         }

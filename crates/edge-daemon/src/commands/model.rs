@@ -76,15 +76,27 @@ pub fn describe(bundle: &Bundle) -> String {
     let _ = writeln!(s, "bundle     {}", bundle.dir().display());
     let _ = writeln!(s, "pipeline   {} (hash {})", p.name, p.hash);
     let _ = writeln!(s, "features   {}", bundle.n_features());
-    let _ = writeln!(s, "classes    {}: {}", bundle.n_classes(), bundle.classes().join(", "));
+    let _ = writeln!(
+        s,
+        "classes    {}: {}",
+        bundle.n_classes(),
+        bundle.classes().join(", ")
+    );
     let pre = bundle.preprocessing();
     let scaler = match pre.scaler() {
         None => "none",
         Some(robodiag_models::preprocess::Scaler::MinMax { .. }) => "min-max",
         Some(robodiag_models::preprocess::Scaler::ZScore { .. }) => "z-score",
     };
-    let pca = pre.pca().map_or_else(|| "none".to_owned(), |p| format!("{} components", p.n_components()));
-    let _ = writeln!(s, "preprocess scaler {scaler}, PCA {pca} -> {} model inputs", pre.n_out());
+    let pca = pre.pca().map_or_else(
+        || "none".to_owned(),
+        |p| format!("{} components", p.n_components()),
+    );
+    let _ = writeln!(
+        s,
+        "preprocess scaler {scaler}, PCA {pca} -> {} model inputs",
+        pre.n_out()
+    );
     let _ = writeln!(s, "models     {}", bundle.n_models());
     for m in bundle.models() {
         let shape = match &m.model {
@@ -135,8 +147,12 @@ fn sidecar_of(features: &Path) -> PathBuf {
 
 /// Reads `pipeline.hash` from a features sidecar.
 fn sidecar_hash(path: &Path) -> anyhow::Result<String> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read the features sidecar (needed to check the pipeline)", path.display()))?;
+    let text = std::fs::read_to_string(path).with_context(|| {
+        format!(
+            "{}: cannot read the features sidecar (needed to check the pipeline)",
+            path.display()
+        )
+    })?;
     let value: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", path.display()))?;
     match value.pointer("/pipeline/hash") {
@@ -173,19 +189,29 @@ fn predict(args: &PredictArgs) -> anyhow::Result<()> {
     let mut scratch = vec![0.0; bundle.predict_scratch_len()];
     let mut per_model = vec![0.0; rows * m * k];
     let mut fused = vec![0.0; rows * k];
-    bundle.predict_models_batch_into(&features, &mut scratch, &mut per_model, &mut fused).map_err(|e| match e {
-        robodiag_models::PredictError::NotFinite { index, value } => anyhow::anyhow!(
-            "{}: row {} column {} is {value}, expected a finite number",
-            args.features.display(),
-            index / cols.max(1),
-            index % cols.max(1)
-        ),
-        e => anyhow::anyhow!("{}: {e}", args.features.display()),
-    })?;
-    NpyArray { shape: vec![rows, k], data: NpyData::F64(fused) }.write(&args.out)?;
+    bundle
+        .predict_models_batch_into(&features, &mut scratch, &mut per_model, &mut fused)
+        .map_err(|e| match e {
+            robodiag_models::PredictError::NotFinite { index, value } => anyhow::anyhow!(
+                "{}: row {} column {} is {value}, expected a finite number",
+                args.features.display(),
+                index / cols.max(1),
+                index % cols.max(1)
+            ),
+            e => anyhow::anyhow!("{}: {e}", args.features.display()),
+        })?;
+    NpyArray {
+        shape: vec![rows, k],
+        data: NpyData::F64(fused),
+    }
+    .write(&args.out)?;
     let per_model_path = args.per_model.then(|| per_model_path(&args.out));
     if let Some(path) = &per_model_path {
-        NpyArray { shape: vec![rows, m, k], data: NpyData::F64(per_model) }.write(path)?;
+        NpyArray {
+            shape: vec![rows, m, k],
+            data: NpyData::F64(per_model),
+        }
+        .write(path)?;
     }
     let file_name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
     let meta = serde_json::json!({
@@ -201,13 +227,19 @@ fn predict(args: &PredictArgs) -> anyhow::Result<()> {
     let meta_path = args.out.with_extension("json");
     std::fs::write(&meta_path, serde_json::to_string_pretty(&meta)? + "\n")
         .with_context(|| format!("{}: cannot write", meta_path.display()))?;
-    eprintln!("robodiag: {rows} rows x {k} classes -> {}", args.out.display());
+    eprintln!(
+        "robodiag: {rows} rows x {k} classes -> {}",
+        args.out.display()
+    );
     Ok(())
 }
 
 /// `P.npy` → `P.per_model.npy`.
 fn per_model_path(out: &Path) -> PathBuf {
-    let stem = out.file_stem().map_or_else(|| "predictions".into(), |s| s.to_string_lossy().into_owned());
+    let stem = out.file_stem().map_or_else(
+        || "predictions".into(),
+        |s| s.to_string_lossy().into_owned(),
+    );
     out.with_file_name(format!("{stem}.per_model.npy"))
 }
 
@@ -219,7 +251,15 @@ mod tests {
     #[test]
     fn parses_predict_args() {
         let cli = crate::cli::Cli::try_parse_from([
-            "robodiag", "model", "predict", "m", "--features", "F.npy", "--out", "P.npy", "--per-model",
+            "robodiag",
+            "model",
+            "predict",
+            "m",
+            "--features",
+            "F.npy",
+            "--out",
+            "P.npy",
+            "--per-model",
         ])
         .unwrap();
         match cli.command {
@@ -229,6 +269,9 @@ mod tests {
             }
             other => panic!("parsed as {other:?}"),
         }
-        assert_eq!(per_model_path(Path::new("x/P.npy")), PathBuf::from("x/P.per_model.npy"));
+        assert_eq!(
+            per_model_path(Path::new("x/P.npy")),
+            PathBuf::from("x/P.per_model.npy")
+        );
     }
 }

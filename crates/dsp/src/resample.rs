@@ -104,7 +104,7 @@ impl DecimatorPlan {
         if !(cutoff.is_finite() && cutoff > 0.0 && cutoff < 1.0) {
             return Err(DecimatorError::Cutoff { cutoff });
         }
-        if numtaps < 3 || numtaps % 2 == 0 || numtaps > 4097 {
+        if numtaps < 3 || numtaps.is_multiple_of(2) || numtaps > 4097 {
             return Err(DecimatorError::Taps { len: numtaps });
         }
         Ok(Self {

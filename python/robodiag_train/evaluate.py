@@ -187,5 +187,58 @@ def write_markdown(results, path: Path, args):
             s = r["scores"]["fused"]
             lines.append(f"| {r['train']} | {r['test']} | {pct(s['accuracy'])} | {pct(s['fault_type_accuracy'])} |")
         lines.append("")
+    if results["same_load"]:
+        seven = ["normal", "inner_0.007", "inner_0.014", "inner_0.021", "outer_0.007", "outer_0.014", "outer_0.021"]
+        lines += ["## The first paper's 7 classes (normal, inner and outer race at three sizes)", "",
+                  "Windows of those seven classes, scored by the same 10-class bundles (mean ± std over the seeds),",
+                  "beside the first paper's Table 2 (97.96 % test accuracy, its own 7-class data set):", "",
+                  "| variant | accuracy on the 7 classes |", "|---|---|"]
+        for v in VARIANTS:
+            accs = [subset_accuracy(r["scores"][v]["confusion"], seven) for r in results["same_load"]]
+            lines.append(f"| {v} | {pct(*mean_std(accs))} |")
+        lines.append("")
+        png = path.parent / "confusion_same_load_fused.png"
+        confusion_figure(results["same_load"][0]["scores"]["fused"]["confusion"], "same load, fused (seed 0)", png)
+        lines += [f"![same-load confusion]({png.name})", ""]
+    if results["cross_load"]:
+        pooled = [c for r in results["cross_load"] for c in r["scores"]["fused"]["confusion"]]
+        png = path.parent / "confusion_cross_load_fused.png"
+        confusion_figure(pooled, "cross load, fused (all pairs pooled)", png)
+        lines += [f"![cross-load confusion]({png.name})", ""]
     lines += [f"Evaluation time: {results['elapsed_s']:.0f} s.", ""]
     path.write_text("\n".join(lines))
+
+
+def subset_accuracy(confusion, labels):
+    """Accuracy over the windows whose label is in ``labels`` (undecided and any other verdict wrong)."""
+    total = sum(c["count"] for c in confusion if c["label"] in labels)
+    right = sum(c["count"] for c in confusion if c["label"] in labels and c["verdict"] == c["label"])
+    return right / total if total else None
+
+
+def confusion_figure(confusion, title, path: Path):
+    """A confusion-matrix PNG from replay summary entries (label, verdict, count)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = sorted({c["label"] for c in confusion})
+    verdicts = labels + sorted({c["verdict"] for c in confusion} - set(labels))
+    m = np.zeros((len(labels), len(verdicts)))
+    for c in confusion:
+        m[labels.index(c["label"]), verdicts.index(c["verdict"])] += c["count"]
+    fig, ax = plt.subplots(figsize=(1.0 + 0.7 * len(verdicts), 1.0 + 0.6 * len(labels)))
+    ax.imshow(m / np.maximum(m.sum(axis=1, keepdims=True), 1), cmap="Blues", vmin=0, vmax=1)
+    for i in range(len(labels)):
+        for j in range(len(verdicts)):
+            if m[i, j]:
+                ax.text(j, i, int(m[i, j]), ha="center", va="center", fontsize=7)
+    ax.set_xticks(range(len(verdicts)), verdicts, rotation=60, ha="right", fontsize=7)
+    ax.set_yticks(range(len(labels)), labels, fontsize=7)
+    ax.set_xlabel("verdict")
+    ax.set_ylabel("label")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

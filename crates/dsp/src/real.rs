@@ -77,5 +77,12 @@ impl_real!(f64);
 
 /// Index of the first sample that is NaN or infinite, if any.
 pub(crate) fn first_non_finite<T: Real>(x: &[T]) -> Option<usize> {
-    x.iter().position(|v| !v.is_finite())
+    // A branch-free pass (vectorised) over blocks; the position is searched only in a failing block.
+    const B: usize = 64;
+    for (b, block) in x.chunks(B).enumerate() {
+        if !block.iter().fold(true, |ok, v| ok & v.is_finite()) {
+            return block.iter().position(|v| !v.is_finite()).map(|i| b * B + i);
+        }
+    }
+    None
 }

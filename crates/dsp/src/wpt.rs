@@ -964,6 +964,9 @@ fn extend<T: Real>(x: &[T], i: isize, mode: Mode) -> T {
             }
         }
         Mode::Periodic => x[i.rem_euclid(n) as usize],
+        // One reflection away (every edge sample of a signal longer than the filter): no division.
+        Mode::Symmetric if (-n..0).contains(&i) => x[(-1 - i) as usize],
+        Mode::Symmetric if (n..2 * n).contains(&i) => x[(2 * n - 1 - i) as usize],
         Mode::Symmetric => {
             let m = i.rem_euclid(2 * n);
             x[if m < n { m } else { 2 * n - 1 - m } as usize]

@@ -11,7 +11,14 @@
 //!
 //! ```
 //! use robodiag::stream::{SampleBlockRef, StreamFront, StreamOptions};
-//! let opts = StreamOptions { window_len: 4, hop: 2, pipeline_rate_hz: 1000.0, channels: vec![0], resample_auto: true };
+//! let opts = StreamOptions {
+//!     window_len: 4,
+//!     hop: 2,
+//!     pipeline_rate_hz: 1000.0,
+//!     channels: vec![0],
+//!     resample_auto: true,
+//!     lowpass_hz: None,
+//! };
 //! let mut front = StreamFront::new(opts).unwrap();
 //! let samples = [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0];
 //! let block = SampleBlockRef { sensor: "s", n_channels: 1, sample_rate_hz: 1000.0, t_first_ns: 0, sequence: 0, samples: &samples };

@@ -62,20 +62,10 @@ impl DecimatorPlan {
         if !(2..=64).contains(&factor) {
             return Err(DecimatorError::Factor { factor });
         }
-        let n = 20 * factor + 1;
-        let cutoff = 1.0 / factor as f64;
-        let mid = (n - 1) as f64 / 2.0;
-        let mut taps: Vec<f64> = (0..n)
-            .map(|i| {
-                let m = i as f64 - mid;
-                let window =
-                    0.54 - 0.46 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
-                cutoff * sinc(cutoff * m) * window
-            })
-            .collect();
-        let sum: f64 = taps.iter().sum();
-        taps.iter_mut().for_each(|t| *t /= sum);
-        Ok(Self { factor, taps })
+        Ok(Self {
+            factor,
+            taps: hamming_sinc(20 * factor + 1, 1.0 / factor as f64),
+        })
     }
 
     /// A plan with caller-designed taps.

@@ -275,37 +275,11 @@ impl Engine {
             .map_or(&[], |s| self.bundles[s.bundle].bundle.classes())
     }
 
-    /// The class names of the first bundle (the default sensor's, when there is one).
-    pub fn default_class_names(&self) -> &[String] {
-        self.bundles.first().map_or(&[], |b| b.bundle.classes())
-    }
-
     /// Verdict counts per class of sensor `index` (empty for an unknown index).
     pub fn class_counts(&self, index: u32) -> &[u64] {
         self.sensors
             .get(index as usize)
             .map_or(&[], |s| s.work.class_counts.as_slice())
-    }
-
-    /// The first bundle's pipeline: name, window length, hop (pipeline samples) and sample rate (NaN when
-    /// the pipeline takes any rate).
-    pub fn pipeline_summary(&self) -> Option<(String, usize, usize, f64)> {
-        let b = self.bundles.first()?;
-        Some((
-            b.bundle.pipeline().name.clone(),
-            b.spec.window,
-            b.spec.hop,
-            b.spec.sample_rate_hz.unwrap_or(f64::NAN),
-        ))
-    }
-
-    /// Resets every sensor's stream and evidence (the start of a new recording, say).
-    pub fn reset_all(&mut self) {
-        for (s, latest) in self.sensors.iter_mut().zip(&mut self.latest) {
-            s.front.reset();
-            s.work.history.clear();
-            latest.clear();
-        }
     }
 
     /// Feeds one block; `on_verdict` is called for every window it completes, in order.

@@ -1,7 +1,8 @@
 //! Criterion benches of the planned DSP stages on one 1050-sample window (the first paper's window):
-//! WPT db4 level 3 and 7 (decompose; decompose + every node reconstructed; decompose + all node energies),
-//! denoising, the Kalman filter, the envelope spectrum. `benches/compare_pywt.py` runs the
-//! `wpt_db4_l3/energies` case here and the same work in PyWavelets, and prints the ratio.
+//! WPT db4 level 3 and 7 (decompose; decompose + every node reconstructed; decompose + all node energies, in f64
+//! and in f32), denoising, the Kalman filter, the envelope spectrum. `benches/compare_pywt.py` runs the
+//! `wpt_db4_l3/energies` and `wpt_db4_l3/energies_f32` cases here and the same work in PyWavelets (float64 and
+//! float32 input), and prints both ratios.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use robodiag_dsp::denoise::{DenoiseOptions, DenoisePlan};
@@ -61,24 +62,23 @@ fn wpt(c: &mut Criterion) {
                 black_box(&rows);
             })
         });
+        // The same work in f32 (what the engine runs); `compare_pywt.py` times PyWavelets on float32 input
+        // against it.
+        let x32: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        let p32 = WptPlan::<f32>::new(&w, N, level, Mode::Symmetric).unwrap();
+        let mut c32 = vec![0f32; p32.output_len()];
+        let mut s32 = vec![0f32; p32.scratch_len()];
+        let mut e32 = vec![0f32; p32.nodes()];
+        g.bench_function("energies_f32", |b| {
+            b.iter(|| {
+                p32.process_decompose(black_box(&x32), &mut c32, &mut s32)
+                    .unwrap();
+                p32.node_energies(&c32, &mut e32).unwrap();
+                black_box(&e32);
+            })
+        });
         g.finish();
     }
-    // f32 too.
-    let x32: Vec<f32> = x.iter().map(|&v| v as f32).collect();
-    let plan = WptPlan::<f32>::new(&w, N, 3, Mode::Symmetric).unwrap();
-    let mut coeffs = vec![0f32; plan.output_len()];
-    let mut scratch = vec![0f32; plan.scratch_len()];
-    let mut energies = vec![0f32; 8];
-    let mut g = c.benchmark_group("wpt_db4_l3_f32");
-    g.throughput(Throughput::Elements(N as u64));
-    g.bench_function("energies", |b| {
-        b.iter(|| {
-            plan.process_decompose(black_box(&x32), &mut coeffs, &mut scratch)
-                .unwrap();
-            plan.node_energies(&coeffs, &mut energies).unwrap();
-        })
-    });
-    g.finish();
 }
 
 fn others(c: &mut Criterion) {

@@ -42,6 +42,9 @@
 use core::fmt;
 use core::str::FromStr;
 
+use multiversion::multiversion;
+use multiversion::target::target_cfg_f;
+
 use crate::real::{Real, first_non_finite};
 use crate::wavelet::Wavelet;
 
@@ -454,6 +457,9 @@ impl<T: Real> WptPlan<T> {
 
     fn check_input(&self, x: &[T]) -> Result<(), WptError> {
         Self::check("input", self.lens[0], x.len())?;
+        if all_finite(x) {
+            return Ok(());
+        }
         match first_non_finite(x) {
             Some(index) => Err(WptError::NonFinite { index }),
             None => Ok(()),
@@ -730,64 +736,7 @@ impl<T: Real> WptPlan<T> {
 
     /// One DWT step of `x` into `lo` and `hi` (PyWavelets' `dwt`).
     fn dwt(&self, x: &[T], lo: &mut [T], hi: &mut [T], ext: &mut [T]) {
-        let n = x.len();
-        let f = self.f;
-        let nc = lo.len();
-        let elen = 2 * nc + f - 2;
-        let ext = &mut ext[..elen];
-        // Sample `e` of the extended signal goes to `ext[e / 2]` (even `e`) or `ext[half + e / 2]` (odd):
-        // the kernel reads each phase with unit stride.
-        let half = elen / 2;
-        let (ev, od) = ext.split_at_mut(half);
-        match self.mode {
-            Mode::Periodization => {
-                let m = n + n % 2;
-                let shift = 1 - (f / 2) as isize;
-                let at = |e: usize| {
-                    let i = (e as isize + shift).rem_euclid(m as isize) as usize;
-                    x[i.min(n - 1)]
-                };
-                for (j, (a, b)) in ev.iter_mut().zip(od.iter_mut()).enumerate() {
-                    *a = at(2 * j);
-                    *b = at(2 * j + 1);
-                }
-            }
-            mode => {
-                // ext sample e = X(e + 2 - F): copy the middle pairwise, extend the edges.
-                let off = (f - 2) / 2;
-                let pairs = (n / 2).min(half - off);
-                for ((a, b), p) in ev[off..off + pairs]
-                    .iter_mut()
-                    .zip(od[off..off + pairs].iter_mut())
-                    .zip(x.chunks_exact(2))
-                {
-                    *a = p[0];
-                    *b = p[1];
-                }
-                let at = |e: usize| extend(x, e as isize - 2 * off as isize, mode);
-                for j in (0..off).chain(off + pairs..half) {
-                    ev[j] = at(2 * j);
-                    od[j] = at(2 * j + 1);
-                }
-            }
-        }
-        let ext = &*ext;
-        let (al, ah) = (&self.an_lo[..], &self.an_hi[..]);
-        match f {
-            2 => conv2_poly::<T, 1>(ext, al, ah, lo, hi),
-            4 => conv2_poly::<T, 2>(ext, al, ah, lo, hi),
-            6 => conv2_poly::<T, 3>(ext, al, ah, lo, hi),
-            8 => conv2_poly::<T, 4>(ext, al, ah, lo, hi),
-            10 => conv2_poly::<T, 5>(ext, al, ah, lo, hi),
-            12 => conv2_poly::<T, 6>(ext, al, ah, lo, hi),
-            14 => conv2_poly::<T, 7>(ext, al, ah, lo, hi),
-            16 => conv2_poly::<T, 8>(ext, al, ah, lo, hi),
-            18 => conv2_poly::<T, 9>(ext, al, ah, lo, hi),
-            20 => conv2_poly::<T, 10>(ext, al, ah, lo, hi),
-            24 => conv2_poly::<T, 12>(ext, al, ah, lo, hi),
-            30 => conv2_poly::<T, 15>(ext, al, ah, lo, hi),
-            _ => conv2_dyn(ext, al, ah, lo, hi),
-        }
+        dwt_kernel(self.mode, &self.an_lo, &self.an_hi, x, lo, hi, ext);
     }
 
     /// PyWavelets' `idwt` (one or two branches), first `out.len()` samples.
@@ -826,91 +775,257 @@ impl<T: Real> WptPlan<T> {
     }
 }
 
-/// Outputs per block of [`conv2_poly`]: eight accumulators per filter stay in registers.
-const BLOCK: usize = 8;
+// ---- analysis kernels -----------------------------------------------------------------------------------------
+//
+// The hot path of a decomposition is one DWT step per node: the node's samples are copied, with the boundary
+// extension of the mode, into a scratch buffer split by phase (`[even samples | odd samples]`), then both filters
+// run over it. `dwt_kernel` is compiled once per CPU feature set below and picks the best one at run time
+// (`multiversion`: the first call detects the features, later calls are one atomic load and a direct call). Every
+// helper it calls is `#[inline(always)]`, so it is compiled with the clone's features.
 
-/// `lo[o] = Σ_m al[m]·ext[2o+m]`, `hi[o]` likewise, for a filter of `2H` taps known at compile time.
+/// Multiply-add `acc + a·b`: one fused multiply-add (one rounding) when `FMA`, else a multiply and an add.
 ///
-/// `ext` holds the extended signal split by phase, `[even samples | odd samples]`, so that tap
-/// `m = 2t + p` of output `o` reads sample `o + t` of phase `p`: for a block of [`BLOCK`] outputs every tap
-/// is one contiguous, unit-stride multiply-add the compiler vectorises. The taps are summed in the order
-/// `m = 0, 1, …, 2H − 1`, so the result is bitwise that of the direct loop.
-#[inline]
-fn conv2_poly<T: Real, const H: usize>(ext: &[T], al: &[T], ah: &[T], lo: &mut [T], hi: &mut [T]) {
+/// `FMA` is only ever true inside code compiled for a target with a hardware FMA (`x86_64+fma`, AArch64), where
+/// `mul_add` is one instruction; elsewhere `mul_add` would be a slow library call. `T` is `f32` or `f64` (the
+/// [`Real`] trait is sealed), so the size picks the type, and the conversions through `f64` are identities that
+/// the compiler removes (`f32 → f64 → f32` is exact).
+#[inline(always)]
+fn mac<T: Real, const FMA: bool>(acc: T, a: T, b: T) -> T {
+    if !FMA {
+        acc + a * b
+    } else if core::mem::size_of::<T>() == 4 {
+        let (a, b, c) = (a.to_f64() as f32, b.to_f64() as f32, acc.to_f64() as f32);
+        T::from_f64(f64::from(a.mul_add(b, c)))
+    } else {
+        T::from_f64(a.to_f64().mul_add(b.to_f64(), acc.to_f64()))
+    }
+}
+
+/// One DWT step of `x` into `lo` and `hi` (PyWavelets' `dwt` in `mode`, filters `al`/`ah` = the decomposition
+/// filters reversed), with `ext` as scratch (at least `2·lo.len() + F − 2` long).
+///
+/// Compiled for AVX-512, AVX2 + FMA, AVX and NEON besides the baseline, and dispatched at run time. Results:
+/// within a few ulps of the direct sum `Σ_m al[m]·x̃[2o+m]` (the sum order is fixed per build target, and with
+/// FMA each tap is one rounding), so they can differ in the last bits between CPUs, never between calls.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+fn dwt_kernel<T: Real>(
+    mode: Mode,
+    al: &[T],
+    ah: &[T],
+    x: &[T],
+    lo: &mut [T],
+    hi: &mut [T],
+    ext: &mut [T],
+) {
+    const FMA: bool = target_cfg_f!(any(target_feature = "fma", target_arch = "aarch64"));
+    // Vector register width in bytes; a block of outputs is two registers per accumulator.
+    // (AVX-512 implies AVX: 16 + 16 + 32.)
+    const VB: usize = 16
+        + 16 * target_cfg_f!(target_feature = "avx") as usize
+        + 32 * target_cfg_f!(target_feature = "avx512f") as usize;
+    const B64: usize = 2 * VB / 8;
+    const S64: usize = VB / 8;
+    const B32: usize = 2 * VB / 4;
+    const S32: usize = VB / 4;
+    let f = al.len();
+    let nc = lo.len();
+    let ext = &mut ext[..2 * nc + f - 2];
+    fill_ext(mode, f, x, ext);
+    if core::mem::size_of::<T>() == 8 {
+        conv2::<T, FMA, B64, S64>(ext, al, ah, lo, hi);
+    } else {
+        conv2::<T, FMA, B32, S32>(ext, al, ah, lo, hi);
+    }
+}
+
+/// Fills `ext` (`2·nc + F − 2` long) with the extended signal split by phase: extended sample `e` goes to
+/// `ext[e / 2]` (even `e`) or `ext[half + e / 2]` (odd), so the kernel reads each phase with unit stride.
+#[inline(always)]
+fn fill_ext<T: Real>(mode: Mode, f: usize, x: &[T], ext: &mut [T]) {
+    let n = x.len();
+    let half = ext.len() / 2;
+    let (ev, od) = ext.split_at_mut(half);
+    match mode {
+        Mode::Periodization => {
+            let m = n + n % 2;
+            let shift = 1 - (f / 2) as isize;
+            let at = |e: usize| {
+                let i = (e as isize + shift).rem_euclid(m as isize) as usize;
+                x[i.min(n - 1)]
+            };
+            for (j, (a, b)) in ev.iter_mut().zip(od.iter_mut()).enumerate() {
+                *a = at(2 * j);
+                *b = at(2 * j + 1);
+            }
+        }
+        mode => {
+            // ext sample e = X(e + 2 - F): copy the middle pairwise, extend the edges.
+            let off = (f - 2) / 2;
+            let pairs = (n / 2).min(half - off);
+            for ((a, b), p) in ev[off..off + pairs]
+                .iter_mut()
+                .zip(od[off..off + pairs].iter_mut())
+                .zip(x.chunks_exact(2))
+            {
+                *a = p[0];
+                *b = p[1];
+            }
+            let at = |e: usize| extend(x, e as isize - 2 * off as isize, mode);
+            for j in (0..off).chain(off + pairs..half) {
+                ev[j] = at(2 * j);
+                od[j] = at(2 * j + 1);
+            }
+        }
+    }
+}
+
+/// Both analysis filters over the phase-split extension, with the filter length picked at compile time for every
+/// built-in wavelet.
+#[inline(always)]
+fn conv2<T: Real, const FMA: bool, const B: usize, const S: usize>(
+    ext: &[T],
+    al: &[T],
+    ah: &[T],
+    lo: &mut [T],
+    hi: &mut [T],
+) {
+    match al.len() {
+        2 => conv2_poly::<T, 1, FMA, B, S>(ext, al, ah, lo, hi),
+        4 => conv2_poly::<T, 2, FMA, B, S>(ext, al, ah, lo, hi),
+        6 => conv2_poly::<T, 3, FMA, B, S>(ext, al, ah, lo, hi),
+        8 => conv2_poly::<T, 4, FMA, B, S>(ext, al, ah, lo, hi),
+        10 => conv2_poly::<T, 5, FMA, B, S>(ext, al, ah, lo, hi),
+        12 => conv2_poly::<T, 6, FMA, B, S>(ext, al, ah, lo, hi),
+        14 => conv2_poly::<T, 7, FMA, B, S>(ext, al, ah, lo, hi),
+        16 => conv2_poly::<T, 8, FMA, B, S>(ext, al, ah, lo, hi),
+        18 => conv2_poly::<T, 9, FMA, B, S>(ext, al, ah, lo, hi),
+        20 => conv2_poly::<T, 10, FMA, B, S>(ext, al, ah, lo, hi),
+        24 => conv2_poly::<T, 12, FMA, B, S>(ext, al, ah, lo, hi),
+        30 => conv2_poly::<T, 15, FMA, B, S>(ext, al, ah, lo, hi),
+        _ => conv2_dyn::<T, FMA>(ext, al, ah, lo, hi),
+    }
+}
+
+/// `lo[o] = Σ_m al[m]·x̃[2o+m]`, `hi[o]` likewise, for a filter of `2H` taps known at compile time.
+///
+/// `ext` holds the extended signal `x̃` split by phase, `[even samples | odd samples]`, so tap `m = 2t + p` of
+/// output `o` reads sample `o + t` of phase `p`. Outputs go in blocks of `B` (two vector registers per
+/// accumulator), then blocks of `S` (one register), the last block of each size overlapping the previous one
+/// (recomputing a few outputs to the same values) instead of a scalar tail; only nodes shorter than `S` run
+/// one output at a time. Every output is computed by the same sequence of operations whatever its block, so
+/// the result does not depend on where a block starts.
+#[inline(always)]
+fn conv2_poly<T: Real, const H: usize, const FMA: bool, const B: usize, const S: usize>(
+    ext: &[T],
+    al: &[T],
+    ah: &[T],
+    lo: &mut [T],
+    hi: &mut [T],
+) {
     let nc = lo.len();
     debug_assert_eq!(hi.len(), nc);
     debug_assert_eq!(ext.len(), 2 * (nc + H - 1));
     debug_assert!(al.len() == 2 * H && ah.len() == 2 * H);
-    // Taps by phase: ce[t] = al[2t], co[t] = al[2t + 1] (and likewise for the high-pass filter).
-    let mut le = [T::ZERO; H];
-    let mut lod = [T::ZERO; H];
-    let mut he = [T::ZERO; H];
-    let mut hod = [T::ZERO; H];
+    // Taps by filter and phase: [lo even, lo odd, hi even, hi odd][t] = al[2t], al[2t + 1], ah[2t], ah[2t + 1].
+    let mut taps = [[T::ZERO; H]; 4];
     for t in 0..H {
-        le[t] = al[2 * t];
-        lod[t] = al[2 * t + 1];
-        he[t] = ah[2 * t];
-        hod[t] = ah[2 * t + 1];
+        taps[0][t] = al[2 * t];
+        taps[1][t] = al[2 * t + 1];
+        taps[2][t] = ah[2 * t];
+        taps[3][t] = ah[2 * t + 1];
     }
-    let half = nc + H - 1;
-    let (ev, od) = ext.split_at(half);
-    debug_assert_eq!(od.len(), half);
-    let blocks = nc / BLOCK;
-    let (lo_b, lo_r) = lo.split_at_mut(blocks * BLOCK);
-    let (hi_b, hi_r) = hi.split_at_mut(blocks * BLOCK);
-    for (b, (lb, hb)) in lo_b
-        .chunks_exact_mut(BLOCK)
-        .zip(hi_b.chunks_exact_mut(BLOCK))
-        .enumerate()
-    {
-        let base = b * BLOCK;
-        let e = &ev[base..base + BLOCK + H - 1];
-        let o = &od[base..base + BLOCK + H - 1];
-        let mut sl = [T::ZERO; BLOCK];
-        let mut sh = [T::ZERO; BLOCK];
-        for t in 0..H {
-            let (we, wo) = (&e[t..t + BLOCK], &o[t..t + BLOCK]);
-            for j in 0..BLOCK {
-                sl[j] += we[j] * le[t];
-                sh[j] += we[j] * he[t];
-                sl[j] += wo[j] * lod[t];
-                sh[j] += wo[j] * hod[t];
-            }
+    let (ev, od) = ext.split_at(nc + H - 1);
+    if nc >= B {
+        conv2_blocks::<T, H, FMA, B>(ev, od, &taps, lo, hi);
+    } else if nc >= S {
+        conv2_blocks::<T, H, FMA, S>(ev, od, &taps, lo, hi);
+    } else {
+        for o in 0..nc {
+            conv2_block::<T, H, FMA, 1>(ev, od, &taps, o, lo, hi);
         }
-        lb.copy_from_slice(&sl);
-        hb.copy_from_slice(&sh);
-    }
-    for (i, (l, h)) in lo_r.iter_mut().zip(hi_r.iter_mut()).enumerate() {
-        let q = blocks * BLOCK + i;
-        let (e, o) = (&ev[q..q + H], &od[q..q + H]);
-        let mut sl = T::ZERO;
-        let mut sh = T::ZERO;
-        for t in 0..H {
-            sl += e[t] * le[t];
-            sh += e[t] * he[t];
-            sl += o[t] * lod[t];
-            sh += o[t] * hod[t];
-        }
-        *l = sl;
-        *h = sh;
     }
 }
 
-/// [`conv2_poly`] for any filter length.
-fn conv2_dyn<T: Real>(ext: &[T], al: &[T], ah: &[T], lo: &mut [T], hi: &mut [T]) {
+/// Blocks of `B` outputs over `lo.len() ≥ B`, the last one overlapping.
+#[inline(always)]
+fn conv2_blocks<T: Real, const H: usize, const FMA: bool, const B: usize>(
+    ev: &[T],
+    od: &[T],
+    taps: &[[T; H]; 4],
+    lo: &mut [T],
+    hi: &mut [T],
+) {
+    let nc = lo.len();
+    debug_assert!(nc >= B);
+    let mut base = 0;
+    while base + B <= nc {
+        conv2_block::<T, H, FMA, B>(ev, od, taps, base, lo, hi);
+        base += B;
+    }
+    if base < nc {
+        conv2_block::<T, H, FMA, B>(ev, od, taps, nc - B, lo, hi);
+    }
+}
+
+/// Outputs `base..base + B`: for each tap, one unit-stride multiply-add per phase and filter, with the even and
+/// the odd phase in separate accumulators (independent dependency chains), added at the end.
+#[inline(always)]
+fn conv2_block<T: Real, const H: usize, const FMA: bool, const B: usize>(
+    ev: &[T],
+    od: &[T],
+    taps: &[[T; H]; 4],
+    base: usize,
+    lo: &mut [T],
+    hi: &mut [T],
+) {
+    let e = &ev[base..base + B + H - 1];
+    let o = &od[base..base + B + H - 1];
+    let mut le = [T::ZERO; B];
+    let mut lod = [T::ZERO; B];
+    let mut he = [T::ZERO; B];
+    let mut hod = [T::ZERO; B];
+    for j in 0..B {
+        le[j] = e[j] * taps[0][0];
+        lod[j] = o[j] * taps[1][0];
+        he[j] = e[j] * taps[2][0];
+        hod[j] = o[j] * taps[3][0];
+    }
+    for t in 1..H {
+        let (we, wo) = (&e[t..t + B], &o[t..t + B]);
+        for j in 0..B {
+            le[j] = mac::<T, FMA>(le[j], we[j], taps[0][t]);
+            lod[j] = mac::<T, FMA>(lod[j], wo[j], taps[1][t]);
+            he[j] = mac::<T, FMA>(he[j], we[j], taps[2][t]);
+            hod[j] = mac::<T, FMA>(hod[j], wo[j], taps[3][t]);
+        }
+    }
+    let (lb, hb) = (&mut lo[base..base + B], &mut hi[base..base + B]);
+    for j in 0..B {
+        lb[j] = le[j] + lod[j];
+        hb[j] = he[j] + hod[j];
+    }
+}
+
+/// [`conv2_poly`] for any filter length (not used by the built-in wavelets).
+#[inline(always)]
+fn conv2_dyn<T: Real, const FMA: bool>(ext: &[T], al: &[T], ah: &[T], lo: &mut [T], hi: &mut [T]) {
     let h = al.len() / 2;
     let (ev, od) = ext.split_at(ext.len() / 2);
     for (o, (l, hv)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
-        let mut sl = T::ZERO;
-        let mut sh = T::ZERO;
+        let (mut le, mut lod, mut he, mut hod) = (T::ZERO, T::ZERO, T::ZERO, T::ZERO);
         for (t, (&e, &d)) in ev[o..o + h].iter().zip(&od[o..o + h]).enumerate() {
-            sl += e * al[2 * t];
-            sh += e * ah[2 * t];
-            sl += d * al[2 * t + 1];
-            sh += d * ah[2 * t + 1];
+            le = mac::<T, FMA>(le, e, al[2 * t]);
+            lod = mac::<T, FMA>(lod, d, al[2 * t + 1]);
+            he = mac::<T, FMA>(he, e, ah[2 * t]);
+            hod = mac::<T, FMA>(hod, d, ah[2 * t + 1]);
         }
-        *l = sl;
-        *hv = sh;
+        *l = le + lod;
+        *hv = he + hod;
     }
 }
 
@@ -949,6 +1064,7 @@ fn synth_valid<T: Real>(
 }
 
 /// The extended signal at index `i` (outside `0..n`) for a non-periodization mode.
+#[inline(always)]
 fn extend<T: Real>(x: &[T], i: isize, mode: Mode) -> T {
     let n = x.len() as isize;
     if (0..n).contains(&i) {
@@ -982,24 +1098,68 @@ fn extend<T: Real>(x: &[T], i: isize, mode: Mode) -> T {
     }
 }
 
-/// Sum of squares.
-///
-/// Summed in eight interleaved partial sums (then added pairwise, then the tail), so the loop vectorises and is
-/// not bound by the latency of one running sum; the result may differ from a sequential sum in the last bits.
-#[inline]
-pub fn energy<T: Real>(x: &[T]) -> T {
-    const L: usize = 8;
+/// Whether every sample is finite: `Σ (0·x[i])` (in sixteen partial sums) is 0 for finite samples and NaN as
+/// soon as one is NaN or infinite. One multiply-add per sample, compiled per CPU feature set.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+fn all_finite<T: Real>(x: &[T]) -> bool {
+    const FMA: bool = target_cfg_f!(any(target_feature = "fma", target_arch = "aarch64"));
+    const L: usize = 16;
     let chunks = x.chunks_exact(L);
     let tail = chunks.remainder();
     let mut acc = [T::ZERO; L];
     for c in chunks {
         for (a, &v) in acc.iter_mut().zip(c) {
-            *a += v * v;
+            *a = mac::<T, FMA>(*a, v, T::ZERO);
         }
     }
-    let mut s = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+    let s = tail
+        .iter()
+        .fold(T::ZERO, |s, &v| mac::<T, FMA>(s, v, T::ZERO));
+    acc.iter().fold(s, |s, &a| s + a) == T::ZERO
+}
+
+/// Sum of squares.
+///
+/// Summed in sixteen interleaved partial sums (then added pairwise, then the tail), so the loop vectorises and is
+/// not bound by the latency of one running sum; compiled per CPU feature set like the decomposition kernel (fused
+/// multiply-adds where the CPU has them). The result may differ from a sequential sum in the last bits.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+pub fn energy<T: Real>(x: &[T]) -> T {
+    const FMA: bool = target_cfg_f!(any(target_feature = "fma", target_arch = "aarch64"));
+    energy_body::<T, FMA>(x)
+}
+
+#[inline(always)]
+fn energy_body<T: Real, const FMA: bool>(x: &[T]) -> T {
+    const L: usize = 16;
+    let chunks = x.chunks_exact(L);
+    let tail = chunks.remainder();
+    let mut acc = [T::ZERO; L];
+    for c in chunks {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a = mac::<T, FMA>(*a, v, v);
+        }
+    }
+    let mut w = L;
+    while w > 1 {
+        w /= 2;
+        for j in 0..w {
+            acc[j] += acc[j + w];
+        }
+    }
+    let mut s = acc[0];
     for &v in tail {
-        s += v * v;
+        s = mac::<T, FMA>(s, v, v);
     }
     s
 }

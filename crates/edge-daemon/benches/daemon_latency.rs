@@ -7,6 +7,10 @@
 //! reads its final health report:
 //! - sample-to-verdict latency (publisher's send of the block completing a window → verdict published)
 //!   p50/p99/max, beside the engine's compute time for that block;
+//! - the **excess over compute** per verdict (latency − that block's compute time: everything the daemon
+//!   adds) p50/p99/max, and where it goes per block: publisher's send → ingest has it (iceoryx2 event
+//!   wake-up), ingest → worker pops it (hand-off) — from the daemon's `latency breakdown` log line
+//!   (log-linear histograms: quantiles within 1/16 of the true value, maxima exact);
 //! - overruns (blocks dropped because the worker fell behind) — the sustained-rate criterion;
 //! - RSS at the start and the end of the run.
 //!
@@ -15,6 +19,11 @@
 //! cargo bench -p robodiag-edge-daemon --bench daemon_latency -- --sensors 64 --seconds 10
 //! cargo bench -p robodiag-edge-daemon --bench daemon_latency -- --sensors 4 --speed 10 --seconds 120
 //! ```
+//!
+//! `--pin-ingest CPU`, `--pin-worker CPU` pin the daemon's threads (through a `[daemon]` config, as on a
+//! controller) and `--pin-publisher CPU` the bench's publishing thread. Real-time scheduling: run the
+//! bench binary under `chrt -f 50` (the daemon it spawns inherits the policy), e.g.
+//! `chrt -f 50 target/release/deps/daemon_latency-* --sensors 1 --seconds 10 --pin-ingest 1 --pin-worker 1`.
 
 #[path = "../../../tests/common/mod.rs"]
 mod common;
@@ -36,6 +45,9 @@ struct Opts {
     rate: f64,
     speed: f64,
     seconds: f64,
+    pin_ingest: Option<usize>,
+    pin_worker: Option<usize>,
+    pin_publisher: Option<usize>,
 }
 
 fn parse() -> Opts {
@@ -44,6 +56,9 @@ fn parse() -> Opts {
         rate: 12_000.0,
         speed: 1.0,
         seconds: 10.0,
+        pin_ingest: None,
+        pin_worker: None,
+        pin_publisher: None,
     };
     let args: Vec<String> = std::env::args().collect();
     let mut i = 1;
@@ -54,6 +69,9 @@ fn parse() -> Opts {
             ("--rate", Some(v)) => o.rate = v,
             ("--speed", Some(v)) => o.speed = v,
             ("--seconds", Some(v)) => o.seconds = v,
+            ("--pin-ingest", Some(v)) => o.pin_ingest = Some(v as usize),
+            ("--pin-worker", Some(v)) => o.pin_worker = Some(v as usize),
+            ("--pin-publisher", Some(v)) => o.pin_publisher = Some(v as usize),
             _ => {
                 i += 1;
                 continue;
@@ -76,16 +94,32 @@ fn main() {
     };
     let prefix = format!("rdbench-{}/", std::process::id());
     let err_path = std::env::temp_dir().join(format!("robodiag-bench-{}.err", std::process::id()));
-    let mut daemon = Command::new(BIN)
-        .args([
-            "daemon",
-            "--prefix",
-            &prefix,
-            "--health-period",
-            "1",
-            "--bundle",
-        ])
-        .arg(&bundle)
+    let mut cmd = Command::new(BIN);
+    cmd.args([
+        "daemon",
+        "--prefix",
+        &prefix,
+        "--health-period",
+        "1",
+        "--bundle",
+    ])
+    .arg(&bundle);
+    let config_path =
+        std::env::temp_dir().join(format!("robodiag-bench-{}.toml", std::process::id()));
+    if o.pin_ingest.is_some() || o.pin_worker.is_some() {
+        let mut text = String::from("[default_sensor]\nbundle = \".\"\n[daemon]\n");
+        for (key, cpu) in [("cpu_ingest", o.pin_ingest), ("cpu_worker", o.pin_worker)] {
+            if let Some(c) = cpu {
+                text.push_str(&format!("{key} = {c}\n"));
+            }
+        }
+        std::fs::write(&config_path, text).unwrap();
+        cmd.arg("--config").arg(&config_path);
+    }
+    if let Some(cpu) = o.pin_publisher {
+        robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-publisher");
+    }
+    let mut daemon = cmd
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&err_path).unwrap())
         .spawn()
@@ -105,6 +139,24 @@ fn main() {
     // RSS from the health reports: the first one after 10 % of the run (warm-up: sensors registered,
     // ring and shared-memory pages touched once) and the last one.
     let mut rss_warm: Option<(f64, u64)> = None;
+    // The daemon's RSS split (anonymous = heap and stacks; shmem = the iceoryx2 segments it maps).
+    let rss_split = |pid: u32| {
+        let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+        let kb = |key: &str| {
+            status
+                .lines()
+                .find_map(|l| l.strip_prefix(key))
+                .and_then(|v| v.split_whitespace().next()?.parse::<f64>().ok())
+                .unwrap_or(0.0)
+        };
+        format!(
+            "anon {:.1} MiB, file {:.1} MiB, shmem {:.1} MiB",
+            kb("RssAnon:") / 1024.0,
+            kb("RssFile:") / 1024.0,
+            kb("RssShmem:") / 1024.0
+        )
+    };
+    let mut split_warm = String::new();
     let mut rss_last = 0u64;
     let signal = common::signal(FRAMES * 4096, 11);
     let names: Vec<String> = (0..o.sensors).map(|i| format!("bench{i:03}")).collect();
@@ -112,6 +164,9 @@ fn main() {
     let start = Instant::now();
     let mut seq = 0u64;
     let n_blocks = (o.seconds * o.speed * o.rate / FRAMES as f64) as u64;
+    // The bench's own publish call (loan, fill, send, notify), per block: the part of "send → ingest"
+    // spent in the publisher after it stamped `t_sent_ns`.
+    let mut publish_ns: Vec<u64> = Vec::with_capacity((n_blocks as usize) * o.sensors);
     while seq < n_blocks {
         let due = start + Duration::from_secs_f64(seq as f64 * block_ns / 1e9 / o.speed);
         let now = Instant::now();
@@ -121,6 +176,7 @@ fn main() {
         let off = (seq as usize * FRAMES) % (signal.len() - FRAMES);
         for (k, name) in names.iter().enumerate() {
             let off = (off + k * 97) % (signal.len() - FRAMES);
+            let t_publish = Instant::now();
             publ.publish(&mut |b: &mut SampleBlock| {
                 b.set_header(name, 1, o.rate, seq, (seq as f64 * block_ns) as u64)
                     .unwrap();
@@ -130,6 +186,7 @@ fn main() {
                 b.t_sent_ns = wall_ns();
             })
             .unwrap();
+            publish_ns.push(t_publish.elapsed().as_nanos() as u64);
         }
         seq += 1;
         if seq.is_multiple_of(256) {
@@ -140,6 +197,7 @@ fn main() {
                     rss_last = h.rss_bytes;
                     if rss_warm.is_none() && elapsed > 0.1 * o.seconds {
                         rss_warm = Some((elapsed, h.rss_bytes));
+                        split_warm = rss_split(daemon.id());
                     }
                 })
                 .unwrap()
@@ -148,10 +206,13 @@ fn main() {
     }
     let publish_s = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_millis(500));
+    let split_end = rss_split(daemon.id());
     // SAFETY: kill(2) on the child we spawned.
     unsafe { libc::kill(daemon.id() as i32, libc::SIGTERM) };
     let status = daemon.wait().unwrap();
     let log = std::fs::read_to_string(&err_path).unwrap_or_default();
+    let _ = std::fs::remove_file(&err_path);
+    let _ = std::fs::remove_file(&config_path);
     let line = log
         .lines()
         .find_map(|l| l.strip_prefix("robodiag daemon: final health "))
@@ -171,10 +232,11 @@ fn main() {
         publ.undelivered()
     );
     println!(
-        "  received {} blocks, {} windows, {} verdicts; overruns {} ({} frames dropped); ring max fill {} of {}",
+        "  received {} blocks, {} windows, {} verdicts; sequence gaps {}; overruns {} ({} frames dropped); ring max fill {} of {}",
         tot["blocks"],
         tot["windows"],
         tot["verdicts"],
+        tot["gaps"],
         tot["overruns"],
         tot["dropped_frames"],
         h["ring_max_fill"],
@@ -189,6 +251,63 @@ fn main() {
         tot["compute_us"]["p99"],
         tot["compute_us"]["max"]
     );
+    match log
+        .lines()
+        .find_map(|l| l.strip_prefix("robodiag daemon: latency breakdown "))
+        .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+    {
+        Some(b) => {
+            let q = |k: &str| {
+                let v = &b[k];
+                format!(
+                    "p50 {} p99 {} max {} (n {})",
+                    v["p50"], v["p99"], v["max"], v["n"]
+                )
+            };
+            println!("  excess over compute per verdict µs {}", q("excess_us"));
+            println!(
+                "  per block µs: send → ingest (event wake-up) {}; ingest → worker (hand-off) {}",
+                q("wake_us"),
+                q("handoff_us")
+            );
+        }
+        None => println!("  (no latency breakdown in the daemon's log)"),
+    }
+    publish_ns.sort_unstable();
+    let pq = |q: f64| {
+        publish_ns
+            .get(((q * publish_ns.len() as f64).ceil() as usize).saturating_sub(1))
+            .map_or(0.0, |&v| v as f64 / 1e3)
+    };
+    println!(
+        "  the bench's publish call per block µs p50 {:.1} p99 {:.1} max {:.1}",
+        pq(0.5),
+        pq(0.99),
+        pq(1.0)
+    );
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    // SAFETY: plain queries of this thread's scheduling policy and priority.
+    let (policy, prio) = unsafe {
+        let mut p: libc::sched_param = std::mem::zeroed();
+        libc::sched_getparam(0, &mut p);
+        (libc::sched_getscheduler(0), p.sched_priority)
+    };
+    let policy = match policy {
+        libc::SCHED_FIFO => format!("SCHED_FIFO {prio}"),
+        libc::SCHED_RR => format!("SCHED_RR {prio}"),
+        _ => "SCHED_OTHER".to_owned(),
+    };
+    println!(
+        "  scheduling (bench and daemon) {policy}; pinning: ingest {:?} worker {:?} publisher {:?}; load average at the end {}",
+        o.pin_ingest,
+        o.pin_worker,
+        o.pin_publisher,
+        load.split_whitespace()
+            .take(3)
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    println!("  RSS split after warm-up: {split_warm}; at the end: {split_end}");
     let (warm_s, warm) = rss_warm.unwrap_or((0.0, 0));
     println!(
         "  RSS at start {:.1} MiB, after warm-up ({warm_s:.0} s) {:.1} MiB, last report during the run {:.1} MiB, \

@@ -568,6 +568,44 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
     }
 }
 
+/// Where a verdict's latency goes, since start (logged on stop, one line; the bench reads it).
+#[derive(Debug, Default)]
+struct Breakdown {
+    /// Per block: publisher's send → the ingest thread has it (iceoryx2 event wake-up + receive).
+    wake: health::LatencyHistogram,
+    /// Per block: ingest has it → the worker pops it (ring + unpark + worker wake-up + queueing).
+    handoff: health::LatencyHistogram,
+    /// Per verdict: latency − the engine's compute time for the block (everything that is not compute).
+    excess: health::LatencyHistogram,
+}
+
+impl std::fmt::Display for Breakdown {
+    /// `{"wake_us":{"n":..,"p50":..,"p99":..,"max":..},"handoff_us":{..},"excess_us":{..}}`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let us = |ns: u64| ns as f64 / 1e3;
+        write!(f, "{{")?;
+        for (i, (name, h)) in [
+            ("wake_us", &self.wake),
+            ("handoff_us", &self.handoff),
+            ("excess_us", &self.excess),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            write!(
+                f,
+                "{}\"{name}\":{{\"n\":{},\"p50\":{:.1},\"p99\":{:.1},\"max\":{:.1}}}",
+                if i > 0 { "," } else { "" },
+                h.count(),
+                us(h.quantile(0.5)),
+                us(h.quantile(0.99)),
+                us(h.max())
+            )?;
+        }
+        write!(f, "}}")
+    }
+}
+
 type ClassTable = [[u8; CLASS_NAME_LEN]; MAX_CLASSES];
 
 struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
@@ -585,6 +623,7 @@ struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
     out: Box<wire::Verdict>,
     latency: TwoIntervals,
     compute: TwoIntervals,
+    breakdown: Breakdown,
     verdict_count: u64,
     undecided: u64,
     per_class: [u64; MAX_CLASSES],
@@ -624,6 +663,7 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             out: Box::default(),
             latency: TwoIntervals::default(),
             compute: TwoIntervals::default(),
+            breakdown: Breakdown::default(),
             verdict_count: 0,
             undecided: 0,
             per_class: [0; MAX_CLASSES],
@@ -661,10 +701,22 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             }
         }
         self.scratch = scratch;
+        if self.breakdown.excess.count() > 0 {
+            eprintln!("robodiag daemon: latency breakdown {}", self.breakdown);
+        }
         self.publish_health(true)
     }
 
     fn process(&mut self, header: &queue::BlockHeader, samples: &[f32]) {
+        let popped_ns = wall_ns();
+        if header.t_sent_ns > 0 {
+            self.breakdown
+                .wake
+                .record(header.t_received_ns.saturating_sub(header.t_sent_ns));
+        }
+        self.breakdown
+            .handoff
+            .record(popped_ns.saturating_sub(header.t_received_ns));
         let sensor = wire::decode_name(&header.sensor).unwrap_or("?");
         let block = SampleBlockRef {
             sensor,
@@ -731,6 +783,9 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             }
             self.latency.record(latency_ns);
             self.compute.record(compute_ns);
+            self.breakdown
+                .excess
+                .record(latency_ns.saturating_sub(compute_ns));
             if let Some(p) = self.print.as_mut() {
                 p(&self.out);
             }

@@ -1029,8 +1029,18 @@ fn conv2_dyn<T: Real, const FMA: bool>(ext: &[T], al: &[T], ah: &[T], lo: &mut [
     }
 }
 
-/// `out[i] = z[i + r]` with `z[2q] = Σ_t c[q+t]·e[t]` and `z[2q+1] = Σ_t c[q+t]·o[t]` (plus the second branch).
-#[inline]
+/// `out[i] = z[i + r]` with `z[2q] = Σ_t c[q+t]·e[t]` and `z[2q+1] = Σ_t c[q+t]·o[t]` (plus the second branch),
+/// `r` 0 or 1. Compiled per CPU feature set like the analysis kernel.
+///
+/// Written as output pairs: `out[2k] = Σ_t a[k+t]·f0[t]` and `out[2k+1] = Σ_t a[k+s+t]·f1[t]` with
+/// `(f0, f1, s) = (e, o, 0)` for `r = 0` and `(o, e, 1)` for `r = 1`, so a block of `k` reads each tap with unit
+/// stride (vectorised), the branches in separate accumulators added at the end.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
 fn synth_valid<T: Real>(
     a: &[T],
     ae: &[T],
@@ -1039,27 +1049,106 @@ fn synth_valid<T: Real>(
     out: &mut [T],
     r: usize,
 ) {
-    let h2 = ae.len();
-    for (i, y) in out.iter_mut().enumerate() {
-        let k = i + r;
-        let q = k / 2;
-        let (fa, fd) = if k.is_multiple_of(2) {
-            (ae, 0)
-        } else {
-            (ao, 1)
-        };
-        let wa = &a[q..q + h2];
-        let mut s = T::ZERO;
-        for (&c, &g) in wa.iter().zip(fa) {
-            s += c * g;
+    const FMA: bool = target_cfg_f!(any(target_feature = "fma", target_arch = "aarch64"));
+    // (AVX-512 implies AVX: 16 + 16 + 32.)
+    const VB: usize = 16
+        + 16 * target_cfg_f!(target_feature = "avx") as usize
+        + 32 * target_cfg_f!(target_feature = "avx512f") as usize;
+    const B64: usize = VB / 8;
+    const B32: usize = VB / 4;
+    debug_assert!(r <= 1);
+    let (f0, f1, s) = if r == 0 { (ae, ao, 0) } else { (ao, ae, 1) };
+    let two = d.is_some();
+    let (d, g0, g1) = match d {
+        Some((d, de, dox)) if r == 0 => (d, de, dox),
+        Some((d, de, dox)) => (d, dox, de),
+        None => (a, f0, f1),
+    };
+    match (two, core::mem::size_of::<T>() == 8) {
+        (true, true) => synth_pairs::<T, FMA, true, B64>(a, f0, f1, d, g0, g1, s, out),
+        (true, false) => synth_pairs::<T, FMA, true, B32>(a, f0, f1, d, g0, g1, s, out),
+        (false, true) => synth_pairs::<T, FMA, false, B64>(a, f0, f1, d, g0, g1, s, out),
+        (false, false) => synth_pairs::<T, FMA, false, B32>(a, f0, f1, d, g0, g1, s, out),
+    }
+}
+
+/// Output pairs `k0..k0 + B` of [`synth_pairs`] into `out[2·k0..2·(k0 + B)]`.
+#[inline(always)]
+fn synth_block<T: Real, const FMA: bool, const TWO: bool, const B: usize>(
+    a: &[T],
+    (f0, f1): (&[T], &[T]),
+    (d, g0, g1): (&[T], &[T], &[T]),
+    s: usize,
+    k0: usize,
+    out: &mut [T],
+) {
+    let mut x0 = [T::ZERO; B];
+    let mut x1 = [T::ZERO; B];
+    let mut y0 = [T::ZERO; B];
+    let mut y1 = [T::ZERO; B];
+    for t in 0..f0.len() {
+        let (wa0, wa1) = (&a[k0 + t..k0 + t + B], &a[k0 + s + t..k0 + s + t + B]);
+        for j in 0..B {
+            x0[j] = mac::<T, FMA>(x0[j], wa0[j], f0[t]);
+            x1[j] = mac::<T, FMA>(x1[j], wa1[j], f1[t]);
         }
-        if let Some((d, de, dox)) = d {
-            let fdd = if fd == 0 { de } else { dox };
-            for (&c, &g) in d[q..q + h2].iter().zip(fdd) {
-                s += c * g;
+        if TWO {
+            let (wd0, wd1) = (&d[k0 + t..k0 + t + B], &d[k0 + s + t..k0 + s + t + B]);
+            for j in 0..B {
+                y0[j] = mac::<T, FMA>(y0[j], wd0[j], g0[t]);
+                y1[j] = mac::<T, FMA>(y1[j], wd1[j], g1[t]);
             }
         }
-        *y = s;
+    }
+    let ob = &mut out[2 * k0..2 * k0 + 2 * B];
+    for j in 0..B {
+        ob[2 * j] = if TWO { x0[j] + y0[j] } else { x0[j] };
+        ob[2 * j + 1] = if TWO { x1[j] + y1[j] } else { x1[j] };
+    }
+}
+
+/// The body of [`synth_valid`]: blocks of `B` output pairs (the last overlapping), then a last odd output.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn synth_pairs<T: Real, const FMA: bool, const TWO: bool, const B: usize>(
+    a: &[T],
+    f0: &[T],
+    f1: &[T],
+    d: &[T],
+    g0: &[T],
+    g1: &[T],
+    s: usize,
+    out: &mut [T],
+) {
+    let len = out.len();
+    let pairs = len / 2;
+    let (fs, gs) = ((f0, f1), (d, g0, g1));
+    if pairs >= B {
+        let mut k0 = 0;
+        while k0 + B <= pairs {
+            synth_block::<T, FMA, TWO, B>(a, fs, gs, s, k0, out);
+            k0 += B;
+        }
+        if k0 < pairs {
+            synth_block::<T, FMA, TWO, B>(a, fs, gs, s, pairs - B, out);
+        }
+    } else {
+        for k0 in 0..pairs {
+            synth_block::<T, FMA, TWO, 1>(a, fs, gs, s, k0, out);
+        }
+    }
+    if len % 2 == 1 {
+        // out[len - 1] = out[2k] for k = len / 2: the even branch only.
+        let k = pairs;
+        let mut x = T::ZERO;
+        let mut y = T::ZERO;
+        for t in 0..f0.len() {
+            x = mac::<T, FMA>(x, a[k + t], f0[t]);
+            if TWO {
+                y = mac::<T, FMA>(y, d[k + t], g0[t]);
+            }
+        }
+        out[len - 1] = if TWO { x + y } else { x };
     }
 }
 
@@ -1125,7 +1214,7 @@ fn all_finite<T: Real>(x: &[T]) -> bool {
 
 /// Sum of squares.
 ///
-/// Summed in sixteen interleaved partial sums (then added pairwise, then the tail), so the loop vectorises and is
+/// Summed in 32 interleaved partial sums (then added pairwise, then the tail), so the loop vectorises and is
 /// not bound by the latency of one running sum; compiled per CPU feature set like the decomposition kernel (fused
 /// multiply-adds where the CPU has them). The result may differ from a sequential sum in the last bits.
 #[multiversion(targets(
@@ -1136,12 +1225,12 @@ fn all_finite<T: Real>(x: &[T]) -> bool {
 ))]
 pub fn energy<T: Real>(x: &[T]) -> T {
     const FMA: bool = target_cfg_f!(any(target_feature = "fma", target_arch = "aarch64"));
-    energy_body::<T, FMA>(x)
+    energy_body::<T, FMA, 32>(x)
 }
 
+/// Sum of squares in `L` partial sums (`L` a power of two).
 #[inline(always)]
-fn energy_body<T: Real, const FMA: bool>(x: &[T]) -> T {
-    const L: usize = 16;
+fn energy_body<T: Real, const FMA: bool, const L: usize>(x: &[T]) -> T {
     let chunks = x.chunks_exact(L);
     let tail = chunks.remainder();
     let mut acc = [T::ZERO; L];

@@ -133,6 +133,9 @@ fn main() {
         assert!(Instant::now() < deadline, "the daemon never subscribed");
         std::thread::sleep(Duration::from_millis(10));
     }
+    // The subscriber is registered; give iceoryx2 a moment to connect our publisher to it, or the first
+    // round of blocks reaches nobody (counted as undelivered).
+    std::thread::sleep(Duration::from_millis(200));
     let mut health = t
         .subscriber::<Health>(&ServiceNames::with_prefix(&prefix).health)
         .unwrap();

@@ -11,6 +11,11 @@
 //! `'a' = 0`, `'d' = 1`, most significant first (`"ada"` = 0b010 = 2). [`WptPlan::frequency_to_natural`] maps
 //! frequency order (PyWavelets' `"freq"`, the Gray code) to natural.
 //!
+//! Speed: the analysis and synthesis kernels, the node energy and the input finiteness check are compiled for
+//! AVX-512, AVX2 + FMA, AVX and NEON besides the baseline and picked at run time (the `multiversion` crate, no
+//! `unsafe` here); fused multiply-adds are used only in the FMA builds. Results are deterministic per machine
+//! but may differ in the last bits between CPUs (parity with PyWavelets holds on all of them).
+//!
 //! A "reconstructed node" (the first paper's §3.2) is the signal rebuilt from one level-L node with all the other
 //! nodes of that level set to zero: [`WptPlan::process_reconstruct_node`].
 //!

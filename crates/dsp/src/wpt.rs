@@ -1257,3 +1257,170 @@ fn energy_body<T: Real, const FMA: bool, const L: usize>(x: &[T]) -> T {
     }
     s
 }
+
+#[cfg(test)]
+mod kernel_tests {
+    //! The run-time dispatch runs one clone per machine, so the others' code paths (block sizes, FMA or not) are
+    //! exercised here directly: the same generic bodies with every configuration a clone can pick, against the
+    //! direct sums. (Target features change instruction selection, not these semantics.)
+    use super::*;
+
+    fn values(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    type Conv = fn(&[f64], &[f64], &[f64], &mut [f64], &mut [f64]);
+    type Conv32 = fn(&[f32], &[f32], &[f32], &mut [f32], &mut [f32]);
+
+    #[test]
+    fn analysis_every_block_configuration_matches_the_direct_sum() {
+        let configs: [(&str, Conv); 6] = [
+            ("sse2", conv2::<f64, false, 4, 2>),
+            ("sse2+fma", conv2::<f64, true, 4, 2>),
+            ("avx", conv2::<f64, false, 8, 4>),
+            ("avx2+fma", conv2::<f64, true, 8, 4>),
+            ("avx512", conv2::<f64, false, 16, 8>),
+            ("avx512+fma", conv2::<f64, true, 16, 8>),
+        ];
+        let configs32: [(&str, Conv32); 3] = [
+            ("sse2 f32", conv2::<f32, false, 8, 4>),
+            ("avx2+fma f32", conv2::<f32, true, 16, 8>),
+            ("avx512+fma f32", conv2::<f32, true, 32, 16>),
+        ];
+        // Every built-in filter length, plus 22 (the generic-length path).
+        for f in [2usize, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 30] {
+            let h = f / 2;
+            for nc in [1usize, 2, 3, 5, 7, 8, 9, 15, 16, 17, 31, 33, 40, 100] {
+                let ext = values(2 * (nc + h - 1), (f * 1000 + nc) as u64);
+                let al = values(f, f as u64 + 1);
+                let ah = values(f, f as u64 + 2);
+                let (ev, od) = ext.split_at(nc + h - 1);
+                let xe = |e: usize| {
+                    if e.is_multiple_of(2) {
+                        ev[e / 2]
+                    } else {
+                        od[e / 2]
+                    }
+                };
+                let want_lo: Vec<f64> = (0..nc)
+                    .map(|o| (0..f).map(|m| al[m] * xe(2 * o + m)).sum())
+                    .collect();
+                let want_hi: Vec<f64> = (0..nc)
+                    .map(|o| (0..f).map(|m| ah[m] * xe(2 * o + m)).sum())
+                    .collect();
+                for (name, conv) in configs {
+                    let (mut lo, mut hi) = (vec![f64::NAN; nc], vec![f64::NAN; nc]);
+                    conv(&ext, &al, &ah, &mut lo, &mut hi);
+                    for o in 0..nc {
+                        assert!(
+                            (lo[o] - want_lo[o]).abs() < 1e-13
+                                && (hi[o] - want_hi[o]).abs() < 1e-13,
+                            "{name} F={f} nc={nc} o={o}: {} vs {}, {} vs {}",
+                            lo[o],
+                            want_lo[o],
+                            hi[o],
+                            want_hi[o]
+                        );
+                    }
+                }
+                let e32: Vec<f32> = ext.iter().map(|&v| v as f32).collect();
+                let (al32, ah32): (Vec<f32>, Vec<f32>) = (
+                    al.iter().map(|&v| v as f32).collect(),
+                    ah.iter().map(|&v| v as f32).collect(),
+                );
+                for (name, conv) in configs32 {
+                    let (mut lo, mut hi) = (vec![f32::NAN; nc], vec![f32::NAN; nc]);
+                    conv(&e32, &al32, &ah32, &mut lo, &mut hi);
+                    for o in 0..nc {
+                        assert!(
+                            (f64::from(lo[o]) - want_lo[o]).abs() < 1e-4
+                                && (f64::from(hi[o]) - want_hi[o]).abs() < 1e-4,
+                            "{name} F={f} nc={nc} o={o}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    type Synth = fn(&[f64], &[f64], &[f64], &[f64], &[f64], &[f64], usize, &mut [f64]);
+
+    #[test]
+    fn synthesis_every_block_configuration_matches_the_direct_sum() {
+        let one: [(&str, Synth); 6] = [
+            ("sse2", synth_pairs::<f64, false, false, 2>),
+            ("avx2+fma", synth_pairs::<f64, true, false, 4>),
+            ("avx512+fma", synth_pairs::<f64, true, false, 8>),
+            ("sse2 two", synth_pairs::<f64, false, true, 2>),
+            ("avx2+fma two", synth_pairs::<f64, true, true, 4>),
+            ("avx512 two", synth_pairs::<f64, false, true, 8>),
+        ];
+        for h2 in [1usize, 2, 3, 4, 5, 7, 15] {
+            for len in [1usize, 2, 3, 4, 5, 8, 9, 16, 17, 33, 64, 101] {
+                for r in 0..2 {
+                    let nc = (len + r).div_ceil(2) + h2;
+                    let a = values(nc, (h2 * 100 + len) as u64);
+                    let d = values(nc, (h2 * 100 + len) as u64 + 7);
+                    let (ae, ao) = (values(h2, 1), values(h2, 2));
+                    let (de, dox) = (values(h2, 3), values(h2, 4));
+                    // out[i] = z[i + r], z[2q] = Σ_t c[q+t]·e[t], z[2q+1] = Σ_t c[q+t]·o[t].
+                    let z = |c: &[f64], e: &[f64], o: &[f64], k: usize| -> f64 {
+                        let f = if k.is_multiple_of(2) { e } else { o };
+                        (0..h2).map(|t| c[k / 2 + t] * f[t]).sum()
+                    };
+                    let (f0, f1, s) = if r == 0 { (&ae, &ao, 0) } else { (&ao, &ae, 1) };
+                    let (g0, g1) = if r == 0 { (&de, &dox) } else { (&dox, &de) };
+                    for (name, synth) in one {
+                        let two = name.ends_with("two");
+                        let mut out = vec![f64::NAN; len];
+                        synth(&a, f0, f1, &d, g0, g1, s, &mut out);
+                        for (i, &y) in out.iter().enumerate() {
+                            let mut want = z(&a, &ae, &ao, i + r);
+                            if two {
+                                want += z(&d, &de, &dox, i + r);
+                            }
+                            assert!(
+                                (y - want).abs() < 1e-13,
+                                "{name} h2={h2} len={len} r={r} i={i}: {y} vs {want}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn energy_and_finite_check_bodies() {
+        for n in [0usize, 1, 7, 31, 32, 33, 100, 1096] {
+            let x = values(n, n as u64);
+            let want: f64 = x.iter().map(|v| v * v).sum();
+            for got in [
+                energy_body::<f64, false, 32>(&x),
+                energy_body::<f64, true, 32>(&x),
+                energy(&x),
+            ] {
+                assert!((got - want).abs() < 1e-12 * (1.0 + want), "n={n}");
+            }
+            assert!(all_finite(&x));
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for at in [0, n / 2, n.saturating_sub(1)] {
+                    if n == 0 {
+                        continue;
+                    }
+                    let mut y = x.clone();
+                    y[at] = bad;
+                    assert!(!all_finite(&y), "n={n} at={at} {bad}");
+                }
+            }
+        }
+    }
+}

@@ -6,8 +6,10 @@ Run from the repository root:  .venv/bin/python crates/dsp/benches/compare_vmdpy
 It writes the input (five tones plus white noise, seeded) to a temporary .npy, checks that both give the same
 iteration count and centre frequencies (correctness before timing), times vmdpy (best and median of R calls)
 and the Rust plan (the `vmd` bench's comparison mode: repeated `VmdPlan::process` calls on the same scratch,
-for about 2 s), and prints the speed ratio in wall-clock and in CPU time (the machine is shared, so CPU time,
-which excludes time spent waiting for a core, is the fairer measure).  The Rust bench is built with
+for about 2 s in batches of ten), and prints the speed ratio in CPU time (the headline: the machine is
+shared, and CPU time excludes time spent waiting for a core; vmdpy's median call against Rust's mean call)
+and in wall-clock time of the fastest call (vmdpy) against the fastest batch (Rust), the least disturbed
+measurements on a loaded machine. It also prints the f32 plan's numbers on the same input (not the headline).  The Rust bench is built with
 `cargo bench --no-run` in the caller's CARGO_TARGET_DIR.
 """
 
@@ -83,8 +85,16 @@ def main():
     py_wall_best, py_wall_med = min(wall), float(np.median(wall))
     py_cpu_med = float(np.median(cpu))
     print(f"vmdpy    : wall best {py_wall_best*1e3:9.2f} ms, median {py_wall_med*1e3:9.2f} ms; cpu median {py_cpu_med*1e3:9.2f} ms ({args.reps} calls)")
-    print(f"robodiag : wall mean {rs_wall*1e3:9.3f} ms; cpu mean {rs_cpu*1e3:9.3f} ms ({fields['reps']} calls)")
-    print(f"speed-up : wall {py_wall_med/rs_wall:7.1f}x (median/mean), cpu {py_cpu_med/rs_cpu:7.1f}x (goal >= 100x)")
+    rs_best = float(fields["best_seconds_per_call"])
+    print(f"robodiag : wall mean {rs_wall*1e3:9.3f} ms, best batch {rs_best*1e3:9.3f} ms; "
+          f"cpu mean {rs_cpu*1e3:9.3f} ms ({fields['reps']} calls)")
+    rs_cpu32 = float(fields["f32_cpu_seconds_per_call"])
+    rs_best32 = float(fields["f32_best_seconds_per_call"])
+    print(f"robodiag f32: wall best batch {rs_best32*1e3:9.3f} ms, cpu mean {rs_cpu32*1e3:9.3f} ms "
+          f"({fields['f32_iterations']} iterations); {py_cpu_med/rs_cpu32:.1f}x vmdpy cpu (not the headline)")
+    print(f"speed-up : cpu {py_cpu_med/rs_cpu:7.1f}x (median/mean, goal >= 100x); "
+          f"wall {py_wall_best/rs_best:7.1f}x (best/best batch)")
+    print(f"load average: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 
 if __name__ == "__main__":

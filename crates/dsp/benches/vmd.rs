@@ -12,7 +12,8 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, Throughput};
-use robodiag_dsp::vmd::{VmdOptions, VmdOutput, VmdPlan, VmdScratch};
+use robodiag_dsp::Real;
+use robodiag_dsp::vmd::{VmdFloat, VmdOptions, VmdOutput, VmdPlan, VmdScratch};
 
 #[path = "../tests/vmd_common/mod.rs"]
 mod vmd_common;
@@ -51,19 +52,22 @@ fn stream(len: usize) -> Vec<f64> {
         .collect()
 }
 
-struct Setup {
+struct Setup<T: VmdFloat> {
     n: usize,
-    plan: VmdPlan<f64>,
-    windows: Vec<Vec<f64>>,
-    out: VmdOutput<f64>,
-    scratch: VmdScratch<f64>,
+    plan: VmdPlan<T>,
+    windows: Vec<Vec<T>>,
+    out: VmdOutput<T>,
+    scratch: VmdScratch<T>,
 }
 
-impl Setup {
+impl<T: VmdFloat> Setup<T> {
     fn new(n: usize) -> Self {
         let x = stream(n * WINDOWS);
         let plan = VmdPlan::new(n, VmdOptions::reference(K, ALPHA)).expect("plan");
-        let windows = x.chunks_exact(n).map(<[f64]>::to_vec).collect();
+        let windows = x
+            .chunks_exact(n)
+            .map(|w| w.iter().map(|&v| <T as Real>::from_f64(v)).collect())
+            .collect();
         let out = plan.make_output();
         let scratch = plan.make_scratch();
         Self {
@@ -116,7 +120,7 @@ fn summary() {
         "VMD summary (K = {K}, alpha = {ALPHA}, Reference variant, {WINDOWS} consecutive windows per pass)"
     );
     eprintln!(
-        "{:>6} {:>6} {:>6} {:>12} {:>12} {:>12} {:>10} {:>9} {:>9}",
+        "{:>6} {:>6} {:>6} {:>12} {:>12} {:>12} {:>10} {:>9} {:>9} {:>6} {:>12}",
         "N",
         "cold",
         "warm",
@@ -125,17 +129,22 @@ fn summary() {
         "sweeps/s",
         "ns/sweep/N",
         "x/2N",
-        "saved"
+        "saved",
+        "f32",
+        "f32 cold/win"
     );
     let mut prev: Option<(usize, f64)> = None;
     for n in SIZES {
-        let mut s = Setup::new(n);
+        let mut s = Setup::<f64>::new(n);
         let cold_sweeps = s.cold();
+        let mut s32 = Setup::<f32>::new(n);
+        let cold_sweeps_32 = s32.cold();
         s.warm(); // prime the warm chain
         let warm_sweeps = s.warm();
         let budget = Duration::from_millis(400);
         let (tc, _) = time_it(|| s.cold(), budget);
         let (tw, _) = time_it(|| s.warm(), budget);
+        let (tc32, _) = time_it(|| s32.cold(), budget);
         let per_window_c = tc.as_secs_f64() / WINDOWS as f64;
         let per_window_w = tw.as_secs_f64() / WINDOWS as f64;
         let per_sweep = tc.as_secs_f64() / cold_sweeps as f64;
@@ -144,7 +153,7 @@ fn summary() {
             (per_sweep / ps).powf(1.0 / (n as f64 / pn as f64).log2())
         });
         eprintln!(
-            "{:>6} {:>6.1} {:>6.1} {:>10.3}ms {:>10.3}ms {:>12.0} {:>10.3} {:>9} {:>8.1}%",
+            "{:>6} {:>6.1} {:>6.1} {:>10.3}ms {:>10.3}ms {:>12.0} {:>10.3} {:>9} {:>8.1}% {:>6.1} {:>10.3}ms",
             n,
             cold_sweeps as f64 / WINDOWS as f64,
             warm_sweeps as f64 / WINDOWS as f64,
@@ -154,6 +163,8 @@ fn summary() {
             per_sweep * 1e9 / (n * K) as f64,
             growth.map_or("-".to_owned(), |g| format!("{g:.2}")),
             100.0 * (cold_sweeps as f64 - warm_sweeps as f64) / cold_sweeps as f64,
+            cold_sweeps_32 as f64 / WINDOWS as f64,
+            tc32.as_secs_f64() / WINDOWS as f64 * 1e3,
         );
         prev = Some((n, per_sweep));
         let _ = s.n;
@@ -167,36 +178,60 @@ fn cpu_seconds() -> Option<f64> {
     Some(ns * 1e-9)
 }
 
+/// Repeated `process` calls on one window for about `budget`, in batches of ten: (wall seconds per call
+/// (mean), wall seconds per call of the fastest batch, CPU seconds per call (mean over all calls: the
+/// kernel updates this counter only at scheduler ticks, so it is read around the whole run), calls, the
+/// last output).
+fn time_calls<T: VmdFloat>(
+    plan: &VmdPlan<T>,
+    x: &[T],
+    budget: Duration,
+) -> (f64, f64, f64, usize, VmdOutput<T>) {
+    const BATCH: usize = 10;
+    let mut out = plan.make_output();
+    let mut scratch = plan.make_scratch();
+    plan.process(x, &mut out, &mut scratch).expect("process");
+    let mut reps = 0;
+    let mut best = f64::INFINITY;
+    let cpu0 = cpu_seconds();
+    let start = Instant::now();
+    while reps < 5 * BATCH || start.elapsed() < budget {
+        let t0 = Instant::now();
+        for _ in 0..BATCH {
+            plan.process(black_box(x), &mut out, &mut scratch)
+                .expect("process");
+        }
+        best = best.min(t0.elapsed().as_secs_f64() / BATCH as f64);
+        reps += BATCH;
+    }
+    let wall = start.elapsed().as_secs_f64() / reps as f64;
+    let cpu = match (cpu0, cpu_seconds()) {
+        (Some(a), Some(b)) => (b - a) / reps as f64,
+        _ => f64::NAN,
+    };
+    (wall, best, cpu, reps, out)
+}
+
 fn compare(path: &str) {
     let (shape, x) = vmd_common::read_npy_f64(std::path::Path::new(path));
     assert_eq!(shape.len(), 1, "{path}: expected a 1-D array");
     let n = x.len();
     let plan = VmdPlan::<f64>::new(n, VmdOptions::reference(K, ALPHA)).expect("plan");
-    let mut out = plan.make_output();
-    let mut scratch = plan.make_scratch();
-    plan.process(&x, &mut out, &mut scratch).expect("process");
-    let cpu0 = cpu_seconds();
-    let (t, reps) = time_it(
-        || {
-            plan.process(black_box(&x), &mut out, &mut scratch)
-                .expect("process");
-            out.iterations()
-        },
-        Duration::from_secs(2),
-    );
-    let cpu = match (cpu0, cpu_seconds()) {
-        (Some(a), Some(b)) => (b - a) / reps as f64,
-        _ => f64::NAN,
-    };
+    let (wall, best, cpu, reps, out) = time_calls(&plan, &x, Duration::from_secs(2));
+    let x32: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+    let plan32 = VmdPlan::<f32>::new(n, VmdOptions::reference(K, ALPHA)).expect("plan");
+    let (_, best32, cpu32, _, out32) = time_calls(&plan32, &x32, Duration::from_secs(1));
     let omega: Vec<String> = out
         .center_frequencies()
         .iter()
         .map(|w| format!("{w:.17e}"))
         .collect();
     println!(
-        "VMD_RUST n={n} k={K} iterations={} seconds_per_call={:.9e} cpu_seconds_per_call={cpu:.9e} reps={reps} omega={}",
+        "VMD_RUST n={n} k={K} iterations={} seconds_per_call={wall:.9e} best_seconds_per_call={best:.9e} \
+         cpu_seconds_per_call={cpu:.9e} reps={reps} f32_iterations={} f32_best_seconds_per_call={best32:.9e} \
+         f32_cpu_seconds_per_call={cpu32:.9e} omega={}",
         out.iterations(),
-        t.as_secs_f64(),
+        out32.iterations(),
         omega.join(",")
     );
 }
@@ -205,7 +240,7 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("vmd_k8_alpha2000");
     g.sample_size(10);
     for n in SIZES {
-        let mut s = Setup::new(n);
+        let mut s = Setup::<f64>::new(n);
         let cold_sweeps = s.cold();
         g.throughput(Throughput::Elements(cold_sweeps as u64));
         g.bench_with_input(BenchmarkId::new("cold", n), &n, |b, _| b.iter(|| s.cold()));

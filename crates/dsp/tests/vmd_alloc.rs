@@ -1,17 +1,31 @@
 //! The planned VMD call allocates nothing (counting global allocator).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use robodiag_dsp::vmd::{VmdOptions, VmdPlan};
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    /// Allocations made by this thread. Per thread, because the test harness's main thread allocates
+    /// when it starts waiting for a slow test (a loaded machine), which a global count would see.
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: the slot may be gone while a thread is being torn down.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocs() -> usize {
+    ALLOCS.with(Cell::get)
+}
 
 // SAFETY: forwards to the system allocator unchanged, only counting calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -20,7 +34,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -51,11 +65,11 @@ fn planned_calls_allocate_nothing() {
         let plan32 = VmdPlan::<f32>::new(n, opts).unwrap();
         let (mut out, mut scratch) = (plan.make_output(), plan.make_scratch());
         let (mut out32, mut scratch32) = (plan32.make_output(), plan32.make_scratch());
-        let before = ALLOCS.load(Ordering::SeqCst);
+        let before = allocs();
         plan.process(&x, &mut out, &mut scratch).unwrap();
         plan.process_warm(&x, &mut out, &mut scratch).unwrap();
         plan32.process(&x32, &mut out32, &mut scratch32).unwrap();
-        let after = ALLOCS.load(Ordering::SeqCst);
+        let after = allocs();
         assert_eq!(after - before, 0, "N={n}: the planned calls allocated");
         assert!(out.iterations() > 0);
     }

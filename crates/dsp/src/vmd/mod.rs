@@ -42,8 +42,8 @@
 //! Modes are cropped back to samples `h .. h + N` of the extension (vmdpy's `T/4 .. 3T/4` for even `N`).
 //!
 //! **Half spectrum.** vmdpy works on the full fftshifted `T`-bin spectrum with its negative half zeroed;
-//! that half stays exactly zero through every update, so this implementation keeps only the `N` analytic
-//! bins `m = 0 .. N − 1` (frequencies `m/T` cycles per sample, computed as vmdpy does:
+//! that half stays exactly zero through every update (its mode numerators are `0 − 0 − 0`, and with `τ > 0`
+//! the dual ascent there adds `τ(0 − 0)`), so this implementation keeps only the `N` analytic bins `m = 0 .. N − 1` (frequencies `m/T` cycles per sample, computed as vmdpy does:
 //! `((T/2 + m + 1)/T − 0.5) − 1/T`).
 //!
 //! **Real arithmetic.** The extension is symmetric about sample `h − ½`, so its spectrum is
@@ -57,7 +57,10 @@
 //! (vmdpy's accumulator `sum_uk`, same operation order),
 //! `û_k ← (f̂ − s − λ̂/2) / (1 + a(ω − ω_k)²)` (the reciprocal of the real denominator is multiplied in, as
 //! NumPy's complex-by-real division does), `ω_k ← Σ_m ω_m|û_k[m]|² / Σ_m |û_k[m]|²` (unless the DC mode pins
-//! `ω_0 = 0`), and after the sweep the dual ascent `λ̂ ← λ̂ + τ(Σ_k û_k − f̂)`.
+//! `ω_0 = 0`), and after the sweep the dual ascent `λ̂ ← λ̂ + τ(Σ_k û_k − f̂)`. Within a sweep the bins are
+//! independent (mode `k` reads the old `ω_k`), so the sweep runs over stripes of bins, all modes per stripe,
+//! in one fused pass per mode that also takes the sums for `ω_k` and the convergence measure (see the
+//! `kernel` module: shared divisions, runtime CPU dispatch; about 1 ns per bin and mode with AVX-512).
 //!
 //! # Differences between vmdpy (Reference) and the paper (Paper)
 //!
@@ -97,12 +100,22 @@ use kernel::{ModeSums, SweepBufs, SweepCoef};
 pub trait VmdFloat: Real + FftNum {
     /// The largest finite value, as `f64`.
     const MAX_F64: f64;
+    /// `self · a + b` with one rounding (the hot loop uses it only where the CPU has the instruction).
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 impl VmdFloat for f32 {
     const MAX_F64: f64 = f32::MAX as f64;
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f32::mul_add(self, a, b)
+    }
 }
 impl VmdFloat for f64 {
     const MAX_F64: f64 = f64::MAX;
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
+    }
 }
 
 /// `v` as `T` (rounded for `f32`).
@@ -410,7 +423,6 @@ impl<T: VmdFloat> VmdPlan<T> {
             alpha: cast::<T>(alpha),
             tau: cast::<T>(options.tau),
             dc: options.dc,
-            norms: options.variant == VmdVariant::Paper,
             // Shared divisions need the product of four denominators (each < 1 + α/4) to fit.
             pair: (1.0 + alpha / 4.0).powi(4) < T::MAX_F64 / 16.0,
         };
@@ -644,10 +656,11 @@ impl<T: VmdFloat> VmdPlan<T> {
             *c = z.re * r.re + z.im * r.im;
         }
 
-        // Initial state: zero modes, zero dual, zero accumulator.
+        // Initial state: zero modes, zero dual, zero accumulator, zero mode norms.
         lam.fill(T::ZERO);
         s.fill(T::ZERO);
         state_a.fill(T::ZERO);
+        scratch.sums.fill(ModeSums::default());
         let warm_now = warm && out.has_result;
         if warm_now {
             w_a.copy_from_slice(&out.omega);

@@ -7,10 +7,10 @@
 #
 # Usage: deploy/cross-aarch64.sh [--no-install] [--release | --debug]
 #   --no-install  never install anything (fail if the toolchain is missing)
+#   --debug       build and test the debug profile (the default: the cheapest check for CI)
 #   --release     build and test the release profile (the controller build)
-#   --debug       build and test the debug profile
-# Default: release (measured on the 2-core CI VM: release compiles slower but its tests run far
-# faster under qemu; see deploy/README.md, "Cross-building for aarch64").
+# Measured on the 2-core VM (deploy/README.md, "Cross-building for aarch64"): debug compiles in ~45 %
+# less time and its qemu runs take 35 s instead of 25 s, so debug is the cheaper CI check.
 #
 # Install step (Debian/Ubuntu): apt-get installs gcc-aarch64-linux-gnu, libc6-dev-arm64-cross and
 # qemu-user when they are missing, as root or through `sudo -n`; `rustup target add` adds the Rust
@@ -25,7 +25,7 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
 install=1
-profile=release
+profile=debug
 for a in "$@"; do
   case "$a" in
     --no-install) install=0 ;;

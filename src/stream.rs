@@ -77,6 +77,9 @@ pub struct StreamOptions {
 /// Taps of the conditioning low-pass filter.
 pub const LOWPASS_TAPS: usize = 101;
 
+/// Input frames conditioned per pass (blocks longer than this are taken in passes).
+const CHUNK: usize = 512;
+
 /// Invalid stream options.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StreamOptionsError {
@@ -218,8 +221,10 @@ pub struct StreamFront {
     decimation: usize,
     decimators: Vec<Decimator>,
     plans: Vec<(usize, DecimatorPlan)>,
-    /// Decimated outputs of one input frame per channel.
-    dec_out: Vec<f64>,
+    /// De-interleaved input of one chunk, `channels × CHUNK`.
+    raw: Vec<f64>,
+    /// The other conditioning buffer, `channels × CHUNK`.
+    work: Vec<f64>,
     /// The conditioning low-pass, one per pipeline channel (empty: none).
     lowpass: Vec<Decimator>,
 }
@@ -268,7 +273,8 @@ impl StreamFront {
             decimation: 1,
             decimators: Vec::with_capacity(n),
             plans: Vec::new(),
-            dec_out: vec![0.0; n],
+            raw: vec![0.0; n * CHUNK],
+            work: vec![0.0; n * CHUNK],
             opts,
         })
     }
@@ -371,53 +377,80 @@ impl StreamFront {
             return Ok(report);
         }
         let ns_per_frame = 1e9 / block.sample_rate_hz;
-        for (i, frame) in block.samples.chunks_exact(nch).enumerate() {
-            let produced = if self.decimation == 1 {
-                for (slot, &c) in self.dec_out.iter_mut().zip(&self.opts.channels) {
-                    *slot = f64::from(frame[c]);
+        let q = self.decimation;
+        let wl = self.opts.window_len;
+        let hop = self.opts.hop;
+        let nc = self.opts.channels.len();
+        // Chunk by chunk: de-interleave each pipeline channel into `raw`, decimate into `work`, low-pass
+        // into the other buffer, then copy runs of conditioned samples into the window buffer.
+        for (ci, frames) in block.samples.chunks(nch * CHUNK).enumerate() {
+            let len = frames.len() / nch;
+            let first_frame = ci * CHUNK;
+            for (k, &c) in self.opts.channels.iter().enumerate() {
+                let dst = &mut self.raw[k * CHUNK..k * CHUNK + len];
+                for (d, frame) in dst.iter_mut().zip(frames.chunks_exact(nch)) {
+                    *d = f64::from(frame[c]);
                 }
-                true
+            }
+            // Output j of this chunk belongs to input frame `first_frame + phase + j · q`.
+            let (phase, m, mut in_raw) = if q == 1 {
+                (0, len, true)
             } else {
-                let mut produced = false;
-                for (k, &c) in self.opts.channels.iter().enumerate() {
-                    if let Some(y) = self.decimators[k].process_one(f64::from(frame[c])) {
-                        self.dec_out[k] = y;
-                        produced = true;
-                    }
+                let phase = self.decimators[0].phase();
+                let mut m = 0;
+                for (k, d) in self.decimators.iter_mut().enumerate() {
+                    m = d.process(
+                        &self.raw[k * CHUNK..k * CHUNK + len],
+                        &mut self.work[k * CHUNK..(k + 1) * CHUNK],
+                    );
                 }
-                produced
+                (phase, m, false)
             };
-            if !produced {
-                continue;
-            }
-            for (v, lp) in self.dec_out.iter_mut().zip(&mut self.lowpass) {
-                // Factor 1: every input produces an output.
-                *v = lp.process_one(*v).unwrap_or(*v);
-            }
-            let wl = self.opts.window_len;
-            for (k, &v) in self.dec_out.iter().enumerate() {
-                self.buf[k * wl + self.filled] = v;
-            }
-            self.filled += 1;
-            if self.filled == wl {
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-                let t_end_ns = block
-                    .t_first_ns
-                    .saturating_add((i as f64 * ns_per_frame).round() as u64);
-                on_window(WindowRef {
-                    data: &self.buf,
-                    window_len: wl,
-                    index: self.windows,
-                    t_end_ns,
-                    decimation: self.decimation(),
-                });
-                self.windows += 1;
-                report.windows += 1;
-                let hop = self.opts.hop;
-                for k in 0..self.opts.channels.len() {
-                    self.buf.copy_within(k * wl + hop..(k + 1) * wl, k * wl);
+            if !self.lowpass.is_empty() {
+                let (src, dst) = if in_raw {
+                    (&self.raw, &mut self.work)
+                } else {
+                    (&self.work, &mut self.raw)
+                };
+                for (k, lp) in self.lowpass.iter_mut().enumerate() {
+                    let got = lp.process(
+                        &src[k * CHUNK..k * CHUNK + m],
+                        &mut dst[k * CHUNK..(k + 1) * CHUNK],
+                    );
+                    debug_assert_eq!(got, m);
                 }
-                self.filled = wl - hop;
+                in_raw = !in_raw;
+            }
+            let fin = if in_raw { &self.raw } else { &self.work };
+            let mut j = 0;
+            while j < m {
+                let take = (m - j).min(wl - self.filled);
+                for k in 0..nc {
+                    self.buf[k * wl + self.filled..k * wl + self.filled + take]
+                        .copy_from_slice(&fin[k * CHUNK + j..k * CHUNK + j + take]);
+                }
+                self.filled += take;
+                j += take;
+                if self.filled == wl {
+                    let i = first_frame + phase + (j - 1) * q;
+                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                    let t_end_ns = block
+                        .t_first_ns
+                        .saturating_add((i as f64 * ns_per_frame).round() as u64);
+                    on_window(WindowRef {
+                        data: &self.buf,
+                        window_len: wl,
+                        index: self.windows,
+                        t_end_ns,
+                        decimation: self.decimation(),
+                    });
+                    self.windows += 1;
+                    report.windows += 1;
+                    for k in 0..nc {
+                        self.buf.copy_within(k * wl + hop..(k + 1) * wl, k * wl);
+                    }
+                    self.filled = wl - hop;
+                }
             }
         }
         Ok(report)
@@ -542,6 +575,63 @@ mod tests {
         assert!(matches!(err, BlockError::Rate { .. }), "{err}");
 
         assert_eq!(got, vec![vec![9.0, 10.0, 11.0, 12.0]]);
+    }
+
+    #[test]
+    fn any_block_size_gives_the_windows_of_the_whole_signal() {
+        // 2 channels at 4 kHz into a 1 kHz pipeline with a low-pass: decimate, filter, window.
+        let mut o = opts(64, 24, vec![1, 0]);
+        o.lowpass_hz = Some(300.0);
+        let frames = 3000;
+        let x: Vec<f32> = (0..2 * frames)
+            .map(|i| (((i * 7919) % 1013) as f32 / 500.0 - 1.0) + (i as f32 * 0.01).sin())
+            .collect();
+        // Reference: the whole signal through the filters, then the windows and their end frames.
+        let dplan = DecimatorPlan::new(4).unwrap();
+        let lplan = DecimatorPlan::lowpass(300.0 / 500.0, LOWPASS_TAPS).unwrap();
+        let mut want: Vec<(Vec<f64>, u64)> = Vec::new();
+        let mut chans = Vec::new();
+        for &c in &[1usize, 0] {
+            let xc: Vec<f64> = (0..frames).map(|f| f64::from(x[f * 2 + c])).collect();
+            let mut d = vec![0.0; frames];
+            let m = Decimator::new(&dplan).process(&xc, &mut d);
+            let mut y = vec![0.0; m];
+            Decimator::new(&lplan).process(&d[..m], &mut y);
+            chans.push(y);
+        }
+        let mut k = 0;
+        while k * 24 + 64 <= chans[0].len() {
+            let mut w = chans[0][k * 24..k * 24 + 64].to_vec();
+            w.extend_from_slice(&chans[1][k * 24..k * 24 + 64]);
+            // Output j comes from input frame 4 j; frames are 250 µs apart.
+            want.push((w, ((k * 24 + 63) * 4 * 250_000) as u64));
+            k += 1;
+        }
+        assert!(want.len() > 20);
+        for block_frames in [1, 3, 100, 511, 512, 513, 1700, 3000] {
+            let mut f = StreamFront::new(o.clone()).unwrap();
+            let mut got: Vec<(Vec<f64>, u64)> = Vec::new();
+            for (seq, b) in x.chunks(2 * block_frames).enumerate() {
+                let mut blk = block(b, 2, 4000.0, seq as u64);
+                blk.t_first_ns = (seq * block_frames * 250_000) as u64;
+                f.push(&blk, &mut |w| {
+                    let mut v = w.channel(0).to_vec();
+                    v.extend_from_slice(w.channel(1));
+                    got.push((v, w.t_end_ns));
+                })
+                .unwrap();
+            }
+            assert_eq!(got.len(), want.len(), "blocks of {block_frames}");
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(g.1, w.1, "blocks of {block_frames}, window {i}: end time");
+                assert!(
+                    g.0.iter()
+                        .zip(&w.0)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "blocks of {block_frames}, window {i}: samples differ"
+                );
+            }
+        }
     }
 
     #[test]

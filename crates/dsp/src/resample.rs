@@ -144,15 +144,26 @@ fn sinc(x: f64) -> f64 {
     }
 }
 
+/// Inputs a [`Decimator`] filters per pass; longer inputs are taken in passes of this size.
+const PASS: usize = 512;
+
+/// Outputs per register block of the factor-1 kernel.
+const LANES: usize = 8;
+
 /// The streaming state of one decimated channel. Allocates at construction only.
+///
+/// It filters in passes over a linear buffer `[the last taps − 1 inputs | up to 512 new inputs]`, so each
+/// output is one contiguous dot product; at factor 1 (a plain low-pass) eight consecutive outputs are
+/// computed together, every tap loaded once for all eight, which the compiler turns into vector
+/// multiply-adds (with AVX when the CPU has it: runtime dispatch). Every output sums its taps in the same
+/// order whatever the chunking or the CPU, so results are bitwise reproducible.
 #[derive(Debug, Clone)]
 pub struct Decimator {
     factor: usize,
+    /// Taps reversed, so the dot product runs forward over the buffer, oldest input first.
     taps: Vec<f64>,
-    /// The last `taps.len()` inputs, twice over, so the newest `taps.len()` are always contiguous.
-    history: Vec<f64>,
-    /// Where the next input goes, in `0..taps.len()`.
-    pos: usize,
+    /// `taps.len() − 1` inputs of history, then room for one pass.
+    buf: Vec<f64>,
     /// Inputs to skip before the next output (0: the next input produces an output).
     phase: usize,
 }
@@ -162,13 +173,11 @@ impl Decimator {
     pub fn new(plan: &DecimatorPlan) -> Self {
         let n = plan.taps.len();
         let mut taps = plan.taps.clone();
-        // Stored reversed so the dot product runs forward over the history, oldest first.
         taps.reverse();
         Self {
             factor: plan.factor,
             taps,
-            history: vec![0.0; 2 * n],
-            pos: 0,
+            buf: vec![0.0; n - 1 + PASS],
             phase: 0,
         }
     }
@@ -176,6 +185,12 @@ impl Decimator {
     /// The most outputs `input_len` inputs can produce.
     pub fn max_output_len(plan: &DecimatorPlan, input_len: usize) -> usize {
         input_len.div_ceil(plan.factor)
+    }
+
+    /// Inputs the next [`Decimator::process`] call skips before its first output: output `j` of that call
+    /// belongs to input `phase() + j · factor`.
+    pub fn phase(&self) -> usize {
+        self.phase
     }
 
     /// Filters one sample; returns the output when this input completes one (every `factor`-th input).
@@ -187,8 +202,7 @@ impl Decimator {
 
     /// Back to the initial state.
     pub fn reset(&mut self) {
-        self.history.iter_mut().for_each(|h| *h = 0.0);
-        self.pos = 0;
+        self.buf.iter_mut().for_each(|h| *h = 0.0);
         self.phase = 0;
     }
 
@@ -199,26 +213,61 @@ impl Decimator {
     ///
     /// If `out` is shorter than [`Decimator::max_output_len`] for `input.len()`.
     pub fn process(&mut self, input: &[f64], out: &mut [f64]) -> usize {
-        let n = self.taps.len();
+        let h = self.taps.len() - 1;
+        let q = self.factor;
         let mut written = 0;
-        for &x in input {
-            self.history[self.pos] = x;
-            self.history[self.pos + n] = x;
-            self.pos += 1;
-            if self.pos == n {
-                self.pos = 0;
-            }
-            if self.phase == 0 {
-                // history[pos..pos + n] is oldest → newest.
-                let window = &self.history[self.pos..self.pos + n];
-                out[written] = dot(window, &self.taps);
-                written += 1;
-                self.phase = self.factor - 1;
+        for chunk in input.chunks(PASS) {
+            let len = chunk.len();
+            self.buf[h..h + len].copy_from_slice(chunk);
+            if self.phase < len {
+                // Outputs at chunk positions phase, phase + q, …; output at position i reads buf[i..i + h + 1].
+                let count = (len - self.phase).div_ceil(q);
+                let dst = &mut out[written..written + count];
+                if q == 1 {
+                    fir_contiguous(&self.buf[..h + len], &self.taps, dst);
+                } else {
+                    for (j, y) in dst.iter_mut().enumerate() {
+                        let i = self.phase + j * q;
+                        *y = dot(&self.buf[i..i + h + 1], &self.taps);
+                    }
+                }
+                written += count;
+                self.phase = self.phase + count * q - len;
             } else {
-                self.phase -= 1;
+                self.phase -= len;
             }
+            self.buf.copy_within(len..len + h, 0);
         }
         written
+    }
+}
+
+/// `out[i] = Σ_t taps[t] · x[i + t]` for every `i` with a full window (`x.len() = out.len() + taps.len() − 1`),
+/// taps summed in order `t = 0, 1, …` for every output.
+#[multiversion::multiversion(targets("x86_64+avx2", "x86_64+avx"))]
+fn fir_contiguous(x: &[f64], taps: &[f64], out: &mut [f64]) {
+    let n = taps.len();
+    debug_assert_eq!(x.len(), out.len() + n - 1);
+    let blocks = out.len() / LANES;
+    let (head, tail) = out.split_at_mut(blocks * LANES);
+    for (b, ob) in head.chunks_exact_mut(LANES).enumerate() {
+        let xs = &x[b * LANES..b * LANES + LANES + n - 1];
+        let mut acc = [0.0f64; LANES];
+        for (t, &c) in taps.iter().enumerate() {
+            let w = &xs[t..t + LANES];
+            for j in 0..LANES {
+                acc[j] += c * w[j];
+            }
+        }
+        ob.copy_from_slice(&acc);
+    }
+    for (j, y) in tail.iter_mut().enumerate() {
+        let i = blocks * LANES + j;
+        let mut acc = 0.0;
+        for (&c, &v) in taps.iter().zip(&x[i..i + n]) {
+            acc += c * v;
+        }
+        *y = acc;
     }
 }
 
@@ -259,6 +308,36 @@ mod tests {
         assert!(DecimatorPlan::lowpass(1.0, 81).is_err());
         assert!(DecimatorPlan::lowpass(0.5, 80).is_err());
         assert_eq!(DecimatorPlan::lowpass(0.5, 81).unwrap().factor(), 1);
+    }
+
+    #[test]
+    fn any_chunking_gives_the_same_bits() {
+        for plan in [
+            DecimatorPlan::new(3).unwrap(),
+            DecimatorPlan::lowpass(0.8, 101).unwrap(),
+        ] {
+            let x: Vec<f64> = (0..3000)
+                .map(|i| ((i * 7919) % 997) as f64 / 500.0 - 1.0)
+                .collect();
+            let mut whole = Decimator::new(&plan);
+            let mut want = vec![0.0; Decimator::max_output_len(&plan, x.len())];
+            let n = whole.process(&x, &mut want);
+            for chunk in [1, 2, 7, 511, 512, 513, 1500] {
+                let mut d = Decimator::new(&plan);
+                let mut got = Vec::new();
+                for c in x.chunks(chunk) {
+                    let phase = d.phase();
+                    let mut y = vec![0.0; Decimator::max_output_len(&plan, c.len())];
+                    let k = d.process(c, &mut y);
+                    assert_eq!(k, c.len().saturating_sub(phase).div_ceil(plan.factor()));
+                    got.extend_from_slice(&y[..k]);
+                }
+                assert_eq!(got.len(), n, "chunk {chunk}");
+                for (a, b) in got.iter().zip(&want) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "chunk {chunk}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -76,6 +76,8 @@ fn steady_state_allocates_nothing() {
     let mut got = 0u64;
     let mut seq = 0u64;
     let mut run = |blocks: u64, got: &mut u64, seq: &mut u64| {
+        // Two windows (hop 128) per 256-frame block per sensor, after the first window fills.
+        let want = *got + blocks * 2 * names.len() as u64;
         for _ in 0..blocks {
             for (name, sig) in names.iter().zip(&signals) {
                 let start = (*seq as usize * 256) % (sig.len() - 256);
@@ -89,9 +91,13 @@ fn steady_state_allocates_nothing() {
                 .unwrap();
             }
             *seq += 1;
+            // Read as we go: a subscriber that only reads at the end would overflow its buffer when the
+            // daemon is faster than this loop, and the verdicts it missed would never come.
+            while verdicts
+                .receive(&mut |_: &wire::Verdict| *got += 1)
+                .unwrap()
+            {}
         }
-        // Two windows (hop 128) per 256-frame block per sensor, after the first window fills.
-        let want = *got + blocks * 2 * names.len() as u64;
         let deadline = Instant::now() + Duration::from_secs(60);
         while *got < want.saturating_sub(names.len() as u64 * 2) {
             assert!(

@@ -41,6 +41,7 @@ use crate::permutation::{
 use crate::spec::{
     BlockSpec, DenoiseSpec, ImfSelection, NodeOrder, PipelineSpec, Problem, SpecError, SpeedSource,
 };
+use crate::spectrum::BandSpectrumPlan;
 use crate::stats::{TimeStatsError, time_stats_into};
 
 /// Per-window facts the features may need besides the samples.
@@ -141,6 +142,9 @@ pub enum StageError {
     /// Normalization.
     #[error(transparent)]
     Normalization(#[from] crate::energy::NormalizationError),
+    /// Spectral bands.
+    #[error(transparent)]
+    Spectrum(#[from] crate::spectrum::SpectrumError),
 }
 
 struct WptRunner {
@@ -189,6 +193,7 @@ enum Runner {
     Cloud(BackwardCloudOptions),
     Stats,
     Fault(Box<FaultRunner>),
+    Spectrum(Box<BandSpectrumPlan>),
 }
 
 enum Denoiser {
@@ -386,6 +391,12 @@ impl FeatureExtractor {
                         rpm: f.rpm,
                     }))
                 }
+                BlockSpec::SpectralBands(b) => {
+                    let range = b.range_hz.unwrap_or([0.0, sample_rate_hz / 2.0]);
+                    let plan = BandSpectrumPlan::new(n, sample_rate_hz, b.bands, range, b.scale)
+                        .map_err(|e| invalid(spec, at("bands"), Problem::dsp(e)))?;
+                    Runner::Spectrum(Box::new(plan))
+                }
             };
             blocks.push(Block {
                 kind: b.kind(),
@@ -527,6 +538,7 @@ impl FeatureExtractor {
                         .process(&f.power, rpm / 60.0, &mut f.scratch, o)
                         .map_err(|e| stage(e.into()))?;
                 }
+                Runner::Spectrum(plan) => plan.process(x, o).map_err(|e| stage(e.into()))?,
             }
         }
         debug_assert_eq!(offset, out.len());

@@ -1,5 +1,5 @@
 //! Features for robodiag: wavelet-packet energy entropy, permutation and multiscale permutation entropy, the
-//! cloud model, time-domain statistics, bearing fault-band energies, and the pipeline specs that chain them.
+//! cloud model, time-domain statistics, bearing fault-band energies, relative spectral band powers, and the pipeline specs that chain them.
 //!
 //! | module | holds |
 //! |---|---|
@@ -9,6 +9,7 @@
 //! | [`stats`] | time-domain statistics (RMS, kurtosis, crest, …) |
 //! | [`bearing`] | bearing geometry, defect frequencies and envelope fault-band levels |
 //! | [`envelope`] | the envelope power spectrum the fault bands read |
+//! | [`spectrum`] | relative band powers of the window's spectrum (load-robust resonance shape) |
 //! | [`spec`] | [`spec::PipelineSpec`]: TOML/JSON pipelines, validation, stable hash, built-ins |
 //! | [`extractor`] | [`extractor::FeatureExtractor`]: a spec planned for a sample rate, one window → one row |
 //! | [`sidecar`] | the JSON sidecar of a feature file |
@@ -31,4 +32,5 @@ pub mod extractor;
 pub mod permutation;
 pub mod sidecar;
 pub mod spec;
+pub mod spectrum;
 pub mod stats;

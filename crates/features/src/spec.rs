@@ -116,6 +116,8 @@ pub enum BlockSpec {
     Statistics(StatisticsSpec),
     /// Bearing fault-band levels of the envelope spectrum: `5 (harmonics + 1) + 2` features.
     FaultBands(FaultBandsSpec),
+    /// Relative band powers of the window's spectrum: `bands` features.
+    SpectralBands(SpectralBandsSpec),
 }
 
 /// Denoising before a block's features.
@@ -407,6 +409,28 @@ pub struct FaultBandsSpec {
     pub bands: FaultBandOptions,
 }
 
+/// `kind = "spectral-bands"`: see [`crate::spectrum`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpectralBandsSpec {
+    /// Input channel.
+    pub channel: String,
+    /// Feature-name prefix (default `spec`).
+    #[serde(default)]
+    pub prefix: Option<String>,
+    /// Optional denoising first.
+    #[serde(default)]
+    pub denoise: Option<DenoiseSpec>,
+    /// Number of equal bands.
+    pub bands: usize,
+    /// The range `[lo, hi)` Hz the bands cover; absent: 0 to Nyquist.
+    #[serde(default)]
+    pub range_hz: Option<[f64; 2]>,
+    /// `log-relative` (default) or `relative`.
+    #[serde(default)]
+    pub scale: crate::spectrum::SpectralScale,
+}
+
 fn default_bearing() -> BearingGeometry {
     BearingGeometry::SKF_6205
 }
@@ -563,6 +587,7 @@ impl BlockSpec {
             Self::Cloud(_) => "cloud",
             Self::Statistics(_) => "statistics",
             Self::FaultBands(_) => "fault-bands",
+            Self::SpectralBands(_) => "spectral-bands",
         }
     }
 
@@ -574,6 +599,7 @@ impl BlockSpec {
             Self::Cloud(b) => &b.channel,
             Self::Statistics(b) => &b.channel,
             Self::FaultBands(b) => &b.channel,
+            Self::SpectralBands(b) => &b.channel,
         }
     }
 
@@ -585,6 +611,7 @@ impl BlockSpec {
             Self::Cloud(b) => b.denoise.as_ref(),
             Self::Statistics(b) => b.denoise.as_ref(),
             Self::FaultBands(b) => b.denoise.as_ref(),
+            Self::SpectralBands(b) => b.denoise.as_ref(),
         }
     }
 
@@ -595,6 +622,7 @@ impl BlockSpec {
             Self::Cloud(b) => (&b.prefix, "cloud"),
             Self::Statistics(b) => (&b.prefix, "stat"),
             Self::FaultBands(b) => (&b.prefix, "fb"),
+            Self::SpectralBands(b) => (&b.prefix, "spec"),
         };
         given.as_deref().unwrap_or(default)
     }
@@ -644,6 +672,7 @@ impl BlockSpec {
                 names.push(format!("{p}_broadband_db"));
                 names
             }
+            Self::SpectralBands(b) => (0..b.bands).map(|j| format!("{p}_{j:03}")).collect(),
         }
     }
 }
@@ -1049,6 +1078,17 @@ impl PipelineSpec {
                 }
             }
             BlockSpec::Cloud(_) | BlockSpec::Statistics(_) => {}
+            BlockSpec::SpectralBands(b) => {
+                if b.bands == 0 {
+                    return Err(self.invalid(at("bands"), Problem::Empty));
+                }
+                if let Some([lo, hi]) = b.range_hz
+                    && !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi)
+                {
+                    return Err(self.invalid(at("range_hz"), Problem::Band { lo, hi }));
+                }
+                // Bins per band and the Nyquist limit are checked with the sample rate.
+            }
             BlockSpec::FaultBands(b) => {
                 b.bearing
                     .validate()

@@ -128,3 +128,37 @@ fn energy_entropy_matches_pywavelets_nodes() {
         }
     }
 }
+
+#[test]
+fn spectral_bands_match_numpy() {
+    use robodiag_features::spectrum::{BandSpectrumPlan, SpectralScale};
+    let g = load("spectrum/spectrum_golden.json");
+    let cases = g["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 3);
+    for c in cases {
+        let x = vec_f64(&c["x"]);
+        let range = vec_f64(&c["range_hz"]);
+        let scale = match c["scale"].as_str().unwrap() {
+            "relative" => SpectralScale::Relative,
+            _ => SpectralScale::LogRelative,
+        };
+        let bands = c["bands"].as_u64().unwrap() as usize;
+        let mut plan = BandSpectrumPlan::new(
+            x.len(),
+            c["fs"].as_f64().unwrap(),
+            bands,
+            [range[0], range[1]],
+            scale,
+        )
+        .unwrap();
+        let mut out = vec![f64::NAN; bands];
+        plan.process(&x, &mut out).unwrap();
+        for (i, (got, want)) in out.iter().zip(vec_f64(&c["out"])).enumerate() {
+            assert!(
+                (got - want).abs() <= 1e-10 * want.abs().max(1.0),
+                "{} band {i}: {got} vs numpy {want}",
+                c["name"]
+            );
+        }
+    }
+}

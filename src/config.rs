@@ -25,6 +25,8 @@
 //! max_uncertainty = 0.5
 //! min_margin = 0.1
 //! models = ["dbn"]          # use only these models of the bundle (default: all)
+//! healthy_baseline = true   # refuse a healthy verdict for windows far from the bundle's healthy
+//!                           # baseline (when the bundle has one; default true)
 //!
 //! [resample]
 //! mode = "auto"             # auto: decimate integer-multiple rates with an anti-aliasing FIR; off: refuse
@@ -128,6 +130,8 @@ pub struct FusionSection {
     pub across_group: Option<bool>,
     /// Use only these models of the bundle (by name); default: all.
     pub models: Option<Vec<String>>,
+    /// Apply the bundle's healthy baseline (default true).
+    pub healthy_baseline: Option<bool>,
 }
 
 /// `[resample]`.
@@ -199,6 +203,8 @@ pub struct FusionOverrides {
     pub across_group: Option<bool>,
     /// Use only these models of the bundle (by name); `None`: all.
     pub models: Option<Vec<String>>,
+    /// Apply the bundle's healthy baseline (`None`: yes, when the bundle has one).
+    pub healthy_baseline: Option<bool>,
 }
 
 /// One sensor's checked settings.
@@ -405,6 +411,7 @@ impl EngineConfigFile {
             max_uncertainty: unit("fusion.max_uncertainty", f.max_uncertainty)?,
             min_margin: unit("fusion.min_margin", f.min_margin)?,
             across_group: f.across_group,
+            healthy_baseline: f.healthy_baseline,
             models: match &f.models {
                 Some(m) if m.is_empty() => {
                     return Err(invalid(

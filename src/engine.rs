@@ -154,6 +154,8 @@ struct BundleRuntime {
     /// `plan.sets()` index of each singleton class, and of Θ.
     singleton_index: Vec<usize>,
     theta_index: usize,
+    /// Whether the bundle's healthy baseline (if any) guards healthy verdicts.
+    healthy_baseline: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -188,6 +190,8 @@ struct SensorWork {
     batch: EvidenceHistory,
     ws: FusionWorkspace,
     fused: Vec<f64>,
+    /// Scratch of the healthy baseline's distance (empty without one).
+    baseline_scratch: Vec<f64>,
     class_counts: Vec<u64>,
 }
 
@@ -463,6 +467,7 @@ impl Engine {
             batch,
             ws: rt.plan.workspace(batch_cap),
             fused: vec![0.0; width],
+            baseline_scratch: vec![0.0; rt.bundle.baseline().map_or(0, |b| b.scratch_len())],
             class_counts: vec![0; k],
         };
         let idx = self.sensors.len();
@@ -588,11 +593,20 @@ impl SensorWork {
             )
         };
         let decision = rt.plan.decide(&self.fused, &rt.decision);
+        // The healthy baseline: "healthy" only for features near the healthy training windows.
+        let mut novel = false;
+        if let (Decision::Class { class, .. }, Some(b)) = (decision, rt.bundle.baseline()) {
+            if rt.healthy_baseline && class == b.class() {
+                let d = b.distance(&self.features, &mut self.baseline_scratch);
+                novel = b.is_novel(d);
+            }
+        }
         let mut v = Verdict::EMPTY;
         v.sensor = sensor_id;
         v.window = w.index;
         v.t_end_ns = w.t_end_ns;
         v.decimation = w.decimation;
+        v.novel = novel;
         v.n_classes = u16::try_from(k).unwrap_or(u16::MAX);
         for (c, &i) in rt.singleton_index.iter().enumerate() {
             v.masses[c] = self.fused[i];
@@ -600,7 +614,8 @@ impl SensorWork {
         v.masses[k] = self.fused[rt.theta_index];
         let theta = v.masses[k];
         let (class, best) = match decision {
-            Decision::Class { class, .. } => (Some(class), class),
+            Decision::Class { class, .. } if !novel => (Some(class), class),
+            Decision::Class { class, .. } => (None, class),
             Decision::Undecided { best, .. } => (None, best),
         };
         v.class_id = class.and_then(|c| u16::try_from(c).ok());
@@ -708,6 +723,7 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         singleton_index,
         temporal_window: o.temporal_window.unwrap_or(fs.temporal_window),
         across_group: o.across_group.unwrap_or(true),
+        healthy_baseline: o.healthy_baseline.unwrap_or(true),
         bundle,
         spec,
         plan,

@@ -71,6 +71,9 @@ pub struct Verdict {
     pub evidences: u32,
     /// Decimation factor applied to this sensor's samples before the pipeline (1 = none).
     pub decimation: u32,
+    /// The fusion chose the bundle's healthy class, but the window's features lie beyond the healthy
+    /// baseline (`robodiag_models::baseline`): the verdict is undecided instead.
+    pub novel: bool,
 }
 
 impl Verdict {
@@ -89,6 +92,7 @@ impl Verdict {
         rule: RuleUsed::Single,
         evidences: 0,
         decimation: 1,
+        novel: false,
     };
 
     /// The masses over the classes and Θ (Θ last).
@@ -98,8 +102,8 @@ impl Verdict {
 
     /// Appends this verdict as one JSON line (no newline) to `out`, in DESIGN.md's field order:
     /// `sensor, window, t_end_ns, class, class_id, belief, plausibility, uncertainty, conflict, rule, evidences`,
-    /// then `masses` (an object by class name, `"*"` for Θ), `decimation` when it is not 1, `latency_us` when
-    /// given and `label` when given.
+    /// then `masses` (an object by class name, `"*"` for Θ), `decimation` when it is not 1, `novel` when
+    /// true, `latency_us` when given and `label` when given.
     pub fn write_json(
         &self,
         sensor_name: &str,
@@ -147,6 +151,9 @@ impl Verdict {
         out.push('}');
         if self.decimation != 1 {
             let _ = write!(out, ",\"decimation\":{}", self.decimation);
+        }
+        if self.novel {
+            out.push_str(",\"novel\":true");
         }
         if let Some(l) = latency_us {
             let _ = write!(

@@ -16,7 +16,8 @@ Protocol (DESIGN.md, "Honest evaluation"):
 Variants scored per bundle (each a ``robodiag replay`` with a config):
 ``dbn`` (DBN, one window), ``dbn+temporal`` (DBN, improved D-S over the last 3 windows),
 ``dbn+temporal+channels`` (also DE + FE of one recording), ``forest`` (random forest, one window),
-``fused`` (both models, 3 windows, DE + FE — the default bundle's behaviour).
+``fused`` (both models, 3 windows, DE + FE, the bundle's own rule — the default bundle's behaviour) and
+``fused (Dempster)`` (the same evidence combined by Dempster's rule).
 """
 
 from __future__ import annotations
@@ -37,10 +38,11 @@ from .train import train_bundle
 
 VARIANTS = {
     "dbn": {"models": ["dbn"], "temporal_window": 1, "across_group": False},
-    "dbn+temporal": {"models": ["dbn"], "temporal_window": 3, "across_group": False},
-    "dbn+temporal+channels": {"models": ["dbn"], "temporal_window": 3, "across_group": True},
+    "dbn+temporal": {"models": ["dbn"], "rule": "improved", "temporal_window": 3, "across_group": False},
+    "dbn+temporal+channels": {"models": ["dbn"], "rule": "improved", "temporal_window": 3, "across_group": True},
     "forest": {"models": ["random_forest"], "temporal_window": 1, "across_group": False},
     "fused": {"temporal_window": 3, "across_group": True},
+    "fused (Dempster)": {"rule": "dempster", "temporal_window": 3, "across_group": True},
 }
 
 
@@ -59,6 +61,8 @@ def write_config(path: Path, bundle: Path, variant: dict):
     lines = ["[default_sensor]", f'bundle = "{bundle}"', 'group = "{prefix}"', "", "[fusion]"]
     if "models" in variant:
         lines.append("models = [" + ", ".join(f'"{m}"' for m in variant["models"]) + "]")
+    if "rule" in variant:
+        lines.append(f'rule = "{variant["rule"]}"')
     lines.append(f"temporal_window = {variant['temporal_window']}")
     lines.append(f"across_group = {'true' if variant['across_group'] else 'false'}")
     path.write_text("\n".join(lines) + "\n")
@@ -89,7 +93,7 @@ def subset_features(src_npy: Path, keep: np.ndarray, dst_npy: Path):
 def score(binary, bundle, log, work, sensors=None) -> dict:
     out = {}
     for name, variant in VARIANTS.items():
-        cfg = work / f"{name.replace('+', '_')}.toml"
+        cfg = work / (name.replace("+", "_").replace(" ", "_").replace("(", "").replace(")", "") + ".toml")
         write_config(cfg, bundle, variant)
         s = replay(binary, log, cfg, sensors)
         out[name] = s

@@ -39,6 +39,61 @@ DEFAULT_FUSION = {
 }
 
 
+# The healthy baseline (crates/models/src/baseline.rs): a window whose raw features lie farther than
+# BASELINE_FACTOR x the 99th percentile of the healthy validation windows' Mahalanobis distances from the
+# healthy training windows is "novel": the engine refuses to call it healthy (undecided instead). On the
+# CWRU recordings healthy held-out windows lie at 16-20 and every fault class at a median of 100-500, so a
+# factor of 2 keeps healthy windows healthy with room for drift and still catches unseen faults.
+HEALTHY_CLASS = "normal"
+BASELINE_FACTOR = 2.0
+
+
+def fit_baseline(X, y, classes, fit_idx, val_idx, healthy=HEALTHY_CLASS, factor=BASELINE_FACTOR):
+    """The bundle's ``baseline`` entry from the healthy windows (fit on ``fit_idx``, threshold from
+    ``val_idx``), or None when the healthy class is absent or has too few windows."""
+    from sklearn.covariance import LedoitWolf
+
+    if healthy not in classes:
+        return None
+    k = classes.index(healthy)
+    fit = np.asarray([i for i in fit_idx if y[i] == k], dtype=int)
+    val = np.asarray([i for i in val_idx if y[i] == k], dtype=int)
+    if len(fit) < 10 or len(val) < 3:
+        return None
+    mean = X[fit].mean(axis=0)
+    std = X[fit].std(axis=0)
+    scale = np.where(std > 0, std, 1.0)
+    lw = LedoitWolf().fit((X[fit] - mean) / scale)
+    precision = 0.5 * (lw.precision_ + lw.precision_.T)
+    d_val = baseline_distance({"mean": mean, "scale": scale, "precision": precision}, X[val])
+    threshold = float(factor * np.quantile(d_val, 0.99))
+    return {
+        "class": healthy,
+        "mean": mean.tolist(),
+        "scale": scale.tolist(),
+        "precision": precision.ravel().tolist(),
+        "threshold": threshold,
+        "calibration": {
+            "method": f"Ledoit-Wolf precision of z-scored healthy windows; threshold = {factor} x p99 of the "
+                      "healthy validation windows' distances",
+            "fit_windows": int(len(fit)), "validation_windows": int(len(val)),
+            "shrinkage": float(lw.shrinkage_), "factor": factor,
+            "validation_p50": float(np.quantile(d_val, 0.5)), "validation_p99": float(np.quantile(d_val, 0.99)),
+            "validation_max": float(d_val.max()),
+        },
+    }
+
+
+def baseline_distance(baseline, X):
+    """Mahalanobis distances of raw feature rows to a baseline entry (what the Rust baseline computes)."""
+    mean = np.asarray(baseline["mean"], dtype=np.float64)
+    scale = np.asarray(baseline["scale"], dtype=np.float64)
+    n = len(mean)
+    P = np.asarray(baseline["precision"], dtype=np.float64).reshape(n, n)
+    Z = (np.asarray(X, dtype=np.float64) - mean) / scale
+    return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", Z, P, Z), 0.0))
+
+
 class TrainError(Exception):
     """Training cannot proceed (message names the file and what is wrong)."""
 
@@ -74,13 +129,14 @@ def _apply(steps, X):
 
 def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=None, pca=None, cv_folds=5,
                  train_fraction=0.7, val_fraction=0.2, dbn_options: DbnOptions | None = None, log=print,
-                 forest_params: dict | None = None):
+                 forest_params: dict | None = None, healthy_baseline: bool = True):
     """Trains ``models`` (a list of "dbn", "random_forest", "extra_trees") on a features file and writes
     a bundle to ``out_dir`` with ``report.json`` and confusion-matrix PNGs. Returns a dict: ``bundle``
     (what bundle.json holds), ``models`` (name -> fitted model: scikit-learn estimator or ``Dbn``),
     ``preprocess`` (the fitted scaler / PCA steps, in order), ``split`` (train / test row indices).
     ``forest_params`` (kind -> parameters) skips the Bayesian search for those kinds and uses them as given
-    (the evaluation reuses one search across seeds)."""
+    (the evaluation reuses one search across seeds). ``healthy_baseline`` adds the ``baseline`` entry
+    (see ``fit_baseline``) when the classes include ``normal``."""
     t_start = time.time()
     feats = load_features(features_path)
     rows = feats.rows
@@ -203,6 +259,11 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
             "seconds": round(time.time() - t_start, 3),
         },
     }
+    baseline = fit_baseline(X_all, y_all, classes, fit_idx, val_idx) if healthy_baseline else None
+    if baseline is not None:
+        bundle["baseline"] = baseline
+        log(f"[baseline] healthy class {baseline['class']!r}: threshold {baseline['threshold']:.2f} "
+            f"(validation p99 {baseline['calibration']['validation_p99']:.2f})")
     if feats.feature_names:
         bundle["feature_names"] = feats.feature_names
     (out_dir / "bundle.json").write_text(json.dumps(bundle, indent=1))

@@ -13,7 +13,7 @@ from conftest import REPO, write_features
 from robodiag_train.data import load_features, purged_time_folds, time_split
 from robodiag_train.dbn import DbnOptions, dbn_forward
 from robodiag_train.forest import forest_proba
-from robodiag_train.train import train_bundle
+from robodiag_train.train import baseline_distance, train_bundle
 
 QUIET = {"log": lambda m: None}
 
@@ -99,6 +99,46 @@ def test_dbn_parity_with_numpy(tmp_path, features, robodiag_bin):
     want = dbn_forward(dbn.weights, dbn.biases, scaler.transform(Xe))
     assert np.max(np.abs(per - want)) <= 1e-6
     assert np.max(np.abs(np.load(tmp_path / "P.npy") - want)) <= 1e-6
+
+
+def test_healthy_baseline_parity_and_calibration(tmp_path, features, robodiag_bin):
+    fpath, X, side = features
+    opts = DbnOptions(hidden=(12, 6), pretrain_epochs=2, finetune_epochs=5, seed=4)
+    res = train_bundle(fpath, tmp_path / "b", ["dbn"], seed=4, dbn_options=opts, **QUIET)
+    base = res["bundle"]["baseline"]
+    assert base["class"] == "normal" and base["threshold"] > 0
+    cal = base["calibration"]
+    assert cal["fit_windows"] >= 10 and cal["validation_windows"] >= 3
+    assert base["threshold"] == pytest.approx(2.0 * cal["validation_p99"])
+    # Healthy held-out windows lie inside; the other classes (other means) lie farther; rows far from
+    # every class lie outside.
+    labels = np.array([r["label"]["class"] for r in side["rows"]])
+    test = res["split"]["test"]
+    d = baseline_distance(base, X)
+    healthy = test[labels[test] == "normal"]
+    faulty = test[labels[test] != "normal"]
+    assert np.mean(d[healthy] <= base["threshold"]) >= 0.95
+    assert np.median(d[faulty]) > 1.5 * np.median(d[healthy])
+    rng = np.random.default_rng(11)
+    far = rng.normal(0, 4, (300, X.shape[1]))
+    assert np.mean(baseline_distance(base, far) > base["threshold"]) >= 0.9
+    Xe = np.vstack([X, far])
+    write_eval_features(tmp_path / "E.npy", Xe, side["pipeline"]["hash"])
+    r = run_predict(robodiag_bin, tmp_path / "b", tmp_path / "E.npy", tmp_path / "P.npy")
+    assert r.returncode == 0, r.stderr
+    got = np.load(tmp_path / "P.baseline.npy")
+    want = baseline_distance(base, Xe)
+    assert got.shape == want.shape
+    assert np.max(np.abs(got - want) / np.maximum(1.0, want)) <= 1e-9
+    meta = json.loads((tmp_path / "P.json").read_text())
+    assert meta["baseline"] == {"file": "P.baseline.npy", "class": "normal", "threshold": base["threshold"]}
+    # A bundle without the healthy class has no baseline.
+    keep = labels != "normal"
+    np.save(tmp_path / "F2.npy", X[keep])
+    side2 = dict(side, rows=[r for r, k in zip(side["rows"], keep) if k])
+    (tmp_path / "F2.json").write_text(json.dumps(side2))
+    res2 = train_bundle(tmp_path / "F2.npy", tmp_path / "b2", ["dbn"], seed=4, dbn_options=opts, **QUIET)
+    assert "baseline" not in res2["bundle"]
 
 
 def test_pipeline_and_feature_count_mismatch_refused(tmp_path, features, robodiag_bin):

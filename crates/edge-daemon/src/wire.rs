@@ -366,13 +366,19 @@ pub struct Verdict {
     pub n_classes: u16,
     /// [`RuleUsed`] as its `u8` discriminant.
     pub rule: u8,
+    /// Bit flags: [`VERDICT_NOVEL`] (the healthy baseline refused a healthy verdict); other bits zero.
+    pub flags: u8,
     /// Zero.
-    pub reserved: [u8; 3],
+    pub reserved: [u8; 2],
     /// Sensor name, UTF-8, NUL-padded.
     pub sensor: [u8; NAME_LEN],
     /// Class names (first `n_classes`), UTF-8, NUL-padded.
     pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
 }
+
+/// [`Verdict::flags`] bit: the fusion chose the healthy class, but the window lies beyond the bundle's
+/// healthy baseline, so the verdict is undecided (`robodiag::Verdict::novel`).
+pub const VERDICT_NOVEL: u8 = 1;
 
 impl Default for Verdict {
     fn default() -> Self {
@@ -394,7 +400,8 @@ impl Default for Verdict {
             version: WIRE_VERSION,
             n_classes: 0,
             rule: RuleUsed::Single as u8,
-            reserved: [0; 3],
+            flags: 0,
+            reserved: [0; 2],
             sensor: [0; NAME_LEN],
             class_names: [[0; CLASS_NAME_LEN]; MAX_CLASSES],
         }
@@ -468,7 +475,8 @@ impl Verdict {
         self.decimation = v.decimation;
         self.n_classes = v.n_classes;
         self.rule = v.rule as u8;
-        self.reserved = [0; 3];
+        self.flags = if v.novel { VERDICT_NOVEL } else { 0 };
+        self.reserved = [0; 2];
         self.class_names = *class_names;
         Ok(())
     }
@@ -489,6 +497,7 @@ impl Verdict {
             rule: rule_from_u8(self.rule).unwrap_or(RuleUsed::Single),
             evidences: self.evidences,
             decimation: self.decimation,
+            novel: self.flags & VERDICT_NOVEL != 0,
         }
     }
 

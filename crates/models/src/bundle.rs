@@ -35,6 +35,8 @@
 //!     "conflict_threshold": 0.95, "temporal_window": 3,
 //!     "min_belief": 0.5, "max_uncertainty": 0.3, "min_margin": 0.1
 //!   },
+//!   "baseline": { … }                       optional: the healthy baseline (crate::baseline) that refuses a
+//!                                           healthy verdict for features far from every healthy window
 //!   "training": { … }                       optional, any JSON: provenance, splits, search history
 //! }
 //! ```
@@ -73,6 +75,7 @@ use std::path::{Path, PathBuf};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
+use crate::baseline::{Baseline, BaselineFile};
 use crate::dbn::{Dbn, DbnFile};
 use crate::error::{
     BundleError, InvalidField, PipelineMismatch, PredictError, Problem, check_features_finite,
@@ -263,6 +266,9 @@ pub struct BundleFile {
     pub models: Vec<ModelEntryFile>,
     /// Fusion settings.
     pub fusion: FusionSettings,
+    /// The healthy baseline (optional).
+    #[serde(default)]
+    pub baseline: Option<BaselineFile>,
     /// Training provenance, free-form.
     #[serde(default)]
     pub training: serde_json::Value,
@@ -358,6 +364,7 @@ pub struct Bundle {
     models: Vec<BundleModel>,
     voting: Voting,
     fusion: FusionSettings,
+    baseline: Option<Baseline>,
     training: serde_json::Value,
     has_forest: bool,
 }
@@ -461,6 +468,13 @@ impl Bundle {
             Preprocessing::from_file(file.preprocessing.unwrap_or_default(), file.n_features)
                 .map_err(|e| invalid(e.within("preprocessing")))?;
         file.fusion.validate().map_err(invalid)?;
+        let baseline = match file.baseline {
+            None => None,
+            Some(b) => Some(
+                Baseline::from_file(b, &file.classes, file.n_features)
+                    .map_err(|e| invalid(e.within("baseline")))?,
+            ),
+        };
         if file.models.is_empty() {
             return Err(invalid(InvalidField::new("models", Problem::Empty)));
         }
@@ -568,6 +582,7 @@ impl Bundle {
             models,
             voting,
             fusion: file.fusion,
+            baseline,
             training: file.training,
             has_forest,
         })
@@ -588,6 +603,11 @@ impl Bundle {
                 found: hash.to_owned(),
             })
         }
+    }
+
+    /// The healthy baseline, when the bundle has one.
+    pub fn baseline(&self) -> Option<&Baseline> {
+        self.baseline.as_ref()
     }
 
     /// The bundle directory.

@@ -142,6 +142,12 @@ pub enum Problem {
     /// A string that must not be empty is empty.
     #[error("is an empty string")]
     EmptyString,
+    /// A name that must be one of the bundle's classes is not.
+    #[error("is {found:?}, which is not one of the bundle's classes")]
+    UnknownClass {
+        /// The name in the file.
+        found: String,
+    },
     /// PCA whitening needs `explained_variance`.
     #[error("is missing, but `whiten` is true")]
     Missing,

@@ -43,6 +43,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod baseline;
 pub mod bundle;
 pub mod dbn;
 pub mod error;
@@ -50,5 +51,6 @@ pub mod forest;
 pub mod preprocess;
 pub mod voting;
 
+pub use baseline::{Baseline, BaselineFile};
 pub use bundle::{Bundle, BundleModel, FusionRule, FusionSettings, Model, ModelKind};
 pub use error::{BundleError, InvalidField, PipelineMismatch, PredictError, Problem};

@@ -7,8 +7,11 @@
 //!   columns in the bundle's class order;
 //! - with `--per-model`, `P.per_model.npy`: float64, `rows × n_models × n_classes`, each model's
 //!   probabilities (models in the bundle's order);
+//! - when the bundle has a healthy baseline, `P.baseline.npy`: float64, `rows`, each row's distance to it
+//!   (`robodiag_models::baseline`);
 //! - `P.json`: `{"format": "robodiag-predictions", "version": 1, "bundle", "features", "classes",
-//!   "models": [names], "fused": "P.npy", "per_model": "P.per_model.npy" | null}`.
+//!   "models": [names], "fused": "P.npy", "per_model": "P.per_model.npy" | null,
+//!   "baseline": {"file": "P.baseline.npy", "class", "threshold"} | null}`.
 
 use std::path::{Path, PathBuf};
 
@@ -137,6 +140,19 @@ pub fn describe(bundle: &Bundle) -> String {
         f.max_uncertainty,
         f.min_margin
     );
+    match bundle.baseline() {
+        None => {
+            let _ = writeln!(s, "baseline   none");
+        }
+        Some(b) => {
+            let _ = writeln!(
+                s,
+                "baseline   healthy class {:?}: a verdict of it needs Mahalanobis distance <= {:.3} to the healthy training windows",
+                bundle.classes()[b.class()],
+                b.threshold()
+            );
+        }
+    }
     s
 }
 
@@ -214,6 +230,27 @@ fn predict(args: &PredictArgs) -> anyhow::Result<()> {
         .write(path)?;
     }
     let file_name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    let baseline = match bundle.baseline() {
+        None => serde_json::Value::Null,
+        Some(b) => {
+            let mut scratch = vec![0.0; b.scratch_len()];
+            let distances: Vec<f64> = features
+                .chunks_exact(cols.max(1))
+                .map(|row| b.distance(row, &mut scratch))
+                .collect();
+            let path = sibling(&args.out, "baseline");
+            NpyArray {
+                shape: vec![rows],
+                data: NpyData::F64(distances),
+            }
+            .write(&path)?;
+            serde_json::json!({
+                "file": file_name(&path),
+                "class": bundle.classes()[b.class()],
+                "threshold": b.threshold(),
+            })
+        }
+    };
     let meta = serde_json::json!({
         "format": "robodiag-predictions",
         "version": 1,
@@ -223,6 +260,7 @@ fn predict(args: &PredictArgs) -> anyhow::Result<()> {
         "models": bundle.models().iter().map(|m| m.name.as_str()).collect::<Vec<_>>(),
         "fused": file_name(&args.out),
         "per_model": per_model_path.as_deref().and_then(file_name),
+        "baseline": baseline,
     });
     let meta_path = args.out.with_extension("json");
     std::fs::write(&meta_path, serde_json::to_string_pretty(&meta)? + "\n")
@@ -236,11 +274,16 @@ fn predict(args: &PredictArgs) -> anyhow::Result<()> {
 
 /// `P.npy` → `P.per_model.npy`.
 fn per_model_path(out: &Path) -> PathBuf {
+    sibling(out, "per_model")
+}
+
+/// `P.npy` → `P.<what>.npy`.
+fn sibling(out: &Path, what: &str) -> PathBuf {
     let stem = out.file_stem().map_or_else(
         || "predictions".into(),
         |s| s.to_string_lossy().into_owned(),
     );
-    out.with_file_name(format!("{stem}.per_model.npy"))
+    out.with_file_name(format!("{stem}.{what}.npy"))
 }
 
 #[cfg(test)]

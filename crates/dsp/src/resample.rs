@@ -17,6 +17,9 @@
 //! assert_eq!(n, 250);
 //! ```
 
+use multiversion::multiversion;
+use multiversion::target::target_cfg_f;
+
 /// Why a decimator cannot be planned.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DecimatorError {
@@ -147,16 +150,13 @@ fn sinc(x: f64) -> f64 {
 /// Inputs a [`Decimator`] filters per pass; longer inputs are taken in passes of this size.
 const PASS: usize = 512;
 
-/// Outputs per register block of the factor-1 kernel.
-const LANES: usize = 8;
-
 /// The streaming state of one decimated channel. Allocates at construction only.
 ///
 /// It filters in passes over a linear buffer `[the last taps − 1 inputs | up to 512 new inputs]`, so each
-/// output is one contiguous dot product; at factor 1 (a plain low-pass) eight consecutive outputs are
-/// computed together, every tap loaded once for all eight, which the compiler turns into vector
-/// multiply-adds (with AVX when the CPU has it: runtime dispatch). Every output sums its taps in the same
-/// order whatever the chunking or the CPU, so results are bitwise reproducible.
+/// output is one contiguous dot product; at factor 1 (a plain low-pass) a block of 16 or 32 consecutive
+/// outputs is computed together, every tap loaded once for the block, which the compiler turns into vector
+/// multiplies and adds (AVX or AVX-512 when the CPU has it: runtime dispatch). Every output sums its taps in
+/// the same order whatever the chunking or the CPU, so results are bitwise reproducible.
 #[derive(Debug, Clone)]
 pub struct Decimator {
     factor: usize,
@@ -243,31 +243,63 @@ impl Decimator {
 }
 
 /// `out[i] = Σ_t taps[t] · x[i + t]` for every `i` with a full window (`x.len() = out.len() + taps.len() − 1`),
-/// taps summed in order `t = 0, 1, …` for every output.
-#[multiversion::multiversion(targets("x86_64+avx2", "x86_64+avx"))]
+/// taps summed in order `t = 0, 1, …` for every output, each product rounded before its addition (no FMA).
+///
+/// Outputs are computed in register blocks: one tap is broadcast and multiplied into a block of consecutive
+/// outputs, each with its own accumulator. The block is as wide as eight vector registers (sixteen outputs on
+/// the SSE2 baseline, thirty-two with AVX or AVX-512), so the additions of one tap form eight or more
+/// independent chains and the loop runs at the multiply/add throughput instead of the latency of one chain.
+/// The block width changes which outputs share a loop, never the operations of one output, so the results
+/// are the same bits on every CPU and for every chunking (`fir_matches_the_in_order_sum_bitwise`).
+#[multiversion(targets("x86_64+avx512f+avx2", "x86_64+avx2", "x86_64+avx"))]
 fn fir_contiguous(x: &[f64], taps: &[f64], out: &mut [f64]) {
+    // Doubles per vector register: 2 (SSE2), 4 (AVX), 8 (AVX-512, which implies AVX). Thirty-two outputs are
+    // eight AVX registers or four AVX-512 ones (two multiply/add ports already full); SSE2 has sixteen
+    // registers in all, so its block is eight of them.
+    const BLOCK: usize = if target_cfg_f!(target_feature = "avx") {
+        32
+    } else {
+        16
+    };
+    fir_blocks::<BLOCK>(x, taps, out);
+}
+
+/// [`fir_contiguous`] with `L` outputs per register block, then blocks of 8, then one output at a time.
+#[inline(always)]
+fn fir_blocks<const L: usize>(x: &[f64], taps: &[f64], out: &mut [f64]) {
     let n = taps.len();
     debug_assert_eq!(x.len(), out.len() + n - 1);
-    let blocks = out.len() / LANES;
-    let (head, tail) = out.split_at_mut(blocks * LANES);
-    for (b, ob) in head.chunks_exact_mut(LANES).enumerate() {
-        let xs = &x[b * LANES..b * LANES + LANES + n - 1];
-        let mut acc = [0.0f64; LANES];
-        for (t, &c) in taps.iter().enumerate() {
-            let w = &xs[t..t + LANES];
-            for j in 0..LANES {
-                acc[j] += c * w[j];
-            }
-        }
-        ob.copy_from_slice(&acc);
-    }
+    let wide = out.len() / L * L;
+    let (head, rest) = out.split_at_mut(wide);
+    fir_block_run::<L>(x, taps, head);
+    let narrow = rest.len() / 8 * 8;
+    let (mid, tail) = rest.split_at_mut(narrow);
+    fir_block_run::<8>(&x[wide..], taps, mid);
+    let first = wide + narrow;
     for (j, y) in tail.iter_mut().enumerate() {
-        let i = blocks * LANES + j;
+        let i = first + j;
         let mut acc = 0.0;
         for (&c, &v) in taps.iter().zip(&x[i..i + n]) {
             acc += c * v;
         }
         *y = acc;
+    }
+}
+
+/// Whole blocks of `L` outputs (`out.len()` a multiple of `L`; `x` starts at the first output's window).
+#[inline(always)]
+fn fir_block_run<const L: usize>(x: &[f64], taps: &[f64], out: &mut [f64]) {
+    let n = taps.len();
+    for (b, ob) in out.chunks_exact_mut(L).enumerate() {
+        let xs = &x[b * L..b * L + L + n - 1];
+        let mut acc = [0.0f64; L];
+        for (t, &c) in taps.iter().enumerate() {
+            let w: &[f64; L] = xs[t..t + L].try_into().expect("L values");
+            for j in 0..L {
+                acc[j] += c * w[j];
+            }
+        }
+        ob.copy_from_slice(&acc);
     }
 }
 
@@ -336,6 +368,29 @@ mod tests {
                 for (a, b) in got.iter().zip(&want) {
                     assert_eq!(a.to_bits(), b.to_bits(), "chunk {chunk}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn fir_matches_the_in_order_sum_bitwise() {
+        // Every output, whatever its place in a register block (wide, narrow or the scalar tail), is the
+        // in-order sum of rounded products: the same bits as the plain loop, on every CPU clone.
+        for (taps_len, outs) in [(101, 512), (101, 333), (5, 7), (3, 40), (81, 97), (1, 65)] {
+            let taps: Vec<f64> = (0..taps_len)
+                .map(|i| ((i * 37 % 17) as f64 - 8.0) / 9.0)
+                .collect();
+            let x: Vec<f64> = (0..outs + taps_len - 1)
+                .map(|i| ((i * 7919) % 997) as f64 / 500.0 - 1.0)
+                .collect();
+            let mut got = vec![f64::NAN; outs];
+            fir_contiguous(&x, &taps, &mut got);
+            for (i, g) in got.iter().enumerate() {
+                let mut want = 0.0;
+                for (t, &c) in taps.iter().enumerate() {
+                    want += c * x[i + t];
+                }
+                assert_eq!(g.to_bits(), want.to_bits(), "{taps_len} taps, output {i}");
             }
         }
     }

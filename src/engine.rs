@@ -18,6 +18,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
+use robodiag_features::fft::FftPlanners;
 use robodiag_features::spec::PipelineSpec;
 use robodiag_fusion::{
     AutoCombiner, Decision, DecisionOptions, EvidenceHistory, FusionPlan, FusionWorkspace, Rule,
@@ -208,6 +209,8 @@ pub struct Engine {
     /// Group name and its member sensors.
     groups: Vec<(String, Vec<usize>)>,
     health: EngineHealth,
+    /// The FFT plans of every sensor's extractor: each transform length is planned once.
+    planners: FftPlanners,
 }
 
 impl Engine {
@@ -225,6 +228,7 @@ impl Engine {
             by_name: HashMap::new(),
             groups: Vec::new(),
             health: EngineHealth::default(),
+            planners: FftPlanners::new(),
         };
         let dirs: Vec<PathBuf> = config
             .default_sensor
@@ -416,7 +420,8 @@ impl Engine {
             .map_err(|e| setup(e.to_string()))?;
         let rt = &self.bundles[b];
         let rate = rt.spec.sample_rate_hz.unwrap_or(first_rate_hz);
-        let extractor = FeatureExtractor::new(&rt.spec, rate).map_err(|e| setup(e.to_string()))?;
+        let extractor = FeatureExtractor::with_planners(&rt.spec, rate, &mut self.planners)
+            .map_err(|e| setup(e.to_string()))?;
         let n_pipeline_channels = extractor.channels().len();
         if n_pipeline_channels > MAX_PIPELINE_CHANNELS {
             return Err(setup(format!(
@@ -595,11 +600,12 @@ impl SensorWork {
         let decision = rt.plan.decide(&self.fused, &rt.decision);
         // The healthy baseline: "healthy" only for features near the healthy training windows.
         let mut novel = false;
-        if let (Decision::Class { class, .. }, Some(b)) = (decision, rt.bundle.baseline()) {
-            if rt.healthy_baseline && class == b.class() {
-                let d = b.distance(&self.features, &mut self.baseline_scratch);
-                novel = b.is_novel(d);
-            }
+        if let (Decision::Class { class, .. }, Some(b)) = (decision, rt.bundle.baseline())
+            && rt.healthy_baseline
+            && class == b.class()
+        {
+            let d = b.distance(&self.features, &mut self.baseline_scratch);
+            novel = b.is_novel(d);
         }
         let mut v = Verdict::EMPTY;
         v.sensor = sensor_id;

@@ -34,6 +34,7 @@ use crate::energy::{
     EnergySource, EntropyNormalization, energy, energy_entropy_into, normalize_in_place,
 };
 use crate::envelope::{EnvelopeError, EnvelopeSpectrumPlan};
+use crate::fft::FftPlanners;
 use crate::permutation::{
     MultiscaleOptions, MultiscalePermutationEntropyPlan, PermutationEntropyError,
     PermutationEntropyOptions,
@@ -251,6 +252,20 @@ impl FeatureExtractor {
     /// that is not positive or differs from the spec's `sample_rate_hz`, an envelope band above Nyquist, or
     /// or denoising settings the DSP stage refuses.
     pub fn new(spec: &PipelineSpec, sample_rate_hz: f64) -> Result<Self, SpecError> {
+        Self::with_planners(spec, sample_rate_hz, &mut FftPlanners::new())
+    }
+
+    /// [`FeatureExtractor::new`] taking the FFT plans from `planners`: extractors planned with the same
+    /// planners share one plan per transform length (planning is most of what building an extractor costs).
+    ///
+    /// # Errors
+    ///
+    /// As [`FeatureExtractor::new`].
+    pub fn with_planners(
+        spec: &PipelineSpec,
+        sample_rate_hz: f64,
+        planners: &mut FftPlanners,
+    ) -> Result<Self, SpecError> {
         spec.validate()?;
         if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
             return Err(invalid(
@@ -373,8 +388,13 @@ impl FeatureExtractor {
                 }),
                 BlockSpec::Statistics(_) => Runner::Stats,
                 BlockSpec::FaultBands(f) => {
-                    let envelope = EnvelopeSpectrumPlan::new(n, sample_rate_hz, f.envelope_band_hz)
-                        .map_err(|e| invalid(spec, at("envelope_band_hz"), Problem::dsp(e)))?;
+                    let envelope = EnvelopeSpectrumPlan::with_planners(
+                        n,
+                        sample_rate_hz,
+                        f.envelope_band_hz,
+                        planners,
+                    )
+                    .map_err(|e| invalid(spec, at("envelope_band_hz"), Problem::dsp(e)))?;
                     let bands = FaultBandPlan::new(
                         f.bearing,
                         f.bands,
@@ -393,8 +413,15 @@ impl FeatureExtractor {
                 }
                 BlockSpec::SpectralBands(b) => {
                     let range = b.range_hz.unwrap_or([0.0, sample_rate_hz / 2.0]);
-                    let plan = BandSpectrumPlan::new(n, sample_rate_hz, b.bands, range, b.scale)
-                        .map_err(|e| invalid(spec, at("bands"), Problem::dsp(e)))?;
+                    let plan = BandSpectrumPlan::with_planners(
+                        n,
+                        sample_rate_hz,
+                        b.bands,
+                        range,
+                        b.scale,
+                        planners,
+                    )
+                    .map_err(|e| invalid(spec, at("bands"), Problem::dsp(e)))?;
                     Runner::Spectrum(Box::new(plan))
                 }
             };
@@ -485,7 +512,9 @@ impl FeatureExtractor {
                     got: x.len(),
                 });
             }
-            if let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            if !all_finite(x)
+                && let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite())
+            {
                 return Err(FeatureError::NonFinite {
                     channel: self.spec.channels[c].clone(),
                     index,
@@ -544,6 +573,17 @@ impl FeatureExtractor {
         debug_assert_eq!(offset, out.len());
         Ok(())
     }
+}
+
+/// Whether every value is finite: the exponent bits of every value or-ed together in blocks (integer
+/// operations, which the compiler vectorizes, unlike an early-exit search).
+fn all_finite(x: &[f64]) -> bool {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    x.chunks(64).all(|c| {
+        c.iter()
+            .fold(0u64, |bad, v| bad | u64::from(v.to_bits() & EXP == EXP))
+            == 0
+    })
 }
 
 fn run_wpt(w: &mut WptRunner, x: &[f64], o: &mut [f64]) -> Result<(), StageError> {

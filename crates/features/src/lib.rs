@@ -10,6 +10,7 @@
 //! | [`bearing`] | bearing geometry, defect frequencies and envelope fault-band levels |
 //! | [`envelope`] | the envelope power spectrum the fault bands read |
 //! | [`spectrum`] | relative band powers of the window's spectrum (load-robust resonance shape) |
+//! | [`fft`] | [`fft::FftPlanners`]: the FFT plans the spectral stages share |
 //! | [`spec`] | [`spec::PipelineSpec`]: TOML/JSON pipelines, validation, stable hash, built-ins |
 //! | [`extractor`] | [`extractor::FeatureExtractor`]: a spec planned for a sample rate, one window → one row |
 //! | [`sidecar`] | the JSON sidecar of a feature file |
@@ -29,6 +30,7 @@ pub mod cloud;
 pub mod energy;
 pub mod envelope;
 pub mod extractor;
+pub mod fft;
 pub mod permutation;
 pub mod sidecar;
 pub mod spec;

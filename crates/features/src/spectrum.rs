@@ -14,7 +14,8 @@
 //! energies (a NumPy prototype with scikit-learn classifiers; `reports/accuracy.md` has the engine's figures).
 //!
 //! A window with no power in the range (all samples equal) has no spectral shape: every band then gets the
-//! same share `1 / bands`. Allocates only in [`BandSpectrumPlan::new`].
+//! same share `1 / bands`. The spectrum is a real-input FFT (`realfft`: half the work of a complex FFT of
+//! the same length). Allocates only in [`BandSpectrumPlan::new`].
 //!
 //! ```
 //! use robodiag_features::spectrum::{BandSpectrumPlan, SpectralScale};
@@ -30,9 +31,12 @@
 
 use std::sync::Arc;
 
+use realfft::RealToComplex;
 use rustfft::num_complex::Complex64;
-use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
+
+use crate::fft::FftPlanners;
+use crate::stats::sum_lanes;
 
 /// The floor added before the logarithm (a band share of zero gives −12).
 pub const LOG_FLOOR: f64 = 1e-12;
@@ -111,8 +115,11 @@ pub struct BandSpectrumPlan {
     /// `band_start[b] .. band_start[b + 1]` are band b's bins.
     band_start: Vec<usize>,
     taper: Vec<f64>,
-    fft: Arc<dyn Fft<f64>>,
-    buf: Vec<Complex64>,
+    fft: Arc<dyn RealToComplex<f64>>,
+    /// The tapered window (the FFT's input, clobbered by it).
+    tapered: Vec<f64>,
+    /// Bins `0 ..= n/2`.
+    spectrum: Vec<Complex64>,
     fft_scratch: Vec<Complex64>,
 }
 
@@ -139,6 +146,22 @@ impl BandSpectrumPlan {
         bands: usize,
         range_hz: [f64; 2],
         scale: SpectralScale,
+    ) -> Result<Self, SpectrumError> {
+        Self::with_planners(n, fs, bands, range_hz, scale, &mut FftPlanners::new())
+    }
+
+    /// [`BandSpectrumPlan::new`] taking its FFT from `planners` (shared with the other stages planned there).
+    ///
+    /// # Errors
+    ///
+    /// As [`BandSpectrumPlan::new`].
+    pub fn with_planners(
+        n: usize,
+        fs: f64,
+        bands: usize,
+        range_hz: [f64; 2],
+        scale: SpectralScale,
+        planners: &mut FftPlanners,
     ) -> Result<Self, SpectrumError> {
         if n < 4 || bands == 0 || !(fs.is_finite() && fs > 0.0) {
             return Err(SpectrumError::Layout { n, fs });
@@ -180,14 +203,15 @@ impl BandSpectrumPlan {
         let taper = (0..n)
             .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos())
             .collect();
-        let fft = FftPlanner::<f64>::new().plan_fft_forward(n);
+        let fft = planners.real_forward(n);
         Ok(Self {
             n,
             scale,
             band_start,
             taper,
-            fft_scratch: vec![Complex64::new(0.0, 0.0); fft.get_inplace_scratch_len()],
-            buf: vec![Complex64::new(0.0, 0.0); n],
+            fft_scratch: fft.make_scratch_vec(),
+            tapered: fft.make_input_vec(),
+            spectrum: fft.make_output_vec(),
             fft,
         })
     }
@@ -227,15 +251,23 @@ impl BandSpectrumPlan {
                 got: out.len(),
             });
         }
-        let mean = x.iter().sum::<f64>() / self.n as f64;
-        for ((b, &v), &w) in self.buf.iter_mut().zip(x).zip(&self.taper) {
-            *b = Complex64::new((v - mean) * w, 0.0);
+        let mean = sum_lanes(x) / self.n as f64;
+        for ((b, &v), &w) in self.tapered.iter_mut().zip(x).zip(&self.taper) {
+            *b = (v - mean) * w;
         }
-        self.fft
-            .process_with_scratch(&mut self.buf, &mut self.fft_scratch);
+        let done = self.fft.process_with_scratch(
+            &mut self.tapered,
+            &mut self.spectrum,
+            &mut self.fft_scratch,
+        );
+        // The buffers were made by the plan itself, so the lengths always fit.
+        debug_assert!(done.is_ok(), "{done:?}");
         let mut total = 0.0;
         for (o, se) in out.iter_mut().zip(self.band_start.windows(2)) {
-            let p: f64 = self.buf[se[0]..se[1]].iter().map(|c| c.norm_sqr()).sum();
+            let p: f64 = self.spectrum[se[0]..se[1]]
+                .iter()
+                .map(|c| c.norm_sqr())
+                .sum();
             *o = p;
             total += p;
         }
@@ -254,6 +286,43 @@ impl BandSpectrumPlan {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn real_input_fft_agrees_with_a_complex_fft() {
+        use rustfft::FftPlanner;
+        for (n, bands) in [(2048, 64), (1000, 10), (257, 8)] {
+            let fs = 12_000.0;
+            let x: Vec<f64> = (0..n)
+                .map(|i| ((i * 7919) % 613) as f64 / 300.0 - 1.0 + (i as f64 * 0.3).sin())
+                .collect();
+            let mut plan =
+                BandSpectrumPlan::new(n, fs, bands, [0.0, 4800.0], SpectralScale::Relative)
+                    .unwrap();
+            let mut got = vec![f64::NAN; bands];
+            plan.process(&x, &mut got).unwrap();
+            // The same shares from a complex FFT of the tapered, centred window.
+            let mean = x.iter().sum::<f64>() / n as f64;
+            let mut buf: Vec<Complex64> = x
+                .iter()
+                .zip(&plan.taper)
+                .map(|(&v, &w)| Complex64::new((v - mean) * w, 0.0))
+                .collect();
+            FftPlanner::<f64>::new()
+                .plan_fft_forward(n)
+                .process(&mut buf);
+            let p: Vec<f64> = (0..bands)
+                .map(|b| buf[plan.band_bins(b)].iter().map(|c| c.norm_sqr()).sum())
+                .collect();
+            let total: f64 = p.iter().sum();
+            for (b, (g, w)) in got.iter().zip(&p).enumerate() {
+                assert!(
+                    (g - w / total).abs() < 1e-13,
+                    "n {n} band {b}: {g} vs {}",
+                    w / total
+                );
+            }
+        }
+    }
 
     #[test]
     fn band_edges_follow_the_bins() {

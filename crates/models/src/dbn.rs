@@ -328,7 +328,11 @@ impl Dbn {
     }
 }
 
-#[inline]
+/// `out = W·input + b`, one [`dot8`] per row. Compiled for AVX and AVX-512 as well (runtime dispatch: the
+/// eight partial sums of a row fill two or one vector registers instead of four); no FMA and the same
+/// operations in the same order on every target, so the outputs are the same bits on every CPU. (Four rows
+/// interleaved were slower: the compiler then packs the wrong lanes together.)
+#[multiversion::multiversion(targets("x86_64+avx512f+avx2", "x86_64+avx2", "x86_64+avx"))]
 fn affine(layer: &Layer, input: &[f64], out: &mut [f64]) {
     debug_assert_eq!(input.len(), layer.n_in);
     debug_assert_eq!(out.len(), layer.n_out);
@@ -344,7 +348,7 @@ fn affine(layer: &Layer, input: &[f64], out: &mut [f64]) {
 /// A dot product with eight independent accumulators: the compiler vectorises it, and with eight partial
 /// sums the loop is bound by the multiply/add throughput rather than by the latency of each running sum. The
 /// result differs from a sequential sum only by rounding, well inside the 1e-6 parity tolerance.
-#[inline]
+#[inline(always)]
 fn dot8(a: &[f64], b: &[f64]) -> f64 {
     const L: usize = 8;
     let mut acc = [0.0f64; L];
@@ -437,6 +441,29 @@ mod tests {
             h = z;
         }
         h
+    }
+
+    #[test]
+    fn affine_is_dot8_per_row_bitwise() {
+        // Inputs with and without a remainder past the last eight: each output is the bits of the baseline
+        // `dot8(row, input) + bias`, whichever CPU clone `affine` runs.
+        for (n_in, n_out) in [(129, 100), (100, 36), (36, 10), (8, 4), (3, 7), (17, 1)] {
+            let f = file(&[n_in, n_out], (n_in * 1000 + n_out) as u64);
+            let l = &f.layers[0];
+            let layer = Layer {
+                n_in,
+                n_out,
+                weights: l.weights.clone(),
+                bias: l.bias.clone(),
+            };
+            let input: Vec<f64> = (0..n_in).map(|i| (i as f64 * 0.37).sin()).collect();
+            let mut out = vec![f64::NAN; n_out];
+            affine(&layer, &input, &mut out);
+            for (r, o) in out.iter().enumerate() {
+                let want = dot8(&l.weights[r * n_in..(r + 1) * n_in], &input) + l.bias[r];
+                assert_eq!(o.to_bits(), want.to_bits(), "{n_in}x{n_out} row {r}");
+            }
+        }
     }
 
     #[test]

@@ -483,13 +483,29 @@ impl Forest {
         Ok(())
     }
 
-    /// The walk on checked slices. Trees are walked four at a time in lockstep (four independent
-    /// dependency chains hide the load latency of each step); the leaf rows are still added in tree order,
-    /// so the sums are the same as one tree at a time.
+    /// The walk on checked slices. The features are cast to float32 once (the walk compares in float32;
+    /// casting at each node put the conversion in every step's dependency chain), then trees are walked
+    /// four at a time in lockstep (four independent dependency chains hide the load latency of each step);
+    /// the leaf rows are still added in tree order, so the sums are the same as one tree at a time.
     #[inline]
     pub(crate) fn predict_checked(&self, features: &[f64], out: &mut [f64]) {
         debug_assert_eq!(features.len(), self.n_features);
         debug_assert_eq!(out.len(), self.n_classes);
+        /// Features cast on the stack up to this many (more: cast at each node, as the same comparisons).
+        const STACK: usize = 256;
+        if features.len() <= STACK {
+            let mut x32 = [0.0f32; STACK];
+            for (d, &v) in x32.iter_mut().zip(features) {
+                *d = v as f32;
+            }
+            self.walk_all(&x32[..features.len()], out);
+        } else {
+            self.walk_all(features, out);
+        }
+    }
+
+    #[inline]
+    fn walk_all<X: AsF32>(&self, features: &[X], out: &mut [f64]) {
         out.fill(0.0);
         let k = self.n_classes;
         let mut add = |row: usize| {
@@ -513,14 +529,14 @@ impl Forest {
     }
 
     #[inline]
-    fn leaf_rows4(&self, mut idx: [u32; 4], features: &[f64]) -> [usize; 4] {
+    fn leaf_rows4<X: AsF32>(&self, mut idx: [u32; 4], features: &[X]) -> [usize; 4] {
         loop {
             let mut moved = false;
             for i in &mut idx {
                 debug_assert!((*i as usize) < self.nodes.len());
                 let node = self.nodes[*i as usize];
                 if node.feature != LEAF {
-                    let x = features[node.feature as usize] as f32;
+                    let x = features[node.feature as usize].as_f32();
                     *i = node.left + u32::from(x > node.threshold);
                     moved = true;
                 }
@@ -532,7 +548,7 @@ impl Forest {
     }
 
     #[inline]
-    fn leaf_row(&self, root: u32, features: &[f64]) -> usize {
+    fn leaf_row<X: AsF32>(&self, root: u32, features: &[X]) -> usize {
         let mut i = root as usize;
         loop {
             debug_assert!(i < self.nodes.len());
@@ -540,9 +556,28 @@ impl Forest {
             if node.feature == LEAF {
                 return node.left as usize;
             }
-            let x = features[node.feature as usize] as f32;
+            let x = features[node.feature as usize].as_f32();
             i = node.left as usize + usize::from(x > node.threshold);
         }
+    }
+}
+
+/// A feature value as the walk compares it: scikit-learn's float32 cast.
+trait AsF32: Copy {
+    fn as_f32(self) -> f32;
+}
+
+impl AsF32 for f32 {
+    #[inline(always)]
+    fn as_f32(self) -> f32 {
+        self
+    }
+}
+
+impl AsF32 for f64 {
+    #[inline(always)]
+    fn as_f32(self) -> f32 {
+        self as f32
     }
 }
 

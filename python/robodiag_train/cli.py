@@ -52,6 +52,8 @@ def build_parser():
     e.add_argument("--seeds", type=int, default=10)
     e.add_argument("--trials", type=int, default=12, help="Bayesian-optimization evaluations (seed 0 only)")
     e.add_argument("--cross-load", action="store_true", help="also train on each load and test on the others")
+    e.add_argument("--unseen", action="store_true",
+                   help="also train without one fault type (or size) and score where its windows land")
     return parser
 
 

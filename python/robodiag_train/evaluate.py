@@ -12,6 +12,10 @@ Protocol (DESIGN.md, "Honest evaluation"):
   forest's Bayesian search runs once (seed 0) and its parameters are reused for the other seeds.
 * **cross load** — train on one motor load (plus the only normal recording, 0 hp), score the nine fault
   classes of each other load (all 12 pairs); normal is reported apart.
+* **unseen faults** (``--unseen``) — train without one fault type (inner, ball, outer) or one fault size
+  (0.007, 0.014, 0.021 in), then replay the held-out windows of the left-out classes: how many land on
+  ``normal`` (the costly miss), on the right fault type, or on ``undecided``; with the bundle's healthy
+  baseline and without it.
 
 Variants scored per bundle (each a ``robodiag replay`` with a config):
 ``dbn`` (DBN, one window), ``dbn+temporal`` (DBN, improved D-S over the last 3 windows),
@@ -63,6 +67,8 @@ def write_config(path: Path, bundle: Path, variant: dict):
         lines.append("models = [" + ", ".join(f'"{m}"' for m in variant["models"]) + "]")
     if "rule" in variant:
         lines.append(f'rule = "{variant["rule"]}"')
+    if "healthy_baseline" in variant:
+        lines.append(f"healthy_baseline = {'true' if variant['healthy_baseline'] else 'false'}")
     lines.append(f"temporal_window = {variant['temporal_window']}")
     lines.append(f"across_group = {'true' if variant['across_group'] else 'false'}")
     path.write_text("\n".join(lines) + "\n")
@@ -97,6 +103,45 @@ def score(binary, bundle, log, work, sensors=None) -> dict:
         write_config(cfg, bundle, variant)
         s = replay(binary, log, cfg, sensors)
         out[name] = s
+    return out
+
+
+UNSEEN = [("type", "inner"), ("type", "ball"), ("type", "outer"),
+          ("size", "0.007"), ("size", "0.014"), ("size", "0.021")]
+
+
+def _left_out(cls: str, kind: str, value: str) -> bool:
+    if cls == "normal":
+        return False
+    fault, size = cls.split("_", 1)
+    return (fault if kind == "type" else size) == value
+
+
+def unseen_study(binary, feats_path: Path, feats, test_log: Path, work: Path, forest_params, log) -> list:
+    """Leave-one-fault-type-out and leave-one-size-out: where do the windows of a class the bundle has
+    never seen land? Returns one entry per study and baseline setting."""
+    out = []
+    for kind, value in UNSEEN:
+        labels = [(r.get("label") or {}).get("class") for r in feats.rows]
+        keep = np.array([c is not None and not _left_out(c, kind, value) for c in labels])
+        held = sorted({r["sensor"] for r, c in zip(feats.rows, labels) if c and _left_out(c, kind, value)})
+        sub = work / f"unseen-{kind}-{value}.npy"
+        subset_features(feats_path, keep, sub)
+        bdir = work / f"unseen-{kind}-{value}"
+        log(f"[evaluate] unseen {kind} {value}: training without it")
+        train_bundle(sub, bdir, ["dbn", "random_forest"], trials=1, seed=0, forest_params=forest_params, log=log)
+        for baseline in (True, False):
+            cfg = work / f"unseen-{'on' if baseline else 'off'}.toml"
+            write_config(cfg, bdir, dict(VARIANTS["fused"], healthy_baseline=baseline))
+            s = replay(binary, test_log, cfg, held)
+            n = sum(c["count"] for c in s["confusion"])
+            normal = sum(c["count"] for c in s["confusion"] if c["verdict"] == "normal")
+            undecided = sum(c["count"] for c in s["confusion"] if c["verdict"] == "undecided")
+            right_type = sum(c["count"] for c in s["confusion"]
+                             if c["verdict"] not in ("normal", "undecided")
+                             and c["verdict"].split("_")[0] == c["label"].split("_")[0])
+            out.append({"kind": kind, "value": value, "baseline": baseline, "windows": n, "normal": normal,
+                        "undecided": undecided, "right_type": right_type, "confusion": s["confusion"]})
     return out
 
 
@@ -149,6 +194,8 @@ def run(args) -> int:
         if normal_sensors:
             results["cross_load"].append({"train": L, "test": "normal",
                                           "scores": score(binary, bdir, test_log, work, normal_sensors)})
+    if getattr(args, "unseen", False):
+        results["unseen"] = unseen_study(binary, feats_path, feats, test_log, work, forest_params, log)
     results["elapsed_s"] = time.time() - t0
     (out_dir / "accuracy.json").write_text(json.dumps(results, indent=1))
     write_markdown(results, out_dir / "accuracy.md", args)
@@ -164,7 +211,8 @@ def write_markdown(results, path: Path, args):
     lines = ["# Accuracy through the Rust inference path", "",
              "Produced by `robodiag-train evaluate` (see `python/robodiag_train/evaluate.py` for the protocol);",
              f"command: `robodiag-train evaluate --features {args.features} --test-log {args.test_log} "
-             f"--seeds {args.seeds} --trials {args.trials}{' --cross-load' if args.cross_load else ''} --out {args.out}`.",
+             f"--seeds {args.seeds} --trials {args.trials}{' --cross-load' if args.cross_load else ''}"
+             f"{' --unseen' if getattr(args, 'unseen', False) else ''} --out {args.out}`.",
              "Data: CWRU Bearing Data Center, 12 kHz drive-end faults + the 0 hp normal baseline (48 kHz, "
              "decimated by the engine). Undecided verdicts count as errors.", ""]
     if results["same_load"]:
@@ -179,13 +227,16 @@ def write_markdown(results, path: Path, args):
         lines.append("")
     if results["cross_load"]:
         lines += ["## Cross load: train on one load, score the nine fault classes of another", "",
-                  "| variant | mean of 12 pairs | worst pair | normal (0 hp) accuracy, mean over training loads |",
-                  "|---|---|---|---|"]
+                  "| variant | mean of 12 pairs | worst pair | fault windows called normal | normal (0 hp) accuracy, mean over training loads |",
+                  "|---|---|---|---|---|"]
         for v in VARIANTS:
             pairs = [r for r in results["cross_load"] if r["test"] != "normal"]
             accs = [r["scores"][v]["accuracy"] for r in pairs]
+            missed = sum(c["count"] for r in pairs for c in r["scores"][v]["confusion"] if c["verdict"] == "normal")
+            total = sum(c["count"] for r in pairs for c in r["scores"][v]["confusion"])
             norm = [r["scores"][v]["accuracy"] for r in results["cross_load"] if r["test"] == "normal"]
-            lines.append(f"| {v} | {pct(np.mean(accs))} | {pct(np.min(accs))} | {pct(np.mean(norm)) if norm else '-'} |")
+            lines.append(f"| {v} | {pct(np.mean(accs))} | {pct(np.min(accs))} | {missed} of {total} | "
+                         f"{pct(np.mean(norm)) if norm else '-'} |")
         lines += ["", "Per pair (fused):", "", "| train load | test load | accuracy | fault type |", "|---|---|---|---|"]
         for r in results["cross_load"]:
             s = r["scores"]["fused"]
@@ -209,6 +260,21 @@ def write_markdown(results, path: Path, args):
         png = path.parent / "confusion_cross_load_fused.png"
         confusion_figure(pooled, "cross load, fused (all pairs pooled)", png)
         lines += [f"![cross-load confusion]({png.name})", ""]
+    if results.get("unseen"):
+        lines += ["## Faults the bundle has never seen", "",
+                  "Bundles trained without one fault type (or one fault size), fused verdicts (both models, 3",
+                  "windows, DE + FE) on the held-out windows of the left-out classes, all loads. \"normal\" is the",
+                  "costly miss; \"right type\" is a fault verdict of the left-out class's fault type (for a left-out",
+                  "type that cannot happen: the bundle does not know it). The healthy baseline refuses a `normal`",
+                  "verdict for windows far from the healthy training windows.", "",
+                  "| left out | windows | baseline | called normal | undecided | right fault type |",
+                  "|---|---|---|---|---|---|"]
+        for r in results["unseen"]:
+            n = max(1, r["windows"])
+            lines.append(f"| {r['kind']} {r['value']} | {r['windows']} | {'on' if r['baseline'] else 'off'} | "
+                         f"{r['normal']} ({100 * r['normal'] / n:.1f} %) | {r['undecided']} ({100 * r['undecided'] / n:.1f} %) | "
+                         f"{r['right_type']} ({100 * r['right_type'] / n:.1f} %) |")
+        lines.append("")
     lines += [f"Evaluation time: {results['elapsed_s']:.0f} s.", ""]
     path.write_text("\n".join(lines))
 

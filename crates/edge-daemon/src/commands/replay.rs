@@ -225,6 +225,7 @@ const VERDICT_SCHEMA: &str = r#"{"title":"robodiag verdict","type":"object","pro
 "class":{"type":"string"},"class_id":{"type":["integer","null"]},"belief":{"type":"number"},
 "plausibility":{"type":"number"},"uncertainty":{"type":"number"},"conflict":{"type":"number"},
 "rule":{"type":"string"},"evidences":{"type":"integer"},"masses":{"type":"object"},
+"decimation":{"type":"integer"},"novel":{"type":"boolean"},
 "latency_us":{"type":"number"},"label":{"type":"string"}}}"#;
 
 impl VerdictSink {
@@ -298,6 +299,8 @@ struct Tally {
     windows: u64,
     per_class: BTreeMap<String, u64>,
     undecided: u64,
+    /// Undecided because the healthy baseline refused a healthy verdict.
+    novel: u64,
     labelled: u64,
     correct: u64,
     type_correct: u64,
@@ -318,6 +321,9 @@ fn fault_type(class: &str) -> &str {
 impl Tally {
     fn add(&mut self, v: &Verdict, classes: &[String], label: Option<&str>) {
         self.windows += 1;
+        if v.novel {
+            self.novel += 1;
+        }
         let name = match v.class_id {
             Some(id) => classes.get(usize::from(id)).map_or("?", String::as_str),
             None => {
@@ -356,7 +362,15 @@ impl Tally {
         for (c, n) in &self.per_class {
             let _ = writeln!(t, "  {c:<14} {n}");
         }
-        let _ = writeln!(t, "undecided: {}", self.undecided);
+        if self.novel > 0 {
+            let _ = writeln!(
+                t,
+                "undecided: {} ({} of them healthy verdicts refused by the healthy baseline: features far from healthy vibration)",
+                self.undecided, self.novel
+            );
+        } else {
+            let _ = writeln!(t, "undecided: {}", self.undecided);
+        }
         let accuracy = (self.labelled > 0).then(|| self.correct as f64 / self.labelled as f64);
         let type_accuracy =
             (self.labelled > 0).then(|| self.type_correct as f64 / self.labelled as f64);
@@ -430,6 +444,7 @@ impl Tally {
             "windows": self.windows,
             "per_class": self.per_class,
             "undecided": self.undecided,
+            "novel": self.novel,
             "labelled": self.labelled,
             "accuracy": accuracy,
             "fault_type_accuracy": type_accuracy,

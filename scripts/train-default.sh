@@ -20,5 +20,5 @@ set -x
 if [ "${1:-}" = "--evaluate" ]; then
     "$BIN" import cwru "$DATA" --out "$OUT/cwru-test.mcap" --channels DE,FE --start 0.7
     ROBODIAG_BIN=$BIN .venv/bin/robodiag-train evaluate --features "$OUT/cwru-features.npy" \
-        --test-log "$OUT/cwru-test.mcap" --seeds 10 --trials 12 --cross-load --out reports
+        --test-log "$OUT/cwru-test.mcap" --seeds 10 --trials 12 --cross-load --unseen --out reports
 fi

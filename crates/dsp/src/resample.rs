@@ -123,6 +123,9 @@ impl DecimatorPlan {
 }
 
 /// `n` taps of a Hamming-windowed sinc with cutoff `cutoff` × Nyquist, scaled to unit DC gain.
+///
+/// The taps are exactly symmetric (the second half mirrors the first, which the design is up to the rounding
+/// of the cosine), so the filter can add each mirrored pair of inputs before one multiply.
 fn hamming_sinc(n: usize, cutoff: f64) -> Vec<f64> {
     let mid = (n - 1) as f64 / 2.0;
     let mut taps: Vec<f64> = (0..n)
@@ -133,6 +136,9 @@ fn hamming_sinc(n: usize, cutoff: f64) -> Vec<f64> {
             cutoff * sinc(cutoff * m) * window
         })
         .collect();
+    for i in 0..n / 2 {
+        taps[n - 1 - i] = taps[i];
+    }
     let sum: f64 = taps.iter().sum();
     taps.iter_mut().for_each(|t| *t /= sum);
     taps
@@ -162,6 +168,8 @@ pub struct Decimator {
     factor: usize,
     /// Taps reversed, so the dot product runs forward over the buffer, oldest input first.
     taps: Vec<f64>,
+    /// The taps read the same both ways (every designed filter): the low-pass folds mirrored inputs.
+    symmetric: bool,
     /// `taps.len() − 1` inputs of history, then room for one pass.
     buf: Vec<f64>,
     /// Inputs to skip before the next output (0: the next input produces an output).
@@ -176,6 +184,7 @@ impl Decimator {
         taps.reverse();
         Self {
             factor: plan.factor,
+            symmetric: taps.iter().eq(taps.iter().rev()),
             taps,
             buf: vec![0.0; n - 1 + PASS],
             phase: 0,
@@ -223,7 +232,9 @@ impl Decimator {
                 // Outputs at chunk positions phase, phase + q, …; output at position i reads buf[i..i + h + 1].
                 let count = (len - self.phase).div_ceil(q);
                 let dst = &mut out[written..written + count];
-                if q == 1 {
+                if q == 1 && self.symmetric {
+                    fir_symmetric(&self.buf[..h + len], &self.taps, dst);
+                } else if q == 1 {
                     fir_contiguous(&self.buf[..h + len], &self.taps, dst);
                 } else {
                     for (j, y) in dst.iter_mut().enumerate() {
@@ -295,6 +306,71 @@ fn fir_block_run<const L: usize>(x: &[f64], taps: &[f64], out: &mut [f64]) {
         let mut acc = [0.0f64; L];
         for (t, &c) in taps.iter().enumerate() {
             let w: &[f64; L] = xs[t..t + L].try_into().expect("L values");
+            for j in 0..L {
+                acc[j] += c * w[j];
+            }
+        }
+        ob.copy_from_slice(&acc);
+    }
+}
+
+/// [`fir_contiguous`] for symmetric taps (`taps[t] = taps[n − 1 − t]`): each output is
+/// `Σ_{t < n/2} taps[t] · (x[i + t] + x[i + n − 1 − t])`, plus `taps[n/2] · x[i + n/2]` for odd `n`, summed in
+/// order `t = 0, 1, …` (no FMA) — one multiply per pair of taps. The same register blocks as
+/// [`fir_contiguous`]; the same bits on every CPU and for every chunking (`symmetric_fir_is_the_folded_sum_bitwise`).
+#[multiversion(targets("x86_64+avx512f+avx2", "x86_64+avx2", "x86_64+avx"))]
+fn fir_symmetric(x: &[f64], taps: &[f64], out: &mut [f64]) {
+    const BLOCK: usize = if target_cfg_f!(target_feature = "avx") {
+        32
+    } else {
+        16
+    };
+    let n = taps.len();
+    debug_assert_eq!(x.len(), out.len() + n - 1);
+    let wide = out.len() / BLOCK * BLOCK;
+    let (head, rest) = out.split_at_mut(wide);
+    fir_symmetric_run::<BLOCK>(x, taps, head);
+    let narrow = rest.len() / 8 * 8;
+    let (mid, tail) = rest.split_at_mut(narrow);
+    fir_symmetric_run::<8>(&x[wide..], taps, mid);
+    let first = wide + narrow;
+    for (j, y) in tail.iter_mut().enumerate() {
+        *y = folded_sum(&x[first + j..first + j + n], taps);
+    }
+}
+
+/// One output of [`fir_symmetric`] (`w` is its `taps.len()` inputs).
+#[inline(always)]
+fn folded_sum(w: &[f64], taps: &[f64]) -> f64 {
+    let n = taps.len();
+    let mut acc = 0.0;
+    for t in 0..n / 2 {
+        acc += taps[t] * (w[t] + w[n - 1 - t]);
+    }
+    if n % 2 == 1 {
+        acc += taps[n / 2] * w[n / 2];
+    }
+    acc
+}
+
+/// Whole blocks of `L` outputs of [`fir_symmetric`].
+#[inline(always)]
+fn fir_symmetric_run<const L: usize>(x: &[f64], taps: &[f64], out: &mut [f64]) {
+    let n = taps.len();
+    for (b, ob) in out.chunks_exact_mut(L).enumerate() {
+        let xs = &x[b * L..b * L + L + n - 1];
+        let mut acc = [0.0f64; L];
+        for t in 0..n / 2 {
+            let c = taps[t];
+            let lo: &[f64; L] = xs[t..t + L].try_into().expect("L values");
+            let hi: &[f64; L] = xs[n - 1 - t..n - 1 - t + L].try_into().expect("L values");
+            for j in 0..L {
+                acc[j] += c * (lo[j] + hi[j]);
+            }
+        }
+        if n % 2 == 1 {
+            let c = taps[n / 2];
+            let w: &[f64; L] = xs[n / 2..n / 2 + L].try_into().expect("L values");
             for j in 0..L {
                 acc[j] += c * w[j];
             }
@@ -393,6 +469,53 @@ mod tests {
                 assert_eq!(g.to_bits(), want.to_bits(), "{taps_len} taps, output {i}");
             }
         }
+    }
+
+    #[test]
+    fn symmetric_fir_is_the_folded_sum_bitwise() {
+        for (taps_len, outs) in [
+            (101usize, 512usize),
+            (101, 333),
+            (5, 7),
+            (4, 40),
+            (81, 97),
+            (1, 65),
+            (2, 9),
+        ] {
+            let half: Vec<f64> = (0..taps_len.div_ceil(2))
+                .map(|i| ((i * 37 % 17) as f64 - 8.0) / 9.0)
+                .collect();
+            let taps: Vec<f64> = (0..taps_len)
+                .map(|i| half[i.min(taps_len - 1 - i)])
+                .collect();
+            let x: Vec<f64> = (0..outs + taps_len - 1)
+                .map(|i| ((i * 7919) % 997) as f64 / 500.0 - 1.0)
+                .collect();
+            let mut got = vec![f64::NAN; outs];
+            fir_symmetric(&x, &taps, &mut got);
+            for (i, g) in got.iter().enumerate() {
+                let want = folded_sum(&x[i..i + taps_len], &taps);
+                assert_eq!(g.to_bits(), want.to_bits(), "{taps_len} taps, output {i}");
+                // And within rounding of the plain sum.
+                let plain: f64 = (0..taps_len).map(|t| taps[t] * x[i + t]).sum();
+                assert!((g - plain).abs() < 1e-13, "{g} vs {plain}");
+            }
+        }
+    }
+
+    #[test]
+    fn designed_filters_are_exactly_symmetric() {
+        for plan in [
+            DecimatorPlan::new(4).unwrap(),
+            DecimatorPlan::lowpass(0.8, 101).unwrap(),
+            DecimatorPlan::lowpass(0.3, 3).unwrap(),
+        ] {
+            let t = plan.taps();
+            assert!(t.iter().eq(t.iter().rev()));
+            assert!(Decimator::new(&plan).symmetric);
+        }
+        let skew = DecimatorPlan::with_taps(2, vec![0.5, 0.3, 0.2]).unwrap();
+        assert!(!Decimator::new(&skew).symmetric);
     }
 
     #[test]

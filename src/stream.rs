@@ -356,18 +356,23 @@ impl StreamFront {
                 }
             }
         }
-        // Samples.
-        let bad = block
-            .samples
-            .chunks_exact(nch)
-            .map(|frame| {
-                self.opts
-                    .channels
-                    .iter()
-                    .filter(|&&c| !frame[c].is_finite())
-                    .count()
-            })
-            .sum::<usize>();
+        // Samples: a vectorized check of the whole block first (the usual case: all finite), the count in the
+        // channels the pipeline reads only when some sample is not.
+        let bad = if all_finite_f32(block.samples) {
+            0
+        } else {
+            block
+                .samples
+                .chunks_exact(nch)
+                .map(|frame| {
+                    self.opts
+                        .channels
+                        .iter()
+                        .filter(|&&c| !frame[c].is_finite())
+                        .count()
+                })
+                .sum::<usize>()
+        };
         report.bad_samples = bad;
         if report.gap || report.rate_changed || bad > 0 {
             report.reset = true;
@@ -501,6 +506,17 @@ impl StreamFront {
     }
 }
 
+/// Whether every sample is finite: the exponent bits of every sample tested and or-ed together in blocks
+/// (integer operations, which the compiler vectorizes, unlike an early-exit search).
+fn all_finite_f32(x: &[f32]) -> bool {
+    const EXP: u32 = 0x7f80_0000;
+    x.chunks(256).all(|c| {
+        c.iter()
+            .fold(0u32, |bad, v| bad | u32::from(v.to_bits() & EXP == EXP))
+            == 0
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -575,6 +591,33 @@ mod tests {
         assert!(matches!(err, BlockError::Rate { .. }), "{err}");
 
         assert_eq!(got, vec![vec![9.0, 10.0, 11.0, 12.0]]);
+    }
+
+    #[test]
+    fn only_the_channels_read_count_as_bad() {
+        // Channel 1 is read; NaN and infinities in channel 0 do not matter, those in channel 1 drop the block.
+        let mut f = StreamFront::new(opts(2, 2, vec![1])).unwrap();
+        let mut got: Vec<Vec<f64>> = Vec::new();
+        let mut sink = |w: WindowRef<'_>| got.push(w.channel(0).to_vec());
+        let r = f
+            .push(
+                &block(&[f32::NAN, 1.0, f32::INFINITY, 2.0], 2, 1000.0, 0),
+                &mut sink,
+            )
+            .unwrap();
+        assert_eq!((r.bad_samples, r.windows), (0, 1));
+        let r = f
+            .push(
+                &block(&[0.0, f32::NEG_INFINITY, 0.0, f32::NAN], 2, 1000.0, 1),
+                &mut sink,
+            )
+            .unwrap();
+        assert_eq!((r.bad_samples, r.windows), (2, 0));
+        assert_eq!(got, vec![vec![1.0, 2.0]]);
+        assert!(all_finite_f32(&[0.0; 1000]));
+        let mut x = [1.0f32; 1000];
+        x[777] = f32::INFINITY;
+        assert!(!all_finite_f32(&x));
     }
 
     #[test]

@@ -3,18 +3,31 @@
 //! (no state leaks between windows).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::spec::PipelineSpec;
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// Allocations made by this thread. Per thread, because the test harness's main thread allocates
+    /// when it starts waiting for a slow test (a loaded machine), which a global count would see.
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: the slot may be gone while a thread is being torn down.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocs() -> usize {
+    ALLOCS.with(Cell::get)
+}
 
 // SAFETY: forwards to the system allocator unchanged; only counts calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -23,7 +36,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new) }
     }
@@ -55,9 +68,9 @@ fn check(spec: &PipelineSpec, fs: f64) {
     let mut a = vec![0.0; fx.n_features()];
     let mut b = vec![f64::NAN; fx.n_features()];
     fx.process_window(&refs, &ctx, &mut a).unwrap(); // warm-up
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = allocs();
     fx.process_window(&refs, &ctx, &mut b).unwrap();
-    let after = ALLOCS.load(Ordering::Relaxed);
+    let after = allocs();
     assert_eq!(after - before, 0, "{}: process_window allocated", spec.name);
     assert_eq!(a, b, "{}: second window differs", spec.name);
     assert!(b.iter().all(|v| v.is_finite()));

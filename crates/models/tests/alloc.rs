@@ -3,18 +3,31 @@
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use robodiag_models::Bundle;
 
 struct Counting;
 
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// Allocations made by this thread. Per thread, because the test harness's main thread allocates
+    /// when it starts waiting for a slow test (a loaded machine), which a global count would see.
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: the slot may be gone while a thread is being torn down.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocs() -> usize {
+    ALLOCS.with(Cell::get)
+}
 
 // SAFETY: forwards to the system allocator, only counting calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -23,7 +36,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -47,7 +60,7 @@ fn predict_calls_do_not_allocate() {
     let mut pre = vec![0.0; bundle.preprocessing().n_out()];
     let mut model_out = vec![0.0; k];
     let mut checksum = 0.0;
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocs();
     for row in &rows {
         bundle
             .predict_models_into(row, &mut scratch, &mut per_model, &mut fused)
@@ -79,7 +92,7 @@ fn predict_calls_do_not_allocate() {
             .predict_into(&flat[..3], &mut scratch, &mut fused)
             .is_err()
     );
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = allocs();
     assert_eq!(
         after - before,
         0,

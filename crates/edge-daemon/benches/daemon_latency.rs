@@ -5,12 +5,17 @@
 //! none, on the engine tests' bundle, publishes `--sensors` sensors of `--rate` Hz in 256-frame blocks,
 //! paced at `--speed` × real time for `--seconds` of wall time, then stops the daemon with SIGTERM and
 //! reads its final health report:
-//! - sample-to-verdict latency (publisher's send of the block completing a window → verdict published)
-//!   p50/p99/max, beside the engine's compute time for that block;
-//! - the **excess over compute** per verdict (latency − that block's compute time: everything the daemon
-//!   adds) p50/p99/max, and where it goes per block: publisher's send → ingest has it (iceoryx2 event
-//!   wake-up), ingest → worker pops it (hand-off) — from the daemon's `latency breakdown` log line
-//!   (log-linear histograms: quantiles within 1/16 of the true value, maxima exact);
+//! - **end to end at a subscriber**: from the publisher's send of the block completing a window (its
+//!   `t_sent_ns`, stamped as the last write before `send`) to the moment a verdict subscriber in this
+//!   process (its own thread, sleeping in the listener like `robodiag listen`) has the verdict, and the
+//!   **excess over compute** (that minus the engine's compute time for the block), p50/p99/max — the
+//!   issue's criterion;
+//! - the daemon's own view: send → verdict about to be published, and its excess over compute, and where
+//!   that goes per block: publisher's send → ingest has it (iceoryx2 event wake-up), ingest → worker pops
+//!   it (hand-off), and the worker's spins before expected blocks — from the daemon's `latency
+//!   breakdown` log line (log-linear histograms: quantiles within 1/16 of the true value, maxima exact);
+//! - the publisher's `send` + `notify` after the stamp (inside the latency) and its whole publish call
+//!   (loan, fill, send, notify: the loan and the fill are before the stamp, not in the latency);
 //! - overruns (blocks dropped because the worker fell behind) — the sustained-rate criterion;
 //! - RSS at the start and the end of the run.
 //!
@@ -20,9 +25,11 @@
 //! cargo bench -p robodiag-edge-daemon --bench daemon_latency -- --sensors 4 --speed 10 --seconds 120
 //! ```
 //!
-//! `--pin-ingest CPU`, `--pin-worker CPU` pin the daemon's threads (through a `[daemon]` config, as on a
-//! controller) and `--pin-publisher CPU` the bench's publishing thread. Real-time scheduling: run the
-//! bench binary under `chrt -f 50` (the daemon it spawns inherits the policy), e.g.
+//! `--bundle DIR` runs another model bundle. `--pin-ingest CPU`, `--pin-worker CPU` pin the daemon's threads (through a `[daemon]` config, as on a
+//! controller), `--pin-publisher CPU` the bench's publishing thread and `--pin-subscriber CPU` its verdict
+//! subscriber; `--spin-us N` sets the daemon's `spin_us` (0: the worker never spins). Real-time
+//! scheduling: run the bench binary under `chrt -f 50` (the daemon it spawns and the subscriber thread
+//! inherit the policy), e.g.
 //! `chrt -f 50 target/release/deps/daemon_latency-* --sensors 1 --seconds 10 --pin-ingest 1 --pin-worker 1`.
 
 #[path = "../../../tests/common/mod.rs"]
@@ -30,12 +37,14 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use robodiag_edge_daemon::daemon::{ServiceNames, wall_ns};
 use robodiag_edge_daemon::transport::shm::ShmTransport;
 use robodiag_edge_daemon::transport::{OnFull, Publisher, Subscriber, Transport};
-use robodiag_edge_daemon::wire::{Health, SampleBlock};
+use robodiag_edge_daemon::wire::{self, Health, SampleBlock, Verdict};
 
 const BIN: &str = env!("CARGO_BIN_EXE_robodiag");
 const FRAMES: usize = 256;
@@ -48,6 +57,9 @@ struct Opts {
     pin_ingest: Option<usize>,
     pin_worker: Option<usize>,
     pin_publisher: Option<usize>,
+    pin_subscriber: Option<usize>,
+    spin_us: Option<f64>,
+    bundle: Option<PathBuf>,
 }
 
 fn parse() -> Opts {
@@ -59,11 +71,21 @@ fn parse() -> Opts {
         pin_ingest: None,
         pin_worker: None,
         pin_publisher: None,
+        pin_subscriber: None,
+        spin_us: None,
+        bundle: None,
     };
     let args: Vec<String> = std::env::args().collect();
     let mut i = 1;
     while i < args.len() {
         let v = args.get(i + 1).and_then(|s| s.parse::<f64>().ok());
+        if args[i] == "--bundle"
+            && let Some(p) = args.get(i + 1)
+        {
+            o.bundle = Some(PathBuf::from(p));
+            i += 2;
+            continue;
+        }
         match (args[i].as_str(), v) {
             ("--sensors", Some(v)) => o.sensors = v as usize,
             ("--rate", Some(v)) => o.rate = v,
@@ -72,6 +94,8 @@ fn parse() -> Opts {
             ("--pin-ingest", Some(v)) => o.pin_ingest = Some(v as usize),
             ("--pin-worker", Some(v)) => o.pin_worker = Some(v as usize),
             ("--pin-publisher", Some(v)) => o.pin_publisher = Some(v as usize),
+            ("--pin-subscriber", Some(v)) => o.pin_subscriber = Some(v as usize),
+            ("--spin-us", Some(v)) => o.spin_us = Some(v),
             _ => {
                 i += 1;
                 continue;
@@ -85,13 +109,15 @@ fn parse() -> Opts {
 fn main() {
     let o = parse();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let (bundle, which): (PathBuf, &str) = match root.join("models/default") {
-        b if b.join("bundle.json").is_file() => (b, "models/default"),
-        _ => (
-            common::write_test_bundle("daemon-bench"),
-            "engine test bundle (statistics, 256/128)",
-        ),
-    };
+    let (bundle, which): (PathBuf, &str) =
+        match o.bundle.clone().unwrap_or(root.join("models/default")) {
+            b if o.bundle.is_some() => (b, "from --bundle"),
+            b if b.join("bundle.json").is_file() => (b, "models/default"),
+            _ => (
+                common::write_test_bundle("daemon-bench"),
+                "engine test bundle (statistics, 256/128)",
+            ),
+        };
     let prefix = format!("rdbench-{}/", std::process::id());
     let err_path = std::env::temp_dir().join(format!("robodiag-bench-{}.err", std::process::id()));
     let mut cmd = Command::new(BIN);
@@ -106,12 +132,15 @@ fn main() {
     .arg(&bundle);
     let config_path =
         std::env::temp_dir().join(format!("robodiag-bench-{}.toml", std::process::id()));
-    if o.pin_ingest.is_some() || o.pin_worker.is_some() {
+    if o.pin_ingest.is_some() || o.pin_worker.is_some() || o.spin_us.is_some() {
         let mut text = String::from("[default_sensor]\nbundle = \".\"\n[daemon]\n");
         for (key, cpu) in [("cpu_ingest", o.pin_ingest), ("cpu_worker", o.pin_worker)] {
             if let Some(c) = cpu {
                 text.push_str(&format!("{key} = {c}\n"));
             }
+        }
+        if let Some(us) = o.spin_us {
+            text.push_str(&format!("spin_us = {us:?}\n"));
         }
         std::fs::write(&config_path, text).unwrap();
         cmd.arg("--config").arg(&config_path);
@@ -164,12 +193,32 @@ fn main() {
     let signal = common::signal(FRAMES * 4096, 11);
     let names: Vec<String> = (0..o.sensors).map(|i| format!("bench{i:03}")).collect();
     let block_ns = FRAMES as f64 * 1e9 / o.rate;
+    let n_blocks = (o.seconds * o.speed * o.rate / FRAMES as f64) as u64;
+    // Each block's send stamp, by sensor and sequence number, for the verdict subscriber.
+    let sent: Arc<Vec<AtomicU64>> = Arc::new(
+        (0..o.sensors * n_blocks as usize)
+            .map(|_| AtomicU64::new(0))
+            .collect(),
+    );
+    let rx_stop = Arc::new(AtomicBool::new(false));
+    let (rx_ready_tx, rx_ready) = std::sync::mpsc::channel::<()>();
+    let rx = {
+        let (sent, stop) = (sent.clone(), rx_stop.clone());
+        let service = ServiceNames::with_prefix(&prefix).verdicts;
+        let pin = o.pin_subscriber;
+        std::thread::spawn(move || {
+            receive_verdicts(&service, pin, &sent, n_blocks, block_ns, &stop, rx_ready_tx)
+        })
+    };
+    rx_ready
+        .recv()
+        .expect("the verdict subscriber failed to start");
     let start = Instant::now();
     let mut seq = 0u64;
-    let n_blocks = (o.seconds * o.speed * o.rate / FRAMES as f64) as u64;
-    // The bench's own publish call (loan, fill, send, notify), per block: the part of "send → ingest"
-    // spent in the publisher after it stamped `t_sent_ns`.
+    // The bench's own publish call (loan, fill, send, notify), per block, and the part of it after the
+    // stamp (`send` + `notify`: inside the latency).
     let mut publish_ns: Vec<u64> = Vec::with_capacity((n_blocks as usize) * o.sensors);
+    let mut send_ns: Vec<u64> = Vec::with_capacity((n_blocks as usize) * o.sensors);
     while seq < n_blocks {
         let due = start + Duration::from_secs_f64(seq as f64 * block_ns / 1e9 / o.speed);
         let now = Instant::now();
@@ -180,15 +229,20 @@ fn main() {
         for (k, name) in names.iter().enumerate() {
             let off = (off + k * 97) % (signal.len() - FRAMES);
             let t_publish = Instant::now();
+            let slot = &sent[k * n_blocks as usize + seq as usize];
+            let mut stamp = 0;
             publ.publish(&mut |b: &mut SampleBlock| {
                 b.set_header(name, 1, o.rate, seq, (seq as f64 * block_ns) as u64)
                     .unwrap();
                 b.samples_mut(FRAMES)
                     .unwrap()
                     .copy_from_slice(&signal[off..off + FRAMES]);
-                b.t_sent_ns = wall_ns();
+                stamp = wall_ns();
+                slot.store(stamp, Ordering::Release);
+                b.t_sent_ns = stamp;
             })
             .unwrap();
+            send_ns.push(wall_ns().saturating_sub(stamp));
             publish_ns.push(t_publish.elapsed().as_nanos() as u64);
         }
         seq += 1;
@@ -209,6 +263,8 @@ fn main() {
     }
     let publish_s = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_millis(500));
+    rx_stop.store(true, Ordering::Release);
+    let (mut e2e, mut e2e_excess, unmatched) = rx.join().expect("the verdict subscriber panicked");
     let split_end = rss_split(daemon.id());
     // SAFETY: kill(2) on the child we spawned.
     unsafe { libc::kill(daemon.id() as i32, libc::SIGTERM) };
@@ -246,7 +302,15 @@ fn main() {
         h["ring_capacity"]
     );
     println!(
-        "  latency µs p50 {} p99 {} max {}; compute per verdict-producing block µs p50 {} p99 {} max {}",
+        "  END TO END at the subscriber (send → verdict received) µs: latency {}; excess over compute {} \
+         (n {}, {} verdicts not matched to a block)",
+        quantiles(&mut e2e),
+        quantiles(&mut e2e_excess),
+        e2e.len(),
+        unmatched
+    );
+    println!(
+        "  the daemon's view (send → verdict about to be published): latency µs p50 {} p99 {} max {}; compute per verdict-producing block µs p50 {} p99 {} max {}",
         tot["latency_us"]["p50"],
         tot["latency_us"]["p99"],
         tot["latency_us"]["max"],
@@ -269,9 +333,20 @@ fn main() {
             };
             println!("  excess over compute per verdict µs {}", q("excess_us"));
             println!(
-                "  per block µs: send → ingest (event wake-up) {}; ingest → worker (hand-off) {}",
+                "  per block µs: send → ingest (event wake-up) {}, of it the ingest's wait returned → has the block {}; \
+                 ingest → worker (hand-off) {}",
                 q("wake_us"),
+                q("ingest_us"),
                 q("handoff_us")
+            );
+            println!(
+                "  per verdict µs: the daemon's fill + publish call {}",
+                q("publish_us")
+            );
+            let sp = &b["spin"];
+            println!(
+                "  worker spins before expected blocks: {} ({} ended with the block), {} ms in all",
+                sp["spins"], sp["hits"], sp["spent_ms"]
             );
         }
         None => println!("  (no latency breakdown in the daemon's log)"),
@@ -283,10 +358,11 @@ fn main() {
             .map_or(0.0, |&v| v as f64 / 1e3)
     };
     println!(
-        "  the bench's publish call per block µs p50 {:.1} p99 {:.1} max {:.1}",
+        "  the bench's publish call per block µs p50 {:.1} p99 {:.1} max {:.1}; of it send + notify after the stamp {}",
         pq(0.5),
         pq(0.99),
-        pq(1.0)
+        pq(1.0),
+        quantiles(&mut send_ns)
     );
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     // SAFETY: plain queries of this thread's scheduling policy and priority.
@@ -301,10 +377,13 @@ fn main() {
         _ => "SCHED_OTHER".to_owned(),
     };
     println!(
-        "  scheduling (bench and daemon) {policy}; pinning: ingest {:?} worker {:?} publisher {:?}; load average at the end {}",
+        "  scheduling (bench and daemon) {policy}; pinning: ingest {:?} worker {:?} publisher {:?} subscriber {:?}; \
+         spin_us {}; load average at the end {}",
         o.pin_ingest,
         o.pin_worker,
         o.pin_publisher,
+        o.pin_subscriber,
+        o.spin_us.map_or("default".to_owned(), |v| v.to_string()),
         load.split_whitespace()
             .take(3)
             .collect::<Vec<_>>()
@@ -320,4 +399,76 @@ fn main() {
         rss_last as f64 / 1048576.0,
         h["rss_bytes"].as_f64().unwrap_or(0.0) / 1048576.0
     );
+}
+
+/// `p50 … p99 … max …` in µs of nanosecond values (sorts them).
+fn quantiles(v: &mut [u64]) -> String {
+    v.sort_unstable();
+    let q = |q: f64| {
+        v.get(((q * v.len() as f64).ceil() as usize).saturating_sub(1))
+            .map_or(0.0, |&x| x as f64 / 1e3)
+    };
+    format!("p50 {:.1} p99 {:.1} max {:.1}", q(0.5), q(0.99), q(1.0))
+}
+
+/// The verdict subscriber: sleeps in the listener until the daemon notifies, takes every verdict as it
+/// comes and pairs it with the send stamp of the block that completed its window (the block holding
+/// `t_end_ns`). Returns the end-to-end latencies, their excess over compute, and how many verdicts could
+/// not be paired (or whose pairing disagrees with the daemon's own latency).
+fn receive_verdicts(
+    service: &str,
+    pin: Option<usize>,
+    sent: &[AtomicU64],
+    n_blocks: u64,
+    block_ns: f64,
+    stop: &AtomicBool,
+    ready: std::sync::mpsc::Sender<()>,
+) -> (Vec<u64>, Vec<u64>, u64) {
+    if let Some(cpu) = pin {
+        robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-subscriber");
+    }
+    let t = ShmTransport::new("robodiag-bench");
+    let mut sub = t.subscriber::<Verdict>(service).unwrap();
+    let _ = ready.send(());
+    let t_first = |seq: u64| (seq as f64 * block_ns) as u64;
+    let mut e2e = Vec::with_capacity(sent.len());
+    let mut excess = Vec::with_capacity(sent.len());
+    let mut unmatched = 0u64;
+    loop {
+        let stopping = stop.load(Ordering::Acquire);
+        sub.wait(Duration::from_millis(20)).unwrap();
+        while sub
+            .receive(&mut |v: &Verdict| {
+                let now = wall_ns();
+                let sensor = wire::decode_name(&v.sensor)
+                    .ok()
+                    .and_then(|n| n.strip_prefix("bench")?.parse::<u64>().ok());
+                let mut seq = (v.t_end_ns as f64 / block_ns) as u64;
+                while seq > 0 && t_first(seq) > v.t_end_ns {
+                    seq -= 1;
+                }
+                while t_first(seq + 1) <= v.t_end_ns {
+                    seq += 1;
+                }
+                let stamp = match sensor {
+                    Some(k) if seq < n_blocks => sent
+                        .get((k * n_blocks + seq) as usize)
+                        .map_or(0, |s| s.load(Ordering::Acquire)),
+                    _ => 0,
+                };
+                // The pairing must agree with the daemon's own latency (it stops just before publishing).
+                let lat = now.saturating_sub(stamp);
+                if stamp == 0 || lat < v.latency_ns || lat > v.latency_ns + 10_000_000 {
+                    unmatched += 1;
+                    return;
+                }
+                e2e.push(lat);
+                excess.push(lat.saturating_sub(v.compute_ns));
+            })
+            .unwrap()
+        {}
+        if stopping {
+            return (e2e, excess, unmatched);
+        }
+    }
 }

@@ -75,7 +75,11 @@ fn steady_state_allocates_nothing() {
     let names = ["j1", "j2", "j3"];
     let mut got = 0u64;
     let mut seq = 0u64;
-    let mut run = |blocks: u64, got: &mut u64, seq: &mut u64| {
+    // Verdicts the daemon could not deliver (this subscriber's buffer was full: under load this thread
+    // can be descheduled while the worker goes on), from the health reports. Counted as arrived, or the
+    // watchdog would wait for verdicts that will never come; allocations are what this test checks.
+    let mut lost = 0u64;
+    let mut run = |blocks: u64, got: &mut u64, seq: &mut u64, lost: &mut u64| {
         // Two windows (hop 128) per 256-frame block per sensor, after the first window fills.
         let want = *got + blocks * 2 * names.len() as u64;
         for _ in 0..blocks {
@@ -99,24 +103,27 @@ fn steady_state_allocates_nothing() {
             {}
         }
         let deadline = Instant::now() + Duration::from_secs(60);
-        while *got < want.saturating_sub(names.len() as u64 * 2) {
+        while *got + *lost < want.saturating_sub(names.len() as u64 * 2) {
             assert!(
                 Instant::now() < deadline,
-                "watchdog: {got} of {want} verdicts"
+                "watchdog: {got} of {want} verdicts ({lost} undelivered)"
             );
             verdicts.wait(Duration::from_millis(50)).unwrap();
             while verdicts
                 .receive(&mut |_: &wire::Verdict| *got += 1)
                 .unwrap()
             {}
-            while health.receive(&mut |_: &wire::Health| {}).unwrap() {}
+            while health
+                .receive(&mut |h: &wire::Health| *lost = h.total.verdicts_undelivered)
+                .unwrap()
+            {}
         }
     };
-    run(20, &mut got, &mut seq); // warm-up: sensors registered, tables built
+    run(20, &mut got, &mut seq, &mut lost); // warm-up: sensors registered, tables built
     std::thread::sleep(Duration::from_millis(100));
     COUNTING.store(true, Ordering::SeqCst);
-    let before = got;
-    run(100, &mut got, &mut seq);
+    let (before, lost_before) = (got, lost);
+    run(100, &mut got, &mut seq, &mut lost);
     std::thread::sleep(Duration::from_millis(60)); // at least one health report inside the window
     COUNTING.store(false, Ordering::SeqCst);
     let allocs = ALLOCS.load(Ordering::SeqCst);
@@ -124,9 +131,10 @@ fn steady_state_allocates_nothing() {
     t.wake(&opts.services.samples).unwrap();
     let h = d.join().unwrap();
     assert!(
-        got - before >= 500,
-        "{} verdicts in the counted phase",
-        got - before
+        got - before + (lost - lost_before) >= 500,
+        "{} verdicts in the counted phase ({} undelivered)",
+        got - before,
+        lost - lost_before
     );
     assert_eq!(h.total.overruns, 0);
     assert_eq!(

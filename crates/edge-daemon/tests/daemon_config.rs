@@ -22,6 +22,7 @@ fn the_deploy_example_parses() {
     assert_eq!(opts.services.samples, "robodiag/samples");
     assert_eq!(opts.health_period, Duration::from_secs(1));
     assert_eq!(opts.ring_samples, 1 << 20);
+    assert_eq!(opts.spin, Duration::from_micros(200));
     assert_eq!(engine.max_sensors, 64);
     assert!(engine.default_sensor.is_some());
 }
@@ -60,6 +61,8 @@ fn bad_fields_are_named() {
         ("[daemon]\nring_samples = 10\n", "daemon.ring_samples"),
         ("[daemon]\nring_blocks = 0\n", "daemon.ring_blocks"),
         ("[daemon]\ncpu_worker = 100000\n", "daemon.cpu_worker"),
+        ("[daemon]\nspin_us = -1.0\n", "daemon.spin_us"),
+        ("[daemon]\nspin_us = 1e6\n", "daemon.spin_us"),
         (
             "[daemon]\nsamples_service = \"\"\n",
             "daemon.samples_service",

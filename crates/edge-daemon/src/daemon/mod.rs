@@ -7,14 +7,17 @@
 //! ```
 //!
 //! - **Ingest** ([`run`], on the calling thread) sleeps in [`Subscriber::wait`] until a publisher
-//!   notifies (no busy polling), drains every pending block, validates it and copies it into the
-//!   [`queue`]. A full ring drops the block and counts it (`overruns`, `dropped_frames`); the sensor's
-//!   next block shows a sequence jump, so the engine resets that sensor rather than splice across the
-//!   hole. Every `maintenance_period` it removes dead iceoryx2 nodes and logs it.
+//!   notifies (no busy polling), drains every pending block, validates it, copies it into the
+//!   [`queue`] and unparks the worker. A full ring drops the block and counts it (`overruns`,
+//!   `dropped_frames`); the sensor's next block shows a sequence jump, so the engine resets that
+//!   sensor rather than splice across the hole. Every `maintenance_period` it removes dead iceoryx2 nodes and logs it.
 //! - **Worker** (a scoped thread) pops blocks, feeds the [`Diagnoser`], publishes each verdict (with the
 //!   latency from the publisher's send to now and the engine's compute time) and a [`wire::Health`] every
-//!   `health_period`. Publishing never blocks: a subscriber whose buffer is full misses the verdict and
-//!   the miss is counted (`verdicts_undelivered`); every computed verdict is published and counted.
+//!   `health_period`. Between blocks it parks; under a real-time policy it first spins briefly (yielding)
+//!   when a sensor's next block is due, so the hand-off needs no cross-CPU wake-up ([`spin`]: bounded
+//!   per block and per second, learnt from each sensor's cadence). Publishing never blocks: a
+//!   subscriber whose buffer is full misses the verdict and the miss is counted
+//!   (`verdicts_undelivered`); every computed verdict is published and counted.
 //! - **Stop**: when `stop` is set (SIGINT/SIGTERM in the binary) and the ingest is woken (see
 //!   [`Transport::wake`]), ingest drains what is pending and ends; the worker processes everything
 //!   queued, publishes a last health report marked final and ends; [`run`] returns it.
@@ -41,6 +44,7 @@
 pub mod diagnoser;
 pub mod health;
 pub mod queue;
+pub mod spin;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -104,7 +108,13 @@ pub struct DaemonOptions {
     pub cpu_ingest: Option<usize>,
     /// Pin the worker thread to this CPU.
     pub cpu_worker: Option<usize>,
+    /// The worker's spin window per expected block (see [`spin`]; only under SCHED_FIFO/SCHED_RR;
+    /// `Duration::ZERO`: never spin).
+    pub spin: Duration,
 }
+
+/// The most the worker spins per second of wall time (10 % of one CPU).
+pub const SPIN_BUDGET: Duration = Duration::from_millis(100);
 
 impl Default for DaemonOptions {
     fn default() -> Self {
@@ -117,6 +127,7 @@ impl Default for DaemonOptions {
             max_sensors: robodiag::config::DEFAULT_MAX_SENSORS,
             cpu_ingest: None,
             cpu_worker: None,
+            spin: Duration::from_micros(200),
         }
     }
 }
@@ -145,6 +156,9 @@ pub struct DaemonSection {
     pub cpu_ingest: Option<usize>,
     /// CPU for the worker thread.
     pub cpu_worker: Option<usize>,
+    /// The worker's spin window per expected block, µs (default 200; 0: never spin). Only under a
+    /// real-time policy.
+    pub spin_us: Option<f64>,
 }
 
 /// A bad daemon configuration or a failed run.
@@ -296,6 +310,16 @@ impl DaemonSection {
         }
         o.cpu_ingest = self.cpu_ingest;
         o.cpu_worker = self.cpu_worker;
+        if let Some(us) = self.spin_us {
+            if !(us.is_finite() && (0.0..=5000.0).contains(&us)) {
+                return Err(DaemonError::Invalid {
+                    field: "spin_us",
+                    expected: "microseconds in 0..=5000",
+                    got: us.to_string(),
+                });
+            }
+            o.spin = Duration::from_secs_f64(us / 1e6);
+        }
         Ok(o)
     }
 }
@@ -477,6 +501,8 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
     worker: &std::thread::Thread,
 ) -> Result<(), DaemonError> {
     let mut next_maintenance = Instant::now() + opts.maintenance_period;
+    // When the last wait returned (for the breakdown: the ingest's own share of the wake-up).
+    let woken_ns = std::cell::Cell::new(0u64);
     let mut handle = |b: &wire::SampleBlock| {
         let now = wall_ns();
         if let Err(e) = b.validate() {
@@ -490,8 +516,12 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
         stats
             .frames
             .fetch_add(u64::from(b.n_frames), Ordering::Relaxed);
-        match producer.push(b, now) {
+        match producer.push(b, woken_ns.get(), now) {
             queue::PushOutcome::Queued => {
+                // Wake the worker for this block now rather than after draining the rest: with several
+                // blocks pending it starts on the first while this thread copies the others. Cheap
+                // when it is awake (one atomic swap; the futex call only when it is parked).
+                worker.unpark();
                 let fill = producer.fill() as u64;
                 stats.ring_max_fill.fetch_max(fill, Ordering::Relaxed);
             }
@@ -522,6 +552,7 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
             next_maintenance.saturating_duration_since(Instant::now())
         };
         let woke = sub.wait(timeout)?;
+        woken_ns.set(wall_ns());
         if woke.publishers_died > 0 {
             stats
                 .publishers_gone
@@ -537,13 +568,7 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
             stats.publishers_gone.fetch_add(left, Ordering::Relaxed);
             eprintln!("robodiag daemon: {left} sample publisher(s) left");
         }
-        let mut got = false;
-        while sub.receive(&mut handle)? {
-            got = true;
-        }
-        if got {
-            worker.unpark();
-        }
+        while sub.receive(&mut handle)? {}
         if Instant::now() >= next_maintenance {
             let m = sub.maintain();
             if m.cleaned > 0 || m.failed > 0 {
@@ -573,21 +598,30 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
 struct Breakdown {
     /// Per block: publisher's send → the ingest thread has it (iceoryx2 event wake-up + receive).
     wake: health::LatencyHistogram,
+    /// Per block: the ingest's wait returned → it has the block (its share of `wake`).
+    ingest: health::LatencyHistogram,
     /// Per block: ingest has it → the worker pops it (ring + unpark + worker wake-up + queueing).
     handoff: health::LatencyHistogram,
     /// Per verdict: latency − the engine's compute time for the block (everything that is not compute).
     excess: health::LatencyHistogram,
+    /// Per verdict: filling and publishing it (loan, copy, send, notify), after `excess` ends.
+    publish: health::LatencyHistogram,
+    /// The worker's spins before expected blocks.
+    spin: spin::SpinStats,
 }
 
 impl std::fmt::Display for Breakdown {
-    /// `{"wake_us":{"n":..,"p50":..,"p99":..,"max":..},"handoff_us":{..},"excess_us":{..}}`.
+    /// `{"wake_us":{"n":..,"p50":..,"p99":..,"max":..},"ingest_us":{..},"handoff_us":{..},
+    /// "excess_us":{..},"publish_us":{..},"spin":{"spins":..,"hits":..,"spent_ms":..}}`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let us = |ns: u64| ns as f64 / 1e3;
         write!(f, "{{")?;
         for (i, (name, h)) in [
             ("wake_us", &self.wake),
+            ("ingest_us", &self.ingest),
             ("handoff_us", &self.handoff),
             ("excess_us", &self.excess),
+            ("publish_us", &self.publish),
         ]
         .into_iter()
         .enumerate()
@@ -602,7 +636,13 @@ impl std::fmt::Display for Breakdown {
                 us(h.max())
             )?;
         }
-        write!(f, "}}")
+        write!(
+            f,
+            ",\"spin\":{{\"spins\":{},\"hits\":{},\"spent_ms\":{:.1}}}}}",
+            self.spin.spins,
+            self.spin.hits,
+            self.spin.spent.as_secs_f64() * 1e3
+        )
     }
 }
 
@@ -624,6 +664,7 @@ struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
     latency: TwoIntervals,
     compute: TwoIntervals,
     breakdown: Breakdown,
+    cadence: spin::Cadence,
     verdict_count: u64,
     undecided: u64,
     per_class: [u64; MAX_CLASSES],
@@ -664,6 +705,7 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             latency: TwoIntervals::default(),
             compute: TwoIntervals::default(),
             breakdown: Breakdown::default(),
+            cadence: spin::Cadence::new(opts.max_sensors, opts.spin, SPIN_BUDGET),
             verdict_count: 0,
             undecided: 0,
             per_class: [0; MAX_CLASSES],
@@ -679,10 +721,20 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
     fn run(&mut self, mut consumer: queue::QueueConsumer) -> wire::Health {
         let mut next_health = Instant::now() + self.opts.health_period;
         let mut scratch = std::mem::take(&mut self.scratch);
+        // Spin before expected blocks only under a real-time policy (see `spin`).
+        let spin = self.cadence.enabled() && spin::realtime_policy();
         loop {
             let mut worked = false;
             while let Some((header, samples)) = consumer.pop(&mut scratch) {
                 worked = true;
+                if spin {
+                    let t = if header.t_sent_ns > 0 {
+                        header.t_sent_ns
+                    } else {
+                        header.t_received_ns
+                    };
+                    self.cadence.observe(&header.sensor, t);
+                }
                 self.process(&header, samples);
                 if Instant::now() >= next_health {
                     self.publish_health(false);
@@ -697,14 +749,57 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
                 break;
             }
             if !worked {
-                std::thread::park_timeout(next_health.saturating_duration_since(Instant::now()));
+                let health_in = next_health.saturating_duration_since(Instant::now());
+                if spin {
+                    self.idle(&mut consumer, health_in);
+                } else {
+                    std::thread::park_timeout(health_in);
+                }
             }
         }
         self.scratch = scratch;
         if self.breakdown.excess.count() > 0 {
+            self.breakdown.spin = self.cadence.stats();
             eprintln!("robodiag daemon: latency breakdown {}", self.breakdown);
         }
         self.publish_health(true)
+    }
+
+    /// Nothing queued: spin (yielding) if a block is due now, else park until the next spin window, the
+    /// next health report or the ingest's unpark, whichever comes first.
+    fn idle(&mut self, consumer: &mut queue::QueueConsumer, health_in: Duration) {
+        let now = wall_ns();
+        match self.cadence.plan(now) {
+            spin::Plan::Spin { until_ns } => {
+                let mut t = now;
+                let hit = loop {
+                    if !consumer.is_empty() {
+                        break true;
+                    }
+                    if t >= until_ns || consumer.is_abandoned() {
+                        break false;
+                    }
+                    std::thread::yield_now();
+                    t = wall_ns();
+                };
+                self.cadence.spun(t.saturating_sub(now), hit);
+            }
+            spin::Plan::Park { until_ns } => {
+                let window_in = until_ns.map(|u| Duration::from_nanos(u.saturating_sub(now)));
+                match window_in {
+                    Some(d) if d < health_in => {
+                        std::thread::park_timeout(d);
+                        let woke = wall_ns();
+                        let asked = now + u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
+                        // Returned by the timer (not by a block): learn how late it is.
+                        if woke >= asked && consumer.is_empty() {
+                            self.cadence.timer_returned(asked, woke);
+                        }
+                    }
+                    _ => std::thread::park_timeout(health_in),
+                }
+            }
+        }
     }
 
     fn process(&mut self, header: &queue::BlockHeader, samples: &[f32]) {
@@ -713,6 +808,11 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             self.breakdown
                 .wake
                 .record(header.t_received_ns.saturating_sub(header.t_sent_ns));
+        }
+        if header.t_woken_ns > 0 {
+            self.breakdown
+                .ingest
+                .record(header.t_received_ns.saturating_sub(header.t_woken_ns));
         }
         self.breakdown
             .handoff
@@ -775,6 +875,7 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             if let Err(e) = self.vpub.publish(&mut |w: &mut wire::Verdict| *w = *out) {
                 eprintln!("robodiag daemon: publishing a verdict: {e}");
             }
+            self.breakdown.publish.record(wall_ns().saturating_sub(now));
             self.verdict_count += 1;
             match v.class_id {
                 Some(c) if usize::from(c) < MAX_CLASSES => self.per_class[usize::from(c)] += 1,

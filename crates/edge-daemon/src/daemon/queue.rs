@@ -31,6 +31,8 @@ pub struct BlockHeader {
     pub t_sent_ns: u64,
     /// Ingest's wall clock at receipt, ns.
     pub t_received_ns: u64,
+    /// Ingest's wall clock when its wait returned before this block, ns (0: unknown).
+    pub t_woken_ns: u64,
     /// Sample rate, Hz.
     pub sample_rate_hz: f64,
     /// A block of this sensor was dropped just before this one.
@@ -92,7 +94,13 @@ pub struct QueueProducer {
 
 impl QueueProducer {
     /// Queues a validated block (see [`wire::SampleBlock::validate`]), or drops it when the rings are full.
-    pub fn push(&mut self, block: &wire::SampleBlock, t_received_ns: u64) -> PushOutcome {
+    /// `t_woken_ns` is when the ingest's wait returned, `t_received_ns` when it took this block.
+    pub fn push(
+        &mut self,
+        block: &wire::SampleBlock,
+        t_woken_ns: u64,
+        t_received_ns: u64,
+    ) -> PushOutcome {
         let n = block.n_frames as usize * usize::from(block.n_channels);
         debug_assert!(n <= wire::BLOCK_CAPACITY);
         if self.headers.slots() == 0 || self.samples.slots() < n {
@@ -120,6 +128,7 @@ impl QueueProducer {
             t_first_ns: block.t_first_ns,
             t_sent_ns: block.t_sent_ns,
             t_received_ns,
+            t_woken_ns,
             sample_rate_hz: block.sample_rate_hz,
             after_drop,
         };
@@ -187,14 +196,14 @@ mod tests {
     fn overrun_drops_whole_blocks_and_marks_the_next() {
         let (mut tx, mut rx) = queue(wire::BLOCK_CAPACITY, 16, 4).unwrap();
         let mut out = vec![0.0; wire::BLOCK_CAPACITY];
-        assert_eq!(tx.push(&block("a", 0, 3000), 0), PushOutcome::Queued);
-        assert_eq!(tx.push(&block("a", 1, 3000), 0), PushOutcome::Dropped);
+        assert_eq!(tx.push(&block("a", 0, 3000), 0, 0), PushOutcome::Queued);
+        assert_eq!(tx.push(&block("a", 1, 3000), 0, 0), PushOutcome::Dropped);
         assert_eq!(tx.fill(), 3000);
         let (h, s) = rx.pop(&mut out).unwrap();
         assert_eq!((h.sequence, h.after_drop, s.len()), (0, false, 3000));
         assert_eq!(s[2999], 2999.0);
-        assert_eq!(tx.push(&block("a", 2, 10), 0), PushOutcome::Queued);
-        assert_eq!(tx.push(&block("a", 3, 10), 0), PushOutcome::Queued);
+        assert_eq!(tx.push(&block("a", 2, 10), 0, 0), PushOutcome::Queued);
+        assert_eq!(tx.push(&block("a", 3, 10), 0, 0), PushOutcome::Queued);
         let (h, s) = rx.pop(&mut out).unwrap();
         assert_eq!((h.sequence, h.after_drop), (2, true));
         assert_eq!(s[0], 2000.0);

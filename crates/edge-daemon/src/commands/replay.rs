@@ -138,6 +138,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             let label = labels.get(&block.sensor).map(String::as_str);
             let classes = engine.class_names(v.sensor);
             tally.add(v, classes, label);
+            if matches!(out, VerdictSink::None) && !args.print {
+                continue; // nobody reads the line: do not format it
+            }
             line.clear();
             v.write_json(
                 engine.sensor_name(v.sensor),

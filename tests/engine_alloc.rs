@@ -2,50 +2,13 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use common::{signal, write_test_bundle};
 use robodiag::stream::SampleBlockRef;
 use robodiag::{Engine, EngineConfig};
-
-struct Counting;
-
-thread_local! {
-    /// Allocations made by this thread. Per thread, because the test harness's main thread allocates
-    /// when it starts waiting for a slow test (a loaded machine), which a global count would see.
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    // `try_with`: the slot may be gone while a thread is being torn down.
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-fn allocs() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-// SAFETY: every call is forwarded unchanged to the system allocator; the counter has no effect on memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use robodiag_alloc_counter::{CountingAllocator, allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn steady_state_push_allocates_nothing() {
@@ -71,13 +34,13 @@ fn steady_state_push_allocates_nothing() {
     // Warm-up: registers the sensors and fills their histories.
     feed(&mut engine, "joint3", 0, 12_000, 0, 12_000.0);
     feed(&mut engine, "wrist", 0, 24_000, 0, 48_000.0);
-    let before = allocs();
+    let before = allocations();
     let v0 = verdicts.get();
     // Steady state (rate changes excepted: they re-plan a filter), including a sequence gap (a reset) on each sensor and a decimated sensor.
     feed(&mut engine, "joint3", 12_000, 24_000, 30, 12_000.0);
     feed(&mut engine, "wrist", 24_000, 48_000, 200, 48_000.0);
     feed(&mut engine, "joint3", 24_000, 36_000, 100, 12_000.0);
-    let after = allocs();
+    let after = allocations();
     let produced = verdicts.get() - v0;
     assert!(
         produced > 100,

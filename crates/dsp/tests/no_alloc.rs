@@ -1,8 +1,6 @@
 //! The planned hot calls allocate nothing: a counting global allocator around each call.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+use robodiag_alloc_counter::{CountingAllocator, count};
 use robodiag_dsp::denoise::{DenoiseBasis, DenoiseOptions, DenoisePlan};
 use robodiag_dsp::envelope::{Complex, EnvelopePlan};
 use robodiag_dsp::kalman::{KalmanModel, KalmanOptions, KalmanPlan};
@@ -11,48 +9,8 @@ use robodiag_dsp::wavelet::Wavelet;
 use robodiag_dsp::window::Windower;
 use robodiag_dsp::wpt::{Mode, WptPlan};
 
-struct Counting;
-thread_local! {
-    /// Allocations made by this thread. Per thread, because the test harness's main thread allocates
-    /// when it starts waiting for a slow test (a loaded machine), which a global count would see.
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn bump() {
-    // `try_with`: the slot may be gone while a thread is being torn down.
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-fn allocs() -> usize {
-    ALLOCS.with(Cell::get)
-}
-
-// SAFETY: forwards to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        bump();
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as ours.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        bump();
-        // SAFETY: same contract as ours.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    let before = allocs();
-    let r = f();
-    (r, allocs() - before)
-}
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 // One test function so no other test thread allocates while we count.
 #[test]

@@ -2,48 +2,12 @@
 //! built-in pipeline that this build can plan and for a combined spec; and gives the same row twice
 //! (no state leaks between windows).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+use robodiag_alloc_counter::{CountingAllocator, allocations};
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::spec::PipelineSpec;
 
-struct Counting;
-thread_local! {
-    /// Allocations made by this thread. Per thread, because the test harness's main thread allocates
-    /// when it starts waiting for a slow test (a loaded machine), which a global count would see.
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    // `try_with`: the slot may be gone while a thread is being torn down.
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-fn allocs() -> usize {
-    ALLOCS.with(Cell::get)
-}
-
-// SAFETY: forwards to the system allocator unchanged; only counts calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 fn signal(n: usize, seed: u64) -> Vec<f64> {
     let mut s = seed;
@@ -68,9 +32,9 @@ fn check(spec: &PipelineSpec, fs: f64) {
     let mut a = vec![0.0; fx.n_features()];
     let mut b = vec![f64::NAN; fx.n_features()];
     fx.process_window(&refs, &ctx, &mut a).unwrap(); // warm-up
-    let before = allocs();
+    let before = allocations();
     fx.process_window(&refs, &ctx, &mut b).unwrap();
-    let after = allocs();
+    let after = allocations();
     assert_eq!(after - before, 0, "{}: process_window allocated", spec.name);
     assert_eq!(a, b, "{}: second window differs", spec.name);
     assert!(b.iter().all(|v| v.is_finite()));

@@ -2,48 +2,11 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+use robodiag_alloc_counter::{CountingAllocator, allocations};
 use robodiag_models::Bundle;
 
-struct Counting;
-
-thread_local! {
-    /// Allocations made by this thread. Per thread, because the test harness's main thread allocates
-    /// when it starts waiting for a slow test (a loaded machine), which a global count would see.
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    // `try_with`: the slot may be gone while a thread is being torn down.
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-fn allocs() -> usize {
-    ALLOCS.with(Cell::get)
-}
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn predict_calls_do_not_allocate() {
@@ -60,7 +23,7 @@ fn predict_calls_do_not_allocate() {
     let mut pre = vec![0.0; bundle.preprocessing().n_out()];
     let mut model_out = vec![0.0; k];
     let mut checksum = 0.0;
-    let before = allocs();
+    let before = allocations();
     for row in &rows {
         bundle
             .predict_models_into(row, &mut scratch, &mut per_model, &mut fused)
@@ -92,7 +55,7 @@ fn predict_calls_do_not_allocate() {
             .predict_into(&flat[..3], &mut scratch, &mut fused)
             .is_err()
     );
-    let after = allocs();
+    let after = allocations();
     assert_eq!(
         after - before,
         0,

@@ -27,7 +27,9 @@
 //!
 //! `--bundle DIR` runs another model bundle. `--pin-ingest CPU`, `--pin-worker CPU` pin the daemon's threads (through a `[daemon]` config, as on a
 //! controller), `--pin-publisher CPU` the bench's publishing thread and `--pin-subscriber CPU` its verdict
-//! subscriber; `--spin-us N` sets the daemon's `spin_us` (0: the worker never spins). Real-time
+//! subscriber; `--spin-us N` sets the daemon's `spin_us` (0: the worker never spins);
+//! `--cpu-dma-latency-us N` sets its `cpu_dma_latency_us` (0: idle CPUs poll; needs root);
+//! `--daemon-set KEY=VALUE` adds any other `[daemon]` line (e.g. `cleanup_period_s=3600`). Real-time
 //! scheduling: run the bench binary under `chrt -f 50` (the daemon it spawns and the subscriber thread
 //! inherit the policy), e.g.
 //! `chrt -f 50 target/release/deps/daemon_latency-* --sensors 1 --seconds 10 --pin-ingest 1 --pin-worker 1`.
@@ -59,7 +61,10 @@ struct Opts {
     pin_publisher: Option<usize>,
     pin_subscriber: Option<usize>,
     spin_us: Option<f64>,
+    cpu_dma_latency_us: Option<f64>,
     bundle: Option<PathBuf>,
+    /// `--daemon-set KEY=VALUE`: more `[daemon]` lines.
+    daemon_set: Vec<String>,
 }
 
 fn parse() -> Opts {
@@ -73,12 +78,21 @@ fn parse() -> Opts {
         pin_publisher: None,
         pin_subscriber: None,
         spin_us: None,
+        cpu_dma_latency_us: None,
         bundle: None,
+        daemon_set: Vec::new(),
     };
     let args: Vec<String> = std::env::args().collect();
     let mut i = 1;
     while i < args.len() {
         let v = args.get(i + 1).and_then(|s| s.parse::<f64>().ok());
+        if args[i] == "--daemon-set"
+            && let Some(kv) = args.get(i + 1)
+        {
+            o.daemon_set.push(kv.replacen('=', " = ", 1));
+            i += 2;
+            continue;
+        }
         if args[i] == "--bundle"
             && let Some(p) = args.get(i + 1)
         {
@@ -96,6 +110,7 @@ fn parse() -> Opts {
             ("--pin-publisher", Some(v)) => o.pin_publisher = Some(v as usize),
             ("--pin-subscriber", Some(v)) => o.pin_subscriber = Some(v as usize),
             ("--spin-us", Some(v)) => o.spin_us = Some(v),
+            ("--cpu-dma-latency-us", Some(v)) => o.cpu_dma_latency_us = Some(v),
             _ => {
                 i += 1;
                 continue;
@@ -132,7 +147,12 @@ fn main() {
     .arg(&bundle);
     let config_path =
         std::env::temp_dir().join(format!("robodiag-bench-{}.toml", std::process::id()));
-    if o.pin_ingest.is_some() || o.pin_worker.is_some() || o.spin_us.is_some() {
+    if o.pin_ingest.is_some()
+        || o.pin_worker.is_some()
+        || o.spin_us.is_some()
+        || o.cpu_dma_latency_us.is_some()
+        || !o.daemon_set.is_empty()
+    {
         let mut text = String::from("[default_sensor]\nbundle = \".\"\n[daemon]\n");
         for (key, cpu) in [("cpu_ingest", o.pin_ingest), ("cpu_worker", o.pin_worker)] {
             if let Some(c) = cpu {
@@ -141,6 +161,13 @@ fn main() {
         }
         if let Some(us) = o.spin_us {
             text.push_str(&format!("spin_us = {us:?}\n"));
+        }
+        if let Some(us) = o.cpu_dma_latency_us {
+            text.push_str(&format!("cpu_dma_latency_us = {}\n", us as i64));
+        }
+        for line in &o.daemon_set {
+            text.push_str(line);
+            text.push('\n');
         }
         std::fs::write(&config_path, text).unwrap();
         cmd.arg("--config").arg(&config_path);
@@ -264,7 +291,8 @@ fn main() {
     let publish_s = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_millis(500));
     rx_stop.store(true, Ordering::Release);
-    let (mut e2e, mut e2e_excess, unmatched) = rx.join().expect("the verdict subscriber panicked");
+    let (mut e2e, mut e2e_excess, mut hop, unmatched) =
+        rx.join().expect("the verdict subscriber panicked");
     let split_end = rss_split(daemon.id());
     // SAFETY: kill(2) on the child we spawned.
     unsafe { libc::kill(daemon.id() as i32, libc::SIGTERM) };
@@ -308,6 +336,10 @@ fn main() {
         quantiles(&mut e2e_excess),
         e2e.len(),
         unmatched
+    );
+    println!(
+        "    of it the daemon → subscriber hop (verdict publish + the subscriber's wake-up) µs: {}",
+        quantiles(&mut hop)
     );
     println!(
         "  the daemon's view (send → verdict about to be published): latency µs p50 {} p99 {} max {}; compute per verdict-producing block µs p50 {} p99 {} max {}",
@@ -378,12 +410,15 @@ fn main() {
     };
     println!(
         "  scheduling (bench and daemon) {policy}; pinning: ingest {:?} worker {:?} publisher {:?} subscriber {:?}; \
-         spin_us {}; load average at the end {}",
+         spin_us {}; cpu_dma_latency_us {}; [daemon] {:?}; load average at the end {}",
         o.pin_ingest,
         o.pin_worker,
         o.pin_publisher,
         o.pin_subscriber,
         o.spin_us.map_or("default".to_owned(), |v| v.to_string()),
+        o.cpu_dma_latency_us
+            .map_or("unset".to_owned(), |v| (v as i64).to_string()),
+        o.daemon_set,
         load.split_whitespace()
             .take(3)
             .collect::<Vec<_>>()
@@ -413,7 +448,8 @@ fn quantiles(v: &mut [u64]) -> String {
 
 /// The verdict subscriber: sleeps in the listener until the daemon notifies, takes every verdict as it
 /// comes and pairs it with the send stamp of the block that completed its window (the block holding
-/// `t_end_ns`). Returns the end-to-end latencies, their excess over compute, and how many verdicts could
+/// `t_end_ns`). Returns the end-to-end latencies, their excess over compute, the daemon → subscriber hop
+/// (end to end − the daemon's own latency: its verdict publish and this thread's wake-up), and how many verdicts could
 /// not be paired (or whose pairing disagrees with the daemon's own latency).
 fn receive_verdicts(
     service: &str,
@@ -423,7 +459,7 @@ fn receive_verdicts(
     block_ns: f64,
     stop: &AtomicBool,
     ready: std::sync::mpsc::Sender<()>,
-) -> (Vec<u64>, Vec<u64>, u64) {
+) -> (Vec<u64>, Vec<u64>, Vec<u64>, u64) {
     if let Some(cpu) = pin {
         robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-subscriber");
     }
@@ -433,6 +469,7 @@ fn receive_verdicts(
     let t_first = |seq: u64| (seq as f64 * block_ns) as u64;
     let mut e2e = Vec::with_capacity(sent.len());
     let mut excess = Vec::with_capacity(sent.len());
+    let mut hop = Vec::with_capacity(sent.len());
     let mut unmatched = 0u64;
     loop {
         let stopping = stop.load(Ordering::Acquire);
@@ -464,11 +501,12 @@ fn receive_verdicts(
                 }
                 e2e.push(lat);
                 excess.push(lat.saturating_sub(v.compute_ns));
+                hop.push(lat - v.latency_ns);
             })
             .unwrap()
         {}
         if stopping {
-            return (e2e, excess, unmatched);
+            return (e2e, excess, hop, unmatched);
         }
     }
 }

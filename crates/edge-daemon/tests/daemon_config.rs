@@ -23,8 +23,54 @@ fn the_deploy_example_parses() {
     assert_eq!(opts.health_period, Duration::from_secs(1));
     assert_eq!(opts.ring_samples, 1 << 20);
     assert_eq!(opts.spin, Duration::from_micros(200));
+    assert_eq!(opts.cpu_dma_latency_us, None);
     assert_eq!(engine.max_sensors, 64);
     assert!(engine.default_sensor.is_some());
+}
+
+#[test]
+fn the_cpu_latency_request_parses() {
+    let p = write(
+        "qos.toml",
+        "[default_sensor]\nbundle = \"b\"\n[daemon]\ncpu_dma_latency_us = 0\n",
+    );
+    assert_eq!(load_config(&p).unwrap().0.cpu_dma_latency_us, Some(0));
+}
+
+/// The request is held while the value lives and dropped with it: the device reads back the
+/// effective value (a binary s32). Needs write access to `/dev/cpu_dma_latency` (root).
+#[test]
+fn the_cpu_latency_request_is_held_and_released() {
+    use robodiag_edge_daemon::daemon::{CPU_DMA_LATENCY, CpuLatencyRequest};
+    let read = || {
+        let b = std::fs::read(CPU_DMA_LATENCY).unwrap();
+        i32::from_ne_bytes(b[..4].try_into().unwrap())
+    };
+    if std::fs::OpenOptions::new()
+        .write(true)
+        .open(CPU_DMA_LATENCY)
+        .is_err()
+    {
+        eprintln!("skipped: {CPU_DMA_LATENCY} is not writable here (needs root)");
+        return;
+    }
+    let before = read();
+    let r = CpuLatencyRequest::new(7).unwrap();
+    assert_eq!(r.us, 7);
+    // Another holder may ask for less; ours bounds the effective value from above.
+    assert!(read() <= 7, "{}", read());
+    drop(r);
+    assert_eq!(read(), before);
+}
+
+#[test]
+fn a_cpu_latency_request_that_cannot_be_made_names_the_field_and_the_device() {
+    use robodiag_edge_daemon::daemon::CpuLatencyRequest;
+    let err = CpuLatencyRequest::at(Path::new("/nonexistent/cpu_dma_latency"), 0)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("daemon.cpu_dma_latency_us"), "{err}");
+    assert!(err.contains("/nonexistent/cpu_dma_latency"), "{err}");
 }
 
 #[test]
@@ -63,6 +109,15 @@ fn bad_fields_are_named() {
         ("[daemon]\ncpu_worker = 100000\n", "daemon.cpu_worker"),
         ("[daemon]\nspin_us = -1.0\n", "daemon.spin_us"),
         ("[daemon]\nspin_us = 1e6\n", "daemon.spin_us"),
+        (
+            "[daemon]\ncpu_dma_latency_us = -1\n",
+            "daemon.cpu_dma_latency_us",
+        ),
+        (
+            "[daemon]\ncpu_dma_latency_us = 2000000\n",
+            "daemon.cpu_dma_latency_us",
+        ),
+        ("[daemon]\ncpu_dma_latency_us = 1.5\n", "cpu_dma_latency_us"),
         (
             "[daemon]\nsamples_service = \"\"\n",
             "daemon.samples_service",

@@ -111,6 +111,9 @@ pub struct DaemonOptions {
     /// The worker's spin window per expected block (see [`spin`]; only under SCHED_FIFO/SCHED_RR;
     /// `Duration::ZERO`: never spin).
     pub spin: Duration,
+    /// Hold a PM QoS request for this CPU wake-up latency, µs, while running
+    /// (`/dev/cpu_dma_latency`; see [`CpuLatencyRequest`]). `None`: leave the kernel's default.
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 /// The most the worker spins per second of wall time (10 % of one CPU).
@@ -128,6 +131,7 @@ impl Default for DaemonOptions {
             cpu_ingest: None,
             cpu_worker: None,
             spin: Duration::from_micros(200),
+            cpu_dma_latency_us: None,
         }
     }
 }
@@ -159,6 +163,9 @@ pub struct DaemonSection {
     /// The worker's spin window per expected block, µs (default 200; 0: never spin). Only under a
     /// real-time policy.
     pub spin_us: Option<f64>,
+    /// The CPU wake-up latency to request while running, µs (`/dev/cpu_dma_latency`, e.g. 0: idle CPUs
+    /// poll instead of entering sleep states). Unset: no request. Needs write access to the device.
+    pub cpu_dma_latency_us: Option<i64>,
 }
 
 /// A bad daemon configuration or a failed run.
@@ -214,6 +221,21 @@ pub enum DaemonError {
     /// The worker thread panicked.
     #[error("the worker thread panicked")]
     WorkerPanicked,
+    /// `daemon.cpu_dma_latency_us` is set but the request could not be made.
+    #[error(
+        "config field `daemon.cpu_dma_latency_us` = {us}: cannot hold the request on {}: {source} \
+         (the daemon needs write access to it: run as root or install deploy/90-robodiag-cpu-dma-latency.rules)",
+        path.display()
+    )]
+    CpuLatency {
+        /// The requested latency, µs.
+        us: u32,
+        /// The device.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl DaemonSection {
@@ -320,6 +342,15 @@ impl DaemonSection {
             }
             o.spin = Duration::from_secs_f64(us / 1e6);
         }
+        if let Some(us) = self.cpu_dma_latency_us {
+            o.cpu_dma_latency_us = Some(u32::try_from(us).ok().filter(|&u| u <= 1_000_000).ok_or(
+                DaemonError::Invalid {
+                    field: "cpu_dma_latency_us",
+                    expected: "microseconds in 0..=1000000",
+                    got: us.to_string(),
+                },
+            )?);
+        }
         Ok(o)
     }
 }
@@ -391,6 +422,55 @@ pub fn pin_current_thread(cpu: usize) -> std::io::Result<()> {
     }
 }
 
+/// The kernel's PM QoS interface for the CPU wake-up latency (Documentation/power/pm_qos_interface.rst).
+pub const CPU_DMA_LATENCY: &str = "/dev/cpu_dma_latency";
+
+/// A PM QoS request on the CPU wake-up latency, held while this value lives (the kernel drops it when
+/// the file is closed, also when the process dies).
+///
+/// With a request of 0 µs, idle CPUs poll instead of entering sleep states (on a VM: instead of
+/// halting the vCPU), so waking a thread on another CPU needs no interrupt and no exit from a sleep
+/// state. It costs power: the CPUs stay busy while idle. Measured in `deploy/README.md`.
+#[derive(Debug)]
+pub struct CpuLatencyRequest {
+    _file: std::fs::File,
+    /// The latency asked for, µs.
+    pub us: u32,
+}
+
+impl CpuLatencyRequest {
+    /// Requests `us` on [`CPU_DMA_LATENCY`].
+    ///
+    /// # Errors
+    ///
+    /// [`DaemonError::CpuLatency`] when the device cannot be opened or written.
+    pub fn new(us: u32) -> Result<Self, DaemonError> {
+        Self::at(Path::new(CPU_DMA_LATENCY), us)
+    }
+
+    /// Requests `us` on `path` (a PM QoS device).
+    ///
+    /// # Errors
+    ///
+    /// [`DaemonError::CpuLatency`] when it cannot be opened or written.
+    pub fn at(path: &Path, us: u32) -> Result<Self, DaemonError> {
+        use std::io::Write;
+        let err = |source| DaemonError::CpuLatency {
+            us,
+            path: path.to_owned(),
+            source,
+        };
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(err)?;
+        // The value is a binary s32 (the kernel also takes a hex string); `us` ≤ 1e6 fits.
+        let value = i32::try_from(us).unwrap_or(i32::MAX);
+        file.write_all(&value.to_ne_bytes()).map_err(err)?;
+        Ok(Self { _file: file, us })
+    }
+}
+
 /// Counters the ingest thread shares with the worker.
 #[derive(Debug, Default)]
 struct IngestStats {
@@ -423,6 +503,16 @@ pub fn run<T: Transport, D: Diagnoser>(
     stop: &AtomicBool,
     print: Option<&mut (dyn FnMut(&wire::Verdict) + Send)>,
 ) -> Result<wire::Health, DaemonError> {
+    let _latency_request = match opts.cpu_dma_latency_us {
+        Some(us) => {
+            let r = CpuLatencyRequest::new(us)?;
+            eprintln!(
+                "robodiag daemon: holding a CPU wake-up latency request of {us} µs on {CPU_DMA_LATENCY}"
+            );
+            Some(r)
+        }
+        None => None,
+    };
     let stats = IngestStats::default();
     let (mut producer, consumer) =
         queue::queue(opts.ring_samples, opts.ring_blocks, opts.max_sensors)?;

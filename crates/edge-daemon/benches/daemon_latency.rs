@@ -365,6 +365,11 @@ fn main() {
             };
             println!("  excess over compute per verdict µs {}", q("excess_us"));
             println!(
+                "    of it, for the block that completed the window: send → ingest {}; hand-off {}",
+                q("verdict_wake_us"),
+                q("verdict_handoff_us")
+            );
+            println!(
                 "  per block µs: send → ingest (event wake-up) {}, of it the ingest's wait returned → has the block {}; \
                  ingest → worker (hand-off) {}",
                 q("wake_us"),

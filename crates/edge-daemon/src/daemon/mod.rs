@@ -694,6 +694,9 @@ struct Breakdown {
     handoff: health::LatencyHistogram,
     /// Per verdict: latency − the engine's compute time for the block (everything that is not compute).
     excess: health::LatencyHistogram,
+    /// Per verdict: `wake` and `handoff` of the block that completed its window.
+    verdict_wake: health::LatencyHistogram,
+    verdict_handoff: health::LatencyHistogram,
     /// Per verdict: filling and publishing it (loan, copy, send, notify), after `excess` ends.
     publish: health::LatencyHistogram,
     /// The worker's spins before expected blocks.
@@ -702,7 +705,7 @@ struct Breakdown {
 
 impl std::fmt::Display for Breakdown {
     /// `{"wake_us":{"n":..,"p50":..,"p99":..,"max":..},"ingest_us":{..},"handoff_us":{..},
-    /// "excess_us":{..},"publish_us":{..},"spin":{"spins":..,"hits":..,"spent_ms":..}}`.
+    /// "excess_us":{..},"publish_us":{..},"verdict_wake_us":{..},"verdict_handoff_us":{..},"spin":{"spins":..,"hits":..,"spent_ms":..}}`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let us = |ns: u64| ns as f64 / 1e3;
         write!(f, "{{")?;
@@ -712,6 +715,8 @@ impl std::fmt::Display for Breakdown {
             ("handoff_us", &self.handoff),
             ("excess_us", &self.excess),
             ("publish_us", &self.publish),
+            ("verdict_wake_us", &self.verdict_wake),
+            ("verdict_handoff_us", &self.verdict_handoff),
         ]
         .into_iter()
         .enumerate()
@@ -977,6 +982,14 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             self.breakdown
                 .excess
                 .record(latency_ns.saturating_sub(compute_ns));
+            if header.t_sent_ns > 0 {
+                self.breakdown
+                    .verdict_wake
+                    .record(header.t_received_ns.saturating_sub(header.t_sent_ns));
+            }
+            self.breakdown
+                .verdict_handoff
+                .record(popped_ns.saturating_sub(header.t_received_ns));
             if let Some(p) = self.print.as_mut() {
                 p(&self.out);
             }

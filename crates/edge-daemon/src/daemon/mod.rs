@@ -899,19 +899,18 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
 
     fn process(&mut self, header: &queue::BlockHeader, samples: &[f32]) {
         let popped_ns = wall_ns();
-        if header.t_sent_ns > 0 {
-            self.breakdown
-                .wake
-                .record(header.t_received_ns.saturating_sub(header.t_sent_ns));
+        let wake_ns =
+            (header.t_sent_ns > 0).then(|| header.t_received_ns.saturating_sub(header.t_sent_ns));
+        let handoff_ns = popped_ns.saturating_sub(header.t_received_ns);
+        if let Some(w) = wake_ns {
+            self.breakdown.wake.record(w);
         }
         if header.t_woken_ns > 0 {
             self.breakdown
                 .ingest
                 .record(header.t_received_ns.saturating_sub(header.t_woken_ns));
         }
-        self.breakdown
-            .handoff
-            .record(popped_ns.saturating_sub(header.t_received_ns));
+        self.breakdown.handoff.record(handoff_ns);
         let sensor = wire::decode_name(&header.sensor).unwrap_or("?");
         let block = SampleBlockRef {
             sensor,
@@ -982,14 +981,10 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             self.breakdown
                 .excess
                 .record(latency_ns.saturating_sub(compute_ns));
-            if header.t_sent_ns > 0 {
-                self.breakdown
-                    .verdict_wake
-                    .record(header.t_received_ns.saturating_sub(header.t_sent_ns));
+            if let Some(w) = wake_ns {
+                self.breakdown.verdict_wake.record(w);
             }
-            self.breakdown
-                .verdict_handoff
-                .record(popped_ns.saturating_sub(header.t_received_ns));
+            self.breakdown.verdict_handoff.record(handoff_ns);
             if let Some(p) = self.print.as_mut() {
                 p(&self.out);
             }

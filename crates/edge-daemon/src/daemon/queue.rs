@@ -67,8 +67,17 @@ pub fn queue(
     max_sensors: usize,
 ) -> Result<(QueueProducer, QueueConsumer), RingError> {
     let sample_capacity = sample_capacity.max(wire::BLOCK_CAPACITY);
-    let (samples_tx, samples_rx) = ring(sample_capacity)?;
-    let (headers_tx, headers_rx) = ring(header_capacity.max(1))?;
+    let (mut samples_tx, mut samples_rx) = ring(sample_capacity)?;
+    let (mut headers_tx, mut headers_rx) = ring(header_capacity.max(1))?;
+    // Touch every page of both rings now. Their memory is mapped lazily, so otherwise the first pass of
+    // the ingest thread through the 4 MiB sample ring (87 s at one 12 kHz sensor) takes a page fault
+    // every 1024 samples, inside a block's hand-off (measured: 6–26 µs on the development VM).
+    let zeros = [0.0f32; 4096];
+    while samples_tx.push_slice(&zeros) > 0 {}
+    let mut sink = [0.0f32; 4096];
+    while samples_rx.pop_slice(&mut sink) > 0 {}
+    while headers_tx.push(BlockHeader::default()).is_ok() {}
+    while headers_rx.pop().is_ok() {}
     Ok((
         QueueProducer {
             samples: samples_tx,
@@ -212,5 +221,31 @@ mod tests {
         assert!(rx.pop(&mut out).is_none());
         drop(tx);
         assert!(rx.is_abandoned());
+    }
+
+    /// The rings are resident from the start (every page touched), so the ingest thread takes no page
+    /// faults in its first pass through them; and they start empty. (Meaningful in release builds, which
+    /// is how CI runs the tests: a debug build happens to write the fresh buffer when it is made.)
+    #[test]
+    fn the_rings_are_touched_at_creation_and_start_empty() {
+        const SAMPLES: usize = 16 << 20; // 64 MiB
+        let before = crate::daemon::health::rss_bytes();
+        let (mut tx, mut rx) = queue(SAMPLES, 1024, 4).unwrap();
+        let grown = crate::daemon::health::rss_bytes().saturating_sub(before);
+        assert!(
+            grown >= (SAMPLES * 4) as u64 * 7 / 8,
+            "RSS grew by {grown} bytes for a {} byte ring",
+            SAMPLES * 4
+        );
+        assert_eq!(tx.fill(), 0);
+        assert!(rx.is_empty());
+        let mut out = vec![0.0; wire::BLOCK_CAPACITY];
+        assert_eq!(tx.push(&block("a", 0, 7), 0, 0), PushOutcome::Queued);
+        let (h, s) = rx.pop(&mut out).unwrap();
+        assert_eq!(
+            (h.sequence, h.after_drop, s.len(), s[6]),
+            (0, false, 7, 6.0)
+        );
+        assert!(rx.pop(&mut out).is_none());
     }
 }

@@ -60,10 +60,8 @@ struct Opts {
     pin_worker: Option<usize>,
     pin_publisher: Option<usize>,
     pin_subscriber: Option<usize>,
-    spin_us: Option<f64>,
-    cpu_dma_latency_us: Option<f64>,
     bundle: Option<PathBuf>,
-    /// `--daemon-set KEY=VALUE`: more `[daemon]` lines.
+    /// More `[daemon]` lines: `--daemon-set KEY=VALUE`, `--spin-us N`, `--cpu-dma-latency-us N`.
     daemon_set: Vec<String>,
 }
 
@@ -77,8 +75,6 @@ fn parse() -> Opts {
         pin_worker: None,
         pin_publisher: None,
         pin_subscriber: None,
-        spin_us: None,
-        cpu_dma_latency_us: None,
         bundle: None,
         daemon_set: Vec::new(),
     };
@@ -109,8 +105,10 @@ fn parse() -> Opts {
             ("--pin-worker", Some(v)) => o.pin_worker = Some(v as usize),
             ("--pin-publisher", Some(v)) => o.pin_publisher = Some(v as usize),
             ("--pin-subscriber", Some(v)) => o.pin_subscriber = Some(v as usize),
-            ("--spin-us", Some(v)) => o.spin_us = Some(v),
-            ("--cpu-dma-latency-us", Some(v)) => o.cpu_dma_latency_us = Some(v),
+            ("--spin-us", Some(v)) => o.daemon_set.push(format!("spin_us = {v:?}")),
+            ("--cpu-dma-latency-us", Some(v)) => o
+                .daemon_set
+                .push(format!("cpu_dma_latency_us = {}", v as i64)),
             _ => {
                 i += 1;
                 continue;
@@ -147,23 +145,12 @@ fn main() {
     .arg(&bundle);
     let config_path =
         std::env::temp_dir().join(format!("robodiag-bench-{}.toml", std::process::id()));
-    if o.pin_ingest.is_some()
-        || o.pin_worker.is_some()
-        || o.spin_us.is_some()
-        || o.cpu_dma_latency_us.is_some()
-        || !o.daemon_set.is_empty()
-    {
+    if o.pin_ingest.is_some() || o.pin_worker.is_some() || !o.daemon_set.is_empty() {
         let mut text = String::from("[default_sensor]\nbundle = \".\"\n[daemon]\n");
         for (key, cpu) in [("cpu_ingest", o.pin_ingest), ("cpu_worker", o.pin_worker)] {
             if let Some(c) = cpu {
                 text.push_str(&format!("{key} = {c}\n"));
             }
-        }
-        if let Some(us) = o.spin_us {
-            text.push_str(&format!("spin_us = {us:?}\n"));
-        }
-        if let Some(us) = o.cpu_dma_latency_us {
-            text.push_str(&format!("cpu_dma_latency_us = {}\n", us as i64));
         }
         for line in &o.daemon_set {
             text.push_str(line);
@@ -415,14 +402,11 @@ fn main() {
     };
     println!(
         "  scheduling (bench and daemon) {policy}; pinning: ingest {:?} worker {:?} publisher {:?} subscriber {:?}; \
-         spin_us {}; cpu_dma_latency_us {}; [daemon] {:?}; load average at the end {}",
+         [daemon] {:?}; load average at the end {}",
         o.pin_ingest,
         o.pin_worker,
         o.pin_publisher,
         o.pin_subscriber,
-        o.spin_us.map_or("default".to_owned(), |v| v.to_string()),
-        o.cpu_dma_latency_us
-            .map_or("unset".to_owned(), |v| (v as i64).to_string()),
         o.daemon_set,
         load.split_whitespace()
             .take(3)

@@ -33,6 +33,15 @@
 //! scheduling: run the bench binary under `chrt -f 50` (the daemon it spawns and the subscriber thread
 //! inherit the policy), e.g.
 //! `chrt -f 50 target/release/deps/daemon_latency-* --sensors 1 --seconds 10 --pin-ingest 1 --pin-worker 1`.
+//!
+//! `--baseline` measures the transport's own floor with the same publisher and subscriber: the daemon
+//! is replaced by a forwarder process (this binary re-run with `--forwarder`) that sleeps in the same
+//! iceoryx2 listener wait as the daemon's ingest and, for every `--baseline-every` th block of a sensor
+//! (default 4: one per window of the bundled model), publishes a verdict from the same thread at once,
+//! with no ring, no worker and no compute. Its end-to-end latency is what any daemon on this machine
+//! pays for the two cross-process wake-ups (sensor → daemon, daemon → subscriber); compare it with the
+//! daemon's excess over compute, run for run. `--cpu-dma-latency-us N` then holds the request from the
+//! bench itself, and `--pin-ingest CPU` pins the forwarder.
 
 #[path = "../../../tests/common/mod.rs"]
 mod common;
@@ -63,6 +72,12 @@ struct Opts {
     bundle: Option<PathBuf>,
     /// More `[daemon]` lines: `--daemon-set KEY=VALUE`, `--spin-us N`, `--cpu-dma-latency-us N`.
     daemon_set: Vec<String>,
+    /// `--cpu-dma-latency-us N` (also in `daemon_set`; the bench holds it itself with `--baseline`).
+    cpu_dma_latency_us: Option<u32>,
+    /// `--baseline`: a bare forwarder instead of the daemon.
+    baseline: bool,
+    /// `--baseline-every N`: the forwarder's blocks per verdict.
+    baseline_every: u64,
 }
 
 fn parse() -> Opts {
@@ -77,11 +92,19 @@ fn parse() -> Opts {
         pin_subscriber: None,
         bundle: None,
         daemon_set: Vec::new(),
+        cpu_dma_latency_us: None,
+        baseline: false,
+        baseline_every: 4,
     };
     let args: Vec<String> = std::env::args().collect();
     let mut i = 1;
     while i < args.len() {
         let v = args.get(i + 1).and_then(|s| s.parse::<f64>().ok());
+        if args[i] == "--baseline" {
+            o.baseline = true;
+            i += 1;
+            continue;
+        }
         if args[i] == "--daemon-set"
             && let Some(kv) = args.get(i + 1)
         {
@@ -106,9 +129,12 @@ fn parse() -> Opts {
             ("--pin-publisher", Some(v)) => o.pin_publisher = Some(v as usize),
             ("--pin-subscriber", Some(v)) => o.pin_subscriber = Some(v as usize),
             ("--spin-us", Some(v)) => o.daemon_set.push(format!("spin_us = {v:?}")),
-            ("--cpu-dma-latency-us", Some(v)) => o
-                .daemon_set
-                .push(format!("cpu_dma_latency_us = {}", v as i64)),
+            ("--cpu-dma-latency-us", Some(v)) => {
+                o.cpu_dma_latency_us = Some(v as u32);
+                o.daemon_set
+                    .push(format!("cpu_dma_latency_us = {}", v as i64));
+            }
+            ("--baseline-every", Some(v)) => o.baseline_every = (v as u64).max(1),
             _ => {
                 i += 1;
                 continue;
@@ -120,6 +146,13 @@ fn parse() -> Opts {
 }
 
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("--forwarder") {
+        let every = args.get(3).and_then(|v| v.parse().ok()).unwrap_or(4);
+        let pin = args.get(4).and_then(|v| v.parse().ok());
+        forwarder(&args[2], every, pin);
+        return;
+    }
     let o = parse();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let (bundle, which): (PathBuf, &str) =
@@ -162,6 +195,21 @@ fn main() {
     if let Some(cpu) = o.pin_publisher {
         robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-publisher");
     }
+    // With `--baseline`: the forwarder instead of the daemon, and the bench holds the PM QoS request.
+    let _latency_request = match (o.baseline, o.cpu_dma_latency_us) {
+        (true, Some(us)) => Some(
+            robodiag_edge_daemon::daemon::CpuLatencyRequest::new(us)
+                .expect("--cpu-dma-latency-us with --baseline"),
+        ),
+        _ => None,
+    };
+    if o.baseline {
+        cmd = Command::new(std::env::current_exe().unwrap());
+        cmd.args(["--forwarder", &prefix, &o.baseline_every.to_string()]);
+        if let Some(cpu) = o.pin_ingest {
+            cmd.arg(cpu.to_string());
+        }
+    }
     let mut daemon = cmd
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&err_path).unwrap())
@@ -179,9 +227,10 @@ fn main() {
     // The subscriber is registered; give iceoryx2 a moment to connect our publisher to it, or the first
     // round of blocks reaches nobody (counted as undelivered).
     std::thread::sleep(Duration::from_millis(200));
-    let mut health = t
-        .subscriber::<Health>(&ServiceNames::with_prefix(&prefix).health)
-        .unwrap();
+    let mut health = (!o.baseline).then(|| {
+        t.subscriber::<Health>(&ServiceNames::with_prefix(&prefix).health)
+            .unwrap()
+    });
     // RSS from the health reports: the first one after 10 % of the run (warm-up: sensors registered,
     // ring and shared-memory pages touched once) and the last one.
     let mut rss_warm: Option<(f64, u64)> = None;
@@ -260,7 +309,7 @@ fn main() {
             publish_ns.push(t_publish.elapsed().as_nanos() as u64);
         }
         seq += 1;
-        if seq.is_multiple_of(256) {
+        if let Some(health) = health.as_mut().filter(|_| seq.is_multiple_of(256)) {
             let _ = health.wait(Duration::ZERO);
             let elapsed = start.elapsed().as_secs_f64();
             while health
@@ -278,8 +327,67 @@ fn main() {
     let publish_s = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_millis(500));
     rx_stop.store(true, Ordering::Release);
-    let (mut e2e, mut e2e_excess, mut hop, unmatched) =
-        rx.join().expect("the verdict subscriber panicked");
+    let mut r = rx.join().expect("the verdict subscriber panicked");
+    if o.baseline {
+        // The forwarder leaves when our sample publisher does.
+        drop(publ);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        let status = loop {
+            match daemon.try_wait().unwrap() {
+                Some(s) => break s,
+                None if Instant::now() > deadline => {
+                    let _ = daemon.kill();
+                    break daemon.wait().unwrap();
+                }
+                None => std::thread::sleep(Duration::from_millis(20)),
+            }
+        };
+        let log = std::fs::read_to_string(&err_path).unwrap_or_default();
+        let _ = std::fs::remove_file(&err_path);
+        let _ = std::fs::remove_file(&config_path);
+        println!(
+            "daemon_latency --baseline: a bare forwarder (one verdict per {} blocks, no ring, no worker, no compute); \
+             {} sensors × {} Hz × speed {} for {:.1} s; {} blocks sent; forwarder exit {status}{}",
+            o.baseline_every,
+            o.sensors,
+            o.rate,
+            o.speed,
+            publish_s,
+            seq * o.sensors as u64,
+            if log.trim().is_empty() {
+                String::new()
+            } else {
+                format!("; its stderr: {}", log.trim())
+            }
+        );
+        println!(
+            "  END TO END at the subscriber (send → verdict received) µs: {} (n {}, {} verdicts not matched to a block)",
+            quantiles(&mut r.e2e),
+            r.e2e.len(),
+            r.unmatched
+        );
+        println!(
+            "    the forwarder's view (send → verdict about to be published: sensor → forwarder wake-up) µs: {}",
+            quantiles(&mut r.view)
+        );
+        println!(
+            "    the forwarder → subscriber hop (verdict publish + the subscriber's wake-up) µs: {}",
+            quantiles(&mut r.hop)
+        );
+        println!(
+            "  the bench's send + notify after the stamp µs: {}; scheduling {}; pinning: forwarder {:?} publisher {:?} \
+             subscriber {:?}; cpu_dma_latency_us {:?}; load average at the end {}",
+            quantiles(&mut send_ns),
+            policy_name(),
+            o.pin_ingest,
+            o.pin_publisher,
+            o.pin_subscriber,
+            o.cpu_dma_latency_us,
+            load_average()
+        );
+        return;
+    }
+    let (mut e2e, mut e2e_excess, mut hop, unmatched) = (r.e2e, r.excess, r.hop, r.unmatched);
     let split_end = rss_split(daemon.id());
     // SAFETY: kill(2) on the child we spawned.
     unsafe { libc::kill(daemon.id() as i32, libc::SIGTERM) };
@@ -388,30 +496,16 @@ fn main() {
         pq(1.0),
         quantiles(&mut send_ns)
     );
-    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    // SAFETY: plain queries of this thread's scheduling policy and priority.
-    let (policy, prio) = unsafe {
-        let mut p: libc::sched_param = std::mem::zeroed();
-        libc::sched_getparam(0, &mut p);
-        (libc::sched_getscheduler(0), p.sched_priority)
-    };
-    let policy = match policy {
-        libc::SCHED_FIFO => format!("SCHED_FIFO {prio}"),
-        libc::SCHED_RR => format!("SCHED_RR {prio}"),
-        _ => "SCHED_OTHER".to_owned(),
-    };
     println!(
-        "  scheduling (bench and daemon) {policy}; pinning: ingest {:?} worker {:?} publisher {:?} subscriber {:?}; \
+        "  scheduling (bench and daemon) {}; pinning: ingest {:?} worker {:?} publisher {:?} subscriber {:?}; \
          [daemon] {:?}; load average at the end {}",
+        policy_name(),
         o.pin_ingest,
         o.pin_worker,
         o.pin_publisher,
         o.pin_subscriber,
         o.daemon_set,
-        load.split_whitespace()
-            .take(3)
-            .collect::<Vec<_>>()
-            .join(" ")
+        load_average()
     );
     println!("  RSS split after warm-up: {split_warm}; at the end: {split_end}");
     let (warm_s, warm) = rss_warm.unwrap_or((0.0, 0));
@@ -425,6 +519,76 @@ fn main() {
     );
 }
 
+/// This thread's scheduling policy and priority, e.g. `SCHED_FIFO 50`.
+fn policy_name() -> String {
+    // SAFETY: plain queries of this thread's scheduling policy and priority into a zeroed sched_param.
+    let (policy, prio) = unsafe {
+        let mut p: libc::sched_param = std::mem::zeroed();
+        libc::sched_getparam(0, &mut p);
+        (libc::sched_getscheduler(0), p.sched_priority)
+    };
+    match policy {
+        libc::SCHED_FIFO => format!("SCHED_FIFO {prio}"),
+        libc::SCHED_RR => format!("SCHED_RR {prio}"),
+        _ => "SCHED_OTHER".to_owned(),
+    }
+}
+
+/// The 1, 5 and 15 minute load averages.
+fn load_average() -> String {
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    load.split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// The `--baseline` forwarder (a child process): sleeps in the sample listener like the daemon's ingest
+/// and, for every `every` th block of a sensor, publishes a verdict at once from the same thread
+/// (`latency_ns` stamped just before the publish, as the daemon does; `compute_ns` 0). Leaves when the
+/// bench's sample publisher does.
+fn forwarder(prefix: &str, every: u64, pin: Option<usize>) {
+    if let Some(cpu) = pin {
+        robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("forwarder pinning");
+    }
+    let names = ServiceNames::with_prefix(prefix);
+    let t = ShmTransport::new("robodiag-bench-forwarder");
+    let mut sub = t.subscriber::<SampleBlock>(&names.samples).unwrap();
+    let mut vpub = t
+        .publisher::<Verdict>(&names.verdicts, OnFull::Discard)
+        .unwrap();
+    let mut count = 0u64;
+    let mut seen_publisher = false;
+    loop {
+        let woke = sub.wait(Duration::from_millis(100)).unwrap();
+        if seen_publisher && (woke.publishers_left > 0 || woke.publishers_died > 0) {
+            return;
+        }
+        while sub
+            .receive(&mut |b: &SampleBlock| {
+                seen_publisher = true;
+                if !(b.sequence + 1).is_multiple_of(every) {
+                    return;
+                }
+                let t_end =
+                    b.t_first_ns + ((b.n_frames.max(1) - 1) as f64 * 1e9 / b.sample_rate_hz) as u64;
+                let latency = wall_ns().saturating_sub(b.t_sent_ns);
+                count += 1;
+                vpub.publish(&mut |v: &mut Verdict| {
+                    v.sensor = b.sensor;
+                    v.t_end_ns = t_end;
+                    v.window = b.sequence / every;
+                    v.sequence = count;
+                    v.latency_ns = latency;
+                    v.compute_ns = 0;
+                })
+                .unwrap();
+            })
+            .unwrap()
+        {}
+    }
+}
+
 /// `p50 … p99 … max …` in µs of nanosecond values (sorts them).
 fn quantiles(v: &mut [u64]) -> String {
     v.sort_unstable();
@@ -435,11 +599,23 @@ fn quantiles(v: &mut [u64]) -> String {
     format!("p50 {:.1} p99 {:.1} max {:.1}", q(0.5), q(0.99), q(1.0))
 }
 
+/// What the verdict subscriber measured, ns per verdict (see [`receive_verdicts`]).
+struct Received {
+    /// End to end: the block's send → this subscriber has the verdict.
+    e2e: Vec<u64>,
+    /// `e2e` − the engine's compute time for the block.
+    excess: Vec<u64>,
+    /// The publisher's own latency (send → verdict about to be published).
+    view: Vec<u64>,
+    /// `e2e` − `view`: the verdict publish and this thread's wake-up.
+    hop: Vec<u64>,
+    /// Verdicts that could not be paired with a block.
+    unmatched: u64,
+}
+
 /// The verdict subscriber: sleeps in the listener until the daemon notifies, takes every verdict as it
 /// comes and pairs it with the send stamp of the block that completed its window (the block holding
-/// `t_end_ns`). Returns the end-to-end latencies, their excess over compute, the daemon → subscriber hop
-/// (end to end − the daemon's own latency: its verdict publish and this thread's wake-up), and how many verdicts could
-/// not be paired (or whose pairing disagrees with the daemon's own latency).
+/// `t_end_ns`). A verdict whose pairing disagrees with the publisher's own latency counts as unmatched.
 fn receive_verdicts(
     service: &str,
     pin: Option<usize>,
@@ -448,7 +624,7 @@ fn receive_verdicts(
     block_ns: f64,
     stop: &AtomicBool,
     ready: std::sync::mpsc::Sender<()>,
-) -> (Vec<u64>, Vec<u64>, Vec<u64>, u64) {
+) -> Received {
     if let Some(cpu) = pin {
         robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-subscriber");
     }
@@ -456,10 +632,13 @@ fn receive_verdicts(
     let mut sub = t.subscriber::<Verdict>(service).unwrap();
     let _ = ready.send(());
     let t_first = |seq: u64| (seq as f64 * block_ns) as u64;
-    let mut e2e = Vec::with_capacity(sent.len());
-    let mut excess = Vec::with_capacity(sent.len());
-    let mut hop = Vec::with_capacity(sent.len());
-    let mut unmatched = 0u64;
+    let mut r = Received {
+        e2e: Vec::with_capacity(sent.len()),
+        excess: Vec::with_capacity(sent.len()),
+        view: Vec::with_capacity(sent.len()),
+        hop: Vec::with_capacity(sent.len()),
+        unmatched: 0,
+    };
     loop {
         let stopping = stop.load(Ordering::Acquire);
         sub.wait(Duration::from_millis(20)).unwrap();
@@ -485,17 +664,18 @@ fn receive_verdicts(
                 // The pairing must agree with the daemon's own latency (it stops just before publishing).
                 let lat = now.saturating_sub(stamp);
                 if stamp == 0 || lat < v.latency_ns || lat > v.latency_ns + 10_000_000 {
-                    unmatched += 1;
+                    r.unmatched += 1;
                     return;
                 }
-                e2e.push(lat);
-                excess.push(lat.saturating_sub(v.compute_ns));
-                hop.push(lat - v.latency_ns);
+                r.e2e.push(lat);
+                r.excess.push(lat.saturating_sub(v.compute_ns));
+                r.view.push(v.latency_ns);
+                r.hop.push(lat - v.latency_ns);
             })
             .unwrap()
         {}
         if stopping {
-            return (e2e, excess, hop, unmatched);
+            return r;
         }
     }
 }

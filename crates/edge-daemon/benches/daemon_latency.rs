@@ -328,6 +328,7 @@ fn main() {
     std::thread::sleep(Duration::from_millis(500));
     rx_stop.store(true, Ordering::Release);
     let mut r = rx.join().expect("the verdict subscriber panicked");
+    let mut hop = r.hop();
     if o.baseline {
         // The forwarder leaves when our sample publisher does.
         drop(publ);
@@ -372,7 +373,7 @@ fn main() {
         );
         println!(
             "    the forwarder → subscriber hop (verdict publish + the subscriber's wake-up) µs: {}",
-            quantiles(&mut r.hop)
+            quantiles(&mut hop)
         );
         println!(
             "  the bench's send + notify after the stamp µs: {}; scheduling {}; pinning: forwarder {:?} publisher {:?} \
@@ -387,7 +388,7 @@ fn main() {
         );
         return;
     }
-    let (mut e2e, mut e2e_excess, mut hop, unmatched) = (r.e2e, r.excess, r.hop, r.unmatched);
+    let (mut e2e, mut e2e_excess, unmatched) = (r.e2e, r.excess, r.unmatched);
     let split_end = rss_split(daemon.id());
     // SAFETY: kill(2) on the child we spawned.
     unsafe { libc::kill(daemon.id() as i32, libc::SIGTERM) };
@@ -607,10 +608,19 @@ struct Received {
     excess: Vec<u64>,
     /// The publisher's own latency (send → verdict about to be published).
     view: Vec<u64>,
-    /// `e2e` − `view`: the verdict publish and this thread's wake-up.
-    hop: Vec<u64>,
     /// Verdicts that could not be paired with a block.
     unmatched: u64,
+}
+
+impl Received {
+    /// `e2e` − `view` per verdict: the verdict's publish and the subscriber's wake-up.
+    fn hop(&self) -> Vec<u64> {
+        self.e2e
+            .iter()
+            .zip(&self.view)
+            .map(|(e, v)| e - v)
+            .collect()
+    }
 }
 
 /// The verdict subscriber: sleeps in the listener until the daemon notifies, takes every verdict as it
@@ -636,7 +646,6 @@ fn receive_verdicts(
         e2e: Vec::with_capacity(sent.len()),
         excess: Vec::with_capacity(sent.len()),
         view: Vec::with_capacity(sent.len()),
-        hop: Vec::with_capacity(sent.len()),
         unmatched: 0,
     };
     loop {
@@ -670,7 +679,6 @@ fn receive_verdicts(
                 r.e2e.push(lat);
                 r.excess.push(lat.saturating_sub(v.compute_ns));
                 r.view.push(v.latency_ns);
-                r.hop.push(lat - v.latency_ns);
             })
             .unwrap()
         {}

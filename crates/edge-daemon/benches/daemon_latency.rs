@@ -166,35 +166,8 @@ fn main() {
         };
     let prefix = format!("rdbench-{}/", std::process::id());
     let err_path = std::env::temp_dir().join(format!("robodiag-bench-{}.err", std::process::id()));
-    let mut cmd = Command::new(BIN);
-    cmd.args([
-        "daemon",
-        "--prefix",
-        &prefix,
-        "--health-period",
-        "1",
-        "--bundle",
-    ])
-    .arg(&bundle);
     let config_path =
         std::env::temp_dir().join(format!("robodiag-bench-{}.toml", std::process::id()));
-    if o.pin_ingest.is_some() || o.pin_worker.is_some() || !o.daemon_set.is_empty() {
-        let mut text = String::from("[default_sensor]\nbundle = \".\"\n[daemon]\n");
-        for (key, cpu) in [("cpu_ingest", o.pin_ingest), ("cpu_worker", o.pin_worker)] {
-            if let Some(c) = cpu {
-                text.push_str(&format!("{key} = {c}\n"));
-            }
-        }
-        for line in &o.daemon_set {
-            text.push_str(line);
-            text.push('\n');
-        }
-        std::fs::write(&config_path, text).unwrap();
-        cmd.arg("--config").arg(&config_path);
-    }
-    if let Some(cpu) = o.pin_publisher {
-        robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-publisher");
-    }
     // With `--baseline`: the forwarder instead of the daemon, and the bench holds the PM QoS request.
     let _latency_request = match (o.baseline, o.cpu_dma_latency_us) {
         (true, Some(us)) => Some(
@@ -203,12 +176,41 @@ fn main() {
         ),
         _ => None,
     };
+    let mut cmd;
     if o.baseline {
         cmd = Command::new(std::env::current_exe().unwrap());
         cmd.args(["--forwarder", &prefix, &o.baseline_every.to_string()]);
         if let Some(cpu) = o.pin_ingest {
             cmd.arg(cpu.to_string());
         }
+    } else {
+        cmd = Command::new(BIN);
+        cmd.args([
+            "daemon",
+            "--prefix",
+            &prefix,
+            "--health-period",
+            "1",
+            "--bundle",
+        ])
+        .arg(&bundle);
+        if o.pin_ingest.is_some() || o.pin_worker.is_some() || !o.daemon_set.is_empty() {
+            let mut text = String::from("[default_sensor]\nbundle = \".\"\n[daemon]\n");
+            for (key, cpu) in [("cpu_ingest", o.pin_ingest), ("cpu_worker", o.pin_worker)] {
+                if let Some(c) = cpu {
+                    text.push_str(&format!("{key} = {c}\n"));
+                }
+            }
+            for line in &o.daemon_set {
+                text.push_str(line);
+                text.push('\n');
+            }
+            std::fs::write(&config_path, text).unwrap();
+            cmd.arg("--config").arg(&config_path);
+        }
+    }
+    if let Some(cpu) = o.pin_publisher {
+        robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-publisher");
     }
     let mut daemon = cmd
         .stdout(Stdio::null())
@@ -345,7 +347,6 @@ fn main() {
         };
         let log = std::fs::read_to_string(&err_path).unwrap_or_default();
         let _ = std::fs::remove_file(&err_path);
-        let _ = std::fs::remove_file(&config_path);
         println!(
             "daemon_latency --baseline: a bare forwarder (one verdict per {} blocks, no ring, no worker, no compute); \
              {} sensors × {} Hz × speed {} for {:.1} s; {} blocks sent; forwarder exit {status}{}",

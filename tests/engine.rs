@@ -1,11 +1,9 @@
 //! The engine end to end on a synthetic bundle: windows, resets, decimation, groups, determinism, errors.
 
-mod common;
-
-use common::{signal, write_test_bundle};
 use robodiag::config::{EngineConfig, SensorConfig};
 use robodiag::stream::SampleBlockRef;
 use robodiag::{Engine, EngineError, PushError, Verdict};
+use robodiag_testkit::{signal, test_bundle};
 
 fn block<'a>(
     sensor: &'a str,
@@ -39,7 +37,7 @@ fn run(engine: &mut Engine, sensor: &str, x: &[f32], block_len: usize, rate: f64
 }
 
 fn default_engine(tag: &str) -> Engine {
-    Engine::new(&EngineConfig::builtin_default(write_test_bundle(tag))).unwrap()
+    Engine::new(&EngineConfig::builtin_default(test_bundle!(tag))).unwrap()
 }
 
 #[test]
@@ -138,7 +136,7 @@ fn integer_multiple_rates_are_decimated_and_say_so() {
 
 #[test]
 fn group_members_fuse_each_others_latest_evidence() {
-    let bundle = write_test_bundle("group");
+    let bundle = test_bundle!("group");
     let mut config = EngineConfig::builtin_default(bundle.clone());
     config.default_sensor = Some(SensorConfig {
         bundle,
@@ -164,7 +162,7 @@ fn group_members_fuse_each_others_latest_evidence() {
 
 #[test]
 fn refuses_sensors_beyond_the_maximum_and_bad_bundles() {
-    let mut config = EngineConfig::builtin_default(write_test_bundle("max"));
+    let mut config = EngineConfig::builtin_default(test_bundle!("max"));
     config.max_sensors = 1;
     let mut e = Engine::new(&config).unwrap();
     let x = signal(300, 7);
@@ -177,7 +175,7 @@ fn refuses_sensors_beyond_the_maximum_and_bad_bundles() {
     assert_eq!(e.health().refused_sensor_blocks, 1);
 
     // A bundle whose recorded hash is not its spec's: refused, naming the bundle.
-    let dir = write_test_bundle("badhash");
+    let dir = test_bundle!("badhash");
     let path = dir.join("bundle.json");
     let text = std::fs::read_to_string(&path).unwrap();
     let mut j: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -195,7 +193,7 @@ fn refuses_sensors_beyond_the_maximum_and_bad_bundles() {
 
 #[test]
 fn a_config_can_pick_a_subset_of_the_bundles_models() {
-    let mut config = EngineConfig::builtin_default(write_test_bundle("subset"));
+    let mut config = EngineConfig::builtin_default(test_bundle!("subset"));
     config.fusion.models = Some(vec!["dbn_b".into()]);
     let mut e = Engine::new(&config).unwrap();
     let v = run(&mut e, "s", &signal(2_000, 8), 500, 12_000.0);

@@ -1,19 +1,16 @@
 //! The engine's steady state allocates nothing per window (STYLE.md §4): a counting global allocator.
 
-mod common;
-
-use common::{signal, write_test_bundle};
 use robodiag::stream::SampleBlockRef;
 use robodiag::{Engine, EngineConfig};
-use robodiag_alloc_counter::{CountingAllocator, allocations};
+use robodiag_testkit::{CountingAllocator, allocations};
+use robodiag_testkit::{signal, test_bundle};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn steady_state_push_allocates_nothing() {
-    let mut engine =
-        Engine::new(&EngineConfig::builtin_default(write_test_bundle("alloc"))).unwrap();
+    let mut engine = Engine::new(&EngineConfig::builtin_default(test_bundle!("alloc"))).unwrap();
     let x = signal(48_000, 11);
     let verdicts = std::cell::Cell::new(0usize);
     let feed = |engine: &mut Engine, sensor: &str, from: usize, to: usize, seq0: u64, rate: f64| {

@@ -1,4 +1,4 @@
-//! Signal processing for robodiag: lock-free ring buffers, windowing, wavelet filters, the wavelet packet
+//! Signal processing for robodiag: windowing, wavelet filters, the wavelet packet
 //! transform and threshold denoising, variational mode decomposition, the sliding-window Kalman filter and
 //! envelope helpers.
 //!
@@ -35,8 +35,6 @@
 //!   `bin_frequency(k, fs)`.
 //! - [`window::Windower<T>`]: `Windower::new(channels, len, hop)?`, `push(&interleaved, |win| …)`; the window is
 //!   channel-major (`win.channel(c)`), with `index()` and `first_frame()`.
-//! - [`ring`]: `ring::<f32>(capacity)? -> (Producer, Consumer)`; `push`, `push_slice`, `pop`, `pop_slice`,
-//!   `slots`, `is_abandoned`.
 
 pub mod basis;
 pub mod denoise;
@@ -45,8 +43,6 @@ pub mod kalman;
 pub mod metrics;
 pub mod real;
 pub mod resample;
-pub mod ring;
-mod sync;
 pub mod vmd;
 pub mod wavelet;
 pub mod window;

@@ -1,13 +1,12 @@
 //! The planned hot calls allocate nothing: a counting global allocator around each call.
 
-use robodiag_alloc_counter::{CountingAllocator, count};
 use robodiag_dsp::denoise::{DenoiseBasis, DenoiseOptions, DenoisePlan};
 use robodiag_dsp::envelope::{Complex, EnvelopePlan};
 use robodiag_dsp::kalman::{KalmanModel, KalmanOptions, KalmanPlan};
-use robodiag_dsp::ring::ring;
 use robodiag_dsp::wavelet::Wavelet;
 use robodiag_dsp::window::Windower;
 use robodiag_dsp::wpt::{Mode, WptPlan};
+use robodiag_testkit::{CountingAllocator, count};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
@@ -118,17 +117,4 @@ fn hot_calls_do_not_allocate() {
     });
     assert_eq!(a, 0, "windower");
     assert!(sum > 0.0);
-
-    let (mut tx, mut rx) = ring::<f32>(4096).unwrap();
-    let block = [1.5f32; 64];
-    let mut out = [0f32; 64];
-    let (_, a) = count(|| {
-        for _ in 0..100 {
-            assert_eq!(tx.push_slice(&block), 64);
-            tx.push(2.0).unwrap();
-            assert_eq!(rx.pop_slice(&mut out), 64);
-            assert_eq!(rx.pop(), Ok(2.0));
-        }
-    });
-    assert_eq!(a, 0, "ring");
 }

@@ -1,7 +1,7 @@
 //! The planned VMD call allocates nothing (counting global allocator).
 
-use robodiag_alloc_counter::{CountingAllocator, allocations};
 use robodiag_dsp::vmd::{VmdOptions, VmdPlan};
+use robodiag_testkit::{CountingAllocator, allocations};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;

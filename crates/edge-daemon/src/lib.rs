@@ -1,14 +1,15 @@
-//! The `robodiag` command-line tool and edge daemon: CLI, MCAP and `.npy` I/O, data import and simulation.
+//! robodiag's edge daemon: samples in from shared memory, verdicts and health out.
 //!
-//! The binary is thin: [`cli::run`] parses the arguments with clap, each command validates them into a
-//! checked configuration and calls the engine crates.
+//! - [`wire`]: the `#[repr(C)]` fixed-size types that cross shared memory (sample blocks, verdicts,
+//!   health), each with its size asserted at compile time;
+//! - [`transport`]: the publish/subscribe trait with an iceoryx2 ([`transport::shm`]) and an in-process
+//!   ([`transport::inproc`]) backend, tested by one conformance suite;
+//! - [`daemon`]: the runtime — an ingest thread draining the transport into lock-free rings
+//!   ([`robodiag_ring`]), a worker running a [`daemon::Diagnoser`] (the [`robodiag::Engine`]), health
+//!   reports, the `[daemon]` config section, OS helpers (CPU pinning, PM QoS).
+//!
+//! The `robodiag daemon`, `publish` and `listen` commands (crate `robodiag-cli`) drive it.
 
-pub mod cli;
-pub mod commands;
 pub mod daemon;
-pub mod defaults;
-pub mod log;
-pub mod npy;
-pub mod simulate;
 pub mod transport;
 pub mod wire;

@@ -2,12 +2,8 @@
 //! the engine tests' bundle, the ingest and worker threads, the rings, verdict and health publishing —
 //! over the in-process transport, counted by a global allocator once every sensor has been seen.
 
-#[path = "../../../tests/common/mod.rs"]
-mod common;
-
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use robodiag::{Engine, EngineConfig};
@@ -15,40 +11,14 @@ use robodiag_edge_daemon::daemon::{self, DaemonOptions};
 use robodiag_edge_daemon::transport::inproc::InProcTransport;
 use robodiag_edge_daemon::transport::{OnFull, Publisher, Subscriber, Transport};
 use robodiag_edge_daemon::wire::{self, SampleBlock};
-
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: forwards to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: the caller's contract is the system allocator's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: as above.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: as above.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use robodiag_testkit::{CountingAllocator, all_thread_allocations, count_all_threads};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn steady_state_allocates_nothing() {
-    let bundle = common::write_test_bundle("daemon-alloc");
+    let bundle = robodiag_testkit::test_bundle!("daemon-alloc");
     let engine = Engine::new(&EngineConfig::builtin_default(&bundle)).unwrap();
     let t = InProcTransport::new();
     let opts = DaemonOptions {
@@ -71,7 +41,9 @@ fn steady_state_allocates_nothing() {
     while publ.subscribers() == 0 {
         std::thread::sleep(Duration::from_millis(5));
     }
-    let signals: Vec<Vec<f32>> = (0..3).map(|s| common::signal(256 * 400, 7 + s)).collect();
+    let signals: Vec<Vec<f32>> = (0..3)
+        .map(|s| robodiag_testkit::signal(256 * 400, 7 + s))
+        .collect();
     let names = ["j1", "j2", "j3"];
     let mut got = 0u64;
     let mut seq = 0u64;
@@ -121,12 +93,12 @@ fn steady_state_allocates_nothing() {
     };
     run(20, &mut got, &mut seq, &mut lost); // warm-up: sensors registered, tables built
     std::thread::sleep(Duration::from_millis(100));
-    COUNTING.store(true, Ordering::SeqCst);
+    count_all_threads(true);
     let (before, lost_before) = (got, lost);
     run(100, &mut got, &mut seq, &mut lost);
     std::thread::sleep(Duration::from_millis(60)); // at least one health report inside the window
-    COUNTING.store(false, Ordering::SeqCst);
-    let allocs = ALLOCS.load(Ordering::SeqCst);
+    count_all_threads(false);
+    let allocs = all_thread_allocations();
     stop.store(true, Ordering::Release);
     t.wake(&opts.services.samples).unwrap();
     let h = d.join().unwrap();

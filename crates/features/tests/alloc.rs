@@ -2,9 +2,9 @@
 //! built-in pipeline that this build can plan and for a combined spec; and gives the same row twice
 //! (no state leaks between windows).
 
-use robodiag_alloc_counter::{CountingAllocator, allocations};
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::spec::PipelineSpec;
+use robodiag_testkit::{CountingAllocator, allocations};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;

@@ -2,8 +2,8 @@
 
 mod common;
 
-use robodiag_alloc_counter::{CountingAllocator, allocations};
 use robodiag_models::Bundle;
+use robodiag_testkit::{CountingAllocator, allocations};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;

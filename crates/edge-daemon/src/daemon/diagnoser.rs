@@ -207,3 +207,39 @@ impl Diagnoser for FakeDiagnoser {
         self.counters
     }
 }
+
+/// The real engine is the daemon's diagnoser.
+impl Diagnoser for robodiag::Engine {
+    type Error = robodiag::PushError;
+
+    fn push(
+        &mut self,
+        block: &SampleBlockRef<'_>,
+        on_verdict: &mut dyn FnMut(&Verdict),
+    ) -> Result<(), Self::Error> {
+        robodiag::Engine::push(self, block, on_verdict).map(|_| ())
+    }
+
+    fn sensor_name(&self, index: u32) -> &str {
+        robodiag::Engine::sensor_name(self, index)
+    }
+
+    fn class_names(&self, index: u32) -> &[String] {
+        robodiag::Engine::class_names(self, index)
+    }
+
+    fn counters(&self) -> DiagCounters {
+        let h = self.health();
+        DiagCounters {
+            windows: h.windows,
+            undecided: h.undecided,
+            gaps: h.gaps,
+            bad_samples: h.bad_samples,
+            resets: h.resets,
+            rate_changes: h.rate_changes,
+            refused_sensors: h.refused_sensor_blocks,
+            errors: h.refused_blocks + h.failed_windows,
+            n_sensors: u32::try_from(self.n_sensors()).unwrap_or(u32::MAX),
+        }
+    }
+}

@@ -217,7 +217,7 @@ pub enum DaemonError {
     },
     /// The ring could not be made.
     #[error("the sample ring: {0}")]
-    Ring(#[from] robodiag_dsp::ring::RingError),
+    Ring(#[from] robodiag_ring::RingError),
     /// The worker thread panicked.
     #[error("the worker thread panicked")]
     WorkerPanicked,

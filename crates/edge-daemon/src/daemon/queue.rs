@@ -7,10 +7,10 @@
 //! [`BlockHeader::after_drop`]: its sequence number jumps, so the engine resets that sensor's stream and
 //! never splices windows across the hole.
 //!
-//! Both rings are our lock-free SPSC ring ([`robodiag_dsp::ring`]), sized once at start ([`queue`]);
+//! Both rings are our lock-free SPSC ring ([`robodiag_ring`]), sized once at start ([`queue`]);
 //! nothing here allocates afterwards.
 
-use robodiag_dsp::ring::{Consumer, Producer, RingError, ring};
+use robodiag_ring::{Consumer, Producer, RingError, ring};
 
 use crate::wire::{self, NAME_LEN};
 

@@ -1,0 +1,248 @@
+//! `robodiag daemon`: the main job — samples in from iceoryx2 shared memory, verdicts and health out,
+//! until SIGINT/SIGTERM.
+//!
+//! Config: `--config FILE` (the engine's TOML plus an optional `[daemon]` section, see
+//! [`robodiag_edge_daemon::daemon::DaemonSection`]); without one, the built-in default
+//! ([`robodiag::EngineConfig::builtin_default`]) on the bundle given by `--bundle DIR`, else the bundled
+//! model, looked up in order at `$ROBODIAG_MODEL`, `./models/default` (the current directory is a
+//! checkout) and `models/default` of the checkout the binary was built in (`target/<profile>/robodiag` →
+//! three levels up). `--bundle` with `--config` replaces the config's `[default_sensor]` bundle.
+//!
+//! At start it removes iceoryx2 resources left by crashed processes (each logged to stderr). On stop it
+//! drains what is queued, publishes a final health report, prints it to stderr and exits 0.
+//!
+//! `--demo [LOG]` also starts `robodiag publish LOG` (the bundled demo log by default) as a child process
+//! and stops by itself when it has published everything and the verdicts are out: the README's one-line
+//! demonstration through real shared memory.
+
+use crate::defaults::{NO_DEFAULT_BUNDLE_DAEMON, default_bundle_dir, default_demo_log};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use robodiag::{Engine, EngineConfig};
+
+use robodiag_edge_daemon::daemon::{self, DaemonOptions, FakeDiagnoser, ServiceNames};
+use robodiag_edge_daemon::transport::Transport;
+use robodiag_edge_daemon::transport::shm::ShmTransport;
+use robodiag_edge_daemon::wire;
+
+/// Arguments of `robodiag daemon`.
+#[derive(Debug, Clone, Args)]
+pub struct DaemonArgs {
+    /// Config file (TOML): the engine's sections plus `[daemon]`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Model bundle directory (default: the bundled model).
+    #[arg(long)]
+    pub bundle: Option<PathBuf>,
+    /// Prepended to every service name (e.g. `test-1234/`), overriding `daemon.service_prefix`.
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Print every verdict as a JSON line on stdout.
+    #[arg(long)]
+    pub print: bool,
+    /// Health period in seconds, overriding `daemon.health_period_s`.
+    #[arg(long)]
+    pub health_period: Option<f64>,
+    /// Also publish this log (the bundled demo log without a value) from a child `robodiag publish`,
+    /// and stop when it is done.
+    #[arg(long, num_args = 0..=1, default_missing_value = BUNDLED_DEMO)]
+    pub demo: Option<PathBuf>,
+    /// Speed of the `--demo` publisher (multiple of real time; 0 = as fast as possible).
+    #[arg(long, default_value_t = 10.0)]
+    pub demo_speed: f64,
+    /// Testing aid: a stand-in engine emitting one verdict per N frames (no bundle needed).
+    #[arg(long, hide = true)]
+    pub fake_engine: Option<usize>,
+}
+
+/// `--demo` without a value: the bundled demo log.
+const BUNDLED_DEMO: &str = "@bundled";
+
+fn configure(args: &DaemonArgs) -> anyhow::Result<(DaemonOptions, Option<EngineConfig>)> {
+    let (mut opts, engine) = match &args.config {
+        Some(path) => {
+            let (o, mut e) = daemon::load_config(path)?;
+            if let Some(b) = &args.bundle {
+                match e.default_sensor.as_mut() {
+                    Some(d) => d.bundle = b.clone(),
+                    None => bail!(
+                        "--bundle given, but {} has no [default_sensor] to apply it to",
+                        path.display()
+                    ),
+                }
+            }
+            (o, Some(e))
+        }
+        None if args.fake_engine.is_some() => (DaemonOptions::default(), None),
+        None => {
+            let bundle = match &args.bundle {
+                Some(b) => b.clone(),
+                None => default_bundle_dir().context(NO_DEFAULT_BUNDLE_DAEMON)?,
+            };
+            (
+                DaemonOptions::default(),
+                Some(EngineConfig::builtin_default(bundle)),
+            )
+        }
+    };
+    if let Some(p) = &args.prefix {
+        opts.services = ServiceNames::with_prefix(p);
+    }
+    if let Some(s) = args.health_period {
+        if !(s.is_finite() && (0.01..=3600.0).contains(&s)) {
+            bail!("--health-period must be seconds in 0.01..=3600, got {s}");
+        }
+        opts.health_period = Duration::from_secs_f64(s);
+    }
+    if let Some(e) = &engine {
+        opts.max_sensors = e.max_sensors;
+    }
+    Ok((opts, engine))
+}
+
+/// Runs `robodiag daemon`.
+///
+/// # Errors
+///
+/// An invalid config (naming the field), a bundle that does not load, a transport failure.
+pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
+    let (opts, engine_config) = configure(&args)?;
+    let demo_log = match &args.demo {
+        None => None,
+        Some(p) if p.as_os_str() == BUNDLED_DEMO => Some(default_demo_log().context(
+            "--demo without a log: no bundled demo log found (looked at $ROBODIAG_DEMO_LOG, ./demo/demo.mcap and \
+             demo/demo.mcap beside the binary's checkout)",
+        )?),
+        Some(p) => Some(p.clone()),
+    };
+    let transport = ShmTransport::new("robodiag-daemon");
+    let stale = transport.cleanup_stale()?;
+    for who in &stale.dead {
+        eprintln!("robodiag daemon: found stale iceoryx2 resources of dead {who}");
+    }
+    if !stale.dead.is_empty() {
+        eprintln!(
+            "robodiag daemon: removed the resources of {} of {} dead node(s)",
+            stale.removed,
+            stale.dead.len()
+        );
+    }
+    if stale.inaccessible > 0 {
+        eprintln!(
+            "robodiag daemon: {} iceoryx2 node(s) belong to another user and cannot be checked (run every robodiag \
+             process as one user)",
+            stale.inaccessible
+        );
+    }
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut signals = signal_hook::iterator::Signals::new([
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+    ])
+    .context("cannot install the SIGINT/SIGTERM handlers")?;
+    let signal_handle = signals.handle();
+    let sig_thread = {
+        let stop = stop.clone();
+        let transport = transport.clone();
+        let service = opts.services.samples.clone();
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                let name = if sig == signal_hook::consts::SIGINT {
+                    "SIGINT"
+                } else {
+                    "SIGTERM"
+                };
+                eprintln!("robodiag daemon: {name}: draining and stopping");
+                stop.store(true, Ordering::Release);
+                if let Err(e) = transport.wake(&service) {
+                    eprintln!("robodiag daemon: cannot wake the ingest thread: {e}");
+                }
+            }
+        })
+    };
+
+    let demo_thread = match demo_log {
+        None => None,
+        Some(log) => {
+            let exe =
+                std::env::current_exe().context("cannot find the robodiag binary for --demo")?;
+            let prefix = args.prefix.clone().unwrap_or_default();
+            let mut cmd = std::process::Command::new(exe);
+            cmd.arg("publish")
+                .arg(&log)
+                .arg("--speed")
+                .arg(args.demo_speed.to_string());
+            if !prefix.is_empty() {
+                cmd.arg("--prefix").arg(&prefix);
+            }
+            cmd.arg("--service").arg(&opts.services.samples);
+            let mut child = cmd
+                .spawn()
+                .with_context(|| format!("cannot start `robodiag publish {}`", log.display()))?;
+            let stop = stop.clone();
+            let transport = transport.clone();
+            let service = opts.services.samples.clone();
+            Some(std::thread::spawn(move || {
+                match child.wait() {
+                    Ok(status) if status.success() => {}
+                    Ok(status) => {
+                        eprintln!("robodiag daemon: the demo publisher exited with {status}")
+                    }
+                    Err(e) => eprintln!("robodiag daemon: waiting for the demo publisher: {e}"),
+                }
+                // Let the last notifications arrive, then stop like on SIGTERM.
+                std::thread::sleep(Duration::from_millis(200));
+                stop.store(true, Ordering::Release);
+                let _ = transport.wake(&service);
+            }))
+        }
+    };
+
+    eprintln!(
+        "robodiag daemon: listening on {:?}, publishing {:?} and {:?} (health every {:.3} s)",
+        opts.services.samples,
+        opts.services.verdicts,
+        opts.services.health,
+        opts.health_period.as_secs_f64()
+    );
+    let mut line = String::new();
+    let mut printer = |v: &wire::Verdict| {
+        use std::io::Write as _;
+        line.clear();
+        v.write_json(&mut line);
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "{line}");
+    };
+    let print: Option<&mut (dyn FnMut(&wire::Verdict) + Send)> =
+        if args.print { Some(&mut printer) } else { None };
+    let result = match (engine_config, args.fake_engine) {
+        (_, Some(n)) => daemon::run(
+            &transport,
+            &opts,
+            FakeDiagnoser::new(n, opts.max_sensors),
+            &stop,
+            print,
+        ),
+        (Some(cfg), None) => {
+            let engine = Engine::new(&cfg)?;
+            daemon::run(&transport, &opts, engine, &stop, print)
+        }
+        (None, None) => unreachable!("configure gives an engine config unless --fake-engine"),
+    };
+    signal_handle.close();
+    let _ = sig_thread.join();
+    if let Some(t) = demo_thread {
+        let _ = t.join();
+    }
+    let health = result?;
+    let mut json = String::new();
+    health.write_json(&mut json);
+    eprintln!("robodiag daemon: final health {json}");
+    Ok(())
+}

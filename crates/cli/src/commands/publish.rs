@@ -1,0 +1,339 @@
+//! `robodiag publish LOG.mcap|X.npy`: a sensor stand-in that publishes recorded samples into shared
+//! memory, in real time × `--speed` (`--speed 0`: as fast as the subscriber takes them).
+//!
+//! - An MCAP log is published block by block in log-time order, every sensor of it (or `--sensor NAME`
+//!   only), each block as one [`wire::SampleBlock`] (blocks above the wire capacity are split).
+//! - An `.npy` is one sensor: a 1-D array is one channel, a 2-D array is (frames, channels) with at most
+//!   [`wire::MAX_CHANNELS`] channels; `--fs HZ` is required, `--sensor` names it (default: the file stem),
+//!   `--block` sets the frames per block (default 256).
+//!
+//! Sequence numbers count up per sensor; a gap in the log stays a gap. With `--loop` every pass after the
+//! first starts a new stream (a sequence jump and [`wire::FLAG_STREAM_START`]), so the daemon resets the
+//! sensor instead of splicing the end of the recording onto its start.
+//!
+//! It waits (up to `--wait-subscriber` seconds) for a subscriber before publishing, so nothing is sent
+//! into the void, and it honours backpressure: a full subscriber buffer makes it wait up to 2 s per block
+//! before counting the block as undelivered. It reports what it sent on stderr.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use robodiag_edge_daemon::daemon::{ServiceNames, wall_ns};
+use robodiag_edge_daemon::transport::shm::ShmTransport;
+use robodiag_edge_daemon::transport::{OnFull, Publisher, Transport};
+use robodiag_edge_daemon::wire;
+use robodiag_io::log::LogReader;
+use robodiag_io::npy::{NpyArray, NpyData};
+
+/// Arguments of `robodiag publish`.
+#[derive(Debug, Clone, Args)]
+pub struct PublishArgs {
+    /// The recording: an MCAP sample log or an `.npy` signal.
+    pub input: PathBuf,
+    /// Multiple of real time (0: as fast as the subscriber takes them).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Start again at the end, until interrupted.
+    #[arg(long = "loop")]
+    pub repeat: bool,
+    /// MCAP: publish only this sensor. `.npy`: the sensor's name (default: the file stem).
+    #[arg(long)]
+    pub sensor: Option<String>,
+    /// `.npy`: the sample rate in Hz (required for `.npy`).
+    #[arg(long)]
+    pub fs: Option<f64>,
+    /// `.npy`: frames per block.
+    #[arg(long, default_value_t = 256)]
+    pub block: usize,
+    /// Prepended to the default service name.
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// The sample service (default `<prefix>robodiag/samples`).
+    #[arg(long)]
+    pub service: Option<String>,
+    /// Seconds to wait for a subscriber before publishing anyway (0: do not wait).
+    #[arg(long, default_value_t = 10.0)]
+    pub wait_subscriber: f64,
+    /// Stop after this many blocks (testing: a publisher killed mid-stream is simulated with SIGKILL).
+    #[arg(long)]
+    pub max_blocks: Option<u64>,
+    /// First sequence number of every sensor (a restarted sensor can continue its numbering).
+    #[arg(long, default_value_t = 0)]
+    pub first_sequence: u64,
+}
+
+/// One block to publish, borrowed from the loaded recording.
+struct Item<'a> {
+    sensor: &'a str,
+    n_channels: usize,
+    rate: f64,
+    t_first_ns: u64,
+    /// Sequence in the source (gaps preserved).
+    sequence: u64,
+    samples: &'a [f32],
+}
+
+struct Recording {
+    /// (sensor, n_channels, rate, t_first_ns, sequence, samples)
+    blocks: Vec<(String, usize, f64, u64, u64, Vec<f32>)>,
+}
+
+fn load(args: &PublishArgs) -> anyhow::Result<Recording> {
+    let ext = args
+        .input
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext == "npy" {
+        load_npy(args)
+    } else {
+        let reader = LogReader::open(&args.input)?;
+        let blocks: Vec<_> = reader
+            .into_blocks()
+            .into_iter()
+            .filter(|b| args.sensor.as_deref().is_none_or(|s| s == b.sensor))
+            .map(|b| {
+                let n = b.channels.len();
+                (
+                    b.sensor,
+                    n,
+                    b.sample_rate_hz,
+                    b.t_first_ns,
+                    b.sequence,
+                    b.samples,
+                )
+            })
+            .collect();
+        if blocks.is_empty() {
+            bail!(
+                "{}: no sample blocks{}",
+                args.input.display(),
+                args.sensor
+                    .as_deref()
+                    .map(|s| format!(" of sensor {s:?}"))
+                    .unwrap_or_default()
+            );
+        }
+        Ok(Recording { blocks })
+    }
+}
+
+fn load_npy(args: &PublishArgs) -> anyhow::Result<Recording> {
+    let Some(fs) = args.fs else {
+        bail!(
+            "{}: an .npy has no sample rate; pass --fs HZ",
+            args.input.display()
+        );
+    };
+    if !(fs.is_finite() && fs > 0.0) {
+        bail!("--fs must be a finite rate > 0, got {fs}");
+    }
+    let a = NpyArray::read_1d_or_2d(&args.input)?;
+    let (frames, channels) = match a.shape.as_slice() {
+        [n] => (*n, 1),
+        [r, c] => (*r, *c),
+        _ => bail!("{}: expected a 1-D or 2-D array", args.input.display()),
+    };
+    if !(1..=wire::MAX_CHANNELS).contains(&channels) {
+        bail!(
+            "{}: shape {:?} has {channels} channels (columns); at most {} fit a sample block",
+            args.input.display(),
+            a.shape,
+            wire::MAX_CHANNELS
+        );
+    }
+    let data: Vec<f32> = match &a.data {
+        NpyData::F32(v) => v.clone(),
+        NpyData::F64(v) => v.iter().map(|&x| x as f32).collect(),
+    };
+    let sensor = match &args.sensor {
+        Some(s) => s.clone(),
+        None => stem(&args.input),
+    };
+    let per_block = args.block.clamp(1, wire::BLOCK_CAPACITY / channels);
+    let mut blocks = Vec::new();
+    for (i, chunk) in data.chunks(per_block * channels).enumerate() {
+        let t = (i * per_block) as f64 * 1e9 / fs;
+        blocks.push((
+            sensor.clone(),
+            channels,
+            fs,
+            t as u64,
+            i as u64,
+            chunk.to_vec(),
+        ));
+    }
+    if frames == 0 {
+        bail!("{}: the array is empty", args.input.display());
+    }
+    Ok(Recording { blocks })
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("sensor")
+        .to_owned()
+}
+
+/// Splits source blocks above the wire capacity; keeps gaps in the source's sequence numbers.
+fn items(rec: &Recording) -> Vec<Item<'_>> {
+    let mut out = Vec::new();
+    for (sensor, n_channels, rate, t_first, seq, samples) in &rec.blocks {
+        let per = (wire::BLOCK_CAPACITY / (*n_channels).max(1)).max(1);
+        for (k, chunk) in samples.chunks(per * n_channels).enumerate() {
+            out.push(Item {
+                sensor,
+                n_channels: *n_channels,
+                rate: *rate,
+                t_first_ns: t_first + ((k * per) as f64 * 1e9 / rate) as u64,
+                sequence: *seq,
+                samples: chunk,
+            });
+        }
+    }
+    out
+}
+
+/// Per-sensor output numbering.
+struct SensorSeq<'a> {
+    name: &'a str,
+    last_source: Option<u64>,
+    next: u64,
+}
+
+/// Runs `robodiag publish`.
+///
+/// # Errors
+///
+/// An unreadable input, a bad `--fs`/`--speed`, a sensor name that does not fit, a transport failure.
+pub fn run(args: PublishArgs) -> anyhow::Result<()> {
+    if !(args.speed.is_finite() && args.speed >= 0.0) {
+        bail!("--speed must be a finite number ≥ 0, got {}", args.speed);
+    }
+    let rec = load(&args)?;
+    let items = items(&rec);
+    for it in &items {
+        let mut b = [0u8; wire::NAME_LEN];
+        wire::encode_name(it.sensor, &mut b).with_context(|| format!("sensor {:?}", it.sensor))?;
+        if !(1..=wire::MAX_CHANNELS).contains(&it.n_channels) {
+            bail!(
+                "sensor {:?} has {} channels; at most {} fit a sample block",
+                it.sensor,
+                it.n_channels,
+                wire::MAX_CHANNELS
+            );
+        }
+    }
+    let service = match (&args.service, &args.prefix) {
+        (Some(s), _) => s.clone(),
+        (None, p) => ServiceNames::with_prefix(p.as_deref().unwrap_or("")).samples,
+    };
+    let transport = ShmTransport::new("robodiag-publish");
+    let mut publisher =
+        transport.publisher::<wire::SampleBlock>(&service, OnFull::Wait(Duration::from_secs(2)))?;
+    if args.wait_subscriber > 0.0 {
+        let deadline = Instant::now() + Duration::from_secs_f64(args.wait_subscriber.min(3600.0));
+        while publisher.subscribers() == 0 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if publisher.subscribers() == 0 {
+            eprintln!(
+                "robodiag publish: no subscriber on {service:?} after {} s; publishing anyway",
+                args.wait_subscriber
+            );
+        }
+    }
+    let mut seqs: Vec<SensorSeq<'_>> = Vec::new();
+    let t0 = items.iter().map(|i| i.t_first_ns).min().unwrap_or(0);
+    let t_end = items
+        .iter()
+        .map(|i| i.t_first_ns + ((i.samples.len() / i.n_channels) as f64 * 1e9 / i.rate) as u64)
+        .max()
+        .unwrap_or(t0);
+    let pass_ns = t_end.saturating_sub(t0).max(1);
+    let start = Instant::now();
+    let mut sent = 0u64;
+    let mut frames = 0u64;
+    let mut pass = 0u64;
+    'outer: loop {
+        for it in &items {
+            if args.max_blocks.is_some_and(|m| sent >= m) {
+                break 'outer;
+            }
+            let signal_ns = (pass * pass_ns + it.t_first_ns.saturating_sub(t0)) as f64;
+            if args.speed > 0.0 {
+                let due = start + Duration::from_secs_f64(signal_ns / 1e9 / args.speed);
+                let now = Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+            }
+            let idx = match seqs.iter().position(|s| s.name == it.sensor) {
+                Some(i) => i,
+                None => {
+                    seqs.push(SensorSeq {
+                        name: it.sensor,
+                        last_source: None,
+                        next: args.first_sequence,
+                    });
+                    seqs.len() - 1
+                }
+            };
+            let s = &mut seqs[idx];
+            let mut flags = 0;
+            match s.last_source {
+                // Split parts share the source number; a jump in the source is kept as a jump.
+                Some(last) if it.sequence > last + 1 => s.next += it.sequence - last - 1,
+                None if pass > 0 => {
+                    s.next += 1;
+                    flags |= wire::FLAG_STREAM_START;
+                }
+                _ => {}
+            }
+            s.last_source = Some(it.sequence);
+            let sequence = s.next;
+            s.next += 1;
+            let n_frames = it.samples.len() / it.n_channels;
+            let t_first = it.t_first_ns + pass * pass_ns;
+            let mut err = None;
+            publisher.publish(&mut |b: &mut wire::SampleBlock| {
+                if let Err(e) = b.set_header(it.sensor, it.n_channels, it.rate, sequence, t_first) {
+                    err = Some(e);
+                    return;
+                }
+                match b.samples_mut(n_frames) {
+                    Ok(dst) => dst.copy_from_slice(&it.samples[..n_frames * it.n_channels]),
+                    Err(e) => err = Some(e),
+                }
+                b.flags = flags;
+                b.sensor_id = idx as u32;
+                b.t_sent_ns = wall_ns();
+            })?;
+            if let Some(e) = err {
+                bail!("sensor {:?}: {e}", it.sensor);
+            }
+            sent += 1;
+            frames += n_frames as u64;
+        }
+        if !args.repeat {
+            break;
+        }
+        pass += 1;
+        for s in &mut seqs {
+            s.last_source = None;
+        }
+    }
+    let secs = start.elapsed().as_secs_f64();
+    eprintln!(
+        "robodiag publish: {sent} blocks ({frames} frames) of {} sensor(s) to {service:?} in {secs:.2} s; {} deliveries \
+         undelivered (subscriber buffer full for 2 s)",
+        seqs.len(),
+        publisher.undelivered()
+    );
+    Ok(())
+}

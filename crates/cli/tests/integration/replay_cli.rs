@@ -1,0 +1,201 @@
+//! `robodiag replay` end to end with the bundled model and demo log: determinism, the summary, the
+//! verdict outputs, and bad input (a log with no usable channel, a bundle for another pipeline, no labels).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use robodiag_io::log::{LogWriter, LogWriterOptions};
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_robodiag")
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("robodiag-replay-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn replay(args: &[&str]) -> std::process::Output {
+    Command::new(bin())
+        .arg("replay")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// Verdict lines without the measured latency.
+fn without_latency(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("latency_us");
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn replay_of_the_demo_log_is_deterministic_and_scored() {
+    let demo = repo().join("demo/demo.mcap");
+    let model = repo().join("models/default");
+    let dir = tmp("det");
+    let (a, b) = (dir.join("a.jsonl"), dir.join("b.jsonl"));
+    for out in [&a, &b] {
+        let o = replay(&[
+            demo.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let summary = String::from_utf8_lossy(&o.stdout);
+        assert!(summary.contains("accuracy:"), "{summary}");
+    }
+    let (va, vb) = (without_latency(&a), without_latency(&b));
+    assert!(va.len() > 50, "{} verdicts", va.len());
+    assert_eq!(
+        va, vb,
+        "two replays of one log must agree apart from latency"
+    );
+    // DESIGN.md's fields, the label, and masses over the classes and Θ summing to 1.
+    for v in &va {
+        for key in [
+            "sensor",
+            "window",
+            "t_end_ns",
+            "class",
+            "class_id",
+            "belief",
+            "plausibility",
+            "uncertainty",
+            "conflict",
+            "rule",
+            "evidences",
+            "label",
+        ] {
+            assert!(v.get(key).is_some(), "missing {key} in {v}");
+        }
+        let sum: f64 = v["masses"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|m| m.as_f64().unwrap())
+            .sum();
+        assert!((sum - 1.0).abs() < 1e-9);
+    }
+    // The normal recording is 48 kHz: the engine decimates it and says so.
+    assert!(
+        va.iter()
+            .any(|v| v["sensor"] == "097_DE" && v["decimation"] == 4)
+    );
+    // Held-out windows of the bundled model's own recordings: nearly all right.
+    let right = va.iter().filter(|v| v["class"] == v["label"]).count();
+    assert!(
+        right as f64 >= 0.9 * va.len() as f64,
+        "{right} of {} right",
+        va.len()
+    );
+}
+
+#[test]
+fn replay_writes_an_mcap_verdict_channel_and_a_summary_json() {
+    let demo = repo().join("demo/demo.mcap");
+    let dir = tmp("mcap");
+    let (out, summary) = (dir.join("v.mcap"), dir.join("s.json"));
+    let o = replay(&[
+        demo.to_str().unwrap(),
+        "--model",
+        repo().join("models/default").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--summary-json",
+        summary.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&out).unwrap();
+    let n = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .filter(|m| {
+            let m = m.as_ref().unwrap();
+            m.channel.topic == "/robodiag/verdicts"
+                && m.channel.schema.as_ref().unwrap().encoding == "jsonschema"
+        })
+        .count();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(n as u64, s["windows"].as_u64().unwrap());
+    assert!(s["accuracy"].as_f64().unwrap() > 0.9);
+}
+
+#[test]
+fn bad_input_gives_one_clear_line() {
+    let dir = tmp("bad");
+    // A log without a usable channel: a ROS 1 demo file from the mcap crate's fixtures.
+    let ros1 = repo().join("../shared/data/mcap-conformance/mcap-crate-0.26.0/uncompressed.mcap");
+    if ros1.exists() {
+        let o = replay(&[
+            ros1.to_str().unwrap(),
+            "--model",
+            repo().join("models/default").to_str().unwrap(),
+        ]);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("no usable sample channel"), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+    } else {
+        eprintln!("skipping the no-usable-channel case: ../shared/data is not here");
+    }
+    // A bundle whose pipeline hash does not match its spec.
+    let bundle = dir.join("bundle");
+    std::fs::create_dir_all(&bundle).unwrap();
+    for f in std::fs::read_dir(repo().join("models/default")).unwrap() {
+        let f = f.unwrap().path();
+        if f.is_file() {
+            std::fs::copy(&f, bundle.join(f.file_name().unwrap())).unwrap();
+        }
+    }
+    let path = bundle.join("bundle.json");
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    j["pipeline"]["hash"] = serde_json::json!("feedface");
+    std::fs::write(&path, serde_json::to_vec(&j).unwrap()).unwrap();
+    let o = replay(&[
+        repo().join("demo/demo.mcap").to_str().unwrap(),
+        "--model",
+        bundle.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bundle") && err.contains("hash"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // A log without labels: replayed and summarised, but not scored.
+    let unlabelled = dir.join("unlabelled.mcap");
+    let mut w = LogWriter::create(&unlabelled, LogWriterOptions::default()).unwrap();
+    let samples: Vec<f32> = (0..12_000).map(|i| ((i as f32) * 0.37).sin()).collect();
+    w.write_recording("joint3", &["z".to_owned()], 12_000.0, 0, &samples, 256)
+        .unwrap();
+    w.finish().unwrap();
+    let o = replay(&[
+        unlabelled.to_str().unwrap(),
+        "--model",
+        repo().join("models/default").to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("not scored (the log carries no labels)"),
+        "{out}"
+    );
+    assert!(out.contains("1 sensors"), "{out}");
+}

@@ -77,7 +77,7 @@ pub enum EngineError {
 
 /// Why a block was refused. The engine keeps running; the counters say what happened.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum PushError {
+pub enum EnginePushError {
     /// A new sensor beyond `max_sensors`, or a sensor the config does not know and no default applies.
     #[error("sensor {sensor}: refused ({reason})")]
     SensorRefused {
@@ -294,13 +294,13 @@ impl Engine {
     ///
     /// # Errors
     ///
-    /// [`PushError`] when the block or its sensor is refused, or a window fails; the engine counts it,
+    /// [`EnginePushError`] when the block or its sensor is refused, or a window fails; the engine counts it,
     /// resets what it must and stays usable.
     pub fn push(
         &mut self,
         block: &SampleBlockRef<'_>,
         on_verdict: &mut dyn FnMut(&Verdict),
-    ) -> Result<BlockReport, PushError> {
+    ) -> Result<BlockReport, EnginePushError> {
         self.health.blocks += 1;
         let idx = match self.by_name.get(block.sensor) {
             Some(&i) => i,
@@ -327,7 +327,7 @@ impl Engine {
             _ => &[],
         };
         let Sensor { front, work, .. } = sensor;
-        let mut failure: Option<PushError> = None;
+        let mut failure: Option<EnginePushError> = None;
         let sensor_id = u32::try_from(idx).unwrap_or(u32::MAX);
         let pushed = front.push(block, &mut |w: WindowRef<'_>| {
             if failure.is_some() {
@@ -344,7 +344,7 @@ impl Engine {
                     on_verdict(&v);
                 }
                 Err(message) => {
-                    failure = Some(PushError::Window {
+                    failure = Some(EnginePushError::Window {
                         sensor: block.sensor.to_owned(),
                         window: w.index,
                         message,
@@ -392,9 +392,9 @@ impl Engine {
     }
 
     /// Registers a new sensor. A pipeline without a fixed rate runs at the rate of the sensor's first block.
-    fn register(&mut self, name: &str, first_rate_hz: f64) -> Result<usize, PushError> {
+    fn register(&mut self, name: &str, first_rate_hz: f64) -> Result<usize, EnginePushError> {
         if self.sensors.len() >= self.config.max_sensors {
-            return Err(PushError::SensorRefused {
+            return Err(EnginePushError::SensorRefused {
                 sensor: name.to_owned(),
                 reason: "max_sensors reached",
             });
@@ -404,14 +404,14 @@ impl Engine {
             None => match &self.config.default_sensor {
                 Some(d) => d.clone(),
                 None => {
-                    return Err(PushError::SensorRefused {
+                    return Err(EnginePushError::SensorRefused {
                         sensor: name.to_owned(),
                         reason: "not in the config and no [default_sensor]",
                     });
                 }
             },
         };
-        let setup = |message: String| PushError::SensorSetup {
+        let setup = |message: String| EnginePushError::SensorSetup {
             sensor: name.to_owned(),
             message,
         };

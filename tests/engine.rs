@@ -2,7 +2,7 @@
 
 use robodiag::config::{EngineConfig, SensorConfig};
 use robodiag::stream::SampleBlockRef;
-use robodiag::{Engine, EngineError, PushError, Verdict};
+use robodiag::{Engine, EngineError, EnginePushError, Verdict};
 use robodiag_testkit::{signal, test_bundle};
 
 fn block<'a>(
@@ -114,7 +114,7 @@ fn gaps_nan_and_rate_changes_reset_and_are_counted() {
     let err = e
         .push(&block("s", &x[..600], 7_000.0, 8, 4), &mut |_| {})
         .unwrap_err();
-    assert!(matches!(err, PushError::Block(_)), "{err}");
+    assert!(matches!(err, EnginePushError::Block(_)), "{err}");
     assert_eq!(e.health().refused_blocks, 1);
     let mut n = 0;
     e.push(&block("s", &x[..600], 12_000.0, 9, 5), &mut |_| n += 1)
@@ -171,7 +171,10 @@ fn refuses_sensors_beyond_the_maximum_and_bad_bundles() {
     let err = e
         .push(&block("b", &x, 12_000.0, 0, 0), &mut |_| {})
         .unwrap_err();
-    assert!(matches!(err, PushError::SensorRefused { .. }), "{err}");
+    assert!(
+        matches!(err, EnginePushError::SensorRefused { .. }),
+        "{err}"
+    );
     assert_eq!(e.health().refused_sensor_blocks, 1);
 
     // A bundle whose recorded hash is not its spec's: refused, naming the bundle.

@@ -5,7 +5,7 @@
 //! | type | default service | sent by | holds |
 //! |---|---|---|---|
 //! | [`SampleBlock`] | `robodiag/samples` | sensors (`robodiag publish`) | up to [`BLOCK_CAPACITY`] interleaved `f32` samples of one sensor |
-//! | [`Verdict`] | `robodiag/verdicts` | the daemon | one fused verdict, with the sensor and class names |
+//! | [`WireVerdict`] | `robodiag/verdicts` | the daemon | one fused verdict, with the sensor and class names |
 //! | [`Health`] | `robodiag/health` | the daemon, every health period | counters since start and since the last report |
 //!
 //! **Names travel with the data.** A sensor is named by a NUL-padded UTF-8 byte array of
@@ -74,7 +74,7 @@ pub enum NameError {
 
 /// What is wrong with a [`SampleBlock`]'s header.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum BlockError {
+pub enum WireBlockError {
     /// Another layout version.
     #[error("sample block version {got}, expected {expected}")]
     Version {
@@ -205,7 +205,7 @@ impl SampleBlock {
     ///
     /// # Errors
     ///
-    /// [`BlockError`] for a bad name, channel count or rate.
+    /// [`WireBlockError`] for a bad name, channel count or rate.
     pub fn set_header(
         &mut self,
         sensor: &str,
@@ -213,15 +213,15 @@ impl SampleBlock {
         sample_rate_hz: f64,
         sequence: u64,
         t_first_ns: u64,
-    ) -> Result<(), BlockError> {
+    ) -> Result<(), WireBlockError> {
         if !(1..=MAX_CHANNELS).contains(&n_channels) {
-            return Err(BlockError::Channels {
+            return Err(WireBlockError::Channels {
                 max: MAX_CHANNELS,
                 got: n_channels,
             });
         }
         if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
-            return Err(BlockError::SampleRate {
+            return Err(WireBlockError::SampleRate {
                 got: sample_rate_hz,
             });
         }
@@ -238,18 +238,18 @@ impl SampleBlock {
     ///
     /// # Errors
     ///
-    /// [`BlockError::Frames`] when they do not fit, [`BlockError::Channels`] before [`Self::set_header`].
-    pub fn samples_mut(&mut self, n_frames: usize) -> Result<&mut [f32], BlockError> {
+    /// [`WireBlockError::Frames`] when they do not fit, [`WireBlockError::Channels`] before [`Self::set_header`].
+    pub fn samples_mut(&mut self, n_frames: usize) -> Result<&mut [f32], WireBlockError> {
         let channels = usize::from(self.n_channels);
         if !(1..=MAX_CHANNELS).contains(&channels) {
-            return Err(BlockError::Channels {
+            return Err(WireBlockError::Channels {
                 max: MAX_CHANNELS,
                 got: channels,
             });
         }
         let n = n_frames.saturating_mul(channels);
         if n_frames == 0 || n > BLOCK_CAPACITY {
-            return Err(BlockError::Frames {
+            return Err(WireBlockError::Frames {
                 frames: n_frames,
                 channels,
                 capacity: BLOCK_CAPACITY,
@@ -263,31 +263,31 @@ impl SampleBlock {
     ///
     /// # Errors
     ///
-    /// The first [`BlockError`] found.
-    pub fn validate(&self) -> Result<(), BlockError> {
+    /// The first [`WireBlockError`] found.
+    pub fn validate(&self) -> Result<(), WireBlockError> {
         if self.version != WIRE_VERSION {
-            return Err(BlockError::Version {
+            return Err(WireBlockError::Version {
                 expected: WIRE_VERSION,
                 got: self.version,
             });
         }
         let channels = usize::from(self.n_channels);
         if !(1..=MAX_CHANNELS).contains(&channels) {
-            return Err(BlockError::Channels {
+            return Err(WireBlockError::Channels {
                 max: MAX_CHANNELS,
                 got: channels,
             });
         }
         let frames = self.n_frames as usize;
         if frames == 0 || frames * channels > BLOCK_CAPACITY {
-            return Err(BlockError::Frames {
+            return Err(WireBlockError::Frames {
                 frames,
                 channels,
                 capacity: BLOCK_CAPACITY,
             });
         }
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
-            return Err(BlockError::SampleRate {
+            return Err(WireBlockError::SampleRate {
                 got: self.sample_rate_hz,
             });
         }
@@ -308,12 +308,12 @@ impl SampleBlock {
     ///
     /// # Errors
     ///
-    /// [`BlockError::Frames`] when the header claims more than the capacity.
-    pub fn samples(&self) -> Result<&[f32], BlockError> {
+    /// [`WireBlockError::Frames`] when the header claims more than the capacity.
+    pub fn samples(&self) -> Result<&[f32], WireBlockError> {
         let channels = usize::from(self.n_channels);
         let n = (self.n_frames as usize).saturating_mul(channels);
         if n > BLOCK_CAPACITY {
-            return Err(BlockError::Frames {
+            return Err(WireBlockError::Frames {
                 frames: self.n_frames as usize,
                 channels,
                 capacity: BLOCK_CAPACITY,
@@ -323,14 +323,14 @@ impl SampleBlock {
     }
 }
 
-/// `class_id` of an undecided [`Verdict`].
+/// `class_id` of an undecided [`WireVerdict`].
 pub const UNDECIDED: i32 = -1;
 
 /// One verdict on the wire: [`robodiag::Verdict`] plus names and latency.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[type_name("robodiag::wire::Verdict.v1")]
-pub struct Verdict {
+pub struct WireVerdict {
     /// Window index in the sensor's stream.
     pub window: u64,
     /// Timestamp of the window's last frame, ns (the samples' clock).
@@ -376,11 +376,11 @@ pub struct Verdict {
     pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
 }
 
-/// [`Verdict::flags`] bit: the fusion chose the healthy class, but the window lies beyond the bundle's
+/// [`WireVerdict::flags`] bit: the fusion chose the healthy class, but the window lies beyond the bundle's
 /// healthy baseline, so the verdict is undecided (`robodiag::Verdict::novel`).
 pub const VERDICT_NOVEL: u8 = 1;
 
-impl Default for Verdict {
+impl Default for WireVerdict {
     fn default() -> Self {
         Self {
             window: 0,
@@ -422,7 +422,7 @@ pub fn rule_from_u8(v: u8) -> Option<RuleUsed> {
     })
 }
 
-/// Encodes a table of class names for [`Verdict::class_names`] / [`Health::class_names`].
+/// Encodes a table of class names for [`WireVerdict::class_names`] / [`Health::class_names`].
 ///
 /// # Errors
 ///
@@ -447,7 +447,7 @@ pub fn encode_class_names(
     Ok(())
 }
 
-impl Verdict {
+impl WireVerdict {
     /// Fills this wire verdict from an engine verdict. `class_names` is the table pre-encoded with
     /// [`encode_class_names`] (copied, so the worker encodes each bundle's names once).
     ///
@@ -557,7 +557,7 @@ pub struct HealthCounters {
     pub refused_sensors: u64,
     /// Blocks the engine refused with an error.
     pub engine_errors: u64,
-    /// Verdict deliveries that failed because a subscriber's buffer was full (per subscriber).
+    /// WireVerdict deliveries that failed because a subscriber's buffer was full (per subscriber).
     pub verdicts_undelivered: u64,
     /// Sample publishers that went away (cleanly or dead).
     pub publishers_gone: u64,
@@ -747,28 +747,34 @@ mod tests {
         b.set_header("s", 2, 100.0, 0, 0).unwrap();
         assert!(matches!(
             b.samples_mut(BLOCK_CAPACITY / 2 + 1),
-            Err(BlockError::Frames { .. })
+            Err(WireBlockError::Frames { .. })
         ));
         b.samples_mut(10).unwrap().fill(1.0);
         b.validate().unwrap();
         assert_eq!(b.samples().unwrap().len(), 20);
         b.n_channels = 9;
-        assert_eq!(b.validate(), Err(BlockError::Channels { max: 8, got: 9 }));
+        assert_eq!(
+            b.validate(),
+            Err(WireBlockError::Channels { max: 8, got: 9 })
+        );
         b.n_channels = 2;
         b.version = 7;
         assert_eq!(
             b.validate(),
-            Err(BlockError::Version {
+            Err(WireBlockError::Version {
                 expected: 1,
                 got: 7
             })
         );
         b.version = WIRE_VERSION;
         b.sample_rate_hz = f64::NAN;
-        assert!(matches!(b.validate(), Err(BlockError::SampleRate { .. })));
+        assert!(matches!(
+            b.validate(),
+            Err(WireBlockError::SampleRate { .. })
+        ));
         assert!(matches!(
             b.set_header("s", 0, 1.0, 0, 0),
-            Err(BlockError::Channels { got: 0, .. })
+            Err(WireBlockError::Channels { got: 0, .. })
         ));
     }
 
@@ -790,7 +796,7 @@ mod tests {
         let names = vec!["normal".to_owned(), "inner_0.007".to_owned()];
         let mut table = [[0u8; CLASS_NAME_LEN]; MAX_CLASSES];
         encode_class_names(&names, &mut table).unwrap();
-        let mut w = Verdict::default();
+        let mut w = WireVerdict::default();
         w.fill_from(&v, "105_DE", &table).unwrap();
         w.latency_ns = 12_340;
         assert_eq!(w.to_engine(), v);

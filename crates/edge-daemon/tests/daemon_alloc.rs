@@ -27,7 +27,7 @@ fn steady_state_allocates_nothing() {
     };
     let stop = Arc::new(AtomicBool::new(false));
     let mut verdicts = t
-        .subscriber::<wire::Verdict>(&opts.services.verdicts)
+        .subscriber::<wire::WireVerdict>(&opts.services.verdicts)
         .unwrap();
     let mut health = t.subscriber::<wire::Health>(&opts.services.health).unwrap();
     let (tt, oo, ss) = (t.clone(), opts.clone(), stop.clone());
@@ -70,7 +70,7 @@ fn steady_state_allocates_nothing() {
             // Read as we go: a subscriber that only reads at the end would overflow its buffer when the
             // daemon is faster than this loop, and the verdicts it missed would never come.
             while verdicts
-                .receive(&mut |_: &wire::Verdict| *got += 1)
+                .receive(&mut |_: &wire::WireVerdict| *got += 1)
                 .unwrap()
             {}
         }
@@ -82,7 +82,7 @@ fn steady_state_allocates_nothing() {
             );
             verdicts.wait(Duration::from_millis(50)).unwrap();
             while verdicts
-                .receive(&mut |_: &wire::Verdict| *got += 1)
+                .receive(&mut |_: &wire::WireVerdict| *got += 1)
                 .unwrap()
             {}
             while health

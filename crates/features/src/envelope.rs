@@ -37,7 +37,7 @@ use crate::stats::sum_lanes;
 
 /// Bad envelope-spectrum settings or input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum EnvelopeError {
+pub enum EnvelopeSpectrumError {
     /// Window too short or sample rate not positive.
     #[error(
         "envelope spectrum: need a window of at least 4 samples and a positive sample rate, got {n} at {fs} Hz"
@@ -106,8 +106,12 @@ impl EnvelopeSpectrumPlan {
     ///
     /// # Errors
     ///
-    /// [`EnvelopeError::Layout`], [`EnvelopeError::Band`].
-    pub fn new(n: usize, fs: f64, band_hz: Option<[f64; 2]>) -> Result<Self, EnvelopeError> {
+    /// [`EnvelopeSpectrumError::Layout`], [`EnvelopeSpectrumError::Band`].
+    pub fn new(
+        n: usize,
+        fs: f64,
+        band_hz: Option<[f64; 2]>,
+    ) -> Result<Self, EnvelopeSpectrumError> {
         Self::with_planners(n, fs, band_hz, &mut FftPlanners::new())
     }
 
@@ -122,9 +126,9 @@ impl EnvelopeSpectrumPlan {
         fs: f64,
         band_hz: Option<[f64; 2]>,
         planners: &mut FftPlanners,
-    ) -> Result<Self, EnvelopeError> {
+    ) -> Result<Self, EnvelopeSpectrumError> {
         if n < 4 || !(fs.is_finite() && fs > 0.0) {
-            return Err(EnvelopeError::Layout { n, fs });
+            return Err(EnvelopeSpectrumError::Layout { n, fs });
         }
         let nyquist = fs / 2.0;
         let df = fs / n as f64;
@@ -133,12 +137,12 @@ impl EnvelopeSpectrumPlan {
             None => (1, last_positive),
             Some([lo, hi]) => {
                 if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi && hi <= nyquist) {
-                    return Err(EnvelopeError::Band { lo, hi, nyquist });
+                    return Err(EnvelopeSpectrumError::Band { lo, hi, nyquist });
                 }
                 let a = ((lo / df).ceil() as usize).max(1);
                 let b = ((hi / df).floor() as usize).min(last_positive);
                 if b < a {
-                    return Err(EnvelopeError::Band { lo, hi, nyquist });
+                    return Err(EnvelopeSpectrumError::Band { lo, hi, nyquist });
                 }
                 (a, b)
             }
@@ -176,17 +180,17 @@ impl EnvelopeSpectrumPlan {
     ///
     /// # Errors
     ///
-    /// [`EnvelopeError::Buffer`] for wrong lengths. (Finiteness is the caller's check.)
-    pub fn process(&mut self, x: &[f64], power: &mut [f64]) -> Result<(), EnvelopeError> {
+    /// [`EnvelopeSpectrumError::Buffer`] for wrong lengths. (Finiteness is the caller's check.)
+    pub fn process(&mut self, x: &[f64], power: &mut [f64]) -> Result<(), EnvelopeSpectrumError> {
         if x.len() != self.n {
-            return Err(EnvelopeError::Buffer {
+            return Err(EnvelopeSpectrumError::Buffer {
                 what: "input",
                 expected: self.n,
                 got: x.len(),
             });
         }
         if power.len() != self.n_bins() {
-            return Err(EnvelopeError::Buffer {
+            return Err(EnvelopeSpectrumError::Buffer {
                 what: "spectrum",
                 expected: self.n_bins(),
                 got: power.len(),

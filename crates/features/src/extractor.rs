@@ -33,14 +33,15 @@ use crate::cloud::{BackwardCloudOptions, CloudError, backward_cloud};
 use crate::energy::{
     EnergySource, EntropyNormalization, energy, energy_entropy_into, normalize_in_place,
 };
-use crate::envelope::{EnvelopeError, EnvelopeSpectrumPlan};
+use crate::envelope::{EnvelopeSpectrumError, EnvelopeSpectrumPlan};
 use crate::fft::FftPlanners;
 use crate::permutation::{
     MultiscaleOptions, MultiscalePermutationEntropyPlan, PermutationEntropyError,
     PermutationEntropyOptions,
 };
 use crate::spec::{
-    BlockSpec, DenoiseSpec, ImfSelection, NodeOrder, PipelineSpec, Problem, SpecError, SpeedSource,
+    BlockSpec, DenoiseSpec, ImfSelection, NodeOrder, PipelineSpec, SpecError, SpecProblem,
+    SpeedSource,
 };
 use crate::spectrum::BandSpectrumPlan;
 use crate::stats::{TimeStatsError, time_stats_into};
@@ -136,7 +137,7 @@ pub enum StageError {
     Stats(#[from] TimeStatsError),
     /// Envelope spectrum.
     #[error(transparent)]
-    Envelope(#[from] EnvelopeError),
+    Envelope(#[from] EnvelopeSpectrumError),
     /// Fault bands.
     #[error(transparent)]
     FaultBand(#[from] FaultBandError),
@@ -235,7 +236,7 @@ impl std::fmt::Debug for FeatureExtractor {
     }
 }
 
-fn invalid(spec: &PipelineSpec, field: String, problem: impl Into<Problem>) -> SpecError {
+fn invalid(spec: &PipelineSpec, field: String, problem: impl Into<SpecProblem>) -> SpecError {
     SpecError::Invalid {
         pipeline: spec.name.clone(),
         field,
@@ -271,7 +272,7 @@ impl FeatureExtractor {
             return Err(invalid(
                 spec,
                 "sample_rate_hz".into(),
-                Problem::NotPositive {
+                SpecProblem::NotPositive {
                     got: sample_rate_hz,
                 },
             ));
@@ -282,7 +283,7 @@ impl FeatureExtractor {
             return Err(invalid(
                 spec,
                 "sample_rate_hz".into(),
-                Problem::SampleRate {
+                SpecProblem::SampleRate {
                     spec: want,
                     data: sample_rate_hz,
                 },
@@ -296,7 +297,7 @@ impl FeatureExtractor {
                 None => None,
                 Some(d @ DenoiseSpec::Kalman { .. }) => {
                     let plan = crate::spec::kalman_options(d)
-                        .and_then(|o| KalmanPlan::new(n, o).map_err(Problem::dsp))
+                        .and_then(|o| KalmanPlan::new(n, o).map_err(SpecProblem::dsp))
                         .map_err(|p| invalid(spec, at("denoise"), p))?;
                     Some(Denoiser::Kalman {
                         scratch: vec![0.0; plan.scratch_len()],
@@ -305,7 +306,7 @@ impl FeatureExtractor {
                 }
                 Some(d @ DenoiseSpec::Wavelet { .. }) => {
                     let plan = crate::spec::wavelet_denoise_options(d)
-                        .and_then(|o| DenoisePlan::<f64>::new(n, &o).map_err(Problem::dsp))
+                        .and_then(|o| DenoisePlan::<f64>::new(n, &o).map_err(SpecProblem::dsp))
                         .map_err(|p| invalid(spec, at("denoise"), p))?;
                     Some(Denoiser::Wavelet {
                         scratch: vec![0.0; plan.scratch_len()],
@@ -322,13 +323,13 @@ impl FeatureExtractor {
             let runner = match b {
                 BlockSpec::WptEnergyEntropy(w) => {
                     let wavelet = Wavelet::from_name(&w.wavelet)
-                        .map_err(|e| invalid(spec, at("wavelet"), Problem::dsp(e)))?;
+                        .map_err(|e| invalid(spec, at("wavelet"), SpecProblem::dsp(e)))?;
                     let mode: Mode = w
                         .mode
                         .parse()
-                        .map_err(|e| invalid(spec, at("mode"), Problem::dsp(e)))?;
+                        .map_err(|e| invalid(spec, at("mode"), SpecProblem::dsp(e)))?;
                     let plan = WptPlan::<f64>::new(&wavelet, n, w.level, mode)
-                        .map_err(|e| invalid(spec, at("level"), Problem::dsp(e)))?;
+                        .map_err(|e| invalid(spec, at("level"), SpecProblem::dsp(e)))?;
                     let nodes = plan.nodes();
                     let order = match w.order {
                         NodeOrder::Natural => (0..nodes).collect(),
@@ -364,7 +365,7 @@ impl FeatureExtractor {
                         None => None,
                         Some(v) => {
                             let vplan = VmdPlan::<f64>::new(n, crate::spec::vmd_options(v))
-                                .map_err(|e| invalid(spec, at("vmd"), Problem::dsp(e)))?;
+                                .map_err(|e| invalid(spec, at("vmd"), SpecProblem::dsp(e)))?;
                             Some(Box::new(VmdStage {
                                 scratch: vplan.make_scratch(),
                                 out: vplan.make_output(),
@@ -394,7 +395,7 @@ impl FeatureExtractor {
                         f.envelope_band_hz,
                         planners,
                     )
-                    .map_err(|e| invalid(spec, at("envelope_band_hz"), Problem::dsp(e)))?;
+                    .map_err(|e| invalid(spec, at("envelope_band_hz"), SpecProblem::dsp(e)))?;
                     let bands = FaultBandPlan::new(
                         f.bearing,
                         f.bands,
@@ -421,7 +422,7 @@ impl FeatureExtractor {
                         b.scale,
                         planners,
                     )
-                    .map_err(|e| invalid(spec, at("bands"), Problem::dsp(e)))?;
+                    .map_err(|e| invalid(spec, at("bands"), SpecProblem::dsp(e)))?;
                     Runner::Spectrum(Box::new(plan))
                 }
             };

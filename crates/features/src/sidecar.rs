@@ -25,7 +25,7 @@ pub const SIDECAR_VERSION: u32 = 1;
 
 /// The `pipeline` object.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PipelineRef {
+pub struct SidecarPipeline {
     /// Pipeline name.
     pub name: String,
     /// [`PipelineSpec::hash`].
@@ -97,7 +97,7 @@ pub struct FeatureSidecar {
     /// Always [`SIDECAR_VERSION`].
     pub version: u32,
     /// The pipeline.
-    pub pipeline: PipelineRef,
+    pub pipeline: SidecarPipeline,
     /// Feature names, one per column.
     pub feature_names: Vec<String>,
     /// One entry per row.
@@ -112,7 +112,7 @@ impl FeatureSidecar {
         Self {
             format: SIDECAR_FORMAT.to_owned(),
             version: SIDECAR_VERSION,
-            pipeline: PipelineRef {
+            pipeline: SidecarPipeline {
                 name: spec.name.clone(),
                 hash: spec.hash(),
                 spec: spec.to_json(),

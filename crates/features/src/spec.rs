@@ -437,7 +437,7 @@ fn default_bearing() -> BearingGeometry {
 
 /// What is wrong with one field.
 #[derive(Debug, thiserror::Error)]
-pub enum Problem {
+pub enum SpecProblem {
     /// Empty string or list.
     #[error("must not be empty")]
     Empty,
@@ -535,7 +535,7 @@ pub enum Problem {
     Dsp(Box<dyn std::error::Error + Send + Sync>),
 }
 
-impl Problem {
+impl SpecProblem {
     /// Wraps a DSP error.
     pub fn dsp(err: impl std::error::Error + Send + Sync + 'static) -> Self {
         Self::Dsp(Box::new(err))
@@ -574,7 +574,7 @@ pub enum SpecError {
         /// The field's path, e.g. `blocks[0].level`.
         field: String,
         /// What is wrong.
-        problem: Problem,
+        problem: SpecProblem,
     },
 }
 
@@ -879,7 +879,7 @@ impl PipelineSpec {
         self.blocks.iter().map(|b| b.feature_names().len()).sum()
     }
 
-    fn invalid(&self, field: impl Into<String>, problem: impl Into<Problem>) -> SpecError {
+    fn invalid(&self, field: impl Into<String>, problem: impl Into<SpecProblem>) -> SpecError {
         SpecError::Invalid {
             pipeline: self.name.clone(),
             field: field.into(),
@@ -896,12 +896,12 @@ impl PipelineSpec {
     /// [`SpecError::Invalid`] naming the field, e.g. `blocks[0].level`.
     pub fn validate(&self) -> Result<(), SpecError> {
         if self.name.trim().is_empty() {
-            return Err(self.invalid("name", Problem::Empty));
+            return Err(self.invalid("name", SpecProblem::Empty));
         }
         if self.version != SPEC_VERSION {
             return Err(self.invalid(
                 "version",
-                Problem::Version {
+                SpecProblem::Version {
                     got: self.version,
                     supported: SPEC_VERSION,
                 },
@@ -910,12 +910,12 @@ impl PipelineSpec {
         if let Some(fs) = self.sample_rate_hz
             && !(fs.is_finite() && fs > 0.0)
         {
-            return Err(self.invalid("sample_rate_hz", Problem::NotPositive { got: fs }));
+            return Err(self.invalid("sample_rate_hz", SpecProblem::NotPositive { got: fs }));
         }
         if self.window < 2 {
             return Err(self.invalid(
                 "window",
-                Problem::TooSmall {
+                SpecProblem::TooSmall {
                     min: 2,
                     got: self.window,
                 },
@@ -924,35 +924,35 @@ impl PipelineSpec {
         if self.hop < 1 {
             return Err(self.invalid(
                 "hop",
-                Problem::TooSmall {
+                SpecProblem::TooSmall {
                     min: 1,
                     got: self.hop,
                 },
             ));
         }
         if self.channels.is_empty() {
-            return Err(self.invalid("channels", Problem::Empty));
+            return Err(self.invalid("channels", SpecProblem::Empty));
         }
         for (i, c) in self.channels.iter().enumerate() {
             if c.trim().is_empty() {
-                return Err(self.invalid(format!("channels[{i}]"), Problem::Empty));
+                return Err(self.invalid(format!("channels[{i}]"), SpecProblem::Empty));
             }
             if self.channels[..i].contains(c) {
                 return Err(self.invalid(
                     format!("channels[{i}]"),
-                    Problem::Duplicate { name: c.clone() },
+                    SpecProblem::Duplicate { name: c.clone() },
                 ));
             }
         }
         if self.blocks.is_empty() {
-            return Err(self.invalid("blocks", Problem::Empty));
+            return Err(self.invalid("blocks", SpecProblem::Empty));
         }
         for (i, block) in self.blocks.iter().enumerate() {
             let at = |f: &str| format!("blocks[{i}].{f}");
             if !self.channels.iter().any(|c| c == block.channel()) {
                 return Err(self.invalid(
                     at("channel"),
-                    Problem::UnknownChannel {
+                    SpecProblem::UnknownChannel {
                         name: block.channel().to_owned(),
                         known: self.channels.clone(),
                     },
@@ -967,7 +967,10 @@ impl PipelineSpec {
         let mut sorted: Vec<&String> = names.iter().collect();
         sorted.sort();
         if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-            return Err(self.invalid("blocks[].prefix", Problem::Duplicate { name: w[0].clone() }));
+            return Err(self.invalid(
+                "blocks[].prefix",
+                SpecProblem::Duplicate { name: w[0].clone() },
+            ));
         }
         Ok(())
     }
@@ -981,17 +984,18 @@ impl PipelineSpec {
                 ..
             } => {
                 let w = robodiag_dsp::wavelet::Wavelet::from_name(wavelet)
-                    .map_err(|e| self.invalid(format!("{at}.wavelet"), Problem::dsp(e)))?;
+                    .map_err(|e| self.invalid(format!("{at}.wavelet"), SpecProblem::dsp(e)))?;
                 let mode: robodiag_dsp::wpt::Mode = mode
                     .parse()
-                    .map_err(|e| self.invalid(format!("{at}.mode"), Problem::dsp(e)))?;
+                    .map_err(|e| self.invalid(format!("{at}.mode"), SpecProblem::dsp(e)))?;
                 robodiag_dsp::wpt::WptPlan::<f64>::new(&w, self.window, *level, mode)
-                    .map_err(|e| self.invalid(format!("{at}.level"), Problem::dsp(e)))?;
+                    .map_err(|e| self.invalid(format!("{at}.level"), SpecProblem::dsp(e)))?;
             }
             DenoiseSpec::Kalman { .. } => {
                 kalman_options(d)
                     .and_then(|o| {
-                        robodiag_dsp::kalman::KalmanPlan::new(self.window, o).map_err(Problem::dsp)
+                        robodiag_dsp::kalman::KalmanPlan::new(self.window, o)
+                            .map_err(SpecProblem::dsp)
                     })
                     .map_err(|p| self.invalid(at.to_owned(), p))?;
             }
@@ -1007,13 +1011,13 @@ impl PipelineSpec {
         match block {
             BlockSpec::WptEnergyEntropy(b) => {
                 let w = robodiag_dsp::wavelet::Wavelet::from_name(&b.wavelet)
-                    .map_err(|e| self.invalid(at("wavelet"), Problem::dsp(e)))?;
+                    .map_err(|e| self.invalid(at("wavelet"), SpecProblem::dsp(e)))?;
                 let mode: robodiag_dsp::wpt::Mode = b
                     .mode
                     .parse()
-                    .map_err(|e| self.invalid(at("mode"), Problem::dsp(e)))?;
+                    .map_err(|e| self.invalid(at("mode"), SpecProblem::dsp(e)))?;
                 robodiag_dsp::wpt::WptPlan::<f64>::new(&w, self.window, b.level, mode)
-                    .map_err(|e| self.invalid(at("level"), Problem::dsp(e)))?;
+                    .map_err(|e| self.invalid(at("level"), SpecProblem::dsp(e)))?;
                 b.normalization
                     .validate(1 << b.level)
                     .map_err(|e| self.invalid(at("normalization"), e))?;
@@ -1036,7 +1040,7 @@ impl PipelineSpec {
                         PermutationEntropyError::TooShort { needed, .. } => {
                             return Err(self.invalid(
                                 at("scales"),
-                                Problem::WindowTooShort {
+                                SpecProblem::WindowTooShort {
                                     window: self.window,
                                     needed,
                                 },
@@ -1049,12 +1053,12 @@ impl PipelineSpec {
                 if let Some(v) = &b.vmd {
                     let count = v.imfs.count();
                     if count == 0 {
-                        return Err(self.invalid(at("vmd.imfs"), Problem::Empty));
+                        return Err(self.invalid(at("vmd.imfs"), SpecProblem::Empty));
                     }
                     if count > v.modes {
                         return Err(self.invalid(
                             at("vmd.imfs"),
-                            Problem::ModeIndex {
+                            SpecProblem::ModeIndex {
                                 index: count - 1,
                                 modes: v.modes,
                             },
@@ -1065,7 +1069,7 @@ impl PipelineSpec {
                             if index >= v.modes {
                                 return Err(self.invalid(
                                     at(&format!("vmd.imfs.indices[{j}]")),
-                                    Problem::ModeIndex {
+                                    SpecProblem::ModeIndex {
                                         index,
                                         modes: v.modes,
                                     },
@@ -1074,18 +1078,18 @@ impl PipelineSpec {
                         }
                     }
                     robodiag_dsp::vmd::VmdPlan::<f64>::new(self.window, vmd_options(v))
-                        .map_err(|e| self.invalid(at("vmd"), Problem::dsp(e)))?;
+                        .map_err(|e| self.invalid(at("vmd"), SpecProblem::dsp(e)))?;
                 }
             }
             BlockSpec::Cloud(_) | BlockSpec::Statistics(_) => {}
             BlockSpec::SpectralBands(b) => {
                 if b.bands == 0 {
-                    return Err(self.invalid(at("bands"), Problem::Empty));
+                    return Err(self.invalid(at("bands"), SpecProblem::Empty));
                 }
                 if let Some([lo, hi]) = b.range_hz
                     && !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi)
                 {
-                    return Err(self.invalid(at("range_hz"), Problem::Band { lo, hi }));
+                    return Err(self.invalid(at("range_hz"), SpecProblem::Band { lo, hi }));
                 }
                 // Bins per band and the Nyquist limit are checked with the sample rate.
             }
@@ -1096,15 +1100,15 @@ impl PipelineSpec {
                 if let Some(rpm) = b.rpm
                     && !(rpm.is_finite() && rpm > 0.0)
                 {
-                    return Err(self.invalid(at("rpm"), Problem::NotPositive { got: rpm }));
+                    return Err(self.invalid(at("rpm"), SpecProblem::NotPositive { got: rpm }));
                 }
                 if b.speed == SpeedSource::Fixed && b.rpm.is_none() {
-                    return Err(self.invalid(at("rpm"), Problem::MissingRpm));
+                    return Err(self.invalid(at("rpm"), SpecProblem::MissingRpm));
                 }
                 if let Some([lo, hi]) = b.envelope_band_hz
                     && !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi)
                 {
-                    return Err(self.invalid(at("envelope_band_hz"), Problem::Band { lo, hi }));
+                    return Err(self.invalid(at("envelope_band_hz"), SpecProblem::Band { lo, hi }));
                 }
                 // Checks the band options (the spectrum layout is checked with the sample rate).
                 crate::bearing::FaultBandPlan::new(b.bearing, b.bands, 2, 1.0)
@@ -1119,9 +1123,9 @@ impl PipelineSpec {
 ///
 /// # Errors
 ///
-/// [`Problem::NotPositive`] for a bad variance or scale, [`Problem::Unsupported`] when only one of the two
+/// [`SpecProblem::NotPositive`] for a bad variance or scale, [`SpecProblem::Unsupported`] when only one of the two
 /// noise variances is given.
-pub fn kalman_options(d: &DenoiseSpec) -> Result<robodiag_dsp::kalman::KalmanOptions, Problem> {
+pub fn kalman_options(d: &DenoiseSpec) -> Result<robodiag_dsp::kalman::KalmanOptions, SpecProblem> {
     use robodiag_dsp::kalman::{KalmanModel, KalmanNoise, KalmanOptions};
     let DenoiseSpec::Kalman {
         process_noise,
@@ -1130,7 +1134,7 @@ pub fn kalman_options(d: &DenoiseSpec) -> Result<robodiag_dsp::kalman::KalmanOpt
         q_scale,
     } = d
     else {
-        return Err(Problem::Unsupported {
+        return Err(SpecProblem::Unsupported {
             what: "a non-Kalman stage",
         });
     };
@@ -1139,19 +1143,19 @@ pub fn kalman_options(d: &DenoiseSpec) -> Result<robodiag_dsp::kalman::KalmanOpt
         (Some(q), Some(r)) => {
             for v in [*q, *r] {
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(Problem::NotPositive { got: v });
+                    return Err(SpecProblem::NotPositive { got: v });
                 }
             }
             KalmanNoise::Fixed { q: *q, r: *r }
         }
         _ => {
-            return Err(Problem::Unsupported {
+            return Err(SpecProblem::Unsupported {
                 what: "giving only one of process_noise / measurement_noise",
             });
         }
     };
     if !(q_scale.is_finite() && *q_scale > 0.0) {
-        return Err(Problem::NotPositive { got: *q_scale });
+        return Err(SpecProblem::NotPositive { got: *q_scale });
     }
     Ok(KalmanOptions {
         model: if *velocity {
@@ -1168,10 +1172,10 @@ pub fn kalman_options(d: &DenoiseSpec) -> Result<robodiag_dsp::kalman::KalmanOpt
 ///
 /// # Errors
 ///
-/// [`Problem::Dsp`] for an unknown extension mode.
+/// [`SpecProblem::Dsp`] for an unknown extension mode.
 pub fn wavelet_denoise_options(
     d: &DenoiseSpec,
-) -> Result<robodiag_dsp::denoise::DenoiseOptions, Problem> {
+) -> Result<robodiag_dsp::denoise::DenoiseOptions, SpecProblem> {
     use robodiag_dsp::denoise::{DenoiseOptions, Thresholding};
     let DenoiseSpec::Wavelet {
         wavelet,
@@ -1180,14 +1184,14 @@ pub fn wavelet_denoise_options(
         soft,
     } = d
     else {
-        return Err(Problem::Unsupported {
+        return Err(SpecProblem::Unsupported {
             what: "a non-wavelet stage",
         });
     };
     Ok(DenoiseOptions {
         wavelet: wavelet.clone(),
         level: *level,
-        mode: mode.parse().map_err(Problem::dsp)?,
+        mode: mode.parse().map_err(SpecProblem::dsp)?,
         thresholding: if *soft {
             Thresholding::Soft
         } else {

@@ -44,7 +44,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InvalidField, Problem, check_finite, check_len};
+use crate::error::{BundleProblem, InvalidField, check_finite, check_len};
 
 /// `baseline` in `bundle.json`, as parsed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -95,7 +95,7 @@ impl Baseline {
             .ok_or_else(|| {
                 InvalidField::new(
                     "class",
-                    Problem::UnknownClass {
+                    BundleProblem::UnknownClass {
                         found: file.class.clone(),
                     },
                 )
@@ -109,7 +109,7 @@ impl Baseline {
         if let Some(i) = file.scale.iter().position(|&s| s <= 0.0) {
             return Err(InvalidField::new(
                 format!("scale[{i}]"),
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value: file.scale[i],
                     min: f64::MIN_POSITIVE,
                     max: f64::MAX,
@@ -122,7 +122,7 @@ impl Baseline {
             if d <= 0.0 {
                 return Err(InvalidField::new(
                     format!("precision[{}]", i * n + i),
-                    Problem::OutOfRange {
+                    BundleProblem::OutOfRange {
                         value: d,
                         min: f64::MIN_POSITIVE,
                         max: f64::MAX,
@@ -134,7 +134,7 @@ impl Baseline {
                 if (a - b).abs() > 1e-9 * (1.0 + a.abs().max(b.abs())) {
                     return Err(InvalidField::new(
                         format!("precision[{}]", i * n + j),
-                        Problem::OutOfRange {
+                        BundleProblem::OutOfRange {
                             value: a,
                             min: b,
                             max: b,
@@ -145,13 +145,13 @@ impl Baseline {
         }
         if !(file.threshold.is_finite() && file.threshold > 0.0) {
             let problem = if file.threshold.is_finite() {
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value: file.threshold,
                     min: f64::MIN_POSITIVE,
                     max: f64::MAX,
                 }
             } else {
-                Problem::NotFinite {
+                BundleProblem::NotFinite {
                     value: file.threshold,
                 }
             };

@@ -78,8 +78,8 @@ use serde::{Deserialize, Serialize};
 use crate::baseline::{Baseline, BaselineFile};
 use crate::dbn::{Dbn, DbnFile};
 use crate::error::{
-    BundleError, InvalidField, PipelineMismatch, PredictError, Problem, check_features_finite,
-    check_io,
+    BundleError, BundleProblem, InvalidField, PipelineMismatch, PredictError,
+    check_features_finite, check_io,
 };
 use crate::forest::{Forest, ForestFile, ForestKind, batch_rows, check_f32_finite};
 use crate::preprocess::{Preprocessing, PreprocessingFile};
@@ -95,7 +95,7 @@ pub const BUNDLE_FILE: &str = "bundle.json";
 /// `pipeline` in `bundle.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PipelineRef {
+pub struct BundlePipeline {
     /// The pipeline's name.
     pub name: String,
     /// Hex SHA-256 of the canonical pipeline spec.
@@ -217,13 +217,13 @@ impl FusionSettings {
         ] {
             if !(0.0..=1.0).contains(&v) {
                 let problem = if v.is_finite() {
-                    Problem::OutOfRange {
+                    BundleProblem::OutOfRange {
                         value: v,
                         min: 0.0,
                         max: 1.0,
                     }
                 } else {
-                    Problem::NotFinite { value: v }
+                    BundleProblem::NotFinite { value: v }
                 };
                 return Err(InvalidField::new(format!("fusion.{name}"), problem));
             }
@@ -231,7 +231,7 @@ impl FusionSettings {
         if self.temporal_window == 0 {
             return Err(InvalidField::new(
                 "fusion.temporal_window",
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value: 0.0,
                     min: 1.0,
                     max: f64::MAX,
@@ -251,7 +251,7 @@ pub struct BundleFile {
     /// Must be 1.
     pub version: u32,
     /// The feature pipeline.
-    pub pipeline: PipelineRef,
+    pub pipeline: BundlePipeline,
     /// Class names.
     pub classes: Vec<String>,
     /// Feature row length.
@@ -356,7 +356,7 @@ pub struct BundleModel {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bundle {
     dir: PathBuf,
-    pipeline: PipelineRef,
+    pipeline: BundlePipeline,
     classes: Vec<String>,
     n_features: usize,
     feature_names: Option<Vec<String>>,
@@ -411,7 +411,7 @@ impl Bundle {
         if file.format != BUNDLE_FORMAT {
             return Err(invalid(InvalidField::new(
                 "format",
-                Problem::Format {
+                BundleProblem::Format {
                     expected: BUNDLE_FORMAT,
                     found: file.format,
                 },
@@ -420,7 +420,7 @@ impl Bundle {
         if file.version != BUNDLE_VERSION {
             return Err(invalid(InvalidField::new(
                 "version",
-                Problem::Version {
+                BundleProblem::Version {
                     expected: BUNDLE_VERSION,
                     found: file.version,
                 },
@@ -429,20 +429,20 @@ impl Bundle {
         if file.pipeline.name.is_empty() {
             return Err(invalid(InvalidField::new(
                 "pipeline.name",
-                Problem::EmptyString,
+                BundleProblem::EmptyString,
             )));
         }
         if file.pipeline.hash.is_empty() {
             return Err(invalid(InvalidField::new(
                 "pipeline.hash",
-                Problem::EmptyString,
+                BundleProblem::EmptyString,
             )));
         }
         if file.classes.len() < 2 {
             let value = file.classes.len() as f64;
             return Err(invalid(InvalidField::new(
                 "classes",
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value,
                     min: 2.0,
                     max: f64::MAX,
@@ -453,7 +453,7 @@ impl Bundle {
         if file.n_features == 0 {
             return Err(invalid(InvalidField::new(
                 "n_features",
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value: 0.0,
                     min: 1.0,
                     max: f64::MAX,
@@ -476,7 +476,7 @@ impl Bundle {
             ),
         };
         if file.models.is_empty() {
-            return Err(invalid(InvalidField::new("models", Problem::Empty)));
+            return Err(invalid(InvalidField::new("models", BundleProblem::Empty)));
         }
         unique_names(
             |i| format!("models[{i}].name"),
@@ -491,13 +491,13 @@ impl Bundle {
             if !(0.0..=1.0).contains(&entry.reliability) {
                 let v = entry.reliability;
                 let problem = if v.is_finite() {
-                    Problem::OutOfRange {
+                    BundleProblem::OutOfRange {
                         value: v,
                         min: 0.0,
                         max: 1.0,
                     }
                 } else {
-                    Problem::NotFinite { value: v }
+                    BundleProblem::NotFinite { value: v }
                 };
                 return Err(invalid(InvalidField::new(field("reliability"), problem)));
             }
@@ -507,7 +507,7 @@ impl Bundle {
             if !plain || entry.file == ".." || entry.file.contains(['/', '\\']) {
                 return Err(invalid(InvalidField::new(
                     field("file"),
-                    Problem::FileName { found: entry.file },
+                    BundleProblem::FileName { found: entry.file },
                 )));
             }
             let model_path = dir.join(&entry.file);
@@ -532,7 +532,7 @@ impl Bundle {
                     if f.kind != want {
                         return Err(model_invalid(InvalidField::new(
                             "kind",
-                            Problem::Kind {
+                            BundleProblem::Kind {
                                 expected: want.name(),
                                 found: f.kind.name(),
                             },
@@ -544,7 +544,7 @@ impl Bundle {
             if model.n_features() != n_model_in {
                 return Err(model_invalid(InvalidField::new(
                     "n_features",
-                    Problem::FeatureCount {
+                    BundleProblem::FeatureCount {
                         expected: n_model_in,
                         found: model.n_features(),
                     },
@@ -553,7 +553,7 @@ impl Bundle {
             if model.n_classes() != n_classes {
                 return Err(model_invalid(InvalidField::new(
                     "n_classes",
-                    Problem::ClassCount {
+                    BundleProblem::ClassCount {
                         expected: n_classes,
                         found: model.n_classes(),
                     },
@@ -616,7 +616,7 @@ impl Bundle {
     }
 
     /// The feature pipeline (name, hash, spec).
-    pub fn pipeline(&self) -> &PipelineRef {
+    pub fn pipeline(&self) -> &BundlePipeline {
         &self.pipeline
     }
 
@@ -850,12 +850,12 @@ fn unique_names<'a>(
     let mut seen = BTreeSet::new();
     for (i, name) in names.enumerate() {
         if name.is_empty() {
-            return Err(InvalidField::new(field(i), Problem::EmptyString));
+            return Err(InvalidField::new(field(i), BundleProblem::EmptyString));
         }
         if !seen.insert(name.as_str()) {
             return Err(InvalidField::new(
                 field(i),
-                Problem::Duplicate { name: name.clone() },
+                BundleProblem::Duplicate { name: name.clone() },
             ));
         }
     }

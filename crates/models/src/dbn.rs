@@ -28,7 +28,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{
-    InvalidField, PredictError, Problem, check_features_finite, check_finite, check_io, check_len,
+    BundleProblem, InvalidField, PredictError, check_features_finite, check_finite, check_io,
+    check_len,
 };
 use crate::preprocess::dot;
 
@@ -121,7 +122,7 @@ impl Dbn {
         if file.format != DBN_FORMAT {
             return Err(InvalidField::new(
                 "format",
-                Problem::Format {
+                BundleProblem::Format {
                     expected: DBN_FORMAT,
                     found: file.format,
                 },
@@ -130,7 +131,7 @@ impl Dbn {
         if file.version != DBN_VERSION {
             return Err(InvalidField::new(
                 "version",
-                Problem::Version {
+                BundleProblem::Version {
                     expected: DBN_VERSION,
                     found: file.version,
                 },
@@ -139,7 +140,7 @@ impl Dbn {
         if file.n_features == 0 {
             return Err(InvalidField::new(
                 "n_features",
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value: 0.0,
                     min: 1.0,
                     max: f64::MAX,
@@ -150,7 +151,7 @@ impl Dbn {
             let value = file.n_classes as f64;
             return Err(InvalidField::new(
                 "n_classes",
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value,
                     min: 2.0,
                     max: f64::MAX,
@@ -158,7 +159,7 @@ impl Dbn {
             ));
         }
         if file.layers.is_empty() {
-            return Err(InvalidField::new("layers", Problem::Empty));
+            return Err(InvalidField::new("layers", BundleProblem::Empty));
         }
         let n_layers = file.layers.len();
         let mut expected_in = file.n_features;
@@ -169,7 +170,7 @@ impl Dbn {
                 let (value, want) = (layer.n_in as f64, expected_in as f64);
                 return Err(InvalidField::new(
                     field("n_in"),
-                    Problem::OutOfRange {
+                    BundleProblem::OutOfRange {
                         value,
                         min: want,
                         max: want,
@@ -185,7 +186,7 @@ impl Dbn {
             if layer.activation != want {
                 return Err(InvalidField::new(
                     field("activation"),
-                    Problem::Activation {
+                    BundleProblem::Activation {
                         expected: want.name(),
                         found: layer.activation.name(),
                     },
@@ -194,7 +195,7 @@ impl Dbn {
             if layer.n_out == 0 {
                 return Err(InvalidField::new(
                     field("n_out"),
-                    Problem::OutOfRange {
+                    BundleProblem::OutOfRange {
                         value: 0.0,
                         min: 1.0,
                         max: f64::MAX,
@@ -204,7 +205,7 @@ impl Dbn {
             if last && layer.n_out != file.n_classes {
                 return Err(InvalidField::new(
                     field("n_out"),
-                    Problem::ClassCount {
+                    BundleProblem::ClassCount {
                         expected: file.n_classes,
                         found: layer.n_out,
                     },
@@ -213,7 +214,7 @@ impl Dbn {
             let Some(n_weights) = layer.n_in.checked_mul(layer.n_out) else {
                 return Err(InvalidField::new(
                     field("n_out"),
-                    Problem::OutOfRange {
+                    BundleProblem::OutOfRange {
                         value: layer.n_out as f64,
                         min: 1.0,
                         max: (usize::MAX / layer.n_in.max(1)) as f64,
@@ -510,7 +511,7 @@ mod tests {
         let e = Dbn::from_file(f).unwrap_err();
         assert_eq!(
             e.problem,
-            Problem::ClassCount {
+            BundleProblem::ClassCount {
                 expected: 3,
                 found: 2
             }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 /// What is wrong with one field of a model or bundle file (the field is named by [`InvalidField`]).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum Problem {
+pub enum BundleProblem {
     /// An array has the wrong length.
     #[error("has length {found}, expected {expected}")]
     Length {
@@ -161,12 +161,12 @@ pub struct InvalidField {
     /// The field's path inside the file, as `a.b[3].c`.
     pub field: String,
     /// What is wrong.
-    pub problem: Problem,
+    pub problem: BundleProblem,
 }
 
 impl InvalidField {
     /// An error for `field`.
-    pub fn new(field: impl Into<String>, problem: Problem) -> Self {
+    pub fn new(field: impl Into<String>, problem: BundleProblem) -> Self {
         Self {
             field: field.into(),
             problem,
@@ -187,7 +187,7 @@ pub(crate) fn check_finite(field: &str, values: &[f64]) -> Result<(), InvalidFie
         None => Ok(()),
         Some(i) => Err(InvalidField::new(
             format!("{field}[{i}]"),
-            Problem::NotFinite { value: values[i] },
+            BundleProblem::NotFinite { value: values[i] },
         )),
     }
 }
@@ -199,7 +199,7 @@ pub(crate) fn check_len(field: &str, found: usize, expected: usize) -> Result<()
     } else {
         Err(InvalidField::new(
             field,
-            Problem::Length { expected, found },
+            BundleProblem::Length { expected, found },
         ))
     }
 }

@@ -53,7 +53,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InvalidField, PredictError, Problem, check_finite, check_io, check_len};
+use crate::error::{BundleProblem, InvalidField, PredictError, check_finite, check_io, check_len};
 
 /// The `format` value of a forest file.
 pub const FOREST_FORMAT: &str = "robodiag-forest";
@@ -172,7 +172,7 @@ impl Forest {
         if file.format != FOREST_FORMAT {
             return Err(InvalidField::new(
                 "format",
-                Problem::Format {
+                BundleProblem::Format {
                     expected: FOREST_FORMAT,
                     found: file.format,
                 },
@@ -181,7 +181,7 @@ impl Forest {
         if file.version != FOREST_VERSION {
             return Err(InvalidField::new(
                 "version",
-                Problem::Version {
+                BundleProblem::Version {
                     expected: FOREST_VERSION,
                     found: file.version,
                 },
@@ -191,7 +191,7 @@ impl Forest {
             let value = file.n_features as f64;
             return Err(InvalidField::new(
                 "n_features",
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value,
                     min: 1.0,
                     max: f64::from(LEAF - 1),
@@ -202,7 +202,7 @@ impl Forest {
             let value = file.n_classes as f64;
             return Err(InvalidField::new(
                 "n_classes",
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value,
                     min: 2.0,
                     max: f64::MAX,
@@ -210,7 +210,7 @@ impl Forest {
             ));
         }
         if file.trees.is_empty() {
-            return Err(InvalidField::new("trees", Problem::Empty));
+            return Err(InvalidField::new("trees", BundleProblem::Empty));
         }
         if let Some(imp) = &file.feature_importances {
             check_len("feature_importances", imp.len(), file.n_features)?;
@@ -237,7 +237,7 @@ impl Forest {
     fn add_tree(&mut self, tree: &TreeFile) -> Result<(), InvalidField> {
         let n = tree.children_left.len();
         if n == 0 {
-            return Err(InvalidField::new("children_left", Problem::Empty));
+            return Err(InvalidField::new("children_left", BundleProblem::Empty));
         }
         check_len("children_right", tree.children_right.len(), n)?;
         check_len("feature", tree.feature.len(), n)?;
@@ -248,7 +248,7 @@ impl Forest {
         if base + n >= LEAF as usize {
             return Err(InvalidField::new(
                 "children_left",
-                Problem::Length {
+                BundleProblem::Length {
                     expected: LEAF as usize - base,
                     found: n,
                 },
@@ -265,7 +265,7 @@ impl Forest {
                         let value = row[k];
                         return Err(InvalidField::new(
                             format!("value[{}]", i * self.n_classes + k),
-                            Problem::OutOfRange {
+                            BundleProblem::OutOfRange {
                                 value,
                                 min: 0.0,
                                 max: 1.0,
@@ -280,7 +280,7 @@ impl Forest {
                                 i * self.n_classes,
                                 (i + 1) * self.n_classes
                             ),
-                            Problem::LeafSum { sum },
+                            BundleProblem::LeafSum { sum },
                         ));
                     }
                 }
@@ -292,7 +292,7 @@ impl Forest {
                     };
                     return Err(InvalidField::new(
                         format!("{name}[{i}]"),
-                        Problem::HalfLeaf { found, other },
+                        BundleProblem::HalfLeaf { found, other },
                     ));
                 }
                 _ => {
@@ -300,7 +300,7 @@ impl Forest {
                         if c <= i as i64 || c >= n as i64 {
                             return Err(InvalidField::new(
                                 format!("{name}[{i}]"),
-                                Problem::Child {
+                                BundleProblem::Child {
                                     node: i,
                                     found: c,
                                     min: i + 1,
@@ -314,7 +314,7 @@ impl Forest {
                     if f < 0 || f >= self.n_features as i64 {
                         return Err(InvalidField::new(
                             format!("feature[{i}]"),
-                            Problem::FeatureIndex {
+                            BundleProblem::FeatureIndex {
                                 found: f,
                                 n_features: self.n_features,
                             },
@@ -324,7 +324,7 @@ impl Forest {
                     if !t.is_finite() {
                         return Err(InvalidField::new(
                             format!("threshold[{i}]"),
-                            Problem::NotFinite { value: t },
+                            BundleProblem::NotFinite { value: t },
                         ));
                     }
                 }
@@ -338,7 +338,7 @@ impl Forest {
             };
             return Err(InvalidField::new(
                 field,
-                Problem::Parents {
+                BundleProblem::Parents {
                     node,
                     parents: parents[node],
                 },
@@ -395,7 +395,7 @@ impl Forest {
         if self.leaf_values.len() / self.n_classes >= u32::MAX as usize {
             return Err(InvalidField::new(
                 "value",
-                Problem::Length {
+                BundleProblem::Length {
                     expected: u32::MAX as usize,
                     found: self.leaf_values.len(),
                 },
@@ -682,7 +682,7 @@ mod tests {
         assert!(
             matches!(
                 e.problem,
-                Problem::Parents {
+                BundleProblem::Parents {
                     node: 1,
                     parents: 2
                 }
@@ -693,25 +693,25 @@ mod tests {
         t.children_right[0] = 3;
         assert!(matches!(
             Forest::from_file(file(t)).unwrap_err().problem,
-            Problem::Child { .. }
+            BundleProblem::Child { .. }
         ));
         let mut t = base.clone();
         t.feature[0] = 1;
         assert!(matches!(
             Forest::from_file(file(t)).unwrap_err().problem,
-            Problem::FeatureIndex { .. }
+            BundleProblem::FeatureIndex { .. }
         ));
         let mut t = base.clone();
         t.value[2] = 2.0;
         assert!(matches!(
             Forest::from_file(file(t)).unwrap_err().problem,
-            Problem::LeafSum { .. }
+            BundleProblem::LeafSum { .. }
         ));
         let mut t = base;
         t.children_right[0] = -1;
         assert!(matches!(
             Forest::from_file(file(t)).unwrap_err().problem,
-            Problem::HalfLeaf { .. }
+            BundleProblem::HalfLeaf { .. }
         ));
     }
 }

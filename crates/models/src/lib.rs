@@ -53,4 +53,4 @@ pub mod voting;
 
 pub use baseline::{Baseline, BaselineFile};
 pub use bundle::{Bundle, BundleModel, FusionRule, FusionSettings, Model, ModelKind};
-pub use error::{BundleError, InvalidField, PipelineMismatch, PredictError, Problem};
+pub use error::{BundleError, BundleProblem, InvalidField, PipelineMismatch, PredictError};

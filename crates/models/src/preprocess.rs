@@ -19,7 +19,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InvalidField, PredictError, Problem, check_finite, check_io, check_len};
+use crate::error::{BundleProblem, InvalidField, PredictError, check_finite, check_io, check_len};
 
 /// A scaler as stored in `bundle.json` (`preprocessing.scaler`), tagged by `kind`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -150,7 +150,7 @@ impl Preprocessing {
                 if let Some(i) = scale.iter().position(|&s| s == 0.0) {
                     return Err(InvalidField::new(
                         format!("scaler.scale[{i}]"),
-                        Problem::OutOfRange {
+                        BundleProblem::OutOfRange {
                             value: 0.0,
                             min: f64::MIN_POSITIVE,
                             max: f64::MAX,
@@ -171,7 +171,7 @@ impl Preprocessing {
         check_len("pca.mean", p.mean.len(), n_in)?;
         check_finite("pca.mean", &p.mean)?;
         if p.components.is_empty() {
-            return Err(InvalidField::new("pca.components", Problem::Empty));
+            return Err(InvalidField::new("pca.components", BundleProblem::Empty));
         }
         let n_out = p.components.len();
         let mut components = Vec::with_capacity(n_out * n_in);
@@ -184,15 +184,15 @@ impl Preprocessing {
             .map(|c| dot(&p.mean, &components[c * n_in..(c + 1) * n_in]))
             .collect();
         let whiten_sd = if p.whiten {
-            let var = p
-                .explained_variance
-                .ok_or_else(|| InvalidField::new("pca.explained_variance", Problem::Missing))?;
+            let var = p.explained_variance.ok_or_else(|| {
+                InvalidField::new("pca.explained_variance", BundleProblem::Missing)
+            })?;
             check_len("pca.explained_variance", var.len(), n_out)?;
             check_finite("pca.explained_variance", &var)?;
             if let Some(i) = var.iter().position(|&v| v <= 0.0) {
                 return Err(InvalidField::new(
                     format!("pca.explained_variance[{i}]"),
-                    Problem::OutOfRange {
+                    BundleProblem::OutOfRange {
                         value: var[i],
                         min: f64::MIN_POSITIVE,
                         max: f64::MAX,
@@ -407,7 +407,7 @@ mod tests {
             e,
             InvalidField::new(
                 "scaler.scale",
-                Problem::Length {
+                BundleProblem::Length {
                     expected: 2,
                     found: 1
                 }

@@ -27,7 +27,7 @@
 //! assert!((fused[1] - (0.9 * 1.0 + 0.2 * 0.3) / 1.1).abs() < 1e-12);
 //! ```
 
-use crate::error::{InvalidField, PredictError, Problem, check_io};
+use crate::error::{BundleProblem, InvalidField, PredictError, check_io};
 
 /// Confidence-weighted voting for a fixed set of models.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,13 +45,13 @@ impl Voting {
     /// or not finite, or `n_classes < 2` (`n_classes`).
     pub fn new(reliabilities: Vec<f64>, n_classes: usize) -> Result<Self, InvalidField> {
         if reliabilities.is_empty() {
-            return Err(InvalidField::new("reliabilities", Problem::Empty));
+            return Err(InvalidField::new("reliabilities", BundleProblem::Empty));
         }
         if n_classes < 2 {
             let value = n_classes as f64;
             return Err(InvalidField::new(
                 "n_classes",
-                Problem::OutOfRange {
+                BundleProblem::OutOfRange {
                     value,
                     min: 2.0,
                     max: f64::MAX,
@@ -62,13 +62,13 @@ impl Voting {
             if !(0.0..=1.0).contains(&r) {
                 let field = format!("reliabilities[{i}]");
                 let problem = if r.is_finite() {
-                    Problem::OutOfRange {
+                    BundleProblem::OutOfRange {
                         value: r,
                         min: 0.0,
                         max: 1.0,
                     }
                 } else {
-                    Problem::NotFinite { value: r }
+                    BundleProblem::NotFinite { value: r }
                 };
                 return Err(InvalidField::new(field, problem));
             }

@@ -4,7 +4,7 @@ mod common;
 
 use std::path::Path;
 
-use robodiag_models::{Bundle, BundleError, Problem};
+use robodiag_models::{Bundle, BundleError, BundleProblem};
 
 fn edit(dir: &Path, file: &str, f: impl FnOnce(&mut serde_json::Value)) {
     let path = dir.join(file);
@@ -70,7 +70,7 @@ fn feature_count_mismatch() {
     });
     let err = refused(&dir, "dbn.json", "n_features");
     assert!(
-        matches!(err, BundleError::Invalid { invalid, .. } if invalid.problem == Problem::FeatureCount { expected: 5, found: 4 })
+        matches!(err, BundleError::Invalid { invalid, .. } if invalid.problem == BundleProblem::FeatureCount { expected: 5, found: 4 })
     );
 }
 
@@ -205,7 +205,7 @@ fn out_of_range_children() {
     });
     let err = refused(&dir, "random_forest.json", "trees[2].children_left[0]");
     assert!(
-        matches!(err, BundleError::Invalid { invalid, .. } if matches!(invalid.problem, Problem::Child { .. }))
+        matches!(err, BundleError::Invalid { invalid, .. } if matches!(invalid.problem, BundleProblem::Child { .. }))
     );
     let dir = common::bundle_copy("child-cycle");
     edit(&dir, "random_forest.json", |v| {

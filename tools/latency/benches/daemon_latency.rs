@@ -52,7 +52,7 @@ use std::time::{Duration, Instant};
 use robodiag_edge_daemon::daemon::{ServiceNames, wall_ns};
 use robodiag_edge_daemon::transport::shm::ShmTransport;
 use robodiag_edge_daemon::transport::{OnFull, Publisher, Subscriber, Transport};
-use robodiag_edge_daemon::wire::{self, Health, SampleBlock, Verdict};
+use robodiag_edge_daemon::wire::{self, Health, SampleBlock, WireVerdict};
 
 const FRAMES: usize = 256;
 
@@ -559,7 +559,7 @@ fn forwarder(prefix: &str, every: u64, pin: Option<usize>) {
     let t = ShmTransport::new("robodiag-bench-forwarder");
     let mut sub = t.subscriber::<SampleBlock>(&names.samples).unwrap();
     let mut vpub = t
-        .publisher::<Verdict>(&names.verdicts, OnFull::Discard)
+        .publisher::<WireVerdict>(&names.verdicts, OnFull::Discard)
         .unwrap();
     let mut count = 0u64;
     let mut seen_publisher = false;
@@ -578,7 +578,7 @@ fn forwarder(prefix: &str, every: u64, pin: Option<usize>) {
                     b.t_first_ns + ((b.n_frames.max(1) - 1) as f64 * 1e9 / b.sample_rate_hz) as u64;
                 let latency = wall_ns().saturating_sub(b.t_sent_ns);
                 count += 1;
-                vpub.publish(&mut |v: &mut Verdict| {
+                vpub.publish(&mut |v: &mut WireVerdict| {
                     v.sensor = b.sensor;
                     v.t_end_ns = t_end;
                     v.window = b.sequence / every;
@@ -642,7 +642,7 @@ fn receive_verdicts(
         robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-subscriber");
     }
     let t = ShmTransport::new("robodiag-bench");
-    let mut sub = t.subscriber::<Verdict>(service).unwrap();
+    let mut sub = t.subscriber::<WireVerdict>(service).unwrap();
     let _ = ready.send(());
     let t_first = |seq: u64| (seq as f64 * block_ns) as u64;
     let mut r = Received {
@@ -655,7 +655,7 @@ fn receive_verdicts(
         let stopping = stop.load(Ordering::Acquire);
         sub.wait(Duration::from_millis(20)).unwrap();
         while sub
-            .receive(&mut |v: &Verdict| {
+            .receive(&mut |v: &WireVerdict| {
                 let now = wall_ns();
                 let sensor = wire::decode_name(&v.sensor)
                     .ok()

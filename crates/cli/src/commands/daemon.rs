@@ -212,14 +212,14 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
         opts.health_period.as_secs_f64()
     );
     let mut line = String::new();
-    let mut printer = |v: &wire::Verdict| {
+    let mut printer = |v: &wire::WireVerdict| {
         use std::io::Write as _;
         line.clear();
         v.write_json(&mut line);
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "{line}");
     };
-    let print: Option<&mut (dyn FnMut(&wire::Verdict) + Send)> =
+    let print: Option<&mut (dyn FnMut(&wire::WireVerdict) + Send)> =
         if args.print { Some(&mut printer) } else { None };
     let result = match (engine_config, args.fake_engine) {
         (_, Some(n)) => daemon::run(

@@ -29,7 +29,7 @@ use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::sidecar::{FeatureSidecar, Provenance, RowInfo};
 use robodiag_features::spec::PipelineSpec;
 
-use robodiag_io::log::{LogReader, RecordingLabel, SampleBlock};
+use robodiag_io::log::{LogBlock, LogReader, RecordingLabel};
 use robodiag_io::npy::{NpyArray, NpyData};
 
 /// Arguments of `robodiag features`.
@@ -72,7 +72,7 @@ struct SensorSignal {
     name: String,
     channels: Vec<String>,
     fs: f64,
-    blocks: Vec<SampleBlock>,
+    blocks: Vec<LogBlock>,
     label: Option<RecordingLabel>,
 }
 
@@ -153,7 +153,7 @@ fn read_npy(args: &FeaturesArgs, spec: &PipelineSpec) -> anyhow::Result<Vec<Sens
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "signal".to_owned())
     });
-    let block = SampleBlock {
+    let block = LogBlock {
         sensor: name.clone(),
         channels: channels.clone(),
         sample_rate_hz: fs,

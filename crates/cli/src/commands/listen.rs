@@ -61,7 +61,7 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
         })
     } else {
         let service = args.service.clone().unwrap_or(names.verdicts);
-        listen::<wire::Verdict>(&transport, &service, &args, timeout, |v, line| {
+        listen::<wire::WireVerdict>(&transport, &service, &args, timeout, |v, line| {
             v.write_json(line);
             false
         })

@@ -239,7 +239,7 @@ fn a_stalled_verdict_subscriber_loses_nothing_for_the_others() {
     let d = Daemon::start(&prefix, 10, &[]);
     let t = ShmTransport::new("robodiag-test-stalled");
     // Subscribes and never reads.
-    let _stalled = t.subscriber::<wire::Verdict>(&names.verdicts).unwrap();
+    let _stalled = t.subscriber::<wire::WireVerdict>(&names.verdicts).unwrap();
     let n: u64 = 600; // more than a subscriber buffer (256)
     let out = tmp(&format!("{}.jsonl", prefix.replace('/', "_")));
     let mut listener = Command::new(BIN)
@@ -259,7 +259,7 @@ fn a_stalled_verdict_subscriber_loses_nothing_for_the_others() {
     // Wait until both subscribers are connected.
     let mut p = publisher(&prefix);
     let probe = t
-        .publisher::<wire::Verdict>(&names.verdicts, OnFull::Discard)
+        .publisher::<wire::WireVerdict>(&names.verdicts, OnFull::Discard)
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(20);
     while probe.subscribers() < 2 {

@@ -210,7 +210,7 @@ impl Diagnoser for FakeDiagnoser {
 
 /// The real engine is the daemon's diagnoser.
 impl Diagnoser for robodiag::Engine {
-    type Error = robodiag::PushError;
+    type Error = robodiag::EnginePushError;
 
     fn push(
         &mut self,

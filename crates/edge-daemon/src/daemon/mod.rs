@@ -501,7 +501,7 @@ pub fn run<T: Transport, D: Diagnoser>(
     opts: &DaemonOptions,
     diag: D,
     stop: &AtomicBool,
-    print: Option<&mut (dyn FnMut(&wire::Verdict) + Send)>,
+    print: Option<&mut (dyn FnMut(&wire::WireVerdict) + Send)>,
 ) -> Result<wire::Health, DaemonError> {
     let _latency_request = match opts.cpu_dma_latency_us {
         Some(us) => {
@@ -533,7 +533,7 @@ pub fn run<T: Transport, D: Diagnoser>(
                         })?;
                     }
                     let v = transport
-                        .publisher::<wire::Verdict>(&opts.services.verdicts, OnFull::Discard)?;
+                        .publisher::<wire::WireVerdict>(&opts.services.verdicts, OnFull::Discard)?;
                     let h = transport
                         .publisher::<wire::Health>(&opts.services.health, OnFull::Discard)?;
                     Ok((v, h))
@@ -750,12 +750,12 @@ struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
     opts: &'a DaemonOptions,
     stats: &'a IngestStats,
     ring_capacity: u64,
-    print: Option<&'p mut (dyn FnMut(&wire::Verdict) + Send)>,
+    print: Option<&'p mut (dyn FnMut(&wire::WireVerdict) + Send)>,
     scratch: Vec<f32>,
     verdicts: Vec<robodiag::Verdict>,
     tables: Vec<Option<Box<ClassTable>>>,
     health_table: Option<(u16, Box<ClassTable>)>,
-    out: Box<wire::Verdict>,
+    out: Box<wire::WireVerdict>,
     latency: TwoIntervals,
     compute: TwoIntervals,
     breakdown: Breakdown,
@@ -771,7 +771,7 @@ struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
     errors_logged: u64,
 }
 
-impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Health>>
+impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire::Health>>
     Worker<'a, 'p, D, VP, HP>
 {
     fn new(
@@ -781,7 +781,7 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
         opts: &'a DaemonOptions,
         stats: &'a IngestStats,
         ring_capacity: u64,
-        print: Option<&'p mut (dyn FnMut(&wire::Verdict) + Send)>,
+        print: Option<&'p mut (dyn FnMut(&wire::WireVerdict) + Send)>,
     ) -> Self {
         let now = Instant::now();
         Self {
@@ -966,7 +966,10 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::Verdict>, HP: Publisher<wire::Hea
             self.out.compute_ns = compute_ns;
             self.out.sequence = self.verdict_count;
             let out = &*self.out;
-            if let Err(e) = self.vpub.publish(&mut |w: &mut wire::Verdict| *w = *out) {
+            if let Err(e) = self
+                .vpub
+                .publish(&mut |w: &mut wire::WireVerdict| *w = *out)
+            {
                 eprintln!("robodiag daemon: publishing a verdict: {e}");
             }
             self.breakdown.publish.record(wall_ns().saturating_sub(now));

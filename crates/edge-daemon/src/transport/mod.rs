@@ -70,7 +70,7 @@ impl WireType for wire::SampleBlock {
     };
 }
 
-impl WireType for wire::Verdict {
+impl WireType for wire::WireVerdict {
     const QOS: Qos = Qos {
         buffer: 256,
         max_publishers: 2,

@@ -78,11 +78,11 @@ fn in_order_exactly_once<T: Transport>(t: T) {
 
 fn full_buffer_discards_and_counts<T: Transport>(t: T) {
     let name = unique("full") + "verdicts";
-    let mut sub = t.subscriber::<wire::Verdict>(&name).unwrap();
+    let mut sub = t.subscriber::<wire::WireVerdict>(&name).unwrap();
     let mut publ = t
-        .publisher::<wire::Verdict>(&name, OnFull::Discard)
+        .publisher::<wire::WireVerdict>(&name, OnFull::Discard)
         .unwrap();
-    let cap = wire::Verdict::QOS.buffer as u64;
+    let cap = wire::WireVerdict::QOS.buffer as u64;
     for i in 0..cap + 10 {
         publ.publish(&mut |v| v.window = i).unwrap();
     }
@@ -92,9 +92,11 @@ fn full_buffer_discards_and_counts<T: Transport>(t: T) {
         "each delivery that did not fit is counted"
     );
     let mut seen = Vec::new();
-    drain(&mut sub, Duration::from_millis(200), |v: &wire::Verdict| {
-        seen.push(v.window)
-    });
+    drain(
+        &mut sub,
+        Duration::from_millis(200),
+        |v: &wire::WireVerdict| seen.push(v.window),
+    );
     assert_eq!(
         seen,
         (0..cap).collect::<Vec<_>>(),
@@ -176,7 +178,7 @@ fn daemon_ingests_and_publishes<T: Transport>(t: T) {
     };
     let stop = Arc::new(AtomicBool::new(false));
     let mut vsub = t
-        .subscriber::<wire::Verdict>(&opts.services.verdicts)
+        .subscriber::<wire::WireVerdict>(&opts.services.verdicts)
         .unwrap();
     let (tt, oo, ss) = (t.clone(), opts.clone(), stop.clone());
     let d = std::thread::spawn(move || {
@@ -197,7 +199,10 @@ fn daemon_ingests_and_publishes<T: Transport>(t: T) {
     let mut got = Vec::new();
     while got.len() < 40 {
         vsub.wait(Duration::from_millis(200)).unwrap();
-        while vsub.receive(&mut |v: &wire::Verdict| got.push(*v)).unwrap() {}
+        while vsub
+            .receive(&mut |v: &wire::WireVerdict| got.push(*v))
+            .unwrap()
+        {}
     }
     stop.store(true, Ordering::Release);
     t.wake(&opts.services.samples).unwrap();

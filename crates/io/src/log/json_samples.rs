@@ -16,7 +16,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::SampleBlock;
+use super::LogBlock;
 
 /// Schema name of robodiag's JSON sample channels.
 pub const JSON_SCHEMA_NAME: &str = "robodiag.JsonSamples";
@@ -112,7 +112,7 @@ pub fn decode_json_samples(
     default_sensor: &str,
     log_time: u64,
     index: u64,
-) -> Result<SampleBlock, JsonSamplesError> {
+) -> Result<LogBlock, JsonSamplesError> {
     let msg: JsonSamples = serde_json::from_slice(buf)?;
     if !(msg.sample_rate_hz.is_finite() && msg.sample_rate_hz > 0.0) {
         return Err(JsonSamplesError::BadRate {
@@ -150,7 +150,7 @@ pub fn decode_json_samples(
             out
         }
     };
-    Ok(SampleBlock {
+    Ok(LogBlock {
         sensor: msg.sensor.unwrap_or_else(|| default_sensor.to_owned()),
         channels: msg.channels,
         sample_rate_hz: msg.sample_rate_hz,
@@ -161,7 +161,7 @@ pub fn decode_json_samples(
 }
 
 /// Encodes `block` as a JSON sample message with frames (NaN and infinities become `null`).
-pub fn encode_json_samples(block: &SampleBlock) -> Vec<u8> {
+pub fn encode_json_samples(block: &LogBlock) -> Vec<u8> {
     let width = block.channels.len().max(1);
     let frames = block
         .samples

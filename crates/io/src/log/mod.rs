@@ -5,7 +5,7 @@
 //!
 //! - **Sample channels**, one per sensor: topic `/robodiag/samples/<sensor>`, schema
 //!   `robodiag.SampleBlock` with schema encoding `robodiag.samples.v1` (the schema data is the layout
-//!   below as text), message encoding `robodiag.samples.v1`. Each message is one [`SampleBlock`] of
+//!   below as text), message encoding `robodiag.samples.v1`. Each message is one [`LogBlock`] of
 //!   a few hundred frames (256 by default), its log time the timestamp of its first frame. The channel
 //!   metadata repeats `sensor`, `channels` (comma-joined) and `sample_rate_hz` for tools that do not
 //!   decode the messages.
@@ -96,7 +96,7 @@ pub const IMU_BLOCK_FRAMES: usize = 256;
 
 /// One block of samples of one sensor, decoded from any supported channel.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SampleBlock {
+pub struct LogBlock {
     /// Sensor name, e.g. `105_DE`.
     pub sensor: String,
     /// Channel names, e.g. `["DE"]`.
@@ -111,7 +111,7 @@ pub struct SampleBlock {
     pub samples: Vec<f32>,
 }
 
-impl SampleBlock {
+impl LogBlock {
     /// Number of whole frames (`samples.len() / channels.len()`, 0 without channels).
     pub fn frames(&self) -> usize {
         self.samples

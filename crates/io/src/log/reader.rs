@@ -1,5 +1,5 @@
 //! [`LogReader`]: reads a whole MCAP file linearly and decodes every usable channel into
-//! [`SampleBlock`]s.
+//! [`LogBlock`]s.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -10,7 +10,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use super::cdr_imu::{self, IMU_SCHEMA_NAME};
 use super::json_samples::{self, JSON_ENCODING};
 use super::sample_msg::{self, SAMPLE_ENCODING};
-use super::{IMU_BLOCK_FRAMES, LABEL_METADATA_NAME, LogError, RecordingLabel, SampleBlock};
+use super::{IMU_BLOCK_FRAMES, LABEL_METADATA_NAME, LogBlock, LogError, RecordingLabel};
 
 /// How a sensor's samples were encoded in the log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -122,7 +122,7 @@ impl std::fmt::Display for SkippedChannel {
 #[derive(Debug)]
 pub struct LogReader {
     path: PathBuf,
-    blocks: Vec<SampleBlock>,
+    blocks: Vec<LogBlock>,
     labels: BTreeMap<String, RecordingLabel>,
     sensors: Vec<SensorInfo>,
     skipped: Vec<SkippedChannel>,
@@ -152,7 +152,7 @@ struct ChannelState {
 
 struct Pending {
     /// (log_time, order) sort key, channel id and the block.
-    blocks: Vec<(u64, u64, u16, SampleBlock)>,
+    blocks: Vec<(u64, u64, u16, LogBlock)>,
     order: u64,
 }
 
@@ -387,17 +387,17 @@ impl LogReader {
 
     /// The blocks in log-time order (ties in file order). Each item is cloned from the decoded log;
     /// decoding errors were already reported by [`LogReader::open`], so every item is `Ok`.
-    pub fn blocks(&self) -> impl Iterator<Item = Result<SampleBlock, LogError>> + '_ {
+    pub fn blocks(&self) -> impl Iterator<Item = Result<LogBlock, LogError>> + '_ {
         self.blocks.iter().cloned().map(Ok)
     }
 
     /// The decoded blocks, borrowed, in log-time order.
-    pub fn block_slice(&self) -> &[SampleBlock] {
+    pub fn block_slice(&self) -> &[LogBlock] {
         &self.blocks
     }
 
     /// Takes the decoded blocks, in log-time order, without copying.
-    pub fn into_blocks(self) -> Vec<SampleBlock> {
+    pub fn into_blocks(self) -> Vec<LogBlock> {
         self.blocks
     }
 }
@@ -562,7 +562,7 @@ fn imu_blocks(
         for s in &samples[start..end] {
             out.extend(s.2.iter().map(|&v| v as f32));
         }
-        let block = SampleBlock {
+        let block = LogBlock {
             sensor: sensor.clone(),
             channels: channels.clone(),
             sample_rate_hz: rate,

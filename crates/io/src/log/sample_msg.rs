@@ -2,7 +2,7 @@
 //!
 //! The byte layout is given in the [module docs of `log`](super#the-sample-message-robodiagsamplesv1).
 
-use super::SampleBlock;
+use super::LogBlock;
 
 /// The four magic bytes that open every sample message.
 pub const SAMPLE_MAGIC: [u8; 4] = *b"RDSM";
@@ -120,7 +120,7 @@ fn u16_len(field: &'static str, len: usize) -> Result<u16, SampleMessageError> {
 /// # Errors
 ///
 /// The first problem found.
-pub fn validate_block(block: &SampleBlock) -> Result<(), SampleMessageError> {
+pub fn validate_block(block: &LogBlock) -> Result<(), SampleMessageError> {
     if !(block.sample_rate_hz.is_finite() && block.sample_rate_hz > 0.0) {
         return Err(SampleMessageError::BadRate {
             found: block.sample_rate_hz,
@@ -162,7 +162,7 @@ fn header_len(sensor: &str, channels: &[String]) -> usize {
 ///
 /// [`validate_block`]'s errors.
 pub fn encode_sample_message(
-    block: &SampleBlock,
+    block: &LogBlock,
     out: &mut Vec<u8>,
 ) -> Result<(), SampleMessageError> {
     validate_block(block)?;
@@ -246,7 +246,7 @@ impl<'a> Cursor<'a> {
 ///
 /// Bad magic or version, truncation, a length that does not match the header, non-UTF-8 names, a bad
 /// rate or no channels.
-pub fn decode_sample_message(buf: &[u8]) -> Result<SampleBlock, SampleMessageError> {
+pub fn decode_sample_message(buf: &[u8]) -> Result<LogBlock, SampleMessageError> {
     let mut c = Cursor { buf, pos: 0 };
     let magic = c.take("magic", 4)?;
     if magic != SAMPLE_MAGIC {
@@ -293,7 +293,7 @@ pub fn decode_sample_message(buf: &[u8]) -> Result<SampleBlock, SampleMessageErr
         .chunks_exact(4)
         .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
         .collect();
-    Ok(SampleBlock {
+    Ok(LogBlock {
         sensor,
         channels,
         sample_rate_hz,

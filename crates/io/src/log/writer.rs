@@ -12,7 +12,7 @@ use super::json_samples::{
     self, JSON_ENCODING, JSON_SCHEMA_ENCODING, JSON_SCHEMA_NAME, JSON_SCHEMA_TEXT,
 };
 use super::sample_msg::{self, SAMPLE_ENCODING, SAMPLE_SCHEMA_NAME, SAMPLE_SCHEMA_TEXT};
-use super::{LABEL_METADATA_NAME, LogError, RecordingLabel, SAMPLE_TOPIC_PREFIX, SampleBlock};
+use super::{LABEL_METADATA_NAME, LogBlock, LogError, RecordingLabel, SAMPLE_TOPIC_PREFIX};
 
 /// Chunk compression of a log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -83,11 +83,11 @@ struct SensorChannel {
 /// dropped without it leaves a file with no summary or footer.
 ///
 /// ```
-/// use robodiag_io::log::{LogReader, LogWriter, LogWriterOptions, RecordingLabel, SampleBlock};
+/// use robodiag_io::log::{LogReader, LogWriter, LogWriterOptions, RecordingLabel, LogBlock};
 /// let path = std::env::temp_dir().join(format!("logwriter-doc-{}.mcap", std::process::id()));
 /// let mut w = LogWriter::create(&path, LogWriterOptions::default()).unwrap();
 /// w.set_label("105_DE", &RecordingLabel::normal("doc")).unwrap();
-/// let block = SampleBlock {
+/// let block = LogBlock {
 ///     sensor: "105_DE".into(), channels: vec!["DE".into()], sample_rate_hz: 12_000.0,
 ///     t_first_ns: 0, sequence: 0, samples: vec![0.5; 256],
 /// };
@@ -193,7 +193,7 @@ impl LogWriter {
     ///
     /// [`LogError::BadBlock`] if the block cannot be encoded, [`LogError::SensorMismatch`] if it does not
     /// match the sensor's earlier blocks, [`LogError::Mcap`] if writing fails.
-    pub fn write_block(&mut self, block: &SampleBlock) -> Result<(), LogError> {
+    pub fn write_block(&mut self, block: &LogBlock) -> Result<(), LogError> {
         if let Err(problem) = sample_msg::validate_block(block) {
             return Err(LogError::BadBlock {
                 path: self.path.clone(),
@@ -298,7 +298,7 @@ impl LogWriter {
             });
         }
         let width = channels.len().max(1);
-        let mut block = SampleBlock {
+        let mut block = LogBlock {
             sensor: sensor.to_owned(),
             channels: channels.to_vec(),
             sample_rate_hz,
@@ -379,7 +379,7 @@ impl LogWriter {
     pub fn write_json_block(
         &mut self,
         topic: &str,
-        block: &SampleBlock,
+        block: &LogBlock,
         log_time_ns: u64,
     ) -> Result<(), LogError> {
         let (id, seq) = self.other_channel(topic, OtherKind::Json)?;

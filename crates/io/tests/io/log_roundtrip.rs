@@ -8,7 +8,7 @@ use proptest::prelude::*;
 use robodiag_io::log::json_samples::{self, JsonSamplesError};
 use robodiag_io::log::sample_msg::{self, SampleMessageError};
 use robodiag_io::log::{
-    LogCompression, LogError, LogReader, LogWriter, LogWriterOptions, RecordingLabel, SampleBlock,
+    LogBlock, LogCompression, LogError, LogReader, LogWriter, LogWriterOptions, RecordingLabel,
     SensorEncoding, SkipReason,
 };
 
@@ -27,9 +27,9 @@ fn splitmix(state: &mut u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn block(seed: u64, frames: usize, channels: usize) -> SampleBlock {
+fn block(seed: u64, frames: usize, channels: usize) -> LogBlock {
     let mut s = seed;
-    SampleBlock {
+    LogBlock {
         sensor: format!("s{seed}"),
         channels: (0..channels).map(|c| format!("ch{c}")).collect(),
         sample_rate_hz: 12_000.0,
@@ -42,7 +42,7 @@ fn block(seed: u64, frames: usize, channels: usize) -> SampleBlock {
     }
 }
 
-fn same_bits(a: &SampleBlock, b: &SampleBlock) -> bool {
+fn same_bits(a: &LogBlock, b: &LogBlock) -> bool {
     a.sensor == b.sensor
         && a.channels == b.channels
         && a.sample_rate_hz.to_bits() == b.sample_rate_hz.to_bits()
@@ -93,7 +93,7 @@ proptest! {
 
 #[test]
 fn sample_message_layout_is_as_documented() {
-    let b = SampleBlock {
+    let b = LogBlock {
         sensor: "ab".into(),
         channels: vec!["x".into(), "yz".into()],
         sample_rate_hz: 512.0,
@@ -203,7 +203,7 @@ fn every_compression_and_chunk_size_round_trips() {
                 },
             )
             .unwrap();
-            let a: Vec<SampleBlock> = (0..5)
+            let a: Vec<LogBlock> = (0..5)
                 .map(|k| block(k, 256, 1))
                 .map(|mut b| {
                     b.sensor = "a".into();
@@ -211,7 +211,7 @@ fn every_compression_and_chunk_size_round_trips() {
                     b
                 })
                 .collect();
-            let bb: Vec<SampleBlock> = (0..3)
+            let bb: Vec<LogBlock> = (0..3)
                 .map(|k| block(100 + k, 100 + k as usize, 3))
                 .map(|mut b| {
                     b.sensor = "b".into();
@@ -228,9 +228,9 @@ fn every_compression_and_chunk_size_round_trips() {
             w.finish().unwrap();
 
             let r = LogReader::open(&path).unwrap();
-            let back: Vec<SampleBlock> = r.blocks().collect::<Result<_, _>>().unwrap();
+            let back: Vec<LogBlock> = r.blocks().collect::<Result<_, _>>().unwrap();
             // Log-time order interleaves the sensors.
-            let mut expected: Vec<SampleBlock> = a.iter().chain(&bb).cloned().collect();
+            let mut expected: Vec<LogBlock> = a.iter().chain(&bb).cloned().collect();
             expected.sort_by_key(|b| b.t_first_ns);
             assert_eq!(back.len(), expected.len(), "{compression} {chunk_size}");
             for (x, y) in back.iter().zip(&expected) {
@@ -370,7 +370,7 @@ fn json_samples_round_trip_and_shapes() {
 
     let r = LogReader::open(&path).unwrap();
     let blocks = r.block_slice();
-    let wrist: Vec<&SampleBlock> = blocks.iter().filter(|x| x.sensor == "wrist").collect();
+    let wrist: Vec<&LogBlock> = blocks.iter().filter(|x| x.sensor == "wrist").collect();
     assert_eq!(wrist.len(), 2);
     assert_eq!(wrist[0].samples.len(), b.samples.len());
     for (i, (x, y)) in wrist[0].samples.iter().zip(&b.samples).enumerate() {

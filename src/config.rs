@@ -34,6 +34,7 @@
 
 use std::path::{Path, PathBuf};
 
+use robodiag_fusion::RuleChoice;
 use serde::Deserialize;
 
 /// What is wrong with a configuration. Every variant names the field.
@@ -142,53 +143,11 @@ pub struct ResampleSection {
     pub mode: Option<String>,
 }
 
-/// A combination rule the engine can be configured with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FusionRule {
-    /// Dempster's rule.
-    Dempster,
-    /// The first paper's improved rule.
-    Improved,
-    /// Murphy's averaging.
-    Murphy,
-    /// Deng et al. 2004.
-    Deng,
-    /// Yager's rule.
-    Yager,
-    /// Dempster below the conflict threshold, improved above it.
-    Auto,
-}
-
-impl FusionRule {
-    /// Parses a rule name.
-    ///
-    /// # Errors
-    ///
-    /// [`ConfigError::Invalid`] naming `field` for an unknown name.
-    pub fn parse(name: &str, field: &str) -> Result<Self, ConfigError> {
-        Ok(match name {
-            "dempster" => FusionRule::Dempster,
-            "improved" => FusionRule::Improved,
-            "murphy" => FusionRule::Murphy,
-            "deng" => FusionRule::Deng,
-            "yager" => FusionRule::Yager,
-            "auto" => FusionRule::Auto,
-            other => {
-                return Err(ConfigError::Invalid {
-                    field: field.to_owned(),
-                    expected: "one of dempster, improved, murphy, deng, yager, auto",
-                    got: format!("{other:?}"),
-                });
-            }
-        })
-    }
-}
-
 /// Fusion overrides: `None` keeps the bundle's setting.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FusionOverrides {
-    /// Rule.
-    pub rule: Option<FusionRule>,
+    /// Rule: one of the fusion crate's rules, or `auto`.
+    pub rule: Option<RuleChoice>,
     /// Conflict threshold for `auto`.
     pub conflict_threshold: Option<f64>,
     /// Windows per sensor fused together (≥ 1).
@@ -398,7 +357,13 @@ impl EngineConfigFile {
             rule: f
                 .rule
                 .as_deref()
-                .map(|r| FusionRule::parse(r, "fusion.rule"))
+                .map(|r| {
+                    r.parse::<RuleChoice>().map_err(|e| ConfigError::Invalid {
+                        field: "fusion.rule".to_owned(),
+                        expected: e.expected,
+                        got: format!("{:?}", e.got),
+                    })
+                })
                 .transpose()?,
             conflict_threshold: unit("fusion.conflict_threshold", f.conflict_threshold)?,
             temporal_window: match f.temporal_window {
@@ -483,7 +448,7 @@ mod tests {
             c.sensors[0].1.bundle,
             Path::new("/etc/robodiag/models/default")
         );
-        assert_eq!(c.fusion.rule, Some(FusionRule::Auto));
+        assert_eq!(c.fusion.rule, Some(RuleChoice::Auto));
         assert_eq!(c.fusion.temporal_window, Some(5));
         assert!(!c.resample_auto);
     }

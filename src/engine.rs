@@ -22,15 +22,16 @@ use robodiag_features::fft::FftPlanners;
 use robodiag_features::spec::PipelineSpec;
 use robodiag_fusion::{
     AutoCombiner, Decision, DecisionOptions, EvidenceHistory, FusionPlan, FusionWorkspace, Rule,
+    RuleChoice,
 };
 use robodiag_models::Bundle;
 
-use crate::config::{EngineConfig, FusionRule, SensorConfig};
+use crate::config::{EngineConfig, SensorConfig};
 use crate::stream::{
     BlockError, BlockReport, MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions,
     WindowRef,
 };
-use crate::verdict::{MAX_CLASSES, RuleUsed, Verdict};
+use crate::verdict::{MAX_CLASSES, Verdict};
 
 /// Most sensors in one fusion group.
 pub const MAX_GROUP_MEMBERS: usize = 8;
@@ -146,7 +147,7 @@ struct BundleRuntime {
     bundle: Bundle,
     spec: PipelineSpec,
     plan: FusionPlan,
-    rule: RuleChoice,
+    rule: Combiner,
     decision: DecisionOptions,
     temporal_window: usize,
     across_group: bool,
@@ -159,8 +160,9 @@ struct BundleRuntime {
     healthy_baseline: bool,
 }
 
+/// The planned form of the bundle's (or config's) [`RuleChoice`].
 #[derive(Debug, Clone, Copy)]
-enum RuleChoice {
+enum Combiner {
     Fixed(Rule),
     Auto(AutoCombiner),
 }
@@ -581,13 +583,13 @@ impl SensorWork {
         } else {
             Some(
                 match rt.rule {
-                    RuleChoice::Fixed(rule) => rt.plan.process_combine(
+                    Combiner::Fixed(rule) => rt.plan.process_combine(
                         rule,
                         self.batch.evidences(),
                         &mut self.ws,
                         &mut self.fused,
                     ),
-                    RuleChoice::Auto(auto) => rt.plan.process_auto(
+                    Combiner::Auto(auto) => rt.plan.process_auto(
                         &auto,
                         self.batch.evidences(),
                         &mut self.ws,
@@ -635,12 +637,12 @@ impl SensorWork {
         match summary {
             Some(s) => {
                 v.conflict = s.conflict;
-                v.rule = rule_used(s.rule);
+                v.rule = Some(s.rule);
                 v.evidences = u32::try_from(s.evidences).unwrap_or(u32::MAX);
             }
             None => {
                 v.conflict = 0.0;
-                v.rule = RuleUsed::Single;
+                v.rule = None;
                 v.evidences = 1;
             }
         }
@@ -679,16 +681,11 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
     let plan = FusionPlan::singletons_and_theta(k).map_err(|e| fusion_err(e.to_string()))?;
     let fs = bundle.fusion();
     let o = &config.fusion;
-    let rule_name = match o.rule {
-        Some(r) => r,
-        None => FusionRule::parse(fs.rule.name(), "bundle fusion.rule")
-            .map_err(|e| fusion_err(e.to_string()))?,
-    };
     let threshold = o.conflict_threshold.unwrap_or(fs.conflict_threshold);
-    let rule = match fusion_rule(rule_name) {
-        Some(r) => RuleChoice::Fixed(r),
-        None => {
-            RuleChoice::Auto(AutoCombiner::new(threshold).map_err(|e| fusion_err(e.to_string()))?)
+    let rule = match o.rule.unwrap_or(fs.rule) {
+        RuleChoice::Fixed(r) => Combiner::Fixed(r),
+        RuleChoice::Auto => {
+            Combiner::Auto(AutoCombiner::new(threshold).map_err(|e| fusion_err(e.to_string()))?)
         }
     };
     let decision = DecisionOptions {
@@ -722,12 +719,23 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
                 .collect()
         }
     };
+    let temporal_window = o.temporal_window.unwrap_or(fs.temporal_window);
+    if let Combiner::Fixed(Rule::Pcr5) = rule {
+        let per_window = use_model.iter().filter(|&&u| u).count() * temporal_window;
+        if per_window > 2 {
+            return Err(fusion_err(format!(
+                "fusion rule pcr5 combines exactly two evidences, but this bundle fuses up to {per_window} \
+                 per verdict (models × temporal_window); use one model with temporal_window 2, two models \
+                 with temporal_window 1, or another rule"
+            )));
+        }
+    }
     Ok(BundleRuntime {
         use_model,
         dir: dir.to_owned(),
         theta_index: plan.theta_index(),
         singleton_index,
-        temporal_window: o.temporal_window.unwrap_or(fs.temporal_window),
+        temporal_window,
         across_group: o.across_group.unwrap_or(true),
         healthy_baseline: o.healthy_baseline.unwrap_or(true),
         bundle,
@@ -736,26 +744,4 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         rule,
         decision,
     })
-}
-
-fn rule_used(rule: Rule) -> RuleUsed {
-    match rule {
-        Rule::Dempster => RuleUsed::Dempster,
-        Rule::Yager => RuleUsed::Yager,
-        Rule::Murphy => RuleUsed::Murphy,
-        Rule::Deng => RuleUsed::Deng,
-        Rule::Improved => RuleUsed::Improved,
-        Rule::Pcr5 => RuleUsed::Pcr5,
-    }
-}
-
-fn fusion_rule(rule: FusionRule) -> Option<Rule> {
-    match rule {
-        FusionRule::Dempster => Some(Rule::Dempster),
-        FusionRule::Improved => Some(Rule::Improved),
-        FusionRule::Murphy => Some(Rule::Murphy),
-        FusionRule::Deng => Some(Rule::Deng),
-        FusionRule::Yager => Some(Rule::Yager),
-        FusionRule::Auto => None,
-    }
 }

@@ -14,5 +14,6 @@ pub use engine::{Engine, EngineError, EngineHealth, EnginePushError};
 pub use robodiag_dsp as dsp;
 pub use robodiag_features as features;
 pub use robodiag_fusion as fusion;
+pub use robodiag_fusion::{Rule, RuleChoice};
 pub use robodiag_models as models;
-pub use verdict::{MAX_CLASSES, RuleUsed, Verdict};
+pub use verdict::{MAX_CLASSES, Verdict};

@@ -2,43 +2,10 @@
 
 use std::fmt::Write as _;
 
+use robodiag_fusion::Rule;
+
 /// The largest number of classes a bundle may have; masses are stored in fixed arrays of this size + 1 (Θ).
 pub const MAX_CLASSES: usize = 32;
-
-/// Which combination rule produced a verdict's masses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u8)]
-pub enum RuleUsed {
-    /// Dempster's rule.
-    Dempster = 0,
-    /// The first paper's improved (distance-weighted) rule.
-    Improved = 1,
-    /// Murphy's averaging.
-    Murphy = 2,
-    /// Deng et al. 2004.
-    Deng = 3,
-    /// Yager's rule.
-    Yager = 4,
-    /// PCR5.
-    Pcr5 = 5,
-    /// A single evidence: nothing to combine.
-    Single = 6,
-}
-
-impl RuleUsed {
-    /// The rule's name as it appears in configs and JSON.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            RuleUsed::Dempster => "dempster",
-            RuleUsed::Improved => "improved",
-            RuleUsed::Murphy => "murphy",
-            RuleUsed::Deng => "deng",
-            RuleUsed::Yager => "yager",
-            RuleUsed::Pcr5 => "pcr5",
-            RuleUsed::Single => "single",
-        }
-    }
-}
 
 /// One verdict: the fused evidence of a window and the decision taken on it.
 ///
@@ -65,8 +32,9 @@ pub struct Verdict {
     pub uncertainty: f64,
     /// Conflict K of the combination.
     pub conflict: f64,
-    /// The rule that produced the masses.
-    pub rule: RuleUsed,
+    /// The rule that combined the evidences; `None` when there was one evidence (nothing to combine).
+    /// JSON and the wire spell `None` as `single`.
+    pub rule: Option<Rule>,
     /// Number of evidences fused.
     pub evidences: u32,
     /// Decimation factor applied to this sensor's samples before the pipeline (1 = none).
@@ -89,7 +57,7 @@ impl Verdict {
         plausibility: 0.0,
         uncertainty: 0.0,
         conflict: 0.0,
-        rule: RuleUsed::Single,
+        rule: None,
         evidences: 0,
         decimation: 1,
         novel: false,
@@ -133,7 +101,7 @@ impl Verdict {
             json_f64(self.plausibility),
             json_f64(self.uncertainty),
             json_f64(self.conflict),
-            self.rule.as_str(),
+            self.rule.map_or("single", Rule::name),
             self.evidences
         );
         out.push_str(",\"masses\":{");

@@ -206,3 +206,65 @@ fn a_config_can_pick_a_subset_of_the_bundles_models() {
     let err = Engine::new(&config).unwrap_err();
     assert!(err.to_string().contains("\"nope\""), "{err}");
 }
+
+/// Rewrites the test bundle's `fusion.rule` (and `temporal_window`) in its `bundle.json`.
+fn bundle_with_rule(tag: &str, rule: &str, temporal_window: usize) -> std::path::PathBuf {
+    let dir = test_bundle!(tag);
+    let path = dir.join("bundle.json");
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    json["fusion"]["rule"] = rule.into();
+    json["fusion"]["temporal_window"] = temporal_window.into();
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    dir
+}
+
+/// Every rule a bundle can name, `pcr5` and `auto` included, loads through the engine and is the rule its
+/// verdicts report (the engine once parsed the bundle's rule with the config's parser, which lacked pcr5).
+#[test]
+fn a_bundle_loads_with_every_fusion_rule() {
+    use robodiag::{Rule, RuleChoice};
+    let x = signal(4_000, 5);
+    let choices = Rule::ALL
+        .into_iter()
+        .map(RuleChoice::Fixed)
+        .chain([RuleChoice::Auto]);
+    for choice in choices {
+        // PCR5 combines exactly two evidences: the test bundle's two models over one window.
+        let window = if choice == RuleChoice::Fixed(Rule::Pcr5) {
+            1
+        } else {
+            3
+        };
+        let dir = bundle_with_rule(&format!("rule-{choice}"), choice.name(), window);
+        let mut e = Engine::new(&EngineConfig::builtin_default(&dir))
+            .unwrap_or_else(|err| panic!("rule {choice}: {err}"));
+        let v = run(&mut e, "s", &x, 256, 12_000.0);
+        assert!(!v.is_empty(), "rule {choice}: no verdicts");
+        assert_eq!(e.health().failed_windows, 0, "rule {choice}");
+        for verdict in &v {
+            match choice {
+                RuleChoice::Fixed(rule) => assert_eq!(verdict.rule, Some(rule), "rule {choice}"),
+                RuleChoice::Auto => assert!(
+                    matches!(verdict.rule, Some(Rule::Dempster | Rule::Improved)),
+                    "auto chose {:?}",
+                    verdict.rule
+                ),
+            }
+            let sum: f64 = verdict.masses().iter().sum();
+            assert!(
+                (sum - 1.0).abs() < 1e-9,
+                "rule {choice}: masses sum to {sum}"
+            );
+        }
+    }
+}
+
+/// A bundle asking PCR5 to combine more than two evidences per verdict is refused at load, naming why.
+#[test]
+fn pcr5_over_more_than_two_evidences_is_refused_at_load() {
+    let dir = bundle_with_rule("rule-pcr5-wide", "pcr5", 3);
+    let err = Engine::new(&EngineConfig::builtin_default(&dir)).unwrap_err();
+    let text = err.to_string();
+    assert!(text.contains("pcr5") && text.contains("6"), "{text}");
+}

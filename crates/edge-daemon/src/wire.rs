@@ -36,7 +36,7 @@
 use std::fmt::Write as _;
 
 use iceoryx2::prelude::ZeroCopySend;
-use robodiag::{MAX_CLASSES, RuleUsed};
+use robodiag::{MAX_CLASSES, Rule};
 
 /// Layout version of every wire type.
 pub const WIRE_VERSION: u16 = 1;
@@ -399,7 +399,7 @@ impl Default for WireVerdict {
             decimation: 1,
             version: WIRE_VERSION,
             n_classes: 0,
-            rule: RuleUsed::Single as u8,
+            rule: RULE_SINGLE,
             flags: 0,
             reserved: [0; 2],
             sensor: [0; NAME_LEN],
@@ -408,18 +408,13 @@ impl Default for WireVerdict {
     }
 }
 
-/// The rule for a wire discriminant (`None` for an unknown one).
-pub fn rule_from_u8(v: u8) -> Option<RuleUsed> {
-    Some(match v {
-        0 => RuleUsed::Dempster,
-        1 => RuleUsed::Improved,
-        2 => RuleUsed::Murphy,
-        3 => RuleUsed::Deng,
-        4 => RuleUsed::Yager,
-        5 => RuleUsed::Pcr5,
-        6 => RuleUsed::Single,
-        _ => return None,
-    })
+/// [`WireVerdict::rule`] of a verdict with one evidence (nothing combined); every other value is a
+/// [`Rule::code`].
+pub const RULE_SINGLE: u8 = 6;
+
+/// The wire byte of a verdict's rule ([`Rule::code`], or [`RULE_SINGLE`]).
+pub fn rule_code(rule: Option<Rule>) -> u8 {
+    rule.map_or(RULE_SINGLE, Rule::code)
 }
 
 /// Encodes a table of class names for [`WireVerdict::class_names`] / [`Health::class_names`].
@@ -474,7 +469,7 @@ impl WireVerdict {
         self.evidences = v.evidences;
         self.decimation = v.decimation;
         self.n_classes = v.n_classes;
-        self.rule = v.rule as u8;
+        self.rule = rule_code(v.rule);
         self.flags = if v.novel { VERDICT_NOVEL } else { 0 };
         self.reserved = [0; 2];
         self.class_names = *class_names;
@@ -494,7 +489,7 @@ impl WireVerdict {
             plausibility: self.plausibility,
             uncertainty: self.uncertainty,
             conflict: self.conflict,
-            rule: rule_from_u8(self.rule).unwrap_or(RuleUsed::Single),
+            rule: Rule::from_code(self.rule),
             evidences: self.evidences,
             decimation: self.decimation,
             novel: self.flags & VERDICT_NOVEL != 0,
@@ -791,7 +786,7 @@ mod tests {
         v.masses[2] = 0.05;
         v.belief = 0.7;
         v.plausibility = 0.75;
-        v.rule = RuleUsed::Improved;
+        v.rule = Some(Rule::Improved);
         v.evidences = 3;
         let names = vec!["normal".to_owned(), "inner_0.007".to_owned()];
         let mut table = [[0u8; CLASS_NAME_LEN]; MAX_CLASSES];

@@ -108,14 +108,14 @@ impl fmt::Display for Rule {
     }
 }
 
-/// A rule name that is not one of [`Rule::ALL`].
+/// A rule name that is not one of [`Rule::ALL`] (or, for [`RuleChoice`], `auto`).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error(
-    "unknown fusion rule {got:?}; expected one of dempster, yager, murphy, deng, improved, pcr5"
-)]
+#[error("unknown fusion rule {got:?}; expected one of {expected}")]
 pub struct ParseRuleError {
     /// The name given.
     pub got: String,
+    /// The names accepted.
+    pub expected: &'static str,
 }
 
 impl FromStr for Rule {
@@ -125,7 +125,126 @@ impl FromStr for Rule {
         Rule::ALL
             .into_iter()
             .find(|r| r.name() == s)
-            .ok_or_else(|| ParseRuleError { got: s.to_owned() })
+            .ok_or_else(|| ParseRuleError {
+                got: s.to_owned(),
+                expected: Rule::NAMES,
+            })
+    }
+}
+
+impl Rule {
+    /// The accepted names, comma-separated, for error messages.
+    pub const NAMES: &'static str = "dempster, yager, murphy, deng, improved, pcr5";
+
+    /// The rule's one-byte code in a wire verdict (`robodiag/verdicts`): dempster 0, improved 1, murphy 2,
+    /// deng 3, yager 4, pcr5 5. The codes are part of the wire format and never change; a new rule gets
+    /// the next free code.
+    #[must_use]
+    pub const fn code(self) -> u8 {
+        match self {
+            Rule::Dempster => 0,
+            Rule::Improved => 1,
+            Rule::Murphy => 2,
+            Rule::Deng => 3,
+            Rule::Yager => 4,
+            Rule::Pcr5 => 5,
+        }
+    }
+
+    /// The rule with wire code `code` ([`Rule::code`]), if there is one.
+    #[must_use]
+    pub fn from_code(code: u8) -> Option<Rule> {
+        Rule::ALL.into_iter().find(|r| r.code() == code)
+    }
+}
+
+/// The rule a bundle or a config asks for: one [`Rule`] always, or `auto` — Dempster's rule while the
+/// conflict stays below a threshold, a robust rule above it ([`AutoCombiner`]).
+///
+/// Spelled as the rule's name, or `auto`:
+///
+/// ```
+/// use robodiag_fusion::{Rule, RuleChoice};
+/// assert_eq!("pcr5".parse::<RuleChoice>(), Ok(RuleChoice::Fixed(Rule::Pcr5)));
+/// assert_eq!("auto".parse::<RuleChoice>(), Ok(RuleChoice::Auto));
+/// assert_eq!(RuleChoice::Auto.to_string(), "auto");
+/// assert!("average".parse::<RuleChoice>().is_err());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RuleChoice {
+    /// Always this rule.
+    Fixed(Rule),
+    /// Dempster's rule below the conflict threshold, the robust rule above it.
+    Auto,
+}
+
+impl RuleChoice {
+    /// The accepted names, comma-separated, for error messages.
+    pub const NAMES: &'static str = "dempster, yager, murphy, deng, improved, pcr5, auto";
+
+    /// The choice's name (`"auto"` or the rule's).
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            RuleChoice::Fixed(r) => r.name(),
+            RuleChoice::Auto => "auto",
+        }
+    }
+}
+
+impl fmt::Display for RuleChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for RuleChoice {
+    type Err = ParseRuleError;
+
+    fn from_str(s: &str) -> Result<RuleChoice, ParseRuleError> {
+        if s == "auto" {
+            return Ok(RuleChoice::Auto);
+        }
+        s.parse::<Rule>()
+            .map(RuleChoice::Fixed)
+            .map_err(|e| ParseRuleError {
+                got: e.got,
+                expected: RuleChoice::NAMES,
+            })
+    }
+}
+
+/// Serde (feature `serde`): rules and choices are their names, as bundles and configs spell them.
+#[cfg(feature = "serde")]
+mod serde_names {
+    use super::{Rule, RuleChoice};
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    impl Serialize for Rule {
+        fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            s.serialize_str(self.name())
+        }
+    }
+
+    impl<'de> Deserialize<'de> for Rule {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let name = <std::borrow::Cow<'de, str>>::deserialize(d)?;
+            name.parse().map_err(D::Error::custom)
+        }
+    }
+
+    impl Serialize for RuleChoice {
+        fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            s.serialize_str(self.name())
+        }
+    }
+
+    impl<'de> Deserialize<'de> for RuleChoice {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let name = <std::borrow::Cow<'de, str>>::deserialize(d)?;
+            name.parse().map_err(D::Error::custom)
+        }
     }
 }
 

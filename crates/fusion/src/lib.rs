@@ -49,8 +49,8 @@ pub mod mass;
 pub mod plan;
 
 pub use combine::{
-    AutoCombiner, CombineError, Fusion, ParseRuleError, Rule, TOTAL_CONFLICT_EPS, combine,
-    dempster, deng_weights, evidence_conflict, improved_weights, pairwise_conflict,
+    AutoCombiner, CombineError, Fusion, ParseRuleError, Rule, RuleChoice, TOTAL_CONFLICT_EPS,
+    combine, dempster, deng_weights, evidence_conflict, improved_weights, pairwise_conflict,
 };
 pub use decision::{
     Decision, DecisionCriterion, DecisionOptions, DecisionOptionsError, UndecidedReason, decide,

@@ -72,6 +72,7 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+use robodiag_fusion::RuleChoice;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -145,50 +146,12 @@ pub struct ModelEntryFile {
     pub params: serde_json::Value,
 }
 
-/// The D-S combination rule the bundle asks for (the engine maps it to the fusion crate).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FusionRule {
-    /// Dempster's rule.
-    Dempster,
-    /// Yager's rule (conflict to Θ).
-    Yager,
-    /// Murphy's averaging rule.
-    Murphy,
-    /// Deng et al.'s distance-weighted averaging.
-    Deng,
-    /// PCR5 (two sources).
-    Pcr5,
-    /// Dempster's rule while the conflict stays below `conflict_threshold`, a robust rule above it
-    /// (the fusion crate's `AutoCombiner`).
-    Auto,
-    /// The first paper's improved rule: evidence-distance credibility weights, weighted average, then
-    /// Dempster's rule.
-    Improved,
-}
-
-impl FusionRule {
-    /// The name as bundles spell it (`dempster`, `yager`, `murphy`, `deng`, `improved`, `pcr5`, `auto`), the same as
-    /// the fusion crate's `Rule::name`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Dempster => "dempster",
-            Self::Yager => "yager",
-            Self::Murphy => "murphy",
-            Self::Deng => "deng",
-            Self::Pcr5 => "pcr5",
-            Self::Auto => "auto",
-            Self::Improved => "improved",
-        }
-    }
-}
-
 /// `fusion` in `bundle.json`: plain settings for the engine's evidence fusion and decision rule.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FusionSettings {
-    /// The combination rule.
-    pub rule: FusionRule,
+    /// The combination rule: a rule's name, or `auto` (the fusion crate's [`RuleChoice`]).
+    pub rule: RuleChoice,
     /// Conflict K in [0, 1] above which Dempster's normalisation is not trusted (the engine falls back or
     /// decides "undecided").
     pub conflict_threshold: f64,

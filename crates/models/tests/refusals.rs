@@ -40,7 +40,10 @@ fn the_fixture_loads() {
     let b = Bundle::load(common::data_dir().join("bundle")).unwrap();
     assert_eq!(b.n_classes(), 3);
     assert_eq!(b.reliabilities(), &[0.9, 0.8, 0.7]);
-    assert_eq!(b.fusion().rule, robodiag_models::FusionRule::Improved);
+    assert_eq!(
+        b.fusion().rule,
+        robodiag_models::RuleChoice::Fixed(robodiag_models::Rule::Improved)
+    );
     assert_eq!(b.fusion().temporal_window, 3);
 }
 

@@ -7,7 +7,7 @@
 //! the sensor, sensors beyond the maximum are refused.
 
 use robodiag::stream::SampleBlockRef;
-use robodiag::{MAX_CLASSES, RuleUsed, Verdict};
+use robodiag::{MAX_CLASSES, Verdict};
 
 /// The engine counters the daemon reports (all since start).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -181,7 +181,7 @@ impl Diagnoser for FakeDiagnoser {
                 v.belief = 0.9;
                 v.plausibility = 1.0;
                 v.uncertainty = 0.1;
-                v.rule = RuleUsed::Single;
+                v.rule = None;
                 v.evidences = 1;
                 c.windows += 1;
                 on_verdict(&v);

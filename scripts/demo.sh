@@ -5,5 +5,5 @@
 # (or on Ctrl-C).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet -p robodiag-edge-daemon
+cargo build --release --quiet -p robodiag-cli
 exec ./target/release/robodiag daemon --demo --print

@@ -1,30 +1,50 @@
 #!/usr/bin/env bash
-# Installs everything the tests need (Rust crates, the Python venv with python/ and the reference
-# libraries) and runs every test: Rust unit, integration and doc tests, Python tests, fmt, clippy and docs.
+# Installs everything the tests need (the Rust crates at the locked versions, the declared MSRV toolchain,
+# the Python venv with python/ and the reference libraries) and runs every test: fmt, clippy, the Rust
+# unit, integration and doc tests once with debug assertions and overflow checks on (profile `ci`), the
+# loom models of the ring, the MSRV build, the Python tests and the docs.
+#
+# Stage costs on the 2-core development VM (clean target dir) are in the README ("Tests").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TERM_COLOR=${CARGO_TERM_COLOR:-never}
+target_dir=${CARGO_TARGET_DIR:-$PWD/target}
+stage() { echo "== $1 ($(date -u +%H:%M:%S))"; }
 
-echo "== installing: Python venv (.venv) with robodiag-train and the reference libraries"
+stage "installing: Python venv (.venv) with robodiag-train and the reference libraries"
 bash scripts/setup-python.sh
 export ROBODIAG_PYTHON="$PWD/.venv/bin/python"
 
-echo "== installing: Rust crates"
-cargo fetch --locked 2>/dev/null || cargo fetch
+stage "installing: Rust crates at the versions in Cargo.lock (fails when the lockfile is out of date)"
+cargo fetch --locked
 
-echo "== format and lints"
+msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' Cargo.toml | head -n 1)
+stage "installing: the MSRV toolchain $msrv"
+rustup toolchain install "$msrv" --profile minimal --no-self-update
+
+stage "format and lints"
 cargo fmt --all -- --check
-cargo clippy --workspace --all-targets --release -- -D warnings
+cargo clippy --workspace --all-targets --release --locked -- -D warnings
 
-echo "== Rust tests"
-cargo build --workspace --release --bins
-cargo test --workspace --release
+stage "Rust tests, profile ci (release code with debug assertions and overflow checks)"
+cargo build --workspace --profile ci --bins --locked
+cargo test --workspace --profile ci --locked
 
-echo "== Python tests"
-export ROBODIAG_BIN="$PWD/target/release/robodiag"
+stage "the release binary (Python tests, demo, aarch64 comparison)"
+cargo build --release --locked -p robodiag-cli
+
+stage "loom models of the SPSC ring (its own target dir: --cfg loom changes every crate)"
+RUSTFLAGS="--cfg loom" LOOM_MAX_PREEMPTIONS=2 CARGO_TARGET_DIR="$target_dir/loom" \
+    cargo test --locked --release -p robodiag-ring --test loom_ring
+
+stage "MSRV: the workspace builds with Rust $msrv"
+CARGO_TARGET_DIR="$target_dir/msrv" cargo "+$msrv" check --workspace --all-targets --locked
+
+stage "Python tests"
+export ROBODIAG_BIN="$target_dir/release/robodiag"
 .venv/bin/python -m pytest -q python/tests
 
-echo "== docs"
-RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
+stage "docs"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet --locked
 
-echo "== all tests passed"
+stage "all tests passed"

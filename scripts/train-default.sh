@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 DATA=${CWRU_DIR:-../shared/data/cwru}
 [ -f "$DATA/manifest.json" ] || { echo "train-default: no CWRU data at $DATA (set CWRU_DIR)" >&2; exit 2; }
 bash scripts/setup-python.sh
-cargo build --release --quiet -p robodiag-edge-daemon
+cargo build --release --quiet -p robodiag-cli
 BIN=$PWD/target/release/robodiag
 OUT=out/train
 mkdir -p "$OUT" demo

@@ -49,4 +49,4 @@ def robodiag_bin():
         p = REPO / rel
         if p.is_file():
             return str(p)
-    pytest.fail("no robodiag binary: set ROBODIAG_BIN or build it (cargo build -p robodiag-edge-daemon --release)")
+    pytest.fail("no robodiag binary: set ROBODIAG_BIN or build it (cargo build -p robodiag-cli --release)")

@@ -388,24 +388,114 @@ mod tests {
         assert_eq!(c.tracks.len(), 2);
     }
 
+    /// Stamps near `u64::MAX` saturate instead of wrapping (a wrap would give nonsense windows in a
+    /// release build, where overflow does not panic): every value below is the exact saturated one.
     #[test]
-    fn hostile_stamps_do_not_overflow() {
+    fn hostile_stamps_saturate() {
         let mut c = cadence();
         let a = name("a");
+        // Gaps of 0.5 ms ending at MAX − 200 µs: period 0.5 ms, stable, no jitter.
         for k in 0..5 {
-            c.observe(&a, u64::MAX - 3 * MS + k * (MS / 2));
+            c.observe(&a, u64::MAX - 200 * US - (4 - k) * (MS / 2));
         }
-        let _ = c.plan(u64::MAX - MS);
-        let _ = c.plan(u64::MAX);
+        let t = c.tracks[0];
+        assert_eq!(
+            (t.last_ns, t.period_ns, t.jitter_ns, t.stable),
+            (u64::MAX - 200 * US, MS / 2, 0, 3)
+        );
+        // The next block is due after MAX (saturated to MAX): the window is [MAX − 50 µs, MAX].
+        assert_eq!(
+            c.plan(u64::MAX - MS),
+            Plan::Park {
+                until_ns: Some(u64::MAX - 50 * US)
+            }
+        );
+        // Inside the window: spin to its end (the budget's end saturates too).
+        assert_eq!(
+            c.plan(u64::MAX - 40 * US),
+            Plan::Spin { until_ns: u64::MAX }
+        );
         c.spun(u64::MAX, false);
+        assert_eq!(
+            c.stats(),
+            SpinStats {
+                spins: 1,
+                hits: 0,
+                spent: Duration::from_nanos(u64::MAX)
+            }
+        );
+        // Budget spent: park until the next budget second, which saturates at MAX.
+        assert_eq!(
+            c.plan(u64::MAX - 30 * US),
+            Plan::Park {
+                until_ns: Some(u64::MAX)
+            }
+        );
+        // A timer "late" by MAX counts as late by the spin length at most (200 µs): the park before
+        // the window ends 200 µs earlier.
         c.timer_returned(0, u64::MAX);
-        let _ = c.plan(u64::MAX);
+        assert_eq!(c.timer_late_ns, 200 * US);
+        assert_eq!(
+            c.plan(u64::MAX - 300 * US),
+            Plan::Park {
+                until_ns: Some(u64::MAX - 250 * US)
+            }
+        );
+        // At MAX the budget second restarts and the window has ended: nothing to wait for.
+        assert_eq!(c.plan(u64::MAX), Plan::Park { until_ns: None });
+        assert_eq!((c.budget_start_ns, c.spent_ns), (u64::MAX, 0));
+        // A stamp at MAX (a 200 µs gap: the cadence breaks) and one going back to 1 (a reset).
+        c.observe(&a, u64::MAX);
+        let t = c.tracks[0];
+        assert_eq!((t.last_ns, t.period_ns, t.stable), (u64::MAX, 200 * US, 0));
+        c.observe(&a, 1);
+        let t = c.tracks[0];
+        assert_eq!((t.last_ns, t.period_ns, t.stable), (1, 0, 0));
+    }
+
+    /// The policy as the kernel reports it for the calling thread (`sched_getscheduler(0)`, without the
+    /// reset-on-fork flag).
+    fn kernel_policy() -> i32 {
+        // SAFETY: sched_getscheduler only reads the calling thread's policy (pid 0); no memory is passed.
+        let p = unsafe { libc::sched_getscheduler(0) };
+        assert!(p >= 0, "sched_getscheduler: {}", std::io::Error::last_os_error());
+        p & !libc::SCHED_RESET_ON_FORK
+    }
+
+    /// Sets the calling thread's policy; false when the kernel refuses (e.g. no privilege for FIFO).
+    fn set_policy(policy: i32, priority: i32) -> bool {
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
+        // SAFETY: `param` is a valid, initialized sched_param that outlives the call; pid 0 is the
+        // calling thread (a test thread of its own, see below).
+        unsafe { libc::sched_setscheduler(0, policy, &param) == 0 }
     }
 
     #[test]
     fn realtime_policy_reads_this_thread() {
-        // The test harness runs under whatever policy it was started with; only check it does not fail
-        // and agrees with a second read.
-        assert_eq!(realtime_policy(), realtime_policy());
+        // The harness's own policy, read independently.
+        assert_eq!(
+            realtime_policy(),
+            matches!(kernel_policy(), libc::SCHED_FIFO | libc::SCHED_RR)
+        );
+        // A thread of its own, so the policy changes touch no other test.
+        std::thread::spawn(|| {
+            assert!(set_policy(libc::SCHED_OTHER, 0), "SCHED_OTHER is always allowed");
+            assert_eq!(kernel_policy(), libc::SCHED_OTHER);
+            assert!(!realtime_policy(), "SCHED_OTHER is not real-time");
+            for policy in [libc::SCHED_FIFO, libc::SCHED_RR] {
+                if set_policy(policy, 1) {
+                    assert_eq!(kernel_policy(), policy);
+                    assert!(realtime_policy(), "policy {policy} is real-time");
+                } else {
+                    eprintln!("realtime_policy test: cannot set policy {policy} here (no privilege)");
+                }
+            }
+            assert!(set_policy(libc::SCHED_OTHER, 0));
+            assert!(!realtime_policy());
+        })
+        .join()
+        .unwrap();
     }
 }

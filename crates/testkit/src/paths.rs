@@ -11,10 +11,17 @@ pub fn repo_root() -> PathBuf {
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
 }
 
-/// `../shared/data/<sub>` beside the checkout, when it is there (the real recordings are not in the
-/// repository; CI without them runs the simulated variants of the tests).
+/// The environment variable that replaces `<repo>/../shared/data` as the root of the shared recordings
+/// (e.g. `ROBODIAG_SHARED_DATA=/nonexistent` runs the tests as on a machine without them).
+pub const SHARED_DATA_ENV: &str = "ROBODIAG_SHARED_DATA";
+
+/// `<root>/<sub>` when it exists, the root being `$ROBODIAG_SHARED_DATA` when set, else
+/// `../shared/data` beside the checkout (the real recordings are not in the repository; without them the
+/// tests run on simulated data, and the `*_real_data` tests skip).
 pub fn shared_data(sub: &str) -> Option<PathBuf> {
-    let p = repo_root().join("../shared/data").join(sub);
+    let root = std::env::var_os(SHARED_DATA_ENV)
+        .map_or_else(|| repo_root().join("../shared/data"), PathBuf::from);
+    let p = root.join(sub);
     p.exists().then_some(p)
 }
 

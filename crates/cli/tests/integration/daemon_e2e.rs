@@ -1,24 +1,22 @@
-//! End to end through real shared memory, separate processes: a CWRU-derived log published at full
-//! speed into `robodiag daemon` (the real engine on the bundled model) gives exactly the verdicts of
-//! `robodiag replay` on the same log — same windows, same classes, same masses.
+//! End to end through real shared memory, separate processes: a log published at full speed into
+//! `robodiag daemon` (the real engine) gives exactly the verdicts of `robodiag replay` on the same log —
+//! same windows, same classes, same masses.
 //!
 //! Uses the bundled model (`models/default/bundle.json`) when there is one, else the engine tests'
-//! deterministic test bundle (`robodiag-testkit`: pseudo-random weights, fine for an equality test). Needs the
-//! CWRU data (`../shared/data/cwru` beside the repository); skips with a message when it is absent.
+//! deterministic test bundle (`robodiag-testkit`: pseudo-random weights, fine for an equality test).
+//! [`daemon_over_shared_memory_equals_replay`] runs everywhere on simulated bearings (`robodiag simulate`:
+//! four sensors, one per fault, one of them at 48 kHz so the engine decimates it);
+//! [`daemon_over_shared_memory_equals_replay_real_data`] repeats it on CWRU recordings when
+//! `../shared/data/cwru` (or `$ROBODIAG_SHARED_DATA/cwru`) is there and skips otherwise.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_robodiag");
+use robodiag_io::log::{LogBlock, LogReader, LogWriter, LogWriterOptions};
 
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .unwrap()
-}
+const BIN: &str = env!("CARGO_BIN_EXE_robodiag");
 
 fn run_ok(cmd: &mut Command) -> String {
     let out = cmd.output().unwrap();
@@ -29,6 +27,14 @@ fn run_ok(cmd: &mut Command) -> String {
         String::from_utf8_lossy(&out.stdout)
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A fresh directory for one test.
+fn tmp(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("robodiag-e2e-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
 
 /// (sensor, window) → the verdict's JSON.
@@ -49,45 +55,68 @@ fn by_window(jsonl: &str) -> BTreeMap<(String, u64), serde_json::Value> {
         .collect()
 }
 
-#[test]
-fn daemon_over_shared_memory_equals_replay() {
-    let root = repo_root();
-    let data = root.join("../shared/data/cwru");
-    if !data.join("manifest.json").is_file() {
-        eprintln!(
-            "SKIP daemon_over_shared_memory_equals_replay: no CWRU data at {}",
-            data.display()
+/// Four simulated bearings in one log, `sim<k>_DE` (sensors named `<recording>_<channel>` like the
+/// CWRU import), their blocks interleaved in time: `robodiag simulate` writes each, this merges them.
+fn simulated_log(dir: &Path) -> PathBuf {
+    let mut readers = Vec::new();
+    for (k, (fault, fs)) in [
+        ("normal", "48000"),
+        ("inner", "12000"),
+        ("ball", "12000"),
+        ("outer", "12000"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let one = dir.join(format!("sim{k}.mcap"));
+        run_ok(
+            Command::new(BIN)
+                .args(["simulate", "--kind", "bearing", "--fault", fault])
+                .args(["--fs", fs, "--seconds", "3", "--seed", &k.to_string()])
+                .arg("--out")
+                .arg(&one),
         );
-        return;
+        readers.push((format!("sim{k}_DE"), LogReader::open(&one).unwrap()));
     }
-    let bundle = match root.join("models/default") {
+    let log = dir.join("sim.mcap");
+    let mut w = LogWriter::create(&log, LogWriterOptions::default()).unwrap();
+    for (name, r) in &readers {
+        w.set_label(name, &r.labels()["sim_DE"]).unwrap();
+    }
+    let mut blocks: Vec<LogBlock> = readers
+        .iter()
+        .flat_map(|(name, r)| {
+            r.block_slice().iter().map(move |b| LogBlock {
+                sensor: name.clone(),
+                ..b.clone()
+            })
+        })
+        .collect();
+    blocks.sort_by_key(|b| b.t_first_ns);
+    for b in &blocks {
+        w.write_block(b).unwrap();
+    }
+    w.finish().unwrap();
+    log
+}
+
+/// The bundled model, else the engine tests' bundle.
+fn bundle() -> PathBuf {
+    match robodiag_testkit::repo_root().join("models/default") {
         b if b.join("bundle.json").is_file() => b,
         _ => robodiag_testkit::test_bundle!("daemon-e2e"),
-    };
-    eprintln!("e2e: bundle {}", bundle.display());
-    let dir = std::env::temp_dir().join(format!("robodiag-e2e-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let log = dir.join("cwru.mcap");
-    run_ok(
-        Command::new(BIN)
-            .args(["import", "cwru"])
-            .arg(&data)
-            .arg("--out")
-            .arg(&log)
-            .args([
-                "--ids",
-                "097,105,118,130",
-                "--channels",
-                "DE",
-                "--duration",
-                "3",
-            ]),
-    );
+    }
+}
+
+/// Replays `log`, publishes it into a daemon, and checks the daemon's verdicts equal replay's.
+fn daemon_equals_replay(tag: &str, log: &Path, dir: &Path) {
+    let bundle = bundle();
+    eprintln!("e2e {tag}: bundle {}", bundle.display());
     let replay = dir.join("replay.jsonl");
     run_ok(
         Command::new(BIN)
             .arg("replay")
-            .arg(&log)
+            .arg(log)
             .arg("--model")
             .arg(&bundle)
             .arg("--out")
@@ -97,7 +126,7 @@ fn daemon_over_shared_memory_equals_replay() {
     let expected = by_window(&std::fs::read_to_string(&replay).unwrap());
     assert!(!expected.is_empty(), "replay gave no verdicts");
 
-    let prefix = format!("rde2e-{}/", std::process::id());
+    let prefix = format!("rde2e-{}-{tag}/", std::process::id());
     let daemon_out = dir.join("daemon.jsonl");
     let daemon_err = dir.join("daemon.err");
     let mut daemon = Command::new(BIN)
@@ -118,7 +147,7 @@ fn daemon_over_shared_memory_equals_replay() {
     run_ok(
         Command::new(BIN)
             .arg("publish")
-            .arg(&log)
+            .arg(log)
             .args(["--speed", "0", "--prefix", &prefix])
             .stderr(Stdio::null()),
     );
@@ -170,7 +199,7 @@ fn daemon_over_shared_memory_equals_replay() {
     let health = err
         .lines()
         .find_map(|l| l.strip_prefix("robodiag daemon: final health "))
-        .unwrap();
+        .unwrap_or_else(|| panic!("no final health in the daemon's log:\n{err}"));
     let health: serde_json::Value = serde_json::from_str(health).unwrap();
     assert_eq!(health["total"]["overruns"], 0, "{health}");
     assert_eq!(
@@ -179,11 +208,51 @@ fn daemon_over_shared_memory_equals_replay() {
         "{health}"
     );
     eprintln!(
-        "e2e: {} verdicts equal; latency p50 {} µs, p99 {} µs, max {} µs; compute p99 {} µs",
+        "e2e {tag}: {} verdicts of {} sensors equal; latency p50 {} µs, p99 {} µs, max {} µs; compute p99 {} µs",
         expected.len(),
+        health["n_sensors"],
         health["total"]["latency_us"]["p50"],
         health["total"]["latency_us"]["p99"],
         health["total"]["latency_us"]["max"],
         health["total"]["compute_us"]["p99"]
     );
+}
+
+#[test]
+fn daemon_over_shared_memory_equals_replay() {
+    let dir = tmp("sim");
+    let log = simulated_log(&dir);
+    let sensors = LogReader::open(&log).unwrap().sensors();
+    assert_eq!(sensors.len(), 4, "{sensors:?}");
+    daemon_equals_replay("sim", &log, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn daemon_over_shared_memory_equals_replay_real_data() {
+    let Some(data) =
+        robodiag_testkit::shared_data("cwru").filter(|d| d.join("manifest.json").is_file())
+    else {
+        eprintln!("SKIP daemon_over_shared_memory_equals_replay_real_data: no CWRU data");
+        return;
+    };
+    let dir = tmp("cwru");
+    let log = dir.join("cwru.mcap");
+    run_ok(
+        Command::new(BIN)
+            .args(["import", "cwru"])
+            .arg(&data)
+            .arg("--out")
+            .arg(&log)
+            .args([
+                "--ids",
+                "097,105,118,130",
+                "--channels",
+                "DE",
+                "--duration",
+                "3",
+            ]),
+    );
+    daemon_equals_replay("cwru", &log, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -156,6 +156,53 @@ fn publisher(prefix: &str) -> <ShmTransport as Transport>::Publisher<SampleBlock
     p
 }
 
+/// The daemon's health reports, read until one satisfies `done` (returned) or the watchdog fires
+/// (`secs`, generous: a loaded machine may deschedule the daemon for a while).
+struct HealthWatch(<ShmTransport as Transport>::Subscriber<wire::Health>);
+
+impl HealthWatch {
+    fn new(prefix: &str) -> Self {
+        let t = ShmTransport::new("robodiag-test-health");
+        HealthWatch(
+            t.subscriber::<wire::Health>(&ServiceNames::with_prefix(prefix).health)
+                .unwrap(),
+        )
+    }
+
+    fn until(
+        &mut self,
+        secs: u64,
+        what: &str,
+        done: impl Fn(&wire::Health) -> bool,
+    ) -> wire::Health {
+        let deadline = Instant::now() + Duration::from_secs(secs);
+        let mut last: Option<wire::Health> = None;
+        loop {
+            if let Some(h) = last.filter(|h| done(h)) {
+                return h;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "watchdog: no health report with {what} within {secs} s; the last: {}",
+                last.map_or_else(
+                    || "none".to_owned(),
+                    |h| {
+                        let mut s = String::new();
+                        h.write_json(&mut s);
+                        s
+                    }
+                )
+            );
+            self.0.wait(Duration::from_millis(200)).unwrap();
+            while self
+                .0
+                .receive(&mut |h: &wire::Health| last = Some(*h))
+                .unwrap()
+            {}
+        }
+    }
+}
+
 fn send(
     p: &mut impl Publisher<SampleBlock>,
     sensor: &str,
@@ -178,12 +225,14 @@ fn send(
 fn sigterm_exits_zero_with_a_final_health_report() {
     let prefix = unique("term");
     let d = Daemon::start(&prefix, 100, &[]);
+    let mut health = HealthWatch::new(&prefix);
     let mut p = publisher(&prefix);
     for seq in 0..10 {
         send(&mut p, "s", seq, 1000.0, 1.0, 100);
     }
-    // Let the daemon see them before the stop (a stop drains what it has received).
-    std::thread::sleep(Duration::from_millis(300));
+    // Wait until the daemon has received them all (a stop drains what it has received, not what is
+    // still in shared memory).
+    health.until(60, "10 blocks received", |h| h.total.blocks >= 10);
     let (status, h) = d.stop();
     assert!(status.success(), "{status:?}");
     assert_eq!(h["final"], true);
@@ -196,6 +245,7 @@ fn sigterm_exits_zero_with_a_final_health_report() {
 fn nan_blocks_gaps_and_a_rate_change_are_counted_and_survived() {
     let prefix = unique("faults");
     let d = Daemon::start(&prefix, 100, &[]);
+    let mut health = HealthWatch::new(&prefix);
     let mut p = publisher(&prefix);
     let mut seq = 0;
     for _ in 0..3 {
@@ -220,7 +270,10 @@ fn nan_blocks_gaps_and_a_rate_change_are_counted_and_survived() {
         send(&mut p, "s", seq, 2000.0, 1.0, 100);
         seq += 1;
     }
-    std::thread::sleep(Duration::from_millis(300));
+    // Wait until the daemon has taken all 10 blocks (9 good, 1 refused), then stop (it drains).
+    health.until(60, "10 blocks taken", |h| {
+        h.total.blocks + h.total.bad_blocks >= 10
+    });
     let (status, h) = d.stop();
     assert!(status.success());
     let t = &h["total"];
@@ -346,37 +399,30 @@ fn a_publisher_killed_mid_stream_and_restarted() {
         .spawn()
         .unwrap();
     // Wait for some verdicts to have been computed, then SIGKILL the publisher.
-    let t = ShmTransport::new("robodiag-test-health");
-    let mut health = t
-        .subscriber::<wire::Health>(&ServiceNames::with_prefix(&prefix).health)
-        .unwrap();
-    let wait_verdicts = |health: &mut <ShmTransport as Transport>::Subscriber<wire::Health>,
-                         at_least: u64| {
-        let deadline = Instant::now() + Duration::from_secs(30);
-        let mut last = 0;
-        while last < at_least {
-            assert!(Instant::now() < deadline, "watchdog: only {last} verdicts");
-            health.wait(Duration::from_millis(200)).unwrap();
-            while health
-                .receive(&mut |h: &wire::Health| last = h.total.verdicts)
-                .unwrap()
-            {}
-        }
-        last
+    let mut health = HealthWatch::new(&prefix);
+    let wait_verdicts = |health: &mut HealthWatch, at_least: u64| {
+        health
+            .until(30, &format!("{at_least} verdicts"), |h| {
+                h.total.verdicts >= at_least
+            })
+            .total
+            .verdicts
     };
     wait_verdicts(&mut health, 3);
     signal(first.id() as i32, libc::SIGKILL);
     let _ = first.wait();
     // The daemon notices the dead peer on its cleanup tick and says so.
     d.wait_for_log("died", 20);
-    // Restart the sensor: its sequence starts again at 0, so the daemon resets that sensor.
+    // The verdicts of the first stream (a report after the death was noticed).
+    let before = wait_verdicts(&mut health, 0);
+    // Restart the sensor: its sequence starts again at 0, so the daemon resets that sensor. Its 100
+    // blocks of 256 frames give 25 windows of 1000 frames.
     let mut second = Command::new(BIN)
         .args(args)
         .args(["--max-blocks", "100"])
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let before = wait_verdicts(&mut health, 0);
     assert!(wait_bounded(&mut second, 60).success());
     wait_verdicts(&mut health, before + 20);
     let (status, h) = d.stop();

@@ -1,5 +1,6 @@
 //! `robodiag import cwru`: the full data set read back bit-exactly, labels against the manifest,
-//! selection and slicing, and the error cases on a small fake data set.
+//! selection and slicing (`*_real_data`: they need the real recordings and skip without them), and
+//! the import and its error cases on a small fake data set (everywhere).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -9,17 +10,13 @@ use robodiag_io::npy::{NpyArray, NpyData};
 use robodiag_sim::import::{CwruImport, ImportError, import_cwru, read_manifest};
 use sha2::{Digest, Sha256};
 
+/// The shared CWRU data set (`../shared/data/cwru`, or `$ROBODIAG_SHARED_DATA/cwru`), when it is there.
 fn cwru_dir() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cwru");
-    if dir.join("manifest.json").is_file() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "skipping: {} not found (the shared CWRU data is not checked out here)",
-            dir.display()
-        );
-        None
+    let dir = robodiag_testkit::shared_data("cwru").filter(|d| d.join("manifest.json").is_file());
+    if dir.is_none() {
+        eprintln!("skipping: the shared CWRU data is not here");
     }
+    dir
 }
 
 fn args(dir: &Path, out: &Path) -> CwruImport {
@@ -39,7 +36,7 @@ fn args(dir: &Path, out: &Path) -> CwruImport {
 }
 
 #[test]
-fn full_cwru_import_is_bit_exact_with_manifest_labels() {
+fn full_cwru_import_is_bit_exact_with_manifest_labels_real_data() {
     let Some(dir) = cwru_dir() else { return };
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("cwru.mcap");
@@ -119,7 +116,7 @@ fn full_cwru_import_is_bit_exact_with_manifest_labels() {
 }
 
 #[test]
-fn selection_slicing_and_normal_12k() {
+fn selection_slicing_and_normal_12k_real_data() {
     let Some(dir) = cwru_dir() else { return };
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("sel.mcap");

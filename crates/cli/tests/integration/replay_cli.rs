@@ -137,24 +137,62 @@ fn replay_writes_an_mcap_verdict_channel_and_a_summary_json() {
     assert!(s["accuracy"].as_f64().unwrap() > 0.9);
 }
 
+/// A log whose only channel is ROS 1 (`std_msgs/String`), which the reader cannot use.
+fn ros1_log(path: &Path) {
+    let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = mcap::Writer::new(file).unwrap();
+    let schema = w
+        .add_schema("std_msgs/String", "ros1msg", b"string data")
+        .unwrap();
+    let channel = w
+        .add_channel(schema, "/chatter", "ros1", &Default::default())
+        .unwrap();
+    for seq in 0..3u32 {
+        let mut msg = 5u32.to_le_bytes().to_vec();
+        msg.extend_from_slice(b"hello");
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: seq,
+            log_time: u64::from(seq) * 1_000_000,
+            publish_time: u64::from(seq) * 1_000_000,
+        };
+        w.write_to_known_channel(&header, &msg).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// `log` has no channel replay can use: it fails with one line saying so.
+fn assert_no_usable_channel(log: &Path) {
+    let o = replay(&[
+        log.to_str().unwrap(),
+        "--model",
+        repo().join("models/default").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no usable sample channel"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+}
+
+#[test]
+fn a_ros1_log_gives_one_clear_line_real_data() {
+    // The ROS 1 demo file from the mcap crate's fixtures.
+    let Some(ros1) =
+        robodiag_testkit::shared_data("mcap-conformance/mcap-crate-0.26.0/uncompressed.mcap")
+    else {
+        eprintln!("SKIP a_ros1_log_gives_one_clear_line_real_data: the shared data is not here");
+        return;
+    };
+    assert_no_usable_channel(&ros1);
+}
+
 #[test]
 fn bad_input_gives_one_clear_line() {
     let dir = tmp("bad");
-    // A log without a usable channel: a ROS 1 demo file from the mcap crate's fixtures.
-    let ros1 = repo().join("../shared/data/mcap-conformance/mcap-crate-0.26.0/uncompressed.mcap");
-    if ros1.exists() {
-        let o = replay(&[
-            ros1.to_str().unwrap(),
-            "--model",
-            repo().join("models/default").to_str().unwrap(),
-        ]);
-        assert!(!o.status.success());
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(err.contains("no usable sample channel"), "{err}");
-        assert_eq!(err.lines().count(), 1, "{err}");
-    } else {
-        eprintln!("skipping the no-usable-channel case: ../shared/data is not here");
-    }
+    // A log without a usable channel: a ROS 1 channel only.
+    let ros1 = dir.join("ros1.mcap");
+    ros1_log(&ros1);
+    assert_no_usable_channel(&ros1);
     // A bundle whose pipeline hash does not match its spec.
     let bundle = dir.join("bundle");
     std::fs::create_dir_all(&bundle).unwrap();

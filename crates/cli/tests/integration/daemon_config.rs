@@ -136,6 +136,35 @@ fn bad_fields_are_named() {
     assert!(err.contains("/nonexistent/robodiag.toml"), "{err}");
 }
 
+/// The file is parsed once: errors in either part point at their line in the file itself (not in a
+/// re-serialized copy), on one line.
+#[test]
+fn errors_point_at_the_line_in_the_file() {
+    for (text, needles) in [
+        (
+            "[default_sensor]\nbundle = \"b\"\n[daemon]\nhealth_period_s = \"fast\"\n",
+            &["[daemon]", "line 4", "health_period_s"][..],
+        ),
+        (
+            "# a comment\n[daemon]\nring_blocks = 8\n\n[default_sensor]\nbundle = \"b\"\n[fusion]\nmin_beleif = 0.5\n",
+            &["line 8", "min_beleif"][..],
+        ),
+        (
+            "[default_sensor]\nbundle = \"b\"\nchanel = 1\n[daemon]\nspin_us = 10.0\n",
+            &["line 3", "chanel"][..],
+        ),
+        ("[daemon\nspin_us = 1.0\n", &["line 1"][..]),
+    ] {
+        let p = write("lines.toml", text);
+        let err = load_config(&p).unwrap_err().to_string();
+        assert!(!err.contains('\n'), "{err}");
+        assert!(err.contains("lines.toml"), "{err}");
+        for n in needles {
+            assert!(err.contains(n), "{text:?}: {err} lacks {n:?}");
+        }
+    }
+}
+
 #[test]
 fn the_cli_refuses_a_bad_config_in_one_line() {
     let p = write(

@@ -23,8 +23,14 @@
 //!   queued, publishes a last health report marked final and ends; [`run`] returns it.
 //!
 //! After start-up nothing here allocates per block or per window: rings, scratch, the verdict list and the
-//! class-name tables are sized once (the allocation test in `tests/daemon_alloc.rs` checks it). Log lines
-//! on events (overruns, peers gone) do allocate.
+//! class-name tables are sized once (the allocation test in `tests/daemon_alloc.rs` checks it).
+//!
+//! **Logging** goes through [`tracing`] (the binary installs the subscriber; without one the events cost
+//! nothing): `info` for start, stop and peers coming and going, `warn` for what loses data or
+//! fails (overruns, refused blocks, engine and publish errors, dead peers). Events that can repeat per
+//! block are rate-limited ([`throttle::LogThrottle`], each with the count of lines it suppressed); their
+//! totals are in the health report regardless. Formatting an event may allocate; events happen only
+//! on such occasions, not per window.
 //!
 //! ```
 //! use std::sync::atomic::{AtomicBool, Ordering};
@@ -45,6 +51,7 @@ pub mod diagnoser;
 pub mod health;
 pub mod queue;
 pub mod spin;
+pub mod throttle;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -60,6 +67,13 @@ pub use diagnoser::{DiagCounters, Diagnoser, FakeDiagnoser};
 use crate::transport::{OnFull, Publisher, Subscriber, Transport, TransportError};
 use crate::wire::{self, CLASS_NAME_LEN, HealthCounters};
 use health::TwoIntervals;
+use throttle::LogThrottle;
+use tracing::{info, warn};
+
+/// The `tracing` target of the daemon's reports: the final health (logged by the binary) and the
+/// latency breakdown on stop, one line each (`final health {json}`, `latency breakdown {json}`) that
+/// scripts and the latency bench read. The binary keeps this target at `info` whatever the filter.
+pub const REPORT_TARGET: &str = "robodiag::daemon::report";
 
 /// The three service names.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -358,6 +372,9 @@ impl DaemonSection {
 /// Reads a config file: the `[daemon]` section into [`DaemonOptions`], everything else into the engine's
 /// [`robodiag::EngineConfig`] (relative bundle paths resolve against the file's directory).
 ///
+/// The file is parsed once into one document (with the position of every key), from which both parts
+/// are deserialized, so every error points at its line in the file.
+///
 /// # Errors
 ///
 /// [`DaemonError`] naming the file or the field.
@@ -367,27 +384,33 @@ pub fn load_config(path: &Path) -> Result<(DaemonOptions, robodiag::EngineConfig
         source,
     })?;
     let base = path.parent().unwrap_or(Path::new("."));
-    let toml_err = |message: String| DaemonError::Toml {
-        path: path.to_owned(),
-        message: message.replace('\n', " "),
+    // The parser's message, on one line, with the file's line and a caret under the key or value.
+    let message = |mut e: toml::de::Error| {
+        e.set_input(Some(&text));
+        e.to_string().trim_end().replace('\n', " ")
     };
-    let mut table: toml::Table = toml::from_str(&text).map_err(|e| toml_err(e.to_string()))?;
-    let section: DaemonSection = match table.remove("daemon") {
-        Some(v) => v
-            .try_into()
-            .map_err(|e: toml::de::Error| toml_err(format!("[daemon]: {e}")))?,
+    let mut doc = toml::de::DeTable::parse(&text).map_err(|e| DaemonError::Toml {
+        path: path.to_owned(),
+        message: message(e),
+    })?;
+    let section = match doc.get_mut().remove("daemon") {
+        Some(v) => {
+            DaemonSection::deserialize(toml::de::ValueDeserializer::from(v)).map_err(|e| {
+                DaemonError::Toml {
+                    path: path.to_owned(),
+                    message: format!("[daemon]: {}", message(e)),
+                }
+            })?
+        }
         None => DaemonSection::default(),
     };
     let opts = section.validate()?;
-    let engine_text = toml::to_string(&table).map_err(|e| toml_err(e.to_string()))?;
-    let engine =
-        robodiag::EngineConfig::from_toml_str(&engine_text, base).map_err(|e| match e {
-            robodiag::ConfigError::Toml { message, .. } => robodiag::ConfigError::Toml {
-                path: path.to_owned(),
-                message,
-            },
-            other => other,
-        })?;
+    let file = robodiag::config::EngineConfigFile::deserialize(toml::de::Deserializer::from(doc))
+        .map_err(|e| robodiag::ConfigError::Toml {
+        path: path.to_owned(),
+        message: message(e),
+    })?;
+    let engine = file.validate(base)?;
     Ok((opts, engine))
 }
 
@@ -484,11 +507,6 @@ struct IngestStats {
     ring_max_fill: AtomicU64,
 }
 
-/// Logs the first 10 events of a kind, then every 1000th.
-fn should_log(count: u64) -> bool {
-    count <= 10 || count.is_multiple_of(1000)
-}
-
 /// Runs the daemon until `stop` is set and the sample subscriber is woken; returns the final health.
 /// `print` is called with every verdict published (the binary's `--print`).
 ///
@@ -506,9 +524,7 @@ pub fn run<T: Transport, D: Diagnoser>(
     let _latency_request = match opts.cpu_dma_latency_us {
         Some(us) => {
             let r = CpuLatencyRequest::new(us)?;
-            eprintln!(
-                "robodiag daemon: holding a CPU wake-up latency request of {us} µs on {CPU_DMA_LATENCY}"
-            );
+            info!("holding a CPU wake-up latency request of {us} µs on {CPU_DMA_LATENCY}");
             Some(r)
         }
         None => None,
@@ -593,12 +609,18 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
     let mut next_maintenance = Instant::now() + opts.maintenance_period;
     // When the last wait returned (for the breakdown: the ingest's own share of the wake-up).
     let woken_ns = std::cell::Cell::new(0u64);
+    let (mut refused_log, mut overrun_log) = (LogThrottle::default(), LogThrottle::default());
     let mut handle = |b: &wire::SampleBlock| {
         let now = wall_ns();
         if let Err(e) = b.validate() {
             let n = stats.bad_blocks.fetch_add(1, Ordering::Relaxed) + 1;
-            if should_log(n) {
-                eprintln!("robodiag daemon: refused a sample block ({e}); {n} so far");
+            if let Some(suppressed) = refused_log.admit(Instant::now()) {
+                warn!(
+                    error = %e,
+                    total = n,
+                    suppressed,
+                    "refused a sample block"
+                );
             }
             return;
         }
@@ -623,12 +645,14 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
                 stats
                     .ring_max_fill
                     .store(producer.capacity() as u64, Ordering::Relaxed);
-                if should_log(n) {
-                    eprintln!(
-                        "robodiag daemon: overrun: ring full, dropped block {} of sensor {} ({} frames); {n} overruns so far",
-                        b.sequence,
-                        b.sensor_name().unwrap_or("?"),
-                        b.n_frames
+                if let Some(suppressed) = overrun_log.admit(Instant::now()) {
+                    warn!(
+                        sensor = b.sensor_name().unwrap_or("?"),
+                        sequence = b.sequence,
+                        frames = b.n_frames,
+                        total = n,
+                        suppressed,
+                        "overrun: the ring is full, the block is dropped"
                     );
                 }
             }
@@ -647,8 +671,8 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
             stats
                 .publishers_gone
                 .fetch_add(woke.publishers_died, Ordering::Relaxed);
-            eprintln!(
-                "robodiag daemon: {} sample publisher(s) died; their resources were cleaned up",
+            warn!(
+                "{} sample publisher(s) died; their resources were cleaned up",
                 woke.publishers_died
             );
         }
@@ -656,7 +680,7 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
         let left = woke.publishers_left.saturating_sub(u64::from(woke.woken));
         if left > 0 {
             stats.publishers_gone.fetch_add(left, Ordering::Relaxed);
-            eprintln!("robodiag daemon: {left} sample publisher(s) left");
+            info!("{left} sample publisher(s) left");
         }
         while sub.receive(&mut handle)? {}
         if Instant::now() >= next_maintenance {
@@ -665,15 +689,14 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
                 stats
                     .dead_nodes_cleaned
                     .fetch_add(m.cleaned, Ordering::Relaxed);
-                eprintln!(
-                    "robodiag daemon: cleaned up {} dead iceoryx2 node(s){}",
-                    m.cleaned,
-                    if m.failed > 0 {
-                        format!(", {} could not be cleaned", m.failed)
-                    } else {
-                        String::new()
-                    }
-                );
+                if m.failed > 0 {
+                    warn!(
+                        "cleaned up {} dead iceoryx2 node(s), {} could not be cleaned",
+                        m.cleaned, m.failed
+                    );
+                } else {
+                    info!("cleaned up {} dead iceoryx2 node(s)", m.cleaned);
+                }
             }
             next_maintenance = Instant::now() + opts.maintenance_period;
         }
@@ -768,7 +791,8 @@ struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
     started: Instant,
     last_report: Instant,
     rss_start: u64,
-    errors_logged: u64,
+    engine_errors: LogThrottle,
+    publish_errors: LogThrottle,
 }
 
 impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire::Health>>
@@ -809,7 +833,8 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
             started: now,
             last_report: now,
             rss_start: health::rss_bytes(),
-            errors_logged: 0,
+            engine_errors: LogThrottle::default(),
+            publish_errors: LogThrottle::default(),
         }
     }
 
@@ -855,7 +880,8 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
         self.scratch = scratch;
         if self.breakdown.excess.count() > 0 {
             self.breakdown.spin = self.cadence.stats();
-            eprintln!("robodiag daemon: latency breakdown {}", self.breakdown);
+            // One line the latency bench reads (`latency breakdown {json}`).
+            info!(target: REPORT_TARGET, "latency breakdown {}", self.breakdown);
         }
         self.publish_health(true)
     }
@@ -925,11 +951,10 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
         let t0 = Instant::now();
         let res = self.diag.push(&block, &mut |v| verdicts.push(*v));
         let compute_ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
-        if let Err(e) = res {
-            self.errors_logged += 1;
-            if should_log(self.errors_logged) {
-                eprintln!("robodiag daemon: sensor {sensor}: {e}");
-            }
+        if let Err(e) = res
+            && let Some(suppressed) = self.engine_errors.admit(Instant::now())
+        {
+            warn!(sensor, error = %e, suppressed, "the engine refused a block");
         }
         for i in 0..self.verdicts.len() {
             let v = self.verdicts[i];
@@ -941,7 +966,7 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
                 let mut t: Box<ClassTable> = Box::new([[0; CLASS_NAME_LEN]; MAX_CLASSES]);
                 let names = self.diag.class_names(v.sensor);
                 if let Err(e) = wire::encode_class_names(names, &mut t) {
-                    eprintln!("robodiag daemon: sensor {sensor}: class names: {e}");
+                    warn!(sensor, error = %e, "class names do not fit the wire verdict");
                 }
                 if self.health_table.is_none() {
                     self.health_table = Some((names.len().min(MAX_CLASSES) as u16, t.clone()));
@@ -959,8 +984,10 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
             };
             let latency_ns = now.saturating_sub(since);
             let name = self.diag.sensor_name(v.sensor);
-            if let Err(e) = self.out.fill_from(&v, name, table) {
-                eprintln!("robodiag daemon: sensor {name}: {e}");
+            if let Err(e) = self.out.fill_from(&v, name, table)
+                && let Some(suppressed) = self.publish_errors.admit(Instant::now())
+            {
+                warn!(sensor = name, error = %e, suppressed, "the verdict does not fit the wire verdict");
             }
             self.out.latency_ns = latency_ns;
             self.out.compute_ns = compute_ns;
@@ -969,8 +996,9 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
             if let Err(e) = self
                 .vpub
                 .publish(&mut |w: &mut wire::WireVerdict| *w = *out)
+                && let Some(suppressed) = self.publish_errors.admit(Instant::now())
             {
-                eprintln!("robodiag daemon: publishing a verdict: {e}");
+                warn!(error = %e, suppressed, "publishing a verdict failed");
             }
             self.breakdown.publish.record(wall_ns().saturating_sub(now));
             self.verdict_count += 1;
@@ -1055,7 +1083,7 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
         self.health_seq += 1;
         self.last_report = now;
         if let Err(e) = self.hpub.publish(&mut |w: &mut wire::Health| *w = h) {
-            eprintln!("robodiag daemon: publishing health: {e}");
+            warn!(error = %e, "publishing the health report failed");
         }
         h
     }

@@ -91,13 +91,13 @@ bundle=models/default
 # The x86_64 reference replay.
 host_bin="${ROBODIAG_BIN:-}"
 if [ -z "$host_bin" ]; then
-  CARGO_TARGET_DIR="$host_target_dir" cargo build --release -p robodiag-edge-daemon
+  CARGO_TARGET_DIR="$host_target_dir" cargo build --release -p robodiag-cli
   host_bin="$host_target_dir/release/robodiag"
   phase "the x86_64 build"
 fi
 [ -x "$host_bin" ] || die "no x86_64 binary at $host_bin"
 
-CARGO_TARGET_DIR="$cross_target_dir" cargo build "${flags[@]}" --target "$target" -p robodiag-edge-daemon
+CARGO_TARGET_DIR="$cross_target_dir" cargo build "${flags[@]}" --target "$target" -p robodiag-cli
 phase "the aarch64 build of robodiag ($profile)"
 CARGO_TARGET_DIR="$cross_target_dir" cargo test "${flags[@]}" --target "$target" -p robodiag --no-run
 phase "the aarch64 build of the engine's tests ($profile)"

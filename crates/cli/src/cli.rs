@@ -5,7 +5,8 @@
 
 use std::ffi::OsString;
 
-use clap::{Parser, Subcommand};
+use anyhow::bail;
+use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::commands;
 
@@ -13,9 +14,48 @@ use crate::commands;
 #[derive(Debug, Parser)]
 #[command(name = "robodiag", version, about, long_about = None)]
 pub struct Cli {
+    /// How log lines on stderr look: `text` for people, `json` for one JSON object per line (e.g. under
+    /// journald). Default: `$ROBODIAG_LOG_FORMAT`, else `text`. The level comes from `$ROBODIAG_LOG`, else
+    /// `$RUST_LOG` (e.g. `debug`, `warn,robodiag_edge_daemon=debug`), else `info`.
+    #[arg(long, global = true, value_enum, value_name = "FORMAT")]
+    pub log_format: Option<LogFormat>,
     /// The command to run.
     #[command(subcommand)]
     pub command: Command,
+}
+
+/// The environment variable that sets the log format when `--log-format` is not given.
+pub const LOG_FORMAT_ENV: &str = "ROBODIAG_LOG_FORMAT";
+
+/// The look of the log lines on stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LogFormat {
+    /// `robodiag daemon: listening on …`, `robodiag daemon: warning: overrun … sensor=joint3 …`: one
+    /// line per event, no timestamps (a terminal or journald has its own).
+    Text,
+    /// One JSON object per line: `{"timestamp":…,"level":"WARN","message":…,"sensor":…,"target":…}`.
+    Json,
+}
+
+impl Cli {
+    /// The log format: `--log-format`, else `$ROBODIAG_LOG_FORMAT` (`text` or `json`), else text.
+    ///
+    /// # Errors
+    ///
+    /// `$ROBODIAG_LOG_FORMAT` set to something else.
+    pub fn log_format(&self) -> anyhow::Result<LogFormat> {
+        if let Some(f) = self.log_format {
+            return Ok(f);
+        }
+        match std::env::var(LOG_FORMAT_ENV) {
+            Err(_) => Ok(LogFormat::Text),
+            Ok(v) if v.trim().is_empty() => Ok(LogFormat::Text),
+            Ok(v) => match LogFormat::from_str(v.trim(), true) {
+                Ok(f) => Ok(f),
+                Err(_) => bail!("${LOG_FORMAT_ENV} must be text or json, got {v:?}"),
+            },
+        }
+    }
 }
 
 /// The commands of the `robodiag` binary.
@@ -46,7 +86,8 @@ pub enum Command {
     Listen(commands::listen::ListenArgs),
 }
 
-/// Parses `args` (the program name first) and runs the command.
+/// Parses `args` (the program name first) and runs the command (without installing a logger; the binary
+/// installs one first).
 ///
 /// `--help` and `--version` print and exit the process, as clap does.
 ///
@@ -79,5 +120,25 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Replay(args) => commands::replay::run(args),
         Command::Publish(args) => commands::publish::run(args),
         Command::Listen(args) => commands::listen::run(args),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_format_is_global_and_checked() {
+        for args in [
+            &["robodiag", "--log-format", "json", "listen"][..],
+            &["robodiag", "listen", "--log-format", "json"][..],
+        ] {
+            let cli = Cli::try_parse_from(args).unwrap();
+            assert_eq!(cli.log_format, Some(LogFormat::Json), "{args:?}");
+            assert_eq!(cli.log_format().unwrap(), LogFormat::Json);
+        }
+        let cli = Cli::try_parse_from(["robodiag", "listen"]).unwrap();
+        assert_eq!(cli.log_format, None);
+        assert!(Cli::try_parse_from(["robodiag", "--log-format", "xml", "listen"]).is_err());
     }
 }

@@ -8,8 +8,9 @@
 //! checkout) and `models/default` of the checkout the binary was built in (`target/<profile>/robodiag` →
 //! three levels up). `--bundle` with `--config` replaces the config's `[default_sensor]` bundle.
 //!
-//! At start it removes iceoryx2 resources left by crashed processes (each logged to stderr). On stop it
-//! drains what is queued, publishes a final health report, prints it to stderr and exits 0.
+//! At start it removes iceoryx2 resources left by crashed processes (each logged). On stop it drains
+//! what is queued, publishes a final health report, logs it (`robodiag daemon: final health {json}`, at
+//! `info` under [`daemon::REPORT_TARGET`], which the binary never filters out) and exits 0.
 //!
 //! `--demo [LOG]` also starts `robodiag publish LOG` (the bundled demo log by default) as a child process
 //! and stops by itself when it has published everything and the verdicts are out: the README's one-line
@@ -24,6 +25,7 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use clap::Args;
 use robodiag::{Engine, EngineConfig};
+use tracing::{info, warn};
 
 use robodiag_edge_daemon::daemon::{self, DaemonOptions, FakeDiagnoser, ServiceNames};
 use robodiag_edge_daemon::transport::Transport;
@@ -123,19 +125,19 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     let transport = ShmTransport::new("robodiag-daemon");
     let stale = transport.cleanup_stale()?;
     for who in &stale.dead {
-        eprintln!("robodiag daemon: found stale iceoryx2 resources of dead {who}");
+        info!("found stale iceoryx2 resources of dead {who}");
     }
     if !stale.dead.is_empty() {
-        eprintln!(
-            "robodiag daemon: removed the resources of {} of {} dead node(s)",
+        info!(
+            "removed the resources of {} of {} dead node(s)",
             stale.removed,
             stale.dead.len()
         );
     }
     if stale.inaccessible > 0 {
-        eprintln!(
-            "robodiag daemon: {} iceoryx2 node(s) belong to another user and cannot be checked (run every robodiag \
-             process as one user)",
+        warn!(
+            "{} iceoryx2 node(s) belong to another user and cannot be checked (run every robodiag process as \
+             one user)",
             stale.inaccessible
         );
     }
@@ -158,10 +160,10 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
                 } else {
                     "SIGTERM"
                 };
-                eprintln!("robodiag daemon: {name}: draining and stopping");
+                info!("{name}: draining and stopping");
                 stop.store(true, Ordering::Release);
                 if let Err(e) = transport.wake(&service) {
-                    eprintln!("robodiag daemon: cannot wake the ingest thread: {e}");
+                    warn!(error = %e, "cannot wake the ingest thread");
                 }
             }
         })
@@ -191,10 +193,8 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
             Some(std::thread::spawn(move || {
                 match child.wait() {
                     Ok(status) if status.success() => {}
-                    Ok(status) => {
-                        eprintln!("robodiag daemon: the demo publisher exited with {status}")
-                    }
-                    Err(e) => eprintln!("robodiag daemon: waiting for the demo publisher: {e}"),
+                    Ok(status) => warn!("the demo publisher exited with {status}"),
+                    Err(e) => warn!(error = %e, "waiting for the demo publisher failed"),
                 }
                 // Let the last notifications arrive, then stop like on SIGTERM.
                 std::thread::sleep(Duration::from_millis(200));
@@ -204,8 +204,8 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
         }
     };
 
-    eprintln!(
-        "robodiag daemon: listening on {:?}, publishing {:?} and {:?} (health every {:.3} s)",
+    info!(
+        "listening on {:?}, publishing {:?} and {:?} (health every {:.3} s)",
         opts.services.samples,
         opts.services.verdicts,
         opts.services.health,
@@ -243,6 +243,6 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     let health = result?;
     let mut json = String::new();
     health.write_json(&mut json);
-    eprintln!("robodiag daemon: final health {json}");
+    info!(target: daemon::REPORT_TARGET, "final health {json}");
     Ok(())
 }

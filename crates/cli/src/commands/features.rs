@@ -255,7 +255,7 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
             if args.sensors.iter().any(|p| p == &s.name) {
                 bail!("{msg}");
             }
-            eprintln!("robodiag: warning: skipping {msg}");
+            tracing::warn!("skipping {msg}");
             continue;
         };
         jobs.push((s, map));
@@ -357,9 +357,11 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
                 resets += 1;
             }
             if report.bad_samples > 0 {
-                eprintln!(
-                    "robodiag: warning: sensor {:?} block {}: {} non-finite samples, block dropped",
-                    s.name, block.sequence, report.bad_samples
+                tracing::warn!(
+                    "sensor {:?} block {}: {} non-finite samples, block dropped",
+                    s.name,
+                    block.sequence,
+                    report.bad_samples
                 );
             }
             if let Some(e) = failure.take() {
@@ -368,14 +370,14 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
             bar.inc(block.frames() as u64);
         }
         if resets > 0 {
-            eprintln!(
-                "robodiag: warning: sensor {:?}: the stream was reset {resets} times (gaps, NaN or rate changes)",
+            tracing::warn!(
+                "sensor {:?}: the stream was reset {resets} times (gaps, NaN or rate changes)",
                 s.name
             );
         }
         if front.decimation() > 1 {
-            eprintln!(
-                "robodiag: sensor {:?}: {} Hz decimated by {} to the pipeline's {rate} Hz",
+            tracing::info!(
+                "sensor {:?}: {} Hz decimated by {} to the pipeline's {rate} Hz",
                 s.name,
                 s.fs,
                 front.decimation()
@@ -400,8 +402,8 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
     let side = args.out.with_extension("json");
     std::fs::write(&side, sidecar.to_json_string())
         .with_context(|| format!("writing {}", side.display()))?;
-    eprintln!(
-        "robodiag: {rows} windows × {n_features} features ({}) → {} + {}",
+    tracing::info!(
+        "{rows} windows × {n_features} features ({}) → {} + {}",
         spec.name,
         args.out.display(),
         side.display()

@@ -104,8 +104,8 @@ pub fn run(cmd: ImportCommand) -> anyhow::Result<()> {
         ImportCommand::Cwru(args) => {
             let out = args.out.clone();
             let summary = import_cwru(&args.into())?;
-            eprintln!(
-                "robodiag: wrote {} sensors from {} recordings ({} frames) to {}",
+            tracing::info!(
+                "wrote {} sensors from {} recordings ({} frames) to {}",
                 summary.sensors,
                 summary.recordings,
                 summary.frames,
@@ -117,13 +117,13 @@ pub fn run(cmd: ImportCommand) -> anyhow::Result<()> {
             let out = args.out.clone();
             let (blocks, skipped) = import_mcap(&args.into())?;
             if !skipped.is_empty() {
-                eprintln!(
-                    "robodiag: skipped {} channels it cannot use: {}",
+                tracing::warn!(
+                    "skipped {} channels it cannot use: {}",
                     skipped.len(),
                     skipped.join(", ")
                 );
             }
-            eprintln!("robodiag: wrote {blocks} blocks to {}", out.display());
+            tracing::info!("wrote {blocks} blocks to {}", out.display());
             Ok(())
         }
     }

@@ -265,10 +265,7 @@ fn predict(args: &PredictArgs) -> anyhow::Result<()> {
     let meta_path = args.out.with_extension("json");
     std::fs::write(&meta_path, serde_json::to_string_pretty(&meta)? + "\n")
         .with_context(|| format!("{}: cannot write", meta_path.display()))?;
-    eprintln!(
-        "robodiag: {rows} rows x {k} classes -> {}",
-        args.out.display()
-    );
+    tracing::info!("{rows} rows x {k} classes -> {}", args.out.display());
     Ok(())
 }
 

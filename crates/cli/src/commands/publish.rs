@@ -242,8 +242,8 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
             std::thread::sleep(Duration::from_millis(10));
         }
         if publisher.subscribers() == 0 {
-            eprintln!(
-                "robodiag publish: no subscriber on {service:?} after {} s; publishing anyway",
+            tracing::warn!(
+                "no subscriber on {service:?} after {} s; publishing anyway",
                 args.wait_subscriber
             );
         }
@@ -329,8 +329,8 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
         }
     }
     let secs = start.elapsed().as_secs_f64();
-    eprintln!(
-        "robodiag publish: {sent} blocks ({frames} frames) of {} sensor(s) to {service:?} in {secs:.2} s; {} deliveries \
+    tracing::info!(
+        "{sent} blocks ({frames} frames) of {} sensor(s) to {service:?} in {secs:.2} s; {} deliveries \
          undelivered (subscriber buffer full for 2 s)",
         seqs.len(),
         publisher.undelivered()

@@ -163,8 +163,8 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     w.set_label(sensor, &label)?;
     w.write_recording(sensor, &channels, fs, 0, &samples, args.block_frames)?;
     w.finish()?;
-    eprintln!(
-        "robodiag: wrote {} s of {} ({}) to {}",
+    tracing::info!(
+        "wrote {} s of {} ({}) to {}",
         args.seconds,
         sensor,
         label.class,

@@ -458,7 +458,11 @@ mod tests {
     fn kernel_policy() -> i32 {
         // SAFETY: sched_getscheduler only reads the calling thread's policy (pid 0); no memory is passed.
         let p = unsafe { libc::sched_getscheduler(0) };
-        assert!(p >= 0, "sched_getscheduler: {}", std::io::Error::last_os_error());
+        assert!(
+            p >= 0,
+            "sched_getscheduler: {}",
+            std::io::Error::last_os_error()
+        );
         p & !libc::SCHED_RESET_ON_FORK
     }
 
@@ -481,7 +485,10 @@ mod tests {
         );
         // A thread of its own, so the policy changes touch no other test.
         std::thread::spawn(|| {
-            assert!(set_policy(libc::SCHED_OTHER, 0), "SCHED_OTHER is always allowed");
+            assert!(
+                set_policy(libc::SCHED_OTHER, 0),
+                "SCHED_OTHER is always allowed"
+            );
             assert_eq!(kernel_policy(), libc::SCHED_OTHER);
             assert!(!realtime_policy(), "SCHED_OTHER is not real-time");
             for policy in [libc::SCHED_FIFO, libc::SCHED_RR] {
@@ -489,7 +496,9 @@ mod tests {
                     assert_eq!(kernel_policy(), policy);
                     assert!(realtime_policy(), "policy {policy} is real-time");
                 } else {
-                    eprintln!("realtime_policy test: cannot set policy {policy} here (no privilege)");
+                    eprintln!(
+                        "realtime_policy test: cannot set policy {policy} here (no privilege)"
+                    );
                 }
             }
             assert!(set_policy(libc::SCHED_OTHER, 0));

@@ -20,7 +20,9 @@
 //! daemon measures sample-to-verdict latency from it. Both ends run on one machine, so one clock.
 //!
 //! Every type starts with a `version` ([`WIRE_VERSION`]); a block of another version is refused and
-//! counted. Sizes are asserted at compile time, so a layout change cannot slip through unnoticed.
+//! counted. Each type's size is a constant of its own ([`SAMPLE_BLOCK_SIZE`], [`WIRE_VERDICT_SIZE`],
+//! [`HEALTH_COUNTERS_SIZE`], [`HEALTH_SIZE`]: what a peer in another language must match) asserted at
+//! compile time with the alignment, so a layout change cannot slip through unnoticed.
 //!
 //! ```
 //! use robodiag_edge_daemon::wire::{SampleBlock, BLOCK_CAPACITY};
@@ -180,7 +182,10 @@ pub struct SampleBlock {
     pub samples: [f32; BLOCK_CAPACITY],
 }
 
-const _: () = assert!(std::mem::size_of::<SampleBlock>() == 48 + NAME_LEN + 4 * BLOCK_CAPACITY);
+/// Bytes of a [`SampleBlock`]: the 48-byte header, the name, the samples; no padding.
+pub const SAMPLE_BLOCK_SIZE: usize = 48 + NAME_LEN + 4 * BLOCK_CAPACITY;
+const _: () = assert!(size_of::<SampleBlock>() == SAMPLE_BLOCK_SIZE);
+const _: () = assert!(align_of::<SampleBlock>() == 8);
 
 impl Default for SampleBlock {
     fn default() -> Self {
@@ -375,6 +380,13 @@ pub struct WireVerdict {
     /// Class names (first `n_classes`), UTF-8, NUL-padded.
     pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
 }
+
+/// Bytes of a [`WireVerdict`]: five `u64`, the masses, four `f64`, four 32-bit and six 8/16-bit
+/// fields (8 bytes), the sensor name, the class names; no padding.
+pub const WIRE_VERDICT_SIZE: usize =
+    5 * 8 + 8 * (MAX_CLASSES + 1) + 4 * 8 + 4 * 4 + 8 + NAME_LEN + CLASS_NAME_LEN * MAX_CLASSES;
+const _: () = assert!(size_of::<WireVerdict>() == WIRE_VERDICT_SIZE);
+const _: () = assert!(align_of::<WireVerdict>() == 8);
 
 /// [`WireVerdict::flags`] bit: the fusion chose the healthy class, but the window lies beyond the bundle's
 /// healthy baseline, so the verdict is undecided (`robodiag::Verdict::novel`).
@@ -579,6 +591,11 @@ pub struct HealthCounters {
     pub per_class: [u64; MAX_CLASSES],
 }
 
+/// Bytes of a [`HealthCounters`]: 23 `u64` counters and the per-class counts.
+pub const HEALTH_COUNTERS_SIZE: usize = 8 * (23 + MAX_CLASSES);
+const _: () = assert!(size_of::<HealthCounters>() == HEALTH_COUNTERS_SIZE);
+const _: () = assert!(align_of::<HealthCounters>() == 8);
+
 /// One health report.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -617,6 +634,12 @@ pub struct Health {
     /// Class names the per-class counters refer to (of the first sensor that produced a verdict).
     pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
 }
+
+/// Bytes of a [`Health`]: eight `u64`, two [`HealthCounters`], 16 bytes of small fields and padding
+/// (`reserved`), the class names.
+pub const HEALTH_SIZE: usize = 8 * 8 + 2 * HEALTH_COUNTERS_SIZE + 16 + CLASS_NAME_LEN * MAX_CLASSES;
+const _: () = assert!(size_of::<Health>() == HEALTH_SIZE);
+const _: () = assert!(align_of::<Health>() == 8);
 
 impl Default for Health {
     fn default() -> Self {

@@ -20,10 +20,15 @@
 //! - RSS at the start and the end of the run.
 //!
 //! ```text
-//! cargo bench -p robodiag-edge-daemon --bench daemon_latency -- --sensors 1 --seconds 10
-//! cargo bench -p robodiag-edge-daemon --bench daemon_latency -- --sensors 64 --seconds 10
-//! cargo bench -p robodiag-edge-daemon --bench daemon_latency -- --sensors 4 --speed 10 --seconds 120
+//! cargo bench -p robodiag-latency --bench daemon_latency                    # the short default run
+//! cargo bench -p robodiag-latency --bench daemon_latency -- --sensors 64 --seconds 10
+//! cargo bench -p robodiag-latency --bench daemon_latency -- --sensors 4 --speed 10 --seconds 120
 //! ```
+//!
+//! Without options (as `cargo bench` at the repository root runs it) it is a short run: 1 sensor at
+//! 12 kHz for 5 s. It needs the release binary (`target/release/robodiag`, which `cargo bench` at the root
+//! builds; `cargo build --release -p robodiag-cli` otherwise, or `$ROBODIAG_BIN`) and says so if it is
+//! missing. `--help` lists the options.
 //!
 //! `--bundle DIR` runs another model bundle. `--pin-ingest CPU`, `--pin-worker CPU` pin the daemon's threads (through a `[daemon]` config, as on a
 //! controller), `--pin-publisher CPU` the bench's publishing thread and `--pin-subscriber CPU` its verdict
@@ -35,7 +40,7 @@
 //! `chrt -f 50 target/release/deps/daemon_latency-* --sensors 1 --seconds 10 --pin-ingest 1 --pin-worker 1`.
 //!
 //! `--baseline` measures the transport's own floor with the same publisher and subscriber: the daemon
-//! is replaced by a forwarder process (this binary re-run with `--forwarder`) that sleeps in the same
+//! is replaced by a forwarder process (this binary re-run with `--forwarder PREFIX`) that sleeps in the same
 //! iceoryx2 listener wait as the daemon's ingest and, for every `--baseline-every` th block of a sensor
 //! (default 4: one per window of the bundled model), publishes a verdict from the same thread at once,
 //! with no ring, no worker and no compute. Its end-to-end latency is what any daemon on this machine
@@ -43,12 +48,14 @@
 //! daemon's excess over compute, run for run. `--cpu-dma-latency-us N` then holds the request from the
 //! bench itself, and `--pin-ingest CPU` pins the forwarder.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::error::Error;
+use std::path::PathBuf;
+use std::process::{Command, ExitCode, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use clap::Parser;
 use robodiag_edge_daemon::daemon::{ServiceNames, wall_ns};
 use robodiag_edge_daemon::transport::shm::ShmTransport;
 use robodiag_edge_daemon::transport::{OnFull, Publisher, Subscriber, Transport};
@@ -56,101 +63,122 @@ use robodiag_edge_daemon::wire::{self, Health, SampleBlock, WireVerdict};
 
 const FRAMES: usize = 256;
 
+/// The daemon's latency through real shared memory (see the bench's docs).
+#[derive(Debug, Clone, Parser)]
+#[command(name = "daemon_latency", about, long_about = None)]
 struct Opts {
-    sensors: usize,
+    /// Sensors publishing at once.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    sensors: u64,
+    /// Each sensor's sample rate, Hz (256-frame blocks).
+    #[arg(long, default_value_t = 12_000.0, value_parser = positive)]
     rate: f64,
+    /// Multiple of real time at which the blocks are paced.
+    #[arg(long, default_value_t = 1.0, value_parser = positive)]
     speed: f64,
+    /// Wall time of the run, s.
+    #[arg(long, default_value_t = 5.0, value_parser = positive)]
     seconds: f64,
+    /// Pin the daemon's ingest thread (or, with `--baseline`, the forwarder) to this CPU.
+    #[arg(long, value_name = "CPU")]
     pin_ingest: Option<usize>,
+    /// Pin the daemon's worker thread to this CPU.
+    #[arg(long, value_name = "CPU")]
     pin_worker: Option<usize>,
+    /// Pin the bench's publishing thread to this CPU.
+    #[arg(long, value_name = "CPU")]
     pin_publisher: Option<usize>,
+    /// Pin the bench's verdict subscriber thread to this CPU.
+    #[arg(long, value_name = "CPU")]
     pin_subscriber: Option<usize>,
+    /// Model bundle directory (default: `models/default`, else the engine tests' bundle).
+    #[arg(long, value_name = "DIR")]
     bundle: Option<PathBuf>,
-    /// More `[daemon]` lines: `--daemon-set KEY=VALUE`, `--spin-us N`, `--cpu-dma-latency-us N`.
-    daemon_set: Vec<String>,
-    /// `--cpu-dma-latency-us N` (also in `daemon_set`; the bench holds it itself with `--baseline`).
+    /// The daemon's `spin_us` (0: the worker never spins).
+    #[arg(long, value_name = "N")]
+    spin_us: Option<f64>,
+    /// The daemon's `cpu_dma_latency_us` (0: idle CPUs poll; needs write access to
+    /// /dev/cpu_dma_latency); with `--baseline` the bench holds the request itself.
+    #[arg(long, value_name = "N")]
     cpu_dma_latency_us: Option<u32>,
-    /// `--baseline`: a bare forwarder instead of the daemon.
+    /// Any other `[daemon]` line, e.g. `cleanup_period_s=3600` (repeatable).
+    #[arg(long = "daemon-set", value_name = "KEY=VALUE", value_parser = daemon_line)]
+    daemon_set: Vec<String>,
+    /// A bare forwarder instead of the daemon: the transport's floor.
+    #[arg(long)]
     baseline: bool,
-    /// `--baseline-every N`: the forwarder's blocks per verdict.
+    /// With `--baseline`: the forwarder's blocks per verdict.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u64).range(1..))]
     baseline_every: u64,
+    /// Passed by `cargo bench` to every `harness = false` bench; ignored.
+    #[arg(long, hide = true)]
+    bench: bool,
+    /// Internal: run as the `--baseline` forwarder on the services of this prefix (with
+    /// `--baseline-every` and `--pin-ingest`).
+    #[arg(long, hide = true, value_name = "PREFIX")]
+    forwarder: Option<String>,
 }
 
-fn parse() -> Opts {
-    let mut o = Opts {
-        sensors: 1,
-        rate: 12_000.0,
-        speed: 1.0,
-        seconds: 10.0,
-        pin_ingest: None,
-        pin_worker: None,
-        pin_publisher: None,
-        pin_subscriber: None,
-        bundle: None,
-        daemon_set: Vec::new(),
-        cpu_dma_latency_us: None,
-        baseline: false,
-        baseline_every: 4,
+/// A finite number > 0.
+fn positive(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("expected a number > 0, got {s:?}")),
+    }
+}
+
+/// `KEY=VALUE` as a TOML line `KEY = VALUE`.
+fn daemon_line(s: &str) -> Result<String, String> {
+    match s.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() && !v.trim().is_empty() => {
+            Ok(format!("{} = {}", k.trim(), v.trim()))
+        }
+        _ => Err(format!("expected KEY=VALUE, got {s:?}")),
+    }
+}
+
+impl Opts {
+    /// The `[daemon]` lines: `--spin-us`, `--cpu-dma-latency-us`, then every `--daemon-set`.
+    fn daemon_lines(&self) -> Vec<String> {
+        let mut lines = Vec::new();
+        if let Some(v) = self.spin_us {
+            lines.push(format!("spin_us = {v:?}"));
+        }
+        if let Some(v) = self.cpu_dma_latency_us {
+            lines.push(format!("cpu_dma_latency_us = {v}"));
+        }
+        lines.extend(self.daemon_set.iter().cloned());
+        lines
+    }
+}
+
+fn main() -> ExitCode {
+    let o = Opts::parse();
+    let result = match &o.forwarder {
+        Some(prefix) => forwarder(prefix, o.baseline_every, o.pin_ingest),
+        None => run(&o),
     };
-    let args: Vec<String> = std::env::args().collect();
-    let mut i = 1;
-    while i < args.len() {
-        let v = args.get(i + 1).and_then(|s| s.parse::<f64>().ok());
-        if args[i] == "--baseline" {
-            o.baseline = true;
-            i += 1;
-            continue;
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("daemon_latency: error: {e}");
+            ExitCode::FAILURE
         }
-        if args[i] == "--daemon-set"
-            && let Some(kv) = args.get(i + 1)
-        {
-            o.daemon_set.push(kv.replacen('=', " = ", 1));
-            i += 2;
-            continue;
-        }
-        if args[i] == "--bundle"
-            && let Some(p) = args.get(i + 1)
-        {
-            o.bundle = Some(PathBuf::from(p));
-            i += 2;
-            continue;
-        }
-        match (args[i].as_str(), v) {
-            ("--sensors", Some(v)) => o.sensors = v as usize,
-            ("--rate", Some(v)) => o.rate = v,
-            ("--speed", Some(v)) => o.speed = v,
-            ("--seconds", Some(v)) => o.seconds = v,
-            ("--pin-ingest", Some(v)) => o.pin_ingest = Some(v as usize),
-            ("--pin-worker", Some(v)) => o.pin_worker = Some(v as usize),
-            ("--pin-publisher", Some(v)) => o.pin_publisher = Some(v as usize),
-            ("--pin-subscriber", Some(v)) => o.pin_subscriber = Some(v as usize),
-            ("--spin-us", Some(v)) => o.daemon_set.push(format!("spin_us = {v:?}")),
-            ("--cpu-dma-latency-us", Some(v)) => {
-                o.cpu_dma_latency_us = Some(v as u32);
-                o.daemon_set
-                    .push(format!("cpu_dma_latency_us = {}", v as i64));
-            }
-            ("--baseline-every", Some(v)) => o.baseline_every = (v as u64).max(1),
-            _ => {
-                i += 1;
-                continue;
-            }
-        }
-        i += 2;
     }
-    o
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    if args.get(1).map(String::as_str) == Some("--forwarder") {
-        let every = args.get(3).and_then(|v| v.parse().ok()).unwrap_or(4);
-        let pin = args.get(4).and_then(|v| v.parse().ok());
-        forwarder(&args[2], every, pin);
-        return;
+fn run(o: &Opts) -> Result<(), Box<dyn Error>> {
+    let sensors = usize::try_from(o.sensors)?;
+    let daemon_set = o.daemon_lines();
+    let n_blocks = (o.seconds * o.speed * o.rate / FRAMES as f64) as u64;
+    if n_blocks == 0 {
+        return Err(format!(
+            "--seconds {} × --speed {} × --rate {} Hz is less than one block of {FRAMES} frames",
+            o.seconds, o.speed, o.rate
+        )
+        .into());
     }
-    let o = parse();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let root = robodiag_testkit::repo_root();
     let (bundle, which): (PathBuf, &str) =
         match o.bundle.clone().unwrap_or(root.join("models/default")) {
             b if o.bundle.is_some() => (b, "from --bundle"),
@@ -166,26 +194,30 @@ fn main() {
         std::env::temp_dir().join(format!("robodiag-bench-{}.toml", std::process::id()));
     // With `--baseline`: the forwarder instead of the daemon, and the bench holds the PM QoS request.
     let _latency_request = match (o.baseline, o.cpu_dma_latency_us) {
-        (true, Some(us)) => Some(
-            robodiag_edge_daemon::daemon::CpuLatencyRequest::new(us)
-                .expect("--cpu-dma-latency-us with --baseline"),
-        ),
+        (true, Some(us)) => Some(robodiag_edge_daemon::daemon::CpuLatencyRequest::new(us)?),
         _ => None,
     };
     let mut cmd;
     if o.baseline {
-        cmd = Command::new(std::env::current_exe().unwrap());
-        cmd.args(["--forwarder", &prefix, &o.baseline_every.to_string()]);
+        cmd = Command::new(std::env::current_exe()?);
+        cmd.args([
+            "--forwarder",
+            &prefix,
+            "--baseline-every",
+            &o.baseline_every.to_string(),
+        ]);
         if let Some(cpu) = o.pin_ingest {
-            cmd.arg(cpu.to_string());
+            cmd.args(["--pin-ingest", &cpu.to_string()]);
         }
     } else {
         let bin = robodiag_testkit::robodiag_bin();
-        assert!(
-            bin.is_file(),
-            "{} is not built: run `cargo build --release -p robodiag-cli` first (or set ROBODIAG_BIN)",
-            bin.display()
-        );
+        if !bin.is_file() {
+            return Err(format!(
+                "{} is not built: run `cargo build --release -p robodiag-cli` first (or set ROBODIAG_BIN)",
+                bin.display()
+            )
+            .into());
+        }
         cmd = Command::new(bin);
         cmd.args([
             "daemon",
@@ -196,36 +228,47 @@ fn main() {
             "--bundle",
         ])
         .arg(&bundle);
-        if o.pin_ingest.is_some() || o.pin_worker.is_some() || !o.daemon_set.is_empty() {
+        if o.pin_ingest.is_some() || o.pin_worker.is_some() || !daemon_set.is_empty() {
             let mut text = String::from("[default_sensor]\nbundle = \".\"\n[daemon]\n");
             for (key, cpu) in [("cpu_ingest", o.pin_ingest), ("cpu_worker", o.pin_worker)] {
                 if let Some(c) = cpu {
                     text.push_str(&format!("{key} = {c}\n"));
                 }
             }
-            for line in &o.daemon_set {
+            for line in &daemon_set {
                 text.push_str(line);
                 text.push('\n');
             }
-            std::fs::write(&config_path, text).unwrap();
+            std::fs::write(&config_path, text)
+                .map_err(|e| format!("{}: {e}", config_path.display()))?;
             cmd.arg("--config").arg(&config_path);
         }
     }
     if let Some(cpu) = o.pin_publisher {
-        robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("--pin-publisher");
+        robodiag_edge_daemon::daemon::pin_current_thread(cpu)
+            .map_err(|e| format!("--pin-publisher {cpu}: {e}"))?;
     }
     let mut daemon = cmd
         .stdout(Stdio::null())
-        .stderr(std::fs::File::create(&err_path).unwrap())
+        .stderr(std::fs::File::create(&err_path)?)
         .spawn()
-        .unwrap();
+        .map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
     let t = ShmTransport::new("robodiag-bench");
-    let mut publ = t
-        .publisher::<SampleBlock>(&ServiceNames::with_prefix(&prefix).samples, OnFull::Discard)
-        .unwrap();
+    let mut publ =
+        t.publisher::<SampleBlock>(&ServiceNames::with_prefix(&prefix).samples, OnFull::Discard)?;
     let deadline = Instant::now() + Duration::from_secs(30);
     while publ.subscribers() == 0 {
-        assert!(Instant::now() < deadline, "the daemon never subscribed");
+        let exited = daemon.try_wait()?;
+        if exited.is_some() || Instant::now() > deadline {
+            let _ = daemon.kill();
+            let status = daemon.wait()?;
+            let log = std::fs::read_to_string(&err_path).unwrap_or_default();
+            return Err(format!(
+                "the daemon never subscribed ({status}); its stderr:\n{}",
+                log.trim()
+            )
+            .into());
+        }
         std::thread::sleep(Duration::from_millis(10));
     }
     // The subscriber is registered; give iceoryx2 a moment to connect our publisher to it, or the first
@@ -235,8 +278,9 @@ fn main() {
         t.subscriber::<Health>(&ServiceNames::with_prefix(&prefix).health)
             .unwrap()
     });
-    // RSS from the health reports: the first one after 10 % of the run (warm-up: sensors registered,
-    // ring and shared-memory pages touched once) and the last one.
+    // RSS from the health reports (read every 32 blocks, so a short run sees some): the first one after
+    // 10 % of the run (warm-up: sensors registered, ring and shared-memory pages touched once) and the
+    // last one.
     let mut rss_warm: Option<(f64, u64)> = None;
     // The daemon's RSS split (anonymous = heap and stacks; shmem = the iceoryx2 segments it maps).
     let rss_split = |pid: u32| {
@@ -258,12 +302,11 @@ fn main() {
     let mut split_warm = String::new();
     let mut rss_last = 0u64;
     let signal = robodiag_testkit::signal(FRAMES * 4096, 11);
-    let names: Vec<String> = (0..o.sensors).map(|i| format!("bench{i:03}")).collect();
+    let names: Vec<String> = (0..sensors).map(|i| format!("bench{i:03}")).collect();
     let block_ns = FRAMES as f64 * 1e9 / o.rate;
-    let n_blocks = (o.seconds * o.speed * o.rate / FRAMES as f64) as u64;
     // Each block's send stamp, by sensor and sequence number, for the verdict subscriber.
     let sent: Arc<Vec<AtomicU64>> = Arc::new(
-        (0..o.sensors * n_blocks as usize)
+        (0..sensors * n_blocks as usize)
             .map(|_| AtomicU64::new(0))
             .collect(),
     );
@@ -284,8 +327,8 @@ fn main() {
     let mut seq = 0u64;
     // The bench's own publish call (loan, fill, send, notify), per block, and the part of it after the
     // stamp (`send` + `notify`: inside the latency).
-    let mut publish_ns: Vec<u64> = Vec::with_capacity((n_blocks as usize) * o.sensors);
-    let mut send_ns: Vec<u64> = Vec::with_capacity((n_blocks as usize) * o.sensors);
+    let mut publish_ns: Vec<u64> = Vec::with_capacity((n_blocks as usize) * sensors);
+    let mut send_ns: Vec<u64> = Vec::with_capacity((n_blocks as usize) * sensors);
     while seq < n_blocks {
         let due = start + Duration::from_secs_f64(seq as f64 * block_ns / 1e9 / o.speed);
         let now = Instant::now();
@@ -313,7 +356,7 @@ fn main() {
             publish_ns.push(t_publish.elapsed().as_nanos() as u64);
         }
         seq += 1;
-        if let Some(health) = health.as_mut().filter(|_| seq.is_multiple_of(256)) {
+        if let Some(health) = health.as_mut().filter(|_| seq.is_multiple_of(32)) {
             let _ = health.wait(Duration::ZERO);
             let elapsed = start.elapsed().as_secs_f64();
             while health
@@ -357,7 +400,7 @@ fn main() {
             o.rate,
             o.speed,
             publish_s,
-            seq * o.sensors as u64,
+            seq * o.sensors,
             if log.trim().is_empty() {
                 String::new()
             } else {
@@ -389,7 +432,7 @@ fn main() {
             o.cpu_dma_latency_us,
             load_average()
         );
-        return;
+        return Ok(());
     }
     let (mut e2e, mut e2e_excess, unmatched) = (r.e2e, r.excess, r.unmatched);
     let split_end = rss_split(daemon.id());
@@ -414,7 +457,7 @@ fn main() {
         o.speed,
         offered,
         publish_s,
-        seq * o.sensors as u64,
+        seq * o.sensors,
         publ.undelivered()
     );
     println!(
@@ -508,7 +551,7 @@ fn main() {
         o.pin_worker,
         o.pin_publisher,
         o.pin_subscriber,
-        o.daemon_set,
+        daemon_set,
         load_average()
     );
     println!("  RSS split after warm-up: {split_warm}; at the end: {split_end}");
@@ -521,6 +564,7 @@ fn main() {
         rss_last as f64 / 1048576.0,
         h["rss_bytes"].as_f64().unwrap_or(0.0) / 1048576.0
     );
+    Ok(())
 }
 
 /// This thread's scheduling policy and priority, e.g. `SCHED_FIFO 50`.
@@ -551,45 +595,43 @@ fn load_average() -> String {
 /// and, for every `every` th block of a sensor, publishes a verdict at once from the same thread
 /// (`latency_ns` stamped just before the publish, as the daemon does; `compute_ns` 0). Leaves when the
 /// bench's sample publisher does.
-fn forwarder(prefix: &str, every: u64, pin: Option<usize>) {
+fn forwarder(prefix: &str, every: u64, pin: Option<usize>) -> Result<(), Box<dyn Error>> {
     if let Some(cpu) = pin {
-        robodiag_edge_daemon::daemon::pin_current_thread(cpu).expect("forwarder pinning");
+        robodiag_edge_daemon::daemon::pin_current_thread(cpu)
+            .map_err(|e| format!("forwarder pinning to CPU {cpu}: {e}"))?;
     }
     let names = ServiceNames::with_prefix(prefix);
     let t = ShmTransport::new("robodiag-bench-forwarder");
-    let mut sub = t.subscriber::<SampleBlock>(&names.samples).unwrap();
-    let mut vpub = t
-        .publisher::<WireVerdict>(&names.verdicts, OnFull::Discard)
-        .unwrap();
+    let mut sub = t.subscriber::<SampleBlock>(&names.samples)?;
+    let mut vpub = t.publisher::<WireVerdict>(&names.verdicts, OnFull::Discard)?;
     let mut count = 0u64;
     let mut seen_publisher = false;
     loop {
-        let woke = sub.wait(Duration::from_millis(100)).unwrap();
+        let woke = sub.wait(Duration::from_millis(100))?;
         if seen_publisher && (woke.publishers_left > 0 || woke.publishers_died > 0) {
-            return;
+            return Ok(());
         }
-        while sub
-            .receive(&mut |b: &SampleBlock| {
-                seen_publisher = true;
-                if !(b.sequence + 1).is_multiple_of(every) {
-                    return;
-                }
-                let t_end =
-                    b.t_first_ns + ((b.n_frames.max(1) - 1) as f64 * 1e9 / b.sample_rate_hz) as u64;
-                let latency = wall_ns().saturating_sub(b.t_sent_ns);
-                count += 1;
-                vpub.publish(&mut |v: &mut WireVerdict| {
-                    v.sensor = b.sensor;
-                    v.t_end_ns = t_end;
-                    v.window = b.sequence / every;
-                    v.sequence = count;
-                    v.latency_ns = latency;
-                    v.compute_ns = 0;
-                })
-                .unwrap();
-            })
-            .unwrap()
-        {}
+        while sub.receive(&mut |b: &SampleBlock| {
+            seen_publisher = true;
+            if !(b.sequence + 1).is_multiple_of(every) {
+                return;
+            }
+            let t_end =
+                b.t_first_ns + ((b.n_frames.max(1) - 1) as f64 * 1e9 / b.sample_rate_hz) as u64;
+            let latency = wall_ns().saturating_sub(b.t_sent_ns);
+            count += 1;
+            let sent = vpub.publish(&mut |v: &mut WireVerdict| {
+                v.sensor = b.sensor;
+                v.t_end_ns = t_end;
+                v.window = b.sequence / every;
+                v.sequence = count;
+                v.latency_ns = latency;
+                v.compute_ns = 0;
+            });
+            if let Err(e) = sent {
+                eprintln!("daemon_latency forwarder: publishing a verdict: {e}");
+            }
+        })? {}
     }
 }
 

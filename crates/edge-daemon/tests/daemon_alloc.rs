@@ -38,7 +38,12 @@ fn steady_state_allocates_nothing() {
             OnFull::Wait(Duration::from_secs(10)),
         )
         .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
     while publ.subscribers() == 0 {
+        assert!(
+            Instant::now() < deadline,
+            "watchdog: the daemon never subscribed"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
     let signals: Vec<Vec<f32>> = (0..3)
@@ -51,52 +56,76 @@ fn steady_state_allocates_nothing() {
     // can be descheduled while the worker goes on), from the health reports. Counted as arrived, or the
     // watchdog would wait for verdicts that will never come; allocations are what this test checks.
     let mut lost = 0u64;
-    let mut run = |blocks: u64, got: &mut u64, seq: &mut u64, lost: &mut u64| {
-        // Two windows (hop 128) per 256-frame block per sensor, after the first window fills.
-        let want = *got + blocks * 2 * names.len() as u64;
-        for _ in 0..blocks {
-            for (name, sig) in names.iter().zip(&signals) {
-                let start = (*seq as usize * 256) % (sig.len() - 256);
-                let s = *seq;
-                publ.publish(&mut |b: &mut SampleBlock| {
-                    b.set_header(name, 1, 12_000.0, s, s * 21_333_333).unwrap();
-                    b.samples_mut(256)
-                        .unwrap()
-                        .copy_from_slice(&sig[start..start + 256]);
-                })
-                .unwrap();
+    type HealthSub = <InProcTransport as Transport>::Subscriber<wire::Health>;
+    let mut run =
+        |blocks: u64, got: &mut u64, seq: &mut u64, lost: &mut u64, health: &mut HealthSub| {
+            // Two windows (hop 128) per 256-frame block per sensor, after the first window fills.
+            let want = *got + blocks * 2 * names.len() as u64;
+            for _ in 0..blocks {
+                for (name, sig) in names.iter().zip(&signals) {
+                    let start = (*seq as usize * 256) % (sig.len() - 256);
+                    let s = *seq;
+                    publ.publish(&mut |b: &mut SampleBlock| {
+                        b.set_header(name, 1, 12_000.0, s, s * 21_333_333).unwrap();
+                        b.samples_mut(256)
+                            .unwrap()
+                            .copy_from_slice(&sig[start..start + 256]);
+                    })
+                    .unwrap();
+                }
+                *seq += 1;
+                // Read as we go: a subscriber that only reads at the end would overflow its buffer when the
+                // daemon is faster than this loop, and the verdicts it missed would never come.
+                while verdicts
+                    .receive(&mut |_: &wire::WireVerdict| *got += 1)
+                    .unwrap()
+                {}
             }
-            *seq += 1;
-            // Read as we go: a subscriber that only reads at the end would overflow its buffer when the
-            // daemon is faster than this loop, and the verdicts it missed would never come.
-            while verdicts
-                .receive(&mut |_: &wire::WireVerdict| *got += 1)
-                .unwrap()
-            {}
-        }
-        let deadline = Instant::now() + Duration::from_secs(60);
-        while *got + *lost < want.saturating_sub(names.len() as u64 * 2) {
-            assert!(
-                Instant::now() < deadline,
-                "watchdog: {got} of {want} verdicts ({lost} undelivered)"
-            );
-            verdicts.wait(Duration::from_millis(50)).unwrap();
-            while verdicts
-                .receive(&mut |_: &wire::WireVerdict| *got += 1)
-                .unwrap()
-            {}
-            while health
-                .receive(&mut |h: &wire::Health| *lost = h.total.verdicts_undelivered)
-                .unwrap()
-            {}
-        }
-    };
-    run(20, &mut got, &mut seq, &mut lost); // warm-up: sensors registered, tables built
+            let deadline = Instant::now() + Duration::from_secs(60);
+            while *got + *lost < want.saturating_sub(names.len() as u64 * 2) {
+                assert!(
+                    Instant::now() < deadline,
+                    "watchdog: {got} of {want} verdicts ({lost} undelivered)"
+                );
+                verdicts.wait(Duration::from_millis(50)).unwrap();
+                while verdicts
+                    .receive(&mut |_: &wire::WireVerdict| *got += 1)
+                    .unwrap()
+                {}
+                while health
+                    .receive(&mut |h: &wire::Health| *lost = h.total.verdicts_undelivered)
+                    .unwrap()
+                {}
+            }
+        };
+    run(20, &mut got, &mut seq, &mut lost, &mut health); // warm-up: sensors registered, tables built
     std::thread::sleep(Duration::from_millis(100));
     count_all_threads(true);
+    // Reports published before the window are taken here, so the one awaited below is from inside it.
+    while health
+        .receive(&mut |h: &wire::Health| lost = h.total.verdicts_undelivered)
+        .unwrap()
+    {}
     let (before, lost_before) = (got, lost);
-    run(100, &mut got, &mut seq, &mut lost);
-    std::thread::sleep(Duration::from_millis(60)); // at least one health report inside the window
+    run(100, &mut got, &mut seq, &mut lost, &mut health);
+    // At least one health report published inside the window (the health path is part of the steady
+    // state): wait for one, bounded.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut reports = 0u64;
+    while reports == 0 {
+        assert!(
+            Instant::now() < deadline,
+            "watchdog: no health report in the counted window"
+        );
+        health.wait(Duration::from_millis(50)).unwrap();
+        while health
+            .receive(&mut |h: &wire::Health| {
+                reports += 1;
+                lost = h.total.verdicts_undelivered;
+            })
+            .unwrap()
+        {}
+    }
     count_all_threads(false);
     let allocs = all_thread_allocations();
     stop.store(true, Ordering::Release);

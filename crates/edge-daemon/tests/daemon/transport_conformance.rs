@@ -3,7 +3,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, mpsc};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use robodiag_edge_daemon::daemon::{self, DaemonOptions, FakeDiagnoser, ServiceNames};
 use robodiag_edge_daemon::transport::inproc::InProcTransport;
@@ -110,6 +110,7 @@ fn backpressure_waits_for_a_slow_subscriber<T: Transport>(t: T) {
     let t2 = t.clone();
     let name2 = name.clone();
     let n = (SampleBlock::QOS.buffer * 3) as u64;
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
     let producer = std::thread::spawn(move || {
         let mut publ = t2
             .publisher::<SampleBlock>(&name2, OnFull::Wait(Duration::from_secs(10)))
@@ -117,12 +118,19 @@ fn backpressure_waits_for_a_slow_subscriber<T: Transport>(t: T) {
         for seq in 0..n {
             publ.publish(&mut |b| block(b, "s", seq, 16)).unwrap();
         }
-        // Stay until the subscriber has everything (dropping the publisher may take its samples along).
-        std::thread::sleep(Duration::from_millis(500));
+        // Stay until the subscriber has everything (dropping the publisher may take its samples along);
+        // bounded by the subscriber's watchdog below.
+        let _ = done_rx.recv_timeout(Duration::from_secs(120));
         publ.undelivered()
     });
     let mut seen = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(60);
     while seen.len() < n as usize {
+        assert!(
+            Instant::now() < deadline,
+            "watchdog: {} of {n} blocks received",
+            seen.len()
+        );
         sub.wait(Duration::from_millis(100)).unwrap();
         std::thread::sleep(Duration::from_millis(2)); // slow consumer
         while sub
@@ -130,6 +138,7 @@ fn backpressure_waits_for_a_slow_subscriber<T: Transport>(t: T) {
             .unwrap()
         {}
     }
+    done_tx.send(()).unwrap();
     assert_eq!(producer.join().unwrap(), 0);
     assert_eq!(seen, (0..n).collect::<Vec<_>>());
 }
@@ -187,7 +196,12 @@ fn daemon_ingests_and_publishes<T: Transport>(t: T) {
     let mut publ = t
         .publisher::<SampleBlock>(&opts.services.samples, OnFull::Wait(Duration::from_secs(5)))
         .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
     while publ.subscribers() == 0 {
+        assert!(
+            Instant::now() < deadline,
+            "watchdog: the daemon never subscribed"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
     // 50 blocks of 40 frames = 2000 frames = 20 verdicts per sensor, 2 sensors interleaved.
@@ -197,7 +211,13 @@ fn daemon_ingests_and_publishes<T: Transport>(t: T) {
         }
     }
     let mut got = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(60);
     while got.len() < 40 {
+        assert!(
+            Instant::now() < deadline,
+            "watchdog: {} of 40 verdicts",
+            got.len()
+        );
         vsub.wait(Duration::from_millis(200)).unwrap();
         while vsub
             .receive(&mut |v: &wire::WireVerdict| got.push(*v))

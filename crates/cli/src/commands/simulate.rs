@@ -1,5 +1,5 @@
 //! `robodiag simulate --kind bearing|soft-actuator --fault F --seconds S --seed N --out LOG.mcap`:
-//! a deterministic synthetic log with a known fault (models in [`crate::simulate`]).
+//! a deterministic synthetic log with a known fault (models in [`robodiag_sim`]).
 //!
 //! - `bearing`: one sensor `sim_DE` with one channel `DE` at `--fs` (default 12 kHz), `--rpm`
 //!   (default 1797), SKF 6205 geometry; `--fault normal|inner|ball|outer`, `--severity` the defect

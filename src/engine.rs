@@ -21,15 +21,15 @@ use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::fft::FftPlanners;
 use robodiag_features::spec::PipelineSpec;
 use robodiag_fusion::{
-    AutoCombiner, Decision, DecisionOptions, EvidenceHistory, FusionPlan, FusionWorkspace, Rule,
-    RuleChoice,
+    AutoCombiner, CombineError, Decision, DecisionOptions, DecisionOptionsError, EvidenceError,
+    EvidenceHistory, FusionPlan, FusionWorkspace, HistoryError, PlanError, Rule, RuleChoice,
 };
 use robodiag_models::Bundle;
 
 use crate::config::{EngineConfig, SensorConfig};
 use crate::stream::{
     BlockError, BlockReport, MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions,
-    WindowRef,
+    StreamOptionsError, WindowRef,
 };
 use crate::verdict::{MAX_CLASSES, Verdict};
 
@@ -48,15 +48,17 @@ pub enum EngineError {
         #[source]
         source: robodiag_models::BundleError,
     },
-    /// The bundle's pipeline spec is not one this build can plan.
-    #[error("model bundle {dir}: pipeline `{name}`: {message}")]
+    /// The bundle's pipeline spec is not one this build can plan, or not the one its models were
+    /// trained on.
+    #[error("model bundle {dir}: pipeline `{name}`: {source}")]
     Pipeline {
         /// The bundle directory.
         dir: PathBuf,
         /// The pipeline's name.
         name: String,
         /// What was wrong.
-        message: String,
+        #[source]
+        source: PipelineProblem,
     },
     /// The bundle has more classes than a verdict holds.
     #[error("model bundle {dir}: {classes} classes, a verdict holds at most {MAX_CLASSES}")]
@@ -67,17 +69,111 @@ pub enum EngineError {
         classes: usize,
     },
     /// The fusion settings are unusable.
-    #[error("model bundle {dir}: fusion settings: {message}")]
+    #[error("model bundle {dir}: fusion settings: {source}")]
     Fusion {
         /// The bundle directory.
         dir: PathBuf,
         /// What was wrong.
-        message: String,
+        #[source]
+        source: FusionSetupError,
     },
 }
 
+/// Why a bundle's pipeline cannot be used ([`EngineError::Pipeline`]).
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineProblem {
+    /// The spec does not parse or validate.
+    #[error(transparent)]
+    Spec(#[from] robodiag_features::spec::SpecError),
+    /// The spec's hash is not the one the bundle's models were trained on.
+    #[error(transparent)]
+    Mismatch(#[from] robodiag_models::PipelineMismatch),
+}
+
+/// Why a bundle's fusion settings (with the config's overrides) cannot be planned
+/// ([`EngineError::Fusion`]).
+#[derive(Debug, thiserror::Error)]
+pub enum FusionSetupError {
+    /// The fusion plan over the bundle's classes.
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    /// The `auto` rule's conflict threshold.
+    #[error(transparent)]
+    Auto(#[from] CombineError),
+    /// The decision rule's settings.
+    #[error(transparent)]
+    Decision(#[from] DecisionOptionsError),
+    /// The plan lacks a class's singleton (a fusion-crate invariant).
+    #[error("the fusion plan lacks the singleton of class {class}")]
+    MissingSingleton {
+        /// The class index.
+        class: usize,
+    },
+    /// `fusion.models` in the config names a model the bundle does not have.
+    #[error("config fusion.models names {name:?}, the bundle has {available}")]
+    UnknownModel {
+        /// The name given.
+        name: String,
+        /// The bundle's model names, comma-separated.
+        available: String,
+    },
+    /// PCR5 combines exactly two evidences, but the bundle fuses more per verdict.
+    #[error(
+        "fusion rule pcr5 combines exactly two evidences, but this bundle fuses up to {per_window} per \
+         verdict (models × temporal_window); use one model with temporal_window 2, two models with \
+         temporal_window 1, or another rule"
+    )]
+    Pcr5TooManyEvidences {
+        /// Evidences per verdict.
+        per_window: usize,
+    },
+}
+
+/// Why a sensor's pipeline could not be planned when it first published ([`EnginePushError::SensorSetup`]).
+#[derive(Debug, thiserror::Error)]
+pub enum SensorSetupError {
+    /// Its bundle failed to load.
+    #[error(transparent)]
+    Engine(#[from] Box<EngineError>),
+    /// The feature extractor for the sensor's rate.
+    #[error(transparent)]
+    Features(#[from] robodiag_features::spec::SpecError),
+    /// The pipeline reads more channels than a stream front carries.
+    #[error("the pipeline reads {channels} channels, at most {MAX_PIPELINE_CHANNELS} are supported")]
+    TooManyChannels {
+        /// Channels the pipeline reads.
+        channels: usize,
+    },
+    /// The stream front's options.
+    #[error(transparent)]
+    Stream(#[from] StreamOptionsError),
+    /// The evidence histories.
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+}
+
+/// What failed in one window ([`EnginePushError::Window`]).
+#[derive(Debug, thiserror::Error)]
+pub enum WindowError {
+    /// Feature extraction (non-finite features, for instance).
+    #[error("features: {0}")]
+    Features(#[from] robodiag_features::extractor::FeatureError),
+    /// Model inference.
+    #[error("inference: {0}")]
+    Predict(#[from] robodiag_models::PredictError),
+    /// A model's probabilities as evidence.
+    #[error("evidence: {0}")]
+    Evidence(#[from] EvidenceError),
+    /// The evidence history.
+    #[error("evidence history: {0}")]
+    History(#[from] HistoryError),
+    /// The combination of the window's evidences.
+    #[error("fusion: {0}")]
+    Combine(#[from] CombineError),
+}
+
 /// Why a block was refused. The engine keeps running; the counters say what happened.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum EnginePushError {
     /// A new sensor beyond `max_sensors`, or a sensor the config does not know and no default applies.
     #[error("sensor {sensor}: refused ({reason})")]
@@ -88,26 +184,28 @@ pub enum EnginePushError {
         reason: &'static str,
     },
     /// The sensor's pipeline could not be planned for it.
-    #[error("sensor {sensor}: {message}")]
+    #[error("sensor {sensor}: {source}")]
     SensorSetup {
         /// The sensor.
         sensor: String,
         /// What was wrong.
-        message: String,
+        #[source]
+        source: SensorSetupError,
     },
     /// The block could not be used (shape, channel, rate); the sensor's stream was reset.
     #[error(transparent)]
     Block(#[from] BlockError),
     /// A window's features or inference failed (non-finite features, for instance); the sensor's stream
     /// was reset.
-    #[error("sensor {sensor}, window {window}: {message}")]
+    #[error("sensor {sensor}, window {window}: {source}")]
     Window {
         /// The sensor.
         sensor: String,
         /// The window index.
         window: u64,
         /// What failed.
-        message: String,
+        #[source]
+        source: WindowError,
     },
 }
 
@@ -345,11 +443,11 @@ impl Engine {
                     }
                     on_verdict(&v);
                 }
-                Err(message) => {
+                Err(source) => {
                     failure = Some(EnginePushError::Window {
                         sensor: block.sensor.to_owned(),
                         window: w.index,
-                        message,
+                        source,
                     });
                 }
             }
@@ -413,22 +511,22 @@ impl Engine {
                 }
             },
         };
-        let setup = |message: String| EnginePushError::SensorSetup {
+        let setup = |source: SensorSetupError| EnginePushError::SensorSetup {
             sensor: name.to_owned(),
-            message,
+            source,
         };
         let b = self
             .bundle_index(&sc.bundle)
-            .map_err(|e| setup(e.to_string()))?;
+            .map_err(|e| setup(Box::new(e).into()))?;
         let rt = &self.bundles[b];
         let rate = rt.spec.sample_rate_hz.unwrap_or(first_rate_hz);
         let extractor = FeatureExtractor::with_planners(&rt.spec, rate, &mut self.planners)
-            .map_err(|e| setup(e.to_string()))?;
+            .map_err(|e| setup(e.into()))?;
         let n_pipeline_channels = extractor.channels().len();
         if n_pipeline_channels > MAX_PIPELINE_CHANNELS {
-            return Err(setup(format!(
-                "the pipeline reads {n_pipeline_channels} channels, at most {MAX_PIPELINE_CHANNELS} are supported"
-            )));
+            return Err(setup(SensorSetupError::TooManyChannels {
+                channels: n_pipeline_channels,
+            }));
         }
         let front = StreamFront::new(StreamOptions {
             window_len: extractor.window_len(),
@@ -438,7 +536,7 @@ impl Engine {
             resample_auto: self.config.resample_auto,
             lowpass_hz: rt.spec.lowpass_hz,
         })
-        .map_err(|e| setup(e.to_string()))?;
+        .map_err(|e| setup(e.into()))?;
         let n_models = rt.bundle.n_models();
         let k = rt.bundle.n_classes();
         let width = rt.plan.width();
@@ -453,15 +551,15 @@ impl Engine {
         let history = rt
             .plan
             .history(history_cap)
-            .map_err(|e| setup(e.to_string()))?;
+            .map_err(|e| setup(e.into()))?;
         let batch = rt
             .plan
             .history(batch_cap)
-            .map_err(|e| setup(e.to_string()))?;
+            .map_err(|e| setup(e.into()))?;
         let latest = rt
             .plan
             .history(per_window)
-            .map_err(|e| setup(e.to_string()))?;
+            .map_err(|e| setup(e.into()))?;
         let work = SensorWork {
             features: vec![0.0; extractor.n_features()],
             context: WindowContext::default(),
@@ -529,12 +627,12 @@ impl SensorWork {
         members: &[usize],
         latest: &mut [EvidenceHistory],
         sensor_id: u32,
-    ) -> Result<Verdict, String> {
+    ) -> Result<Verdict, WindowError> {
         let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
         let channels = w.channels_into(&mut refs);
         self.extractor
             .process_window(channels, &self.context, &mut self.features)
-            .map_err(|e| e.to_string())?;
+            ?;
         rt.bundle
             .predict_models_into(
                 &self.features,
@@ -542,7 +640,7 @@ impl SensorWork {
                 &mut self.per_model,
                 &mut self.voted,
             )
-            .map_err(|e| e.to_string())?;
+            ?;
         let k = rt.bundle.n_classes();
         let reliabilities = rt.bundle.reliabilities();
         if w.index == 0 {
@@ -558,14 +656,14 @@ impl SensorWork {
             }
             rt.plan
                 .evidence_from_probabilities(probs, reliabilities[m], &mut self.row)
-                .map_err(|e| e.to_string())?;
+                ?;
             // The ring holds whole windows: W × models rows, the oldest window overwritten first.
-            self.history.push(&self.row).map_err(|e| e.to_string())?;
-            mine.push(&self.row).map_err(|e| e.to_string())?;
+            self.history.push(&self.row)?;
+            mine.push(&self.row)?;
         }
         self.batch.clear();
         for row in self.history.iter_oldest_first() {
-            self.batch.push(row).map_err(|e| e.to_string())?;
+            self.batch.push(row)?;
         }
         for &g in members {
             if g == me {
@@ -573,7 +671,7 @@ impl SensorWork {
             }
             for row in latest[g].iter_oldest_first() {
                 if self.batch.len() < self.batch.capacity() {
-                    self.batch.push(row).map_err(|e| e.to_string())?;
+                    self.batch.push(row)?;
                 }
             }
         }
@@ -596,7 +694,7 @@ impl SensorWork {
                         &mut self.fused,
                     ),
                 }
-                .map_err(|e| e.to_string())?,
+                ?,
             )
         };
         let decision = rt.plan.decide(&self.fused, &rt.decision);
@@ -656,17 +754,17 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         source,
     })?;
     let pipe = bundle.pipeline();
-    let pipeline_err = |message: String| EngineError::Pipeline {
+    let pipeline_err = |source: PipelineProblem| EngineError::Pipeline {
         dir: dir.to_owned(),
         name: pipe.name.clone(),
-        message,
+        source,
     };
     let spec = PipelineSpec::from_json_str(&pipe.spec.to_string())
-        .map_err(|e| pipeline_err(e.to_string()))?;
+        .map_err(|e| pipeline_err(e.into()))?;
     let hash = spec.hash();
     bundle
         .check_pipeline(&hash)
-        .map_err(|e| pipeline_err(e.to_string()))?;
+        .map_err(|e| pipeline_err(e.into()))?;
     let k = bundle.n_classes();
     if k > MAX_CLASSES {
         return Err(EngineError::TooManyClasses {
@@ -674,18 +772,18 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
             classes: k,
         });
     }
-    let fusion_err = |message: String| EngineError::Fusion {
+    let fusion_err = |source: FusionSetupError| EngineError::Fusion {
         dir: dir.to_owned(),
-        message,
+        source,
     };
-    let plan = FusionPlan::singletons_and_theta(k).map_err(|e| fusion_err(e.to_string()))?;
+    let plan = FusionPlan::singletons_and_theta(k).map_err(|e| fusion_err(e.into()))?;
     let fs = bundle.fusion();
     let o = &config.fusion;
     let threshold = o.conflict_threshold.unwrap_or(fs.conflict_threshold);
     let rule = match o.rule.unwrap_or(fs.rule) {
         RuleChoice::Fixed(r) => Combiner::Fixed(r),
         RuleChoice::Auto => {
-            Combiner::Auto(AutoCombiner::new(threshold).map_err(|e| fusion_err(e.to_string()))?)
+            Combiner::Auto(AutoCombiner::new(threshold).map_err(|e| fusion_err(e.into()))?)
         }
     };
     let decision = DecisionOptions {
@@ -694,24 +792,25 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         min_margin: o.min_margin.unwrap_or(fs.min_margin),
         ..DecisionOptions::default()
     };
-    decision.validate().map_err(|e| fusion_err(e.to_string()))?;
+    decision.validate().map_err(|e| fusion_err(e.into()))?;
     let sets = plan.sets();
     let singleton_index: Vec<usize> = (0..k)
         .map(|c| {
             sets.iter()
                 .position(|s| *s == robodiag_fusion::FocalSet::singleton(c))
+                .ok_or(FusionSetupError::MissingSingleton { class: c })
         })
-        .collect::<Option<_>>()
-        .ok_or_else(|| fusion_err("the fusion plan lacks a singleton".into()))?;
+        .collect::<Result<_, _>>()
+        .map_err(fusion_err)?;
     let names: Vec<&str> = bundle.models().iter().map(|m| m.name.as_str()).collect();
     let use_model = match &o.models {
         None => vec![true; names.len()],
         Some(wanted) => {
             if let Some(w) = wanted.iter().find(|w| !names.contains(&w.as_str())) {
-                return Err(fusion_err(format!(
-                    "config fusion.models names {w:?}, the bundle has {}",
-                    names.join(", ")
-                )));
+                return Err(fusion_err(FusionSetupError::UnknownModel {
+                    name: w.clone(),
+                    available: names.join(", "),
+                }));
             }
             names
                 .iter()
@@ -723,11 +822,7 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
     if let Combiner::Fixed(Rule::Pcr5) = rule {
         let per_window = use_model.iter().filter(|&&u| u).count() * temporal_window;
         if per_window > 2 {
-            return Err(fusion_err(format!(
-                "fusion rule pcr5 combines exactly two evidences, but this bundle fuses up to {per_window} \
-                 per verdict (models × temporal_window); use one model with temporal_window 2, two models \
-                 with temporal_window 1, or another rule"
-            )));
+            return Err(fusion_err(FusionSetupError::Pcr5TooManyEvidences { per_window }));
         }
     }
     Ok(BundleRuntime {

@@ -71,7 +71,10 @@ pub mod stream;
 pub mod verdict;
 
 pub use config::{ConfigError, EngineConfig};
-pub use engine::{Engine, EngineError, EngineHealth, EnginePushError};
+pub use engine::{
+    Engine, EngineError, EngineHealth, EnginePushError, FusionSetupError, PipelineProblem,
+    SensorSetupError, WindowError,
+};
 pub use robodiag_dsp as dsp;
 pub use robodiag_features as features;
 pub use robodiag_fusion as fusion;

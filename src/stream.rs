@@ -27,6 +27,7 @@
 //! assert_eq!(windows, vec![vec![1.0, 2.0, 3.0, 4.0], vec![3.0, 4.0, 5.0, 6.0]]);
 //! ```
 
+use robodiag_dsp::real::all_finite;
 use robodiag_dsp::resample::{Decimator, DecimatorPlan};
 
 /// Most pipeline channels one stream can feed.
@@ -358,7 +359,7 @@ impl StreamFront {
         }
         // Samples: a vectorized check of the whole block first (the usual case: all finite), the count in the
         // channels the pipeline reads only when some sample is not.
-        let bad = if all_finite_f32(block.samples) {
+        let bad = if all_finite(block.samples) {
             0
         } else {
             block
@@ -506,17 +507,6 @@ impl StreamFront {
     }
 }
 
-/// Whether every sample is finite: the exponent bits of every sample tested and or-ed together in blocks
-/// (integer operations, which the compiler vectorizes, unlike an early-exit search).
-fn all_finite_f32(x: &[f32]) -> bool {
-    const EXP: u32 = 0x7f80_0000;
-    x.chunks(256).all(|c| {
-        c.iter()
-            .fold(0u32, |bad, v| bad | u32::from(v.to_bits() & EXP == EXP))
-            == 0
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -614,10 +604,10 @@ mod tests {
             .unwrap();
         assert_eq!((r.bad_samples, r.windows), (2, 0));
         assert_eq!(got, vec![vec![1.0, 2.0]]);
-        assert!(all_finite_f32(&[0.0; 1000]));
+        assert!(all_finite(&[0.0f32; 1000]));
         let mut x = [1.0f32; 1000];
         x[777] = f32::INFINITY;
-        assert!(!all_finite_f32(&x));
+        assert!(!all_finite(&x));
     }
 
     #[test]

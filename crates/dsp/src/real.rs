@@ -1,7 +1,10 @@
-//! The float types the planned stages run on: `f32` and `f64`.
+//! The float types the planned stages run on (`f32` and `f64`), and the finite check every stage shares:
+//! [`all_finite`] and [`first_non_finite`].
 
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+use multiversion::multiversion;
 
 /// A real sample type (`f32` or `f64`); sealed, so only those two implement it.
 pub trait Real:
@@ -75,14 +78,90 @@ macro_rules! impl_real {
 impl_real!(f32);
 impl_real!(f64);
 
-/// Index of the first sample that is NaN or infinite, if any.
-pub(crate) fn first_non_finite<T: Real>(x: &[T]) -> Option<usize> {
-    // A branch-free pass (vectorised) over blocks; the position is searched only in a failing block.
-    const B: usize = 64;
-    for (b, block) in x.chunks(B).enumerate() {
-        if !block.iter().fold(true, |ok, v| ok & v.is_finite()) {
-            return block.iter().position(|v| !v.is_finite()).map(|i| b * B + i);
+/// Whether every value of `x` is finite (neither NaN nor infinite); `true` for an empty slice.
+///
+/// The one finite check of the workspace (the DSP plans, the feature extractor and the stream front call it on
+/// every window or block). Branch-free and vectorised: `Σ 0·x[i]`, kept in sixteen partial sums, is 0 (or
+/// −0) while every sample is finite and NaN as soon as one is NaN or infinite; compiled for AVX-512, AVX2,
+/// AVX and NEON besides the baseline and picked at run time (`multiversion`, no `unsafe`).
+///
+/// ```
+/// use robodiag_dsp::real::all_finite;
+/// assert!(all_finite(&[0.0f32, -1.5, 3e38]));
+/// assert!(!all_finite(&[0.0f64, f64::NAN]));
+/// ```
+#[multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+pub fn all_finite<T: Real>(x: &[T]) -> bool {
+    const L: usize = 16;
+    let chunks = x.chunks_exact(L);
+    let tail = chunks.remainder();
+    let mut acc = [T::ZERO; L];
+    for c in chunks {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a += v * T::ZERO;
         }
     }
-    None
+    let s = tail.iter().fold(T::ZERO, |s, &v| s + v * T::ZERO);
+    acc.iter().fold(s, |s, &a| s + a) == T::ZERO
+}
+
+/// Index of the first value of `x` that is NaN or infinite, if any.
+///
+/// [`all_finite`] first (the usual case: every sample finite, one vectorised pass); the position is
+/// searched for only when it fails.
+///
+/// ```
+/// use robodiag_dsp::real::first_non_finite;
+/// assert_eq!(first_non_finite(&[1.0f64, 2.0, 3.0]), None);
+/// assert_eq!(first_non_finite(&[1.0f32, f32::INFINITY, f32::NAN]), Some(1));
+/// ```
+pub fn first_non_finite<T: Real>(x: &[T]) -> Option<usize> {
+    if all_finite(x) {
+        None
+    } else {
+        x.iter().position(|v| !v.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check<T: Real>(from: fn(f64) -> T, bad: [T; 3]) {
+        for n in [0usize, 1, 7, 15, 16, 17, 31, 32, 33, 100, 1096] {
+            let x: Vec<T> = (0..n)
+                .map(|i| from((i as f64 * 0.37).sin() * 1e3 - 1.0))
+                .collect();
+            assert!(all_finite(&x), "n={n}");
+            assert_eq!(first_non_finite(&x), None);
+            for b in bad {
+                for at in [0, n / 2, n.saturating_sub(1)] {
+                    if n == 0 {
+                        continue;
+                    }
+                    let mut y = x.clone();
+                    y[at] = b;
+                    if at + 1 < n {
+                        y[n - 1] = b; // a later one is not reported
+                    }
+                    assert!(!all_finite(&y), "n={n} at={at} {b:?}");
+                    assert_eq!(first_non_finite(&y), Some(at), "n={n} {b:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_nan_or_infinity_is_found_at_its_first_place() {
+        check::<f64>(|v| v, [f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+        check::<f32>(|v| v as f32, [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]);
+        // The largest finite values and the smallest subnormals are finite.
+        assert!(all_finite(&[f64::MAX, f64::MIN, 5e-324, -0.0]));
+        assert!(all_finite(&[f32::MAX, f32::MIN, 1e-45, -0.0]));
+    }
 }

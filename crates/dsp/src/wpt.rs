@@ -462,9 +462,6 @@ impl<T: Real> WptPlan<T> {
 
     fn check_input(&self, x: &[T]) -> Result<(), WptError> {
         Self::check("input", self.lens[0], x.len())?;
-        if all_finite(x) {
-            return Ok(());
-        }
         match first_non_finite(x) {
             Some(index) => Err(WptError::NonFinite { index }),
             None => Ok(()),
@@ -1192,31 +1189,6 @@ fn extend<T: Real>(x: &[T], i: isize, mode: Mode) -> T {
     }
 }
 
-/// Whether every sample is finite: `Σ (0·x[i])` (in sixteen partial sums) is 0 for finite samples and NaN as
-/// soon as one is NaN or infinite. One multiply-add per sample, compiled per CPU feature set.
-#[multiversion(targets(
-    "x86_64+avx512f+avx512vl+avx2+fma",
-    "x86_64+avx2+fma",
-    "x86_64+avx",
-    "aarch64+neon"
-))]
-fn all_finite<T: Real>(x: &[T]) -> bool {
-    const FMA: bool = target_cfg_f!(any(target_feature = "fma", target_arch = "aarch64"));
-    const L: usize = 16;
-    let chunks = x.chunks_exact(L);
-    let tail = chunks.remainder();
-    let mut acc = [T::ZERO; L];
-    for c in chunks {
-        for (a, &v) in acc.iter_mut().zip(c) {
-            *a = mac::<T, FMA>(*a, v, T::ZERO);
-        }
-    }
-    let s = tail
-        .iter()
-        .fold(T::ZERO, |s, &v| mac::<T, FMA>(s, v, T::ZERO));
-    acc.iter().fold(s, |s, &a| s + a) == T::ZERO
-}
-
 /// Sum of squares.
 ///
 /// Summed in 32 interleaved partial sums (then added pairwise, then the tail), so the loop vectorises and is
@@ -1399,7 +1371,7 @@ mod kernel_tests {
     }
 
     #[test]
-    fn energy_and_finite_check_bodies() {
+    fn energy_bodies() {
         for n in [0usize, 1, 7, 31, 32, 33, 100, 1096] {
             let x = values(n, n as u64);
             let want: f64 = x.iter().map(|v| v * v).sum();
@@ -1409,17 +1381,6 @@ mod kernel_tests {
                 energy(&x),
             ] {
                 assert!((got - want).abs() < 1e-12 * (1.0 + want), "n={n}");
-            }
-            assert!(all_finite(&x));
-            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-                for at in [0, n / 2, n.saturating_sub(1)] {
-                    if n == 0 {
-                        continue;
-                    }
-                    let mut y = x.clone();
-                    y[at] = bad;
-                    assert!(!all_finite(&y), "n={n} at={at} {bad}");
-                }
             }
         }
     }

@@ -24,6 +24,7 @@
 
 use robodiag_dsp::denoise::DenoisePlan;
 use robodiag_dsp::kalman::{KalmanError, KalmanPlan};
+use robodiag_dsp::real::first_non_finite;
 use robodiag_dsp::vmd::{VmdOutput, VmdPlan, VmdProcessError, VmdScratch};
 use robodiag_dsp::wavelet::Wavelet;
 use robodiag_dsp::wpt::{Mode, WptError, WptPlan};
@@ -513,13 +514,11 @@ impl FeatureExtractor {
                     got: x.len(),
                 });
             }
-            if !all_finite(x)
-                && let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite())
-            {
+            if let Some(index) = first_non_finite(x) {
                 return Err(FeatureError::NonFinite {
                     channel: self.spec.channels[c].clone(),
                     index,
-                    value,
+                    value: x[index],
                 });
             }
         }
@@ -574,17 +573,6 @@ impl FeatureExtractor {
         debug_assert_eq!(offset, out.len());
         Ok(())
     }
-}
-
-/// Whether every value is finite: the exponent bits of every value or-ed together in blocks (integer
-/// operations, which the compiler vectorizes, unlike an early-exit search).
-fn all_finite(x: &[f64]) -> bool {
-    const EXP: u64 = 0x7ff0_0000_0000_0000;
-    x.chunks(64).all(|c| {
-        c.iter()
-            .fold(0u64, |bad, v| bad | u64::from(v.to_bits() & EXP == EXP))
-            == 0
-    })
 }
 
 fn run_wpt(w: &mut WptRunner, x: &[f64], o: &mut [f64]) -> Result<(), StageError> {

@@ -181,9 +181,27 @@ impl InvalidField {
     }
 }
 
-/// Checks that every value of `values` is finite.
+/// The precision a value must be finite in: its own (`f64`) or once cast to `f32` (what tree comparisons use).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Finite {
+    /// NaN and ±∞ are refused.
+    F64,
+    /// Also refused: finite values beyond `f32::MAX` in magnitude (they become ±∞ in `f32`).
+    F32,
+}
+
+/// Index of the first value that is not finite in `precision`: the one finite check behind
+/// [`check_finite`] (model files), [`check_features_finite`] and `forest::check_f32_finite` (feature rows).
+pub(crate) fn first_non_finite(values: &[f64], precision: Finite) -> Option<usize> {
+    match precision {
+        Finite::F64 => values.iter().position(|v| !v.is_finite()),
+        Finite::F32 => values.iter().position(|&v| !(v as f32).is_finite()),
+    }
+}
+
+/// Checks that every value of `values` (a field of a model file) is finite.
 pub(crate) fn check_finite(field: &str, values: &[f64]) -> Result<(), InvalidField> {
-    match values.iter().position(|v| !v.is_finite()) {
+    match first_non_finite(values, Finite::F64) {
         None => Ok(()),
         Some(i) => Err(InvalidField::new(
             format!("{field}[{i}]"),
@@ -327,13 +345,23 @@ pub(crate) fn check_io(
     Ok(())
 }
 
-/// Checks that every feature is finite.
-pub(crate) fn check_features_finite(features: &[f64]) -> Result<(), PredictError> {
-    match features.iter().position(|v| !v.is_finite()) {
+/// Checks that every feature is finite in `precision`; the error's index is `offset` plus the position in
+/// `features`.
+pub(crate) fn check_row_finite(
+    features: &[f64],
+    precision: Finite,
+    offset: usize,
+) -> Result<(), PredictError> {
+    match first_non_finite(features, precision) {
         None => Ok(()),
-        Some(index) => Err(PredictError::NotFinite {
-            index,
-            value: features[index],
+        Some(i) => Err(PredictError::NotFinite {
+            index: offset + i,
+            value: features[i],
         }),
     }
+}
+
+/// Checks that every feature is finite.
+pub(crate) fn check_features_finite(features: &[f64]) -> Result<(), PredictError> {
+    check_row_finite(features, Finite::F64, 0)
 }

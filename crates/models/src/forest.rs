@@ -53,7 +53,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{BundleProblem, InvalidField, PredictError, check_finite, check_io, check_len};
+use crate::error::{
+    BundleProblem, Finite, InvalidField, PredictError, check_finite, check_io, check_len,
+    check_row_finite,
+};
 
 /// The `format` value of a forest file.
 pub const FOREST_FORMAT: &str = "robodiag-forest";
@@ -612,13 +615,7 @@ pub(crate) fn batch_rows(
 
 /// Refuses features that are not finite once cast to float32 (scikit-learn refuses them too).
 pub(crate) fn check_f32_finite(features: &[f64], offset: usize) -> Result<(), PredictError> {
-    match features.iter().position(|&v| !(v as f32).is_finite()) {
-        None => Ok(()),
-        Some(i) => Err(PredictError::NotFinite {
-            index: offset + i,
-            value: features[i],
-        }),
-    }
+    check_row_finite(features, Finite::F32, offset)
 }
 
 #[cfg(test)]

@@ -1,6 +1,6 @@
 //! Signal processing for robodiag: windowing, wavelet filters, the wavelet packet
 //! transform and threshold denoising, variational mode decomposition, the sliding-window Kalman filter and
-//! envelope helpers.
+//! envelope analysis.
 //!
 //! Every stage follows *plan, then process*: a `*Plan` validates its configuration once, precomputes its
 //! tables and says how much scratch it needs; its `process_*` call takes input, output and scratch and never
@@ -29,16 +29,22 @@
 //! - [`metrics`]: `snr_db(&clean, &est)?`, `rmse(&clean, &est)?`.
 //! - [`kalman::KalmanPlan`]: `KalmanPlan::new(n, KalmanOptions::default())?` (constant level / velocity, noise
 //!   estimated per window by default), `process_window(&x, &mut out, &mut scratch) -> NoiseUsed`.
-//! - [`envelope::EnvelopePlan`]: `EnvelopePlan::new(n)?` (optionally `.with_band(fs, lo, hi)?`, an FFT-bin mask),
-//!   `process_analytic`, `process_envelope(&x, &mut env, &mut scratch)`,
-//!   `envelope_spectrum(&x, &mut spectrum /* n/2+1 */, &mut scratch /* Complex<f64>, scratch_len() */)`,
-//!   `bin_frequency(k, fs)`.
+//! - [`envelope::EnvelopePlan`] (the one envelope implementation): `EnvelopePlan::new(n)?` or
+//!   `EnvelopePlan::with_planners(n, &mut planners)?`, optionally `.with_edge_bins(EdgeBins::Drop)` (DC and
+//!   Nyquist zeroed) and `.with_band(fs, lo, hi)?` (an FFT-bin mask); `process_analytic`,
+//!   `process_envelope(&x, &mut env, &mut scratch)`, the amplitude spectrum
+//!   `envelope_spectrum(&x, &mut spectrum /* n/2+1 */, &mut scratch /* Complex<f64>, scratch_len() */)` and the
+//!   power spectrum `envelope_power_spectrum` (same buffers), `bin_frequency(k, fs)`.
+//! - [`fft::FftPlanners`]: the real and complex FFT planners that spectral stages share.
+//! - [`real`]: the finite check every stage uses ([`real::all_finite`], [`real::first_non_finite`]) and the
+//!   fixed-lane sums ([`real::sum_lanes`], [`real::lane_map_sum`]).
 //! - [`window::Windower<T>`]: `Windower::new(channels, len, hop)?`, `push(&interleaved, |win| …)`; the window is
 //!   channel-major (`win.channel(c)`), with `index()` and `first_frame()`.
 
 pub mod basis;
 pub mod denoise;
 pub mod envelope;
+pub mod fft;
 pub mod kalman;
 pub mod metrics;
 pub mod real;

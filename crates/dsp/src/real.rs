@@ -1,5 +1,6 @@
-//! The float types the planned stages run on (`f32` and `f64`), and the finite check every stage shares:
-//! [`all_finite`] and [`first_non_finite`].
+//! The float types the planned stages run on (`f32` and `f64`), the finite check every stage shares
+//! ([`all_finite`], [`first_non_finite`]) and the fixed-lane sums whose bits do not depend on the CPU
+//! ([`sum_lanes`], [`lane_map_sum`]).
 
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -126,6 +127,51 @@ pub fn first_non_finite<T: Real>(x: &[T]) -> Option<usize> {
     } else {
         x.iter().position(|v| !v.is_finite())
     }
+}
+
+/// Number of partial sums [`lane_map_sum`] keeps.
+pub const SUM_LANES: usize = 64;
+
+/// `Σ f(x[i])` in [`SUM_LANES`] partial sums: lane `j` adds `x[j]`, `x[j + 64]`, …, the lanes are then added
+/// pairwise, then the remainder (`len % 64` values) in order.
+///
+/// The lanes are independent addition chains, which the compiler keeps in vector registers (one running sum
+/// must be added in order and neither vectorises nor hides the addition latency). The lane count is fixed,
+/// not taken from the CPU, so the result is the same bits on every machine and with every vector width; it
+/// may differ from an in-order sum in the last bits. `#[inline(always)]`: inside a function compiled for
+/// wider vectors (`multiversion`) it is compiled for them too.
+///
+/// ```
+/// use robodiag_dsp::real::{lane_map_sum, sum_lanes};
+/// let x: Vec<f64> = (0..100).map(f64::from).collect();
+/// assert_eq!(sum_lanes(&x), 4950.0);
+/// assert_eq!(lane_map_sum(&x, |v| v * v), 328_350.0);
+/// ```
+#[inline(always)]
+pub fn lane_map_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0; SUM_LANES];
+    let chunks = x.chunks_exact(SUM_LANES);
+    let rest = chunks.remainder();
+    for c in chunks {
+        let c: &[f64; SUM_LANES] = c.try_into().expect("chunks of SUM_LANES");
+        for j in 0..SUM_LANES {
+            acc[j] += f(c[j]);
+        }
+    }
+    let mut n = SUM_LANES;
+    while n > 1 {
+        n /= 2;
+        for i in 0..n {
+            acc[i] += acc[i + n];
+        }
+    }
+    rest.iter().fold(acc[0], |s, &v| s + f(v))
+}
+
+/// `Σ x[i]` as [`lane_map_sum`] adds it: vectorisable, the same bits on every CPU.
+#[inline(always)]
+pub fn sum_lanes(x: &[f64]) -> f64 {
+    lane_map_sum(x, |v| v)
 }
 
 #[cfg(test)]

@@ -6,9 +6,9 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use robodiag_dsp::envelope::{Complex, EdgeBins, EnvelopePlan};
 use robodiag_features::bearing::{BearingGeometry, FaultBandOptions, FaultBandPlan};
 use robodiag_features::cloud::{BackwardCloudOptions, backward_cloud};
-use robodiag_features::envelope::EnvelopeSpectrumPlan;
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::permutation::{
     MultiscaleOptions, MultiscalePermutationEntropyPlan, PermutationEntropyOptions,
@@ -61,16 +61,24 @@ fn stages(c: &mut Criterion) {
     });
     let y = signal(8192, 2);
     g.throughput(Throughput::Elements(y.len() as u64));
-    let mut env = EnvelopeSpectrumPlan::new(8192, 12_000.0, Some([2000.0, 5500.0])).unwrap();
-    let mut power = vec![0.0; env.n_bins()];
+    let env = EnvelopePlan::new(8192)
+        .unwrap()
+        .with_edge_bins(EdgeBins::Drop)
+        .with_band(12_000.0, 2000.0, 5500.0)
+        .unwrap();
+    let mut power = vec![0.0; env.spectrum_len()];
+    let mut env_scratch = vec![Complex::default(); env.scratch_len()];
     g.bench_function("envelope_spectrum_8192", |b| {
-        b.iter(|| env.process(black_box(&y), &mut power).unwrap())
+        b.iter(|| {
+            env.envelope_power_spectrum(black_box(&y), &mut power, &mut env_scratch)
+                .unwrap()
+        })
     });
     let fb = FaultBandPlan::new(
         BearingGeometry::SKF_6205,
         FaultBandOptions::default(),
-        env.n_bins(),
-        env.bin_hz(),
+        env.spectrum_len(),
+        env.bin_frequency(1, 12_000.0),
     )
     .unwrap();
     let mut s = vec![0.0; fb.scratch_len()];

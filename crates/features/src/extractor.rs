@@ -23,6 +23,7 @@
 //! ```
 
 use robodiag_dsp::denoise::DenoisePlan;
+use robodiag_dsp::envelope::{Complex, EdgeBins, EnvelopeError, EnvelopePlan};
 use robodiag_dsp::kalman::{KalmanError, KalmanPlan};
 use robodiag_dsp::real::first_non_finite;
 use robodiag_dsp::vmd::{VmdOutput, VmdPlan, VmdProcessError, VmdScratch};
@@ -34,7 +35,6 @@ use crate::cloud::{BackwardCloudOptions, CloudError, backward_cloud};
 use crate::energy::{
     EnergySource, EntropyNormalization, energy, energy_entropy_into, normalize_in_place,
 };
-use crate::envelope::{EnvelopeSpectrumError, EnvelopeSpectrumPlan};
 use crate::fft::FftPlanners;
 use crate::permutation::{
     MultiscaleOptions, MultiscalePermutationEntropyPlan, PermutationEntropyError,
@@ -138,7 +138,7 @@ pub enum StageError {
     Stats(#[from] TimeStatsError),
     /// Envelope spectrum.
     #[error(transparent)]
-    Envelope(#[from] EnvelopeSpectrumError),
+    Envelope(#[from] EnvelopeError),
     /// Fault bands.
     #[error(transparent)]
     FaultBand(#[from] FaultBandError),
@@ -182,7 +182,9 @@ struct MpeRunner {
 }
 
 struct FaultRunner {
-    envelope: EnvelopeSpectrumPlan,
+    /// Positive frequencies of the band only ([`EdgeBins::Drop`]); its power spectrum is what the bands read.
+    envelope: EnvelopePlan,
+    envelope_scratch: Vec<Complex<f64>>,
     bands: FaultBandPlan,
     speed: SpeedSource,
     rpm: Option<f64>,
@@ -390,23 +392,24 @@ impl FeatureExtractor {
                 }),
                 BlockSpec::Statistics(_) => Runner::Stats,
                 BlockSpec::FaultBands(f) => {
-                    let envelope = EnvelopeSpectrumPlan::with_planners(
-                        n,
-                        sample_rate_hz,
-                        f.envelope_band_hz,
-                        planners,
-                    )
-                    .map_err(|e| invalid(spec, at("envelope_band_hz"), SpecProblem::dsp(e)))?;
+                    let envelope = EnvelopePlan::with_planners(n, planners)
+                        .map(|p| p.with_edge_bins(EdgeBins::Drop))
+                        .and_then(|p| match f.envelope_band_hz {
+                            None => Ok(p),
+                            Some([lo, hi]) => p.with_band(sample_rate_hz, lo, hi),
+                        })
+                        .map_err(|e| invalid(spec, at("envelope_band_hz"), SpecProblem::dsp(e)))?;
                     let bands = FaultBandPlan::new(
                         f.bearing,
                         f.bands,
-                        envelope.n_bins(),
-                        envelope.bin_hz(),
+                        envelope.spectrum_len(),
+                        envelope.bin_frequency(1, sample_rate_hz),
                     )
                     .map_err(|e| invalid(spec, at("bands"), e))?;
                     Runner::Fault(Box::new(FaultRunner {
-                        power: vec![0.0; envelope.n_bins()],
+                        power: vec![0.0; envelope.spectrum_len()],
                         scratch: vec![0.0; bands.scratch_len()],
+                        envelope_scratch: vec![Complex::default(); envelope.scratch_len()],
                         envelope,
                         bands,
                         speed: f.speed,
@@ -561,7 +564,7 @@ impl FeatureExtractor {
                     }
                     .ok_or(FeatureError::MissingRpm { block: bi })?;
                     f.envelope
-                        .process(x, &mut f.power)
+                        .envelope_power_spectrum(x, &mut f.power, &mut f.envelope_scratch)
                         .map_err(|e| stage(e.into()))?;
                     f.bands
                         .process(&f.power, rpm / 60.0, &mut f.scratch, o)

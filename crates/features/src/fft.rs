@@ -1,9 +1,6 @@
-//! [`FftPlanners`]: the FFT planners the spectral stages plan with, so that the stages of one extractor — and
-//! the extractors of many sensors, when the caller keeps one `FftPlanners` — share one plan per length.
-//!
-//! A plan is immutable and shared through an `Arc`; each stage keeps its own buffers and scratch. Planning a
-//! 2048-point transform costs about as much as running it a few dozen times, so an engine that registers
-//! many sensors plans each length once instead of once per sensor and stage.
+//! [`FftPlanners`]: the FFT planners the spectral stages plan with (robodiag-dsp's
+//! [`robodiag_dsp::fft::FftPlanners`], re-exported), so that the stages of one extractor — and the extractors
+//! of many sensors, when the caller keeps one `FftPlanners` — share one plan per length.
 //!
 //! ```
 //! use robodiag_features::extractor::FeatureExtractor;
@@ -17,45 +14,4 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use std::sync::Arc;
-
-use realfft::{RealFftPlanner, RealToComplex};
-use rustfft::{Fft, FftPlanner};
-
-/// Real-input and complex FFT planners for `f64` (each caches its plans by length).
-pub struct FftPlanners {
-    real: RealFftPlanner<f64>,
-    complex: FftPlanner<f64>,
-}
-
-impl std::fmt::Debug for FftPlanners {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FftPlanners").finish_non_exhaustive()
-    }
-}
-
-impl Default for FftPlanners {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl FftPlanners {
-    /// Empty planners (nothing is planned until a stage asks).
-    pub fn new() -> Self {
-        Self {
-            real: RealFftPlanner::new(),
-            complex: FftPlanner::new(),
-        }
-    }
-
-    /// The real-to-complex forward transform of `n` samples (`n / 2 + 1` bins out).
-    pub fn real_forward(&mut self, n: usize) -> Arc<dyn RealToComplex<f64>> {
-        self.real.plan_fft_forward(n)
-    }
-
-    /// The complex inverse transform of `n` points (unnormalized, as rustfft's).
-    pub fn complex_inverse(&mut self, n: usize) -> Arc<dyn Fft<f64>> {
-        self.complex.plan_fft_inverse(n)
-    }
-}
+pub use robodiag_dsp::fft::FftPlanners;

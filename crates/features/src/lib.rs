@@ -8,7 +8,6 @@
 //! | [`cloud`] | backward / forward normal cloud generators (second paper, §3.3) |
 //! | [`stats`] | time-domain statistics (RMS, kurtosis, crest, …) |
 //! | [`bearing`] | bearing geometry, defect frequencies and envelope fault-band levels |
-//! | [`envelope`] | the envelope power spectrum the fault bands read |
 //! | [`spectrum`] | relative band powers of the window's spectrum (load-robust resonance shape) |
 //! | [`fft`] | [`fft::FftPlanners`]: the FFT plans the spectral stages share |
 //! | [`spec`] | [`spec::PipelineSpec`]: TOML/JSON pipelines, validation, stable hash, built-ins |
@@ -28,7 +27,6 @@
 pub mod bearing;
 pub mod cloud;
 pub mod energy;
-pub mod envelope;
 pub mod extractor;
 pub mod fft;
 pub mod permutation;

@@ -36,7 +36,7 @@ use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
 use crate::fft::FftPlanners;
-use crate::stats::sum_lanes;
+use robodiag_dsp::real::sum_lanes;
 
 /// The floor added before the logarithm (a band share of zero gives −12).
 pub const LOG_FLOOR: f64 = 1e-12;

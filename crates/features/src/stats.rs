@@ -24,6 +24,8 @@
 //! assert_eq!(out[7], 1.0); // crest
 //! ```
 
+use robodiag_dsp::real::{SUM_LANES, lane_map_sum};
+
 /// Number of statistics [`time_stats_into`] writes.
 pub const N_TIME_STATS: usize = 11;
 
@@ -70,52 +72,17 @@ fn ratio(a: f64, b: f64) -> f64 {
     if b > 0.0 { a / b } else { 0.0 }
 }
 
-/// Partial sums per lane: each sum below is kept in [`LANES`] independent accumulators, so its additions form
-/// independent chains the compiler keeps in vector registers (one running sum must be added in order and
-/// neither vectorizes nor hides the addition latency). Each quantity gets its own pass over the window (it
-/// stays in the L1 cache): one quantity per loop is what the compiler vectorizes well. The lane count is
-/// fixed, not taken from the CPU, so the results are the same bits on every machine.
-const LANES: usize = 64;
-
-/// `Σ f(x)`: [`LANES`] partial sums added pairwise, then the remainder in order.
-#[inline(always)]
-fn lane_map_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
-    let mut acc = [0.0; LANES];
-    let chunks = x.chunks_exact(LANES);
-    let rest = chunks.remainder();
-    for c in chunks {
-        let c: &[f64; LANES] = c.try_into().expect("chunks of LANES");
-        for j in 0..LANES {
-            acc[j] += f(c[j]);
-        }
-    }
-    let mut n = LANES;
-    while n > 1 {
-        n /= 2;
-        for i in 0..n {
-            acc[i] += acc[i + n];
-        }
-    }
-    rest.iter().fold(acc[0], |s, &v| s + f(v))
-}
-
-/// `Σ x` as [`lane_map_sum`] adds it: a vectorizable sum whose bits do not depend on the CPU.
-#[inline(always)]
-pub(crate) fn sum_lanes(x: &[f64]) -> f64 {
-    lane_map_sum(x, |v| v)
-}
-
 /// Minimum and maximum (plain comparisons: one vector min / max each; `f64::min`'s NaN rule would need
 /// blends, and a NaN sample is an error found by the caller anyway).
 #[inline(always)]
 fn min_max(x: &[f64]) -> (f64, f64) {
-    let mut lo = [f64::INFINITY; LANES];
-    let mut hi = [f64::NEG_INFINITY; LANES];
-    let chunks = x.chunks_exact(LANES);
+    let mut lo = [f64::INFINITY; SUM_LANES];
+    let mut hi = [f64::NEG_INFINITY; SUM_LANES];
+    let chunks = x.chunks_exact(SUM_LANES);
     let rest = chunks.remainder();
     for c in chunks {
-        let c: &[f64; LANES] = c.try_into().expect("chunks of LANES");
-        for j in 0..LANES {
+        let c: &[f64; SUM_LANES] = c.try_into().expect("chunks of SUM_LANES");
+        for j in 0..SUM_LANES {
             let v = c[j];
             lo[j] = if v < lo[j] { v } else { lo[j] };
             hi[j] = if v > hi[j] { v } else { hi[j] };
@@ -141,6 +108,9 @@ struct FirstPass {
 }
 
 /// Sum, sum of squares, of `|x|`, of `√|x|`, minimum and maximum.
+///
+/// Each sum is a fixed-lane sum ([`lane_map_sum`]: vectorised, the same bits on every CPU) with its own pass
+/// over the window (it stays in the L1 cache): one quantity per loop is what the compiler vectorizes well.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx2", "x86_64+avx2", "x86_64+avx"))]
 fn first_pass(x: &[f64]) -> FirstPass {
     let (lo, hi) = min_max(x);

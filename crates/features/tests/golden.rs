@@ -162,3 +162,54 @@ fn spectral_bands_match_numpy() {
         }
     }
 }
+
+/// The serialized forms of the built-in pipelines and of `specs/every-field.toml` (every block kind, both
+/// denoisers, most fields away from their defaults): hash, canonical JSON, JSON and TOML, one spec after the
+/// other.
+fn spec_forms() -> String {
+    use robodiag_features::spec::{BUILTIN_NAMES, PipelineSpec};
+    let mut specs: Vec<PipelineSpec> = BUILTIN_NAMES
+        .iter()
+        .map(|n| PipelineSpec::builtin(n).unwrap())
+        .collect();
+    let path = format!(
+        "{}/tests/data/specs/every-field.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    specs.push(PipelineSpec::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap());
+    let mut out = String::new();
+    for s in &specs {
+        let toml = s.to_toml_string().unwrap();
+        out += &format!(
+            "== {}\nhash {}\ncanonical {}\njson {}\ntoml:\n{toml}\n",
+            s.name,
+            s.hash(),
+            s.canonical_json(),
+            s.to_json()
+        );
+        assert_eq!(&PipelineSpec::from_toml_str(&toml).unwrap(), s);
+        assert_eq!(
+            &PipelineSpec::from_json_str(&s.to_json().to_string()).unwrap(),
+            s
+        );
+    }
+    out
+}
+
+/// Bundles and feature sidecars carry the pipeline hash, so the serialized form of a spec must not change
+/// when its Rust types do. `specs/forms.txt` was written by this test (`ROBODIAG_BLESS_SPEC_FORMS=1 cargo
+/// test -p robodiag-features --test golden spec_forms`) before the block kinds' common fields moved into
+/// `BlockCommon`; re-bless only for a deliberate format change (and a new spec `version`).
+#[test]
+fn spec_forms_and_hashes_are_pinned() {
+    let path = format!("{}/tests/data/specs/forms.txt", env!("CARGO_MANIFEST_DIR"));
+    let got = spec_forms();
+    if std::env::var_os("ROBODIAG_BLESS_SPEC_FORMS").is_some() {
+        std::fs::write(&path, &got).unwrap();
+    }
+    let want = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    for (i, (g, w)) in got.lines().zip(want.lines()).enumerate() {
+        assert_eq!(g, w, "{path} line {}", i + 1);
+    }
+    assert_eq!(got.lines().count(), want.lines().count(), "{path}");
+}

@@ -133,11 +133,7 @@ fn pipelines(c: &mut Criterion) {
     // Without the Kalman stage (for builds where it has not landed): VMD + MPE + cloud only.
     let mut vmd_raw = vmd.clone();
     for b in &mut vmd_raw.blocks {
-        match b {
-            BlockSpec::Mpe(m) => m.denoise = None,
-            BlockSpec::Cloud(cl) => cl.denoise = None,
-            _ => {}
-        }
+        b.common_mut().denoise = None;
     }
     run_spec(c, "vmd-mpe-cloud(no-kalman)", &vmd_raw, 512.0);
 }

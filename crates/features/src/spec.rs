@@ -174,6 +174,33 @@ fn yes() -> bool {
     true
 }
 
+/// The fields every block kind has, written once: the channel it reads, its feature-name prefix and its
+/// optional denoising. Each kind's spec carries it flattened (`#[serde(flatten)]`), so in TOML and JSON the
+/// three fields stay beside the kind's own, first, in this order (the canonical JSON and the hash are those of
+/// the flat block).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockCommon {
+    /// Input channel (one of the spec's `channels`).
+    pub channel: String,
+    /// Feature-name prefix; absent: the kind's ([`BlockSpec::default_prefix`]).
+    #[serde(default)]
+    pub prefix: Option<String>,
+    /// Optional denoising first.
+    #[serde(default)]
+    pub denoise: Option<DenoiseSpec>,
+}
+
+impl BlockCommon {
+    /// A block on `channel` with the kind's prefix and no denoising.
+    pub fn new(channel: impl Into<String>) -> Self {
+        Self {
+            channel: channel.into(),
+            prefix: None,
+            denoise: None,
+        }
+    }
+}
+
 /// Node order of the energy-entropy vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -189,14 +216,9 @@ pub enum NodeOrder {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WptEnergyEntropySpec {
-    /// Input channel.
-    pub channel: String,
-    /// Feature-name prefix (default `wpt_ee`).
-    #[serde(default)]
-    pub prefix: Option<String>,
-    /// Optional denoising first.
-    #[serde(default)]
-    pub denoise: Option<DenoiseSpec>,
+    /// The channel, the prefix (default `wpt_ee`) and the denoising.
+    #[serde(flatten)]
+    pub common: BlockCommon,
     /// Wavelet name (default `db4`).
     #[serde(default = "default_wavelet")]
     pub wavelet: String,
@@ -296,14 +318,9 @@ fn default_imfs() -> ImfSelection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MpeSpec {
-    /// Input channel.
-    pub channel: String,
-    /// Feature-name prefix (default `mpe`).
-    #[serde(default)]
-    pub prefix: Option<String>,
-    /// Optional denoising first.
-    #[serde(default)]
-    pub denoise: Option<DenoiseSpec>,
+    /// The channel, the prefix (default `mpe`) and the denoising.
+    #[serde(flatten)]
+    pub common: BlockCommon,
     /// Decompose by VMD and take the MPE of the selected modes; absent: MPE of the signal itself.
     #[serde(default)]
     pub vmd: Option<VmdSpec>,
@@ -338,14 +355,9 @@ fn default_scales() -> usize {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CloudSpec {
-    /// Input channel.
-    pub channel: String,
-    /// Feature-name prefix (default `cloud`).
-    #[serde(default)]
-    pub prefix: Option<String>,
-    /// Optional denoising first.
-    #[serde(default)]
-    pub denoise: Option<DenoiseSpec>,
+    /// The channel, the prefix (default `cloud`) and the denoising.
+    #[serde(flatten)]
+    pub common: BlockCommon,
     /// Variance used for He.
     #[serde(default)]
     pub variance: CloudVariance,
@@ -358,14 +370,9 @@ pub struct CloudSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StatisticsSpec {
-    /// Input channel.
-    pub channel: String,
-    /// Feature-name prefix (default `stat`).
-    #[serde(default)]
-    pub prefix: Option<String>,
-    /// Optional denoising first.
-    #[serde(default)]
-    pub denoise: Option<DenoiseSpec>,
+    /// The channel, the prefix (default `stat`) and the denoising.
+    #[serde(flatten)]
+    pub common: BlockCommon,
 }
 
 /// Where the shaft speed of a fault-band block comes from.
@@ -383,14 +390,9 @@ pub enum SpeedSource {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FaultBandsSpec {
-    /// Input channel.
-    pub channel: String,
-    /// Feature-name prefix (default `fb`).
-    #[serde(default)]
-    pub prefix: Option<String>,
-    /// Optional denoising first.
-    #[serde(default)]
-    pub denoise: Option<DenoiseSpec>,
+    /// The channel, the prefix (default `fb`) and the denoising.
+    #[serde(flatten)]
+    pub common: BlockCommon,
     /// The bearing (default: the CWRU drive-end SKF 6205).
     #[serde(default = "default_bearing")]
     pub bearing: BearingGeometry,
@@ -413,14 +415,9 @@ pub struct FaultBandsSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpectralBandsSpec {
-    /// Input channel.
-    pub channel: String,
-    /// Feature-name prefix (default `spec`).
-    #[serde(default)]
-    pub prefix: Option<String>,
-    /// Optional denoising first.
-    #[serde(default)]
-    pub denoise: Option<DenoiseSpec>,
+    /// The channel, the prefix (default `spec`) and the denoising.
+    #[serde(flatten)]
+    pub common: BlockCommon,
     /// Number of equal bands.
     pub bands: usize,
     /// The range `[lo, hi)` Hz the bands cover; absent: 0 to Nyquist.
@@ -591,40 +588,58 @@ impl BlockSpec {
         }
     }
 
+    /// The fields every kind has (channel, prefix, denoising).
+    pub fn common(&self) -> &BlockCommon {
+        match self {
+            Self::WptEnergyEntropy(b) => &b.common,
+            Self::Mpe(b) => &b.common,
+            Self::Cloud(b) => &b.common,
+            Self::Statistics(b) => &b.common,
+            Self::FaultBands(b) => &b.common,
+            Self::SpectralBands(b) => &b.common,
+        }
+    }
+
+    /// The fields every kind has, to change.
+    pub fn common_mut(&mut self) -> &mut BlockCommon {
+        match self {
+            Self::WptEnergyEntropy(b) => &mut b.common,
+            Self::Mpe(b) => &mut b.common,
+            Self::Cloud(b) => &mut b.common,
+            Self::Statistics(b) => &mut b.common,
+            Self::FaultBands(b) => &mut b.common,
+            Self::SpectralBands(b) => &mut b.common,
+        }
+    }
+
     /// The channel it reads.
     pub fn channel(&self) -> &str {
-        match self {
-            Self::WptEnergyEntropy(b) => &b.channel,
-            Self::Mpe(b) => &b.channel,
-            Self::Cloud(b) => &b.channel,
-            Self::Statistics(b) => &b.channel,
-            Self::FaultBands(b) => &b.channel,
-            Self::SpectralBands(b) => &b.channel,
-        }
+        &self.common().channel
     }
 
     /// Its denoising stage.
     pub fn denoise(&self) -> Option<&DenoiseSpec> {
+        self.common().denoise.as_ref()
+    }
+
+    /// The feature-name prefix of the kind, used when the block sets none.
+    pub fn default_prefix(&self) -> &'static str {
         match self {
-            Self::WptEnergyEntropy(b) => b.denoise.as_ref(),
-            Self::Mpe(b) => b.denoise.as_ref(),
-            Self::Cloud(b) => b.denoise.as_ref(),
-            Self::Statistics(b) => b.denoise.as_ref(),
-            Self::FaultBands(b) => b.denoise.as_ref(),
-            Self::SpectralBands(b) => b.denoise.as_ref(),
+            Self::WptEnergyEntropy(_) => "wpt_ee",
+            Self::Mpe(_) => "mpe",
+            Self::Cloud(_) => "cloud",
+            Self::Statistics(_) => "stat",
+            Self::FaultBands(_) => "fb",
+            Self::SpectralBands(_) => "spec",
         }
     }
 
-    fn prefix(&self) -> &str {
-        let (given, default) = match self {
-            Self::WptEnergyEntropy(b) => (&b.prefix, "wpt_ee"),
-            Self::Mpe(b) => (&b.prefix, "mpe"),
-            Self::Cloud(b) => (&b.prefix, "cloud"),
-            Self::Statistics(b) => (&b.prefix, "stat"),
-            Self::FaultBands(b) => (&b.prefix, "fb"),
-            Self::SpectralBands(b) => (&b.prefix, "spec"),
-        };
-        given.as_deref().unwrap_or(default)
+    /// The feature-name prefix: the block's, or the kind's default.
+    pub fn prefix(&self) -> &str {
+        self.common()
+            .prefix
+            .as_deref()
+            .unwrap_or(self.default_prefix())
     }
 
     /// The block's feature names, in output order (allocates).
@@ -708,9 +723,7 @@ impl PipelineSpec {
                 hop: 1050,
                 channels: vec![vib()],
                 blocks: vec![BlockSpec::WptEnergyEntropy(WptEnergyEntropySpec {
-                    channel: vib(),
-                    prefix: None,
-                    denoise: None,
+                    common: BlockCommon::new(vib()),
                     wavelet: default_wavelet(),
                     level: 7,
                     mode: default_mode(),
@@ -740,9 +753,10 @@ impl PipelineSpec {
                     channels: vec![vib(), "inductance".to_owned()],
                     blocks: vec![
                         BlockSpec::Mpe(MpeSpec {
-                            channel: vib(),
-                            prefix: None,
-                            denoise: Some(kalman.clone()),
+                            common: BlockCommon {
+                                denoise: Some(kalman.clone()),
+                                ..BlockCommon::new(vib())
+                            },
                             vmd: Some(VmdSpec {
                                 modes: 8,
                                 alpha: 2000.0,
@@ -758,9 +772,10 @@ impl PipelineSpec {
                             normalize: true,
                         }),
                         BlockSpec::Cloud(CloudSpec {
-                            channel: "inductance".to_owned(),
-                            prefix: None,
-                            denoise: Some(kalman),
+                            common: BlockCommon {
+                                denoise: Some(kalman),
+                                ..BlockCommon::new("inductance")
+                            },
                             variance: CloudVariance::Sample,
                             negative: HyperEntropyPolicy::Clamp,
                         }),
@@ -780,14 +795,10 @@ impl PipelineSpec {
                 channels: vec![vib()],
                 blocks: vec![
                     BlockSpec::Statistics(StatisticsSpec {
-                        channel: vib(),
-                        prefix: None,
-                        denoise: None,
+                        common: BlockCommon::new(vib()),
                     }),
                     BlockSpec::FaultBands(FaultBandsSpec {
-                        channel: vib(),
-                        prefix: None,
-                        denoise: None,
+                        common: BlockCommon::new(vib()),
                         bearing: BearingGeometry::SKF_6205,
                         speed: SpeedSource::Label,
                         rpm: None,
@@ -949,18 +960,7 @@ impl PipelineSpec {
         }
         for (i, block) in self.blocks.iter().enumerate() {
             let at = |f: &str| format!("blocks[{i}].{f}");
-            if !self.channels.iter().any(|c| c == block.channel()) {
-                return Err(self.invalid(
-                    at("channel"),
-                    SpecProblem::UnknownChannel {
-                        name: block.channel().to_owned(),
-                        known: self.channels.clone(),
-                    },
-                ));
-            }
-            if let Some(d) = block.denoise() {
-                self.validate_denoise(d, &at("denoise"))?;
-            }
+            self.validate_common(block.common(), &at)?;
             self.validate_block(block, &at)?;
         }
         let names = self.feature_names();
@@ -971,6 +971,28 @@ impl PipelineSpec {
                 "blocks[].prefix",
                 SpecProblem::Duplicate { name: w[0].clone() },
             ));
+        }
+        Ok(())
+    }
+
+    /// The checks of the fields every kind has: the channel is one of the spec's, the denoising fits the
+    /// window.
+    fn validate_common(
+        &self,
+        common: &BlockCommon,
+        at: &dyn Fn(&str) -> String,
+    ) -> Result<(), SpecError> {
+        if !self.channels.contains(&common.channel) {
+            return Err(self.invalid(
+                at("channel"),
+                SpecProblem::UnknownChannel {
+                    name: common.channel.clone(),
+                    known: self.channels.clone(),
+                },
+            ));
+        }
+        if let Some(d) = &common.denoise {
+            self.validate_denoise(d, &at("denoise"))?;
         }
         Ok(())
     }

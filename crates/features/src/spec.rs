@@ -177,7 +177,8 @@ fn yes() -> bool {
 /// The fields every block kind has, written once: the channel it reads, its feature-name prefix and its
 /// optional denoising. Each kind's spec carries it flattened (`#[serde(flatten)]`), so in TOML and JSON the
 /// three fields stay beside the kind's own, first, in this order (the canonical JSON and the hash are those of
-/// the flat block).
+/// the flat block; `tests/golden.rs` pins them). Unknown fields of a block are still refused and named, though
+/// without the list of the kind's fields that serde gives for a struct without a flattened part.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BlockCommon {
     /// Input channel (one of the spec's `channels`).
@@ -1302,6 +1303,18 @@ mod tests {
             "{HEAD}kind = \"statistics\"\nchannel = \"DE\"\ncolour = 3\n"
         ));
         assert!(e.contains("colour"), "{e}");
+        // Beside the common fields (flattened), a kind's own unknown field, and one in the denoiser.
+        let e = err(&format!(
+            "{HEAD}kind = \"wpt-energy-entropy\"\nchannel = \"DE\"\nlevle = 3\n"
+        ));
+        assert!(e.contains("unknown field `levle`"), "{e}");
+        let e = err(&format!(
+            "{HEAD}kind = \"cloud\"\nchannel = \"DE\"\ndenoise = {{ method = \"kalman\", bogus = 1 }}\n"
+        ));
+        assert!(e.contains("bogus"), "{e}");
+        // A misspelt channel: the required field is named.
+        let e = err(&format!("{HEAD}kind = \"statistics\"\nchanel = \"DE\"\n"));
+        assert!(e.contains("missing field `channel`"), "{e}");
         let e = err(&format!("{HEAD}kind = \"statistics\"\nchannel = \"FE\"\n"));
         assert!(e.contains("blocks[0].channel") && e.contains("FE"), "{e}");
         let e = err(&format!(

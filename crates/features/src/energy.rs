@@ -108,7 +108,11 @@ impl EntropyNormalization {
     }
 }
 
-/// `Σ x²`.
+/// `Σ x²`, summed in order.
+///
+/// Not [`robodiag_dsp::wpt::energy`] (the same sum in 32 partial sums, with fused multiply-adds where the CPU
+/// has them): the reconstructed-node energies and the VMD mode ranking were trained and pinned with this one,
+/// and the other changes the last bits of about 90 % of the `wpt-energy-entropy` features on CWRU 105_DE.
 #[inline]
 pub fn energy(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum()

@@ -23,7 +23,9 @@
 //! ```
 
 use robodiag_dsp::denoise::DenoisePlan;
+use robodiag_dsp::envelope::{Complex, EdgeBins, EnvelopeError, EnvelopePlan};
 use robodiag_dsp::kalman::{KalmanError, KalmanPlan};
+use robodiag_dsp::real::first_non_finite;
 use robodiag_dsp::vmd::{VmdOutput, VmdPlan, VmdProcessError, VmdScratch};
 use robodiag_dsp::wavelet::Wavelet;
 use robodiag_dsp::wpt::{Mode, WptError, WptPlan};
@@ -33,7 +35,6 @@ use crate::cloud::{BackwardCloudOptions, CloudError, backward_cloud};
 use crate::energy::{
     EnergySource, EntropyNormalization, energy, energy_entropy_into, normalize_in_place,
 };
-use crate::envelope::{EnvelopeSpectrumError, EnvelopeSpectrumPlan};
 use crate::fft::FftPlanners;
 use crate::permutation::{
     MultiscaleOptions, MultiscalePermutationEntropyPlan, PermutationEntropyError,
@@ -137,7 +138,7 @@ pub enum StageError {
     Stats(#[from] TimeStatsError),
     /// Envelope spectrum.
     #[error(transparent)]
-    Envelope(#[from] EnvelopeSpectrumError),
+    Envelope(#[from] EnvelopeError),
     /// Fault bands.
     #[error(transparent)]
     FaultBand(#[from] FaultBandError),
@@ -181,7 +182,9 @@ struct MpeRunner {
 }
 
 struct FaultRunner {
-    envelope: EnvelopeSpectrumPlan,
+    /// Positive frequencies of the band only ([`EdgeBins::Drop`]); its power spectrum is what the bands read.
+    envelope: EnvelopePlan,
+    envelope_scratch: Vec<Complex<f64>>,
     bands: FaultBandPlan,
     speed: SpeedSource,
     rpm: Option<f64>,
@@ -389,23 +392,24 @@ impl FeatureExtractor {
                 }),
                 BlockSpec::Statistics(_) => Runner::Stats,
                 BlockSpec::FaultBands(f) => {
-                    let envelope = EnvelopeSpectrumPlan::with_planners(
-                        n,
-                        sample_rate_hz,
-                        f.envelope_band_hz,
-                        planners,
-                    )
-                    .map_err(|e| invalid(spec, at("envelope_band_hz"), SpecProblem::dsp(e)))?;
+                    let envelope = EnvelopePlan::with_planners(n, planners)
+                        .map(|p| p.with_edge_bins(EdgeBins::Drop))
+                        .and_then(|p| match f.envelope_band_hz {
+                            None => Ok(p),
+                            Some([lo, hi]) => p.with_band(sample_rate_hz, lo, hi),
+                        })
+                        .map_err(|e| invalid(spec, at("envelope_band_hz"), SpecProblem::dsp(e)))?;
                     let bands = FaultBandPlan::new(
                         f.bearing,
                         f.bands,
-                        envelope.n_bins(),
-                        envelope.bin_hz(),
+                        envelope.spectrum_len(),
+                        envelope.bin_frequency(1, sample_rate_hz),
                     )
                     .map_err(|e| invalid(spec, at("bands"), e))?;
                     Runner::Fault(Box::new(FaultRunner {
-                        power: vec![0.0; envelope.n_bins()],
+                        power: vec![0.0; envelope.spectrum_len()],
                         scratch: vec![0.0; bands.scratch_len()],
+                        envelope_scratch: vec![Complex::default(); envelope.scratch_len()],
                         envelope,
                         bands,
                         speed: f.speed,
@@ -513,13 +517,11 @@ impl FeatureExtractor {
                     got: x.len(),
                 });
             }
-            if !all_finite(x)
-                && let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite())
-            {
+            if let Some(index) = first_non_finite(x) {
                 return Err(FeatureError::NonFinite {
                     channel: self.spec.channels[c].clone(),
                     index,
-                    value,
+                    value: x[index],
                 });
             }
         }
@@ -562,7 +564,7 @@ impl FeatureExtractor {
                     }
                     .ok_or(FeatureError::MissingRpm { block: bi })?;
                     f.envelope
-                        .process(x, &mut f.power)
+                        .envelope_power_spectrum(x, &mut f.power, &mut f.envelope_scratch)
                         .map_err(|e| stage(e.into()))?;
                     f.bands
                         .process(&f.power, rpm / 60.0, &mut f.scratch, o)
@@ -574,17 +576,6 @@ impl FeatureExtractor {
         debug_assert_eq!(offset, out.len());
         Ok(())
     }
-}
-
-/// Whether every value is finite: the exponent bits of every value or-ed together in blocks (integer
-/// operations, which the compiler vectorizes, unlike an early-exit search).
-fn all_finite(x: &[f64]) -> bool {
-    const EXP: u64 = 0x7ff0_0000_0000_0000;
-    x.chunks(64).all(|c| {
-        c.iter()
-            .fold(0u64, |bad, v| bad | u64::from(v.to_bits() & EXP == EXP))
-            == 0
-    })
 }
 
 fn run_wpt(w: &mut WptRunner, x: &[f64], o: &mut [f64]) -> Result<(), StageError> {

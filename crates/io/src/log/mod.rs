@@ -48,7 +48,15 @@
 //!
 //! Everything else (ROS 1 messages, other ROS 2 types, unknown encodings such as `wrong_format`) is
 //! skipped and listed by [`LogReader::skipped_channels`]. A damaged file (truncated, bytes flipped, a
-//! chunk that never closes) is one [`LogError`] naming the file.
+//! chunk that never closes) is one [`LogError`] naming the file, from [`LogReader::open`].
+//!
+//! ## Memory
+//!
+//! [`LogReader::open`] learns the log in one pass that keeps no samples; [`LogReader::blocks`] then
+//! streams the blocks in log-time order, one record decoded at a time: records are bounded by
+//! [`LogReaderOptions::record_length_limit`], and a log whose blocks are not in log-time order in
+//! the file is put in order holding at most [`LogReaderOptions::max_held_bytes`] of blocks. See
+//! [`LogReader`] for the details.
 //!
 //! ```
 //! use robodiag_io::log::{LogReader, LogWriter, LogWriterOptions, LogCompression, RecordingLabel};
@@ -61,7 +69,7 @@
 //! w.set_label("arm", &RecordingLabel::normal("doc")).unwrap();
 //! w.finish().unwrap();
 //!
-//! let r = LogReader::open(&path).unwrap();
+//! let r = LogReader::open(&path).unwrap(); // one pass: sensors, labels, no samples kept
 //! assert_eq!(r.sensors()[0].frames, 500);
 //! let back: Vec<f32> = r.blocks().flat_map(|b| b.unwrap().samples).collect();
 //! assert_eq!(back, samples);
@@ -81,7 +89,10 @@ mod writer;
 
 pub use cdr_imu::{CdrError, Imu};
 pub use json_samples::JsonSamplesError;
-pub use reader::{LogReader, SensorEncoding, SensorInfo, SkipReason, SkippedChannel};
+pub use reader::{
+    DEFAULT_MAX_HELD_BYTES, DEFAULT_RECORD_LENGTH_LIMIT, LogBlocks, LogReader, LogReaderOptions,
+    SEGMENT_BYTES, SensorEncoding, SensorInfo, SkipReason, SkippedChannel,
+};
 pub use sample_msg::SampleMessageError;
 pub use writer::{LogCompression, LogWriter, LogWriterOptions, frame_offset_ns};
 
@@ -177,6 +188,23 @@ pub enum LogError {
         path: PathBuf,
         /// What the MCAP layer reported.
         problem: mcap::McapError,
+    },
+    /// A record (or a chunk's header or buffered compressed data) is longer than
+    /// [`LogReaderOptions::record_length_limit`].
+    #[error(
+        "{path}: {what} at byte {offset} is {len} bytes long, over the record length limit of {limit} bytes"
+    )]
+    RecordTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// `the record`, `a record in the chunk` or `the chunk`.
+        what: &'static str,
+        /// Offset in the file of the top-level record (for a record inside a chunk: of the chunk).
+        offset: u64,
+        /// The length found.
+        len: u64,
+        /// The limit.
+        limit: usize,
     },
     /// A robodiag sample message could not be decoded.
     #[error("{path}: topic {topic}, message {index}: bad robodiag sample message: {problem}")]

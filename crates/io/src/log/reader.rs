@@ -1,16 +1,52 @@
-//! [`LogReader`]: reads a whole MCAP file linearly and decodes every usable channel into
-//! [`LogBlock`]s.
+//! [`LogReader`]: learns a log in one linear pass that keeps no samples, then streams its blocks in
+//! log-time order with [`LogReader::blocks`].
+//!
+//! ## Passes and memory
+//!
+//! [`LogReader::open`] scans the file front to back with the `mcap` crate's sans-IO
+//! [`LinearReader`], one record at a time (a compressed chunk is decompressed record by record, never
+//! whole): it validates the container (CRCs, framing), decodes every message's header (a ROS 2 `Imu`
+//! message whole, for its stamps), and keeps only what it learns — channels, labels, per-sensor
+//! counts, the `Imu` stamps (24 bytes a message, for the sample rate and the grouping into blocks)
+//! and an index of the file in segments of about [`SEGMENT_BYTES`] of messages with their first
+//! message and the range of block keys in them. The summary section is checked but not relied on:
+//! frames per sensor, `Imu` stamps and the classification of JSON channels live in the messages, so
+//! files without summary or index read the same as indexed ones.
+//!
+//! [`LogReader::blocks`] then decodes the blocks again, one record at a time. A log whose blocks
+//! come in log-time order in the file (the common case) streams straight through, one block held at
+//! a time. Otherwise (sensors written one after the other, `Imu` blocks that close after other
+//! blocks started) the iterator selects the next blocks in log-time order in passes over the
+//! segments that can hold them, holding at most [`LogReaderOptions::max_held_bytes`] of blocks.
+//!
+//! Every record is bounded by [`LogReaderOptions::record_length_limit`]; a longer one is a
+//! [`LogError::RecordTooLarge`] naming the file, the offset and the limit.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use mcap::records::Record;
+use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::cdr_imu::{self, IMU_SCHEMA_NAME};
 use super::json_samples::{self, JSON_ENCODING};
 use super::sample_msg::{self, SAMPLE_ENCODING};
 use super::{IMU_BLOCK_FRAMES, LABEL_METADATA_NAME, LogBlock, LogError, RecordingLabel};
+
+mod feed;
+mod stream;
+
+use feed::{Feed, Source};
+pub use stream::LogBlocks;
+
+/// Default [`LogReaderOptions::record_length_limit`]: 64 MiB.
+pub const DEFAULT_RECORD_LENGTH_LIMIT: usize = 64 << 20;
+/// Default [`LogReaderOptions::max_held_bytes`]: 16 MiB.
+pub const DEFAULT_MAX_HELD_BYTES: usize = 16 << 20;
+/// Message bytes per segment of the reader's index of the file (a segment starts at a top-level
+/// record, so it is at least one chunk).
+pub const SEGMENT_BYTES: usize = 1 << 20;
 
 /// How a sensor's samples were encoded in the log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,11 +143,49 @@ impl std::fmt::Display for SkippedChannel {
     }
 }
 
-/// A log read into memory.
+/// Limits of a [`LogReader`].
 ///
-/// [`LogReader::open`] reads and decodes the whole file at once (a linear scan of every record, so
-/// files without summary or index read the same as indexed ones); the blocks are then held in memory
-/// in log-time order. Memory is about the size of the decoded samples.
+/// ```
+/// use robodiag_io::log::{LogError, LogReader, LogReaderOptions, LogWriter, LogWriterOptions};
+/// let path = std::env::temp_dir().join(format!("log-options-doc-{}.mcap", std::process::id()));
+/// let mut w = LogWriter::create(&path, LogWriterOptions::default()).unwrap();
+/// w.write_recording("arm", &["x".into()], 100.0, 0, &[0.5; 1000], 1000).unwrap();
+/// w.finish().unwrap();
+/// // One message of 4000 samples bytes: over a 1 KiB limit.
+/// let options = LogReaderOptions { record_length_limit: 1024, ..LogReaderOptions::default() };
+/// let err = LogReader::open_with_options(&path, options).unwrap_err();
+/// assert!(matches!(err, LogError::RecordTooLarge { limit: 1024, .. }));
+/// assert!(err.to_string().contains("limit of 1024 bytes"));
+/// assert!(LogReader::open(&path).is_ok());
+/// # std::fs::remove_file(&path).ok();
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LogReaderOptions {
+    /// Longest record accepted, in bytes: a message, schema, metadata or attachment record, a
+    /// chunk's header, or the compressed bytes buffered at once for a chunk's decompressor. The
+    /// reader's buffers stay within a few times this.
+    pub record_length_limit: usize,
+    /// Most bytes of blocks (samples and names) that [`LogReader::blocks`] holds while it puts a log
+    /// whose blocks are out of log-time order into order; one block is always allowed.
+    pub max_held_bytes: usize,
+}
+
+impl Default for LogReaderOptions {
+    fn default() -> Self {
+        Self {
+            record_length_limit: DEFAULT_RECORD_LENGTH_LIMIT,
+            max_held_bytes: DEFAULT_MAX_HELD_BYTES,
+        }
+    }
+}
+
+/// A log, learnt in one pass; its blocks stream from [`LogReader::blocks`].
+///
+/// [`LogReader::open`] reads the whole file once without keeping samples (see the
+/// [module notes](self#passes-and-memory)): a damaged file, a message that does not decode, a
+/// malformed label or blocks of one sensor that disagree fail here, before any block is
+/// produced. [`LogReader::blocks`] reads the file again, each time it is called, and yields the
+/// blocks in log-time order (ties in file order).
 ///
 /// ```
 /// use robodiag_io::log::{LogReader, LogError};
@@ -122,247 +196,253 @@ impl std::fmt::Display for SkippedChannel {
 #[derive(Debug)]
 pub struct LogReader {
     path: PathBuf,
-    blocks: Vec<LogBlock>,
+    source: Source,
+    options: LogReaderOptions,
     labels: BTreeMap<String, RecordingLabel>,
     sensors: Vec<SensorInfo>,
     skipped: Vec<SkippedChannel>,
     messages: u64,
+    channels: HashMap<u16, ChannelInfo>,
+    imu: HashMap<u16, ImuPlan>,
+    segments: Vec<Segment>,
+    /// Number of usable channel slots (the length of a full per-channel message count).
+    slots: usize,
+    /// Offset of the footer: the blocks' passes read records up to here.
+    data_end: u64,
+    /// Whether the blocks come in log-time order in the file (then one pass streams them).
+    in_order: bool,
 }
 
-struct SchemaInfo {
-    name: String,
-    encoding: String,
+/// The sort key of a block: log time, then file order for robodiag and JSON blocks (`a` = the
+/// message's position in the file), then `Imu` blocks by channel id (`a`) and sequence (`b`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Key {
+    log_time: u64,
+    imu: bool,
+    a: u64,
+    b: u64,
 }
 
+/// How the reader uses a channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Kind {
     Samples,
-    Imu(Vec<(u64, u64, [f64; 3])>),
-    Json { ok: bool },
+    Imu,
+    Json,
     Skip(SkipReason),
 }
 
-struct ChannelState {
+#[derive(Debug)]
+struct ChannelInfo {
     topic: String,
     schema_name: String,
     schema_encoding: String,
     message_encoding: String,
     kind: Kind,
+    /// Messages on it.
     messages: u64,
+    /// Messages in the file before its Channel record: those of them on this id are orphans.
+    defined_at: u64,
+    /// Its index in the segments' per-channel message counts (usable channels only).
+    slot: Option<usize>,
+    /// JSON: the first message decoded.
+    json_ok: bool,
 }
 
-struct Pending {
-    /// (log_time, order) sort key, channel id and the block.
-    blocks: Vec<(u64, u64, u16, LogBlock)>,
-    order: u64,
+/// How one `Imu` channel becomes blocks, decided from all its stamps.
+#[derive(Debug)]
+struct ImuPlan {
+    sensor: String,
+    rate: f64,
+    groups: Vec<ImuGroup>,
+}
+
+/// One block of an `Imu` channel: consecutive messages of it.
+#[derive(Debug, Clone, Copy)]
+struct ImuGroup {
+    /// Positions in the file (over all messages) of its first and last message.
+    first_msg: u64,
+    last_msg: u64,
+    /// Messages (frames) in it.
+    len: u32,
+    t_first_ns: u64,
+    /// Log time of its first message (the sort key).
+    log_time: u64,
+    sequence: u64,
+}
+
+/// A stretch of the file's data section: whole top-level records, from the one holding message
+/// `first_msg` to the next segment.
+#[derive(Debug)]
+struct Segment {
+    offset: u64,
+    first_msg: u64,
+    /// Messages before it per usable channel slot (slots defined later: 0).
+    counts: Box<[u64]>,
+    /// Smallest and largest key of the blocks with a message in it.
+    keys: Option<(Key, Key)>,
+}
+
+impl Segment {
+    fn add(&mut self, k: Key) {
+        self.keys = Some(match self.keys {
+            None => (k, k),
+            Some((lo, hi)) => (lo.min(k), hi.max(k)),
+        });
+    }
+}
+
+struct ImuStamp {
+    stamp: u64,
+    log_time: u64,
+    msg: u64,
+}
+
+struct Layout {
+    channels: Vec<String>,
+    rate: f64,
+}
+
+impl Layout {
+    fn same(&self, channels: &[String], rate: f64) -> bool {
+        self.channels == channels && self.rate.to_bits() == rate.to_bits()
+    }
+    fn describe(&self) -> String {
+        format!("channels {:?} at {} Hz", self.channels, self.rate)
+    }
+}
+
+/// What the scan knows of a sensor: its first block in key order and layout, and the first block in
+/// key order whose layout differs (a [`LogError::SensorMismatch`]).
+struct SensorTrack {
+    first_key: Key,
+    first_channel: u16,
+    first: Layout,
+    other: Option<(Key, Layout)>,
+    blocks: u64,
+    frames: u64,
+    t_first_ns: u64,
+}
+
+/// One decoded block's facts, for the scan's bookkeeping.
+struct BlockFacts {
+    sensor: String,
+    channels: Vec<String>,
+    rate: f64,
+    frames: u64,
+    t_first_ns: u64,
+}
+
+#[derive(Default)]
+struct Scan {
+    schemas: HashMap<u16, (String, String)>,
+    channels: HashMap<u16, ChannelInfo>,
+    labels: BTreeMap<String, RecordingLabel>,
+    messages: u64,
+    orphans: BTreeMap<u16, u64>,
+    imu_stamps: HashMap<u16, Vec<ImuStamp>>,
+    sensors: HashMap<String, SensorTrack>,
+    segments: Vec<Segment>,
+    segment_bytes: usize,
+    last_message_record: Option<u64>,
+    slot_counts: Vec<u64>,
+    /// Robodiag and JSON blocks: whether keys never went down in file order, and the last key.
+    out_of_order: bool,
+    last_key: Option<Key>,
+    other_blocks: u64,
+    data_end: Option<u64>,
 }
 
 impl LogReader {
-    /// Reads and decodes the log at `path`.
+    /// Opens the log at `path` and learns it (one pass over the file, no samples kept), with the
+    /// default [`LogReaderOptions`].
     ///
     /// # Errors
     ///
-    /// [`LogError::Io`] if the file cannot be read, [`LogError::Mcap`] if the container is damaged, the
-    /// `Bad*Message` variants if a message of a usable channel cannot be decoded, [`LogError::BadLabel`]
-    /// for a malformed label, [`LogError::SensorMismatch`] if blocks of one sensor disagree.
+    /// [`LogError::Io`] if the file cannot be read, [`LogError::Mcap`] if the container is damaged,
+    /// [`LogError::RecordTooLarge`] for a record over the limit, the `Bad*Message` variants if a
+    /// message of a usable channel cannot be decoded, [`LogError::BadLabel`] for a malformed label,
+    /// [`LogError::SensorMismatch`] if blocks of one sensor disagree.
     pub fn open(path: impl AsRef<Path>) -> Result<Self, LogError> {
-        let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|problem| LogError::Io {
-            path: path.to_path_buf(),
-            problem,
-        })?;
-        Self::from_bytes(bytes, path)
+        Self::open_with_options(path, LogReaderOptions::default())
     }
 
-    /// Decodes a log held in memory; `name` is used in errors.
+    /// [`LogReader::open`] with explicit limits.
+    ///
+    /// # Errors
+    ///
+    /// As [`LogReader::open`].
+    pub fn open_with_options(
+        path: impl AsRef<Path>,
+        options: LogReaderOptions,
+    ) -> Result<Self, LogError> {
+        let path = path.as_ref().to_path_buf();
+        Self::scan(Source::File(path.clone()), path, options)
+    }
+
+    /// Learns a log held in memory (copied once); `name` is used in errors.
     ///
     /// # Errors
     ///
     /// As [`LogReader::open`], without the I/O error.
     pub fn from_bytes(bytes: impl AsRef<[u8]>, name: impl AsRef<Path>) -> Result<Self, LogError> {
-        let path = name.as_ref().to_path_buf();
-        let buf = bytes.as_ref();
-        let mcap_err = |problem| LogError::Mcap {
-            path: path.clone(),
-            problem,
-        };
+        Self::from_bytes_with_options(bytes, name, LogReaderOptions::default())
+    }
+
+    /// [`LogReader::from_bytes`] with explicit limits.
+    ///
+    /// # Errors
+    ///
+    /// As [`LogReader::open`], without the I/O error.
+    pub fn from_bytes_with_options(
+        bytes: impl AsRef<[u8]>,
+        name: impl AsRef<Path>,
+        options: LogReaderOptions,
+    ) -> Result<Self, LogError> {
+        let bytes: Arc<[u8]> = Arc::from(bytes.as_ref());
+        Self::scan(Source::Bytes(bytes), name.as_ref().to_path_buf(), options)
+    }
+
+    fn scan(source: Source, path: PathBuf, options: LogReaderOptions) -> Result<Self, LogError> {
+        let limit = options.record_length_limit;
+        let mut feed = Feed::new(source.range(&path, 0, u64::MAX)?, 0, true);
         let mut reader = LinearReader::new_with_options(
             LinearReaderOptions::default()
-                .with_record_length_limit(buf.len().max(64 << 20))
+                .with_record_length_limit(limit)
                 .with_validate_chunk_crcs(true)
                 .with_validate_data_section_crc(true)
                 .with_validate_summary_section_crc(true),
         );
-        let mut schemas: HashMap<u16, SchemaInfo> = HashMap::new();
-        let mut channels: HashMap<u16, ChannelState> = HashMap::new();
-        let mut labels = BTreeMap::new();
-        let mut pending = Pending {
-            blocks: Vec::new(),
-            order: 0,
-        };
-        let mut messages = 0u64;
-        let mut orphans: BTreeMap<u16, u64> = BTreeMap::new();
-        let mut rest = buf;
+        let mut scan = Scan::default();
         while let Some(event) = reader.next_event() {
-            match event.map_err(mcap_err)? {
-                LinearReadEvent::ReadRequest(need) => {
-                    let n = need.min(rest.len());
-                    reader.insert(n).copy_from_slice(&rest[..n]);
-                    reader.notify_read(n);
-                    rest = &rest[n..];
-                }
-                LinearReadEvent::Record { data, opcode } => {
-                    let record = mcap::parse_record(opcode, data).map_err(mcap_err)?;
-                    match record {
-                        Record::Schema { header, .. } => {
-                            schemas.entry(header.id).or_insert(SchemaInfo {
-                                name: header.name,
-                                encoding: header.encoding,
-                            });
-                        }
-                        Record::Channel(ch) => {
-                            if channels.contains_key(&ch.id) {
-                                continue;
-                            }
-                            let state = classify(&ch, &schemas);
-                            channels.insert(ch.id, state);
-                        }
-                        Record::Message { header, data } => {
-                            messages += 1;
-                            let Some(state) = channels.get_mut(&header.channel_id) else {
-                                // A message whose channel was never defined (before it): counted
-                                // and reported, not decodable.
-                                *orphans.entry(header.channel_id).or_insert(0u64) += 1;
-                                continue;
-                            };
-                            decode_message(
-                                &path,
-                                header.channel_id,
-                                state,
-                                header.log_time,
-                                &data,
-                                &mut pending,
-                            )?;
-                        }
-                        Record::Metadata(m) if m.name == LABEL_METADATA_NAME => {
-                            let sensor =
-                                m.metadata.get("sensor").ok_or(LogError::LabelKeyMissing {
-                                    path: path.clone(),
-                                    key: "sensor",
-                                })?;
-                            let json =
-                                m.metadata.get("label").ok_or(LogError::LabelKeyMissing {
-                                    path: path.clone(),
-                                    key: "label",
-                                })?;
-                            let label: RecordingLabel =
-                                serde_json::from_str(json).map_err(|problem| {
-                                    LogError::BadLabel {
-                                        path: path.clone(),
-                                        sensor: sensor.clone(),
-                                        problem,
-                                    }
-                                })?;
-                            labels.insert(sensor.clone(), label);
-                        }
-                        _ => {}
+            match event {
+                Err(problem) => return Err(feed.error(&path, problem, limit)),
+                Ok(LinearReadEvent::ReadRequest(need)) => feed.fill(&mut reader, need, &path)?,
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    let at = feed.record_start();
+                    if opcode == op::FOOTER && scan.data_end.is_none() {
+                        scan.data_end = Some(at);
                     }
+                    let record =
+                        mcap::parse_record(opcode, data).map_err(|problem| LogError::Mcap {
+                            path: path.clone(),
+                            problem,
+                        })?;
+                    scan.record(&path, at, record)?;
                 }
             }
         }
-        // Finish the Imu channels (their rate needs all stamps) and collect the skipped ones.
-        let mut ids: Vec<u16> = channels.keys().copied().collect();
-        ids.sort_unstable();
-        let mut skipped = Vec::new();
-        for id in ids {
-            let Some(state) = channels.get_mut(&id) else {
-                continue;
-            };
-            if let Kind::Imu(samples) = &mut state.kind {
-                let samples = std::mem::take(samples);
-                if samples.len() < 2 {
-                    state.kind = Kind::Skip(SkipReason::TooFewMessages);
-                } else {
-                    imu_blocks(id, &state.topic, &samples, &mut pending);
-                }
-            }
-            if let Kind::Skip(reason) = state.kind {
-                skipped.push(SkippedChannel {
-                    topic: state.topic.clone(),
-                    schema_name: state.schema_name.clone(),
-                    schema_encoding: state.schema_encoding.clone(),
-                    message_encoding: state.message_encoding.clone(),
-                    messages: state.messages,
-                    reason,
-                });
-            }
-        }
-        for (id, n) in orphans {
-            skipped.push(SkippedChannel {
-                topic: format!("(undefined channel {id})"),
-                schema_name: String::new(),
-                schema_encoding: String::new(),
-                message_encoding: String::new(),
-                messages: n,
-                reason: SkipReason::UndefinedChannel,
-            });
-        }
-        pending.blocks.sort_by_key(|(t, order, _, _)| (*t, *order));
-        // Sensor summaries, in order of first appearance.
-        let mut sensors: Vec<SensorInfo> = Vec::new();
-        let mut index: HashMap<String, usize> = HashMap::new();
-        for (_, _, id, b) in &pending.blocks {
-            match index.get(&b.sensor) {
-                Some(&i) => {
-                    let s = &mut sensors[i];
-                    if s.channels != b.channels
-                        || s.sample_rate_hz.to_bits() != b.sample_rate_hz.to_bits()
-                    {
-                        return Err(LogError::SensorMismatch {
-                            path,
-                            sensor: b.sensor.clone(),
-                            expected: format!(
-                                "channels {:?} at {} Hz",
-                                s.channels, s.sample_rate_hz
-                            ),
-                            found: format!("channels {:?} at {} Hz", b.channels, b.sample_rate_hz),
-                        });
-                    }
-                    s.blocks += 1;
-                    s.frames += b.frames() as u64;
-                    s.t_first_ns = s.t_first_ns.min(b.t_first_ns);
-                }
-                None => {
-                    let (topic, encoding) = match channels.get(id) {
-                        Some(state) => (state.topic.clone(), encoding_of(&state.kind)),
-                        None => (String::new(), SensorEncoding::Robodiag),
-                    };
-                    index.insert(b.sensor.clone(), sensors.len());
-                    sensors.push(SensorInfo {
-                        name: b.sensor.clone(),
-                        channels: b.channels.clone(),
-                        sample_rate_hz: b.sample_rate_hz,
-                        topic,
-                        encoding,
-                        blocks: 1,
-                        frames: b.frames() as u64,
-                        t_first_ns: b.t_first_ns,
-                    });
-                }
-            }
-        }
-        Ok(Self {
-            path,
-            blocks: pending.blocks.into_iter().map(|(_, _, _, b)| b).collect(),
-            labels,
-            sensors,
-            skipped,
-            messages,
-        })
+        scan.finish(source, path, options)
     }
 
     /// The file this log was read from.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The limits it was opened with.
+    pub fn options(&self) -> LogReaderOptions {
+        self.options
     }
 
     /// Labels by sensor name.
@@ -371,8 +451,8 @@ impl LogReader {
     }
 
     /// The sensors, in order of their first block.
-    pub fn sensors(&self) -> Vec<SensorInfo> {
-        self.sensors.clone()
+    pub fn sensors(&self) -> &[SensorInfo] {
+        &self.sensors
     }
 
     /// Channels that could not be used.
@@ -385,29 +465,393 @@ impl LogReader {
         self.messages
     }
 
-    /// The blocks in log-time order (ties in file order). Each item is cloned from the decoded log;
-    /// decoding errors were already reported by [`LogReader::open`], so every item is `Ok`.
-    pub fn blocks(&self) -> impl Iterator<Item = Result<LogBlock, LogError>> + '_ {
-        self.blocks.iter().cloned().map(Ok)
+    /// Number of blocks over all sensors.
+    pub fn block_count(&self) -> u64 {
+        self.sensors.iter().map(|s| s.blocks).sum()
     }
 
-    /// The decoded blocks, borrowed, in log-time order.
-    pub fn block_slice(&self) -> &[LogBlock] {
-        &self.blocks
+    /// Whether the blocks come in log-time order in the file, so that [`LogReader::blocks`] streams
+    /// them in one pass holding one block at a time; otherwise it orders them within
+    /// [`LogReaderOptions::max_held_bytes`].
+    pub fn is_in_file_order(&self) -> bool {
+        self.in_order
     }
 
-    /// Takes the decoded blocks, in log-time order, without copying.
-    pub fn into_blocks(self) -> Vec<LogBlock> {
-        self.blocks
+    /// Streams the blocks in log-time order (ties in file order), reading the file again. Decoding
+    /// errors were reported by [`LogReader::open`]; an item is an error only if the file cannot be
+    /// read again or changed since, and the iterator ends after it.
+    pub fn blocks(&self) -> LogBlocks<'_> {
+        LogBlocks::new(self)
+    }
+
+    /// Every block in log-time order, in memory: a convenience for tests and small logs that
+    /// allocates the whole decoded log. Prefer [`LogReader::blocks`].
+    ///
+    /// # Errors
+    ///
+    /// The first error of [`LogReader::blocks`].
+    pub fn read_all_blocks(&self) -> Result<Vec<LogBlock>, LogError> {
+        self.blocks().collect()
     }
 }
 
-fn classify(ch: &mcap::records::Channel, schemas: &HashMap<u16, SchemaInfo>) -> ChannelState {
+impl Scan {
+    fn record(&mut self, path: &Path, at: u64, record: Record<'_>) -> Result<(), LogError> {
+        match record {
+            Record::Schema { header, .. } => {
+                self.schemas
+                    .entry(header.id)
+                    .or_insert((header.name, header.encoding));
+            }
+            Record::Channel(ch) => {
+                if self.channels.contains_key(&ch.id) {
+                    return Ok(());
+                }
+                let mut info = classify(&ch, &self.schemas, self.messages);
+                if !matches!(info.kind, Kind::Skip(_)) {
+                    info.slot = Some(self.slot_counts.len());
+                    self.slot_counts.push(0);
+                }
+                self.channels.insert(ch.id, info);
+            }
+            Record::Message { header, data } => self.message(path, at, &header, &data)?,
+            Record::Metadata(m) if m.name == LABEL_METADATA_NAME => {
+                let sensor = m.metadata.get("sensor").ok_or(LogError::LabelKeyMissing {
+                    path: path.to_path_buf(),
+                    key: "sensor",
+                })?;
+                let json = m.metadata.get("label").ok_or(LogError::LabelKeyMissing {
+                    path: path.to_path_buf(),
+                    key: "label",
+                })?;
+                let label: RecordingLabel =
+                    serde_json::from_str(json).map_err(|problem| LogError::BadLabel {
+                        path: path.to_path_buf(),
+                        sensor: sensor.clone(),
+                        problem,
+                    })?;
+                self.labels.insert(sensor.clone(), label);
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn message(
+        &mut self,
+        path: &Path,
+        at: u64,
+        header: &mcap::records::MessageHeader,
+        data: &[u8],
+    ) -> Result<(), LogError> {
+        let msg = self.messages;
+        self.messages += 1;
+        // A new segment starts at the top-level record of a message once the current one is full.
+        if self.last_message_record != Some(at) {
+            if self.segments.is_empty() || self.segment_bytes >= SEGMENT_BYTES {
+                self.segments.push(Segment {
+                    offset: at,
+                    first_msg: msg,
+                    counts: self.slot_counts.clone().into_boxed_slice(),
+                    keys: None,
+                });
+                self.segment_bytes = 0;
+            }
+            self.last_message_record = Some(at);
+        }
+        self.segment_bytes = self.segment_bytes.saturating_add(data.len());
+        let id = header.channel_id;
+        let Some(ch) = self.channels.get_mut(&id) else {
+            // A message whose channel was never defined (before it): counted and reported, not
+            // decodable.
+            *self.orphans.entry(id).or_insert(0) += 1;
+            return Ok(());
+        };
+        let index = ch.messages;
+        ch.messages += 1;
+        if let Some(slot) = ch.slot {
+            self.slot_counts[slot] += 1;
+        }
+        let facts = match ch.kind {
+            Kind::Samples => {
+                let h = sample_msg::decode_sample_header(data).map_err(|problem| {
+                    LogError::BadSampleMessage {
+                        path: path.to_path_buf(),
+                        topic: ch.topic.clone(),
+                        index,
+                        problem,
+                    }
+                })?;
+                BlockFacts {
+                    sensor: h.sensor,
+                    channels: h.channels,
+                    rate: h.sample_rate_hz,
+                    frames: h.frames as u64,
+                    t_first_ns: h.t_first_ns,
+                }
+            }
+            Kind::Imu => {
+                let imu = cdr_imu::decode_imu(data).map_err(|problem| LogError::BadImuMessage {
+                    path: path.to_path_buf(),
+                    topic: ch.topic.clone(),
+                    index,
+                    problem,
+                })?;
+                self.imu_stamps.entry(id).or_default().push(ImuStamp {
+                    stamp: imu.stamp_ns().unwrap_or(0),
+                    log_time: header.log_time,
+                    msg,
+                });
+                return Ok(());
+            }
+            Kind::Json => {
+                match json_samples::decode_json_samples(
+                    data,
+                    &sensor_of_topic(&ch.topic),
+                    header.log_time,
+                    index,
+                ) {
+                    Ok(b) => {
+                        ch.json_ok = true;
+                        BlockFacts {
+                            frames: b.frames() as u64,
+                            sensor: b.sensor,
+                            channels: b.channels,
+                            rate: b.sample_rate_hz,
+                            t_first_ns: b.t_first_ns,
+                        }
+                    }
+                    Err(_) if !ch.json_ok && index == 0 => {
+                        ch.kind = Kind::Skip(SkipReason::NotJsonSamples);
+                        return Ok(());
+                    }
+                    Err(problem) => {
+                        return Err(LogError::BadJsonMessage {
+                            path: path.to_path_buf(),
+                            topic: ch.topic.clone(),
+                            index,
+                            problem,
+                        });
+                    }
+                }
+            }
+            Kind::Skip(_) => return Ok(()),
+        };
+        let key = Key {
+            log_time: header.log_time,
+            imu: false,
+            a: msg,
+            b: 0,
+        };
+        if self.last_key.is_some_and(|last| key < last) {
+            self.out_of_order = true;
+        }
+        self.last_key = Some(key);
+        self.other_blocks += 1;
+        if let Some(seg) = self.segments.last_mut() {
+            seg.add(key);
+        }
+        track(&mut self.sensors, key, id, facts);
+        Ok(())
+    }
+
+    fn finish(
+        mut self,
+        source: Source,
+        path: PathBuf,
+        options: LogReaderOptions,
+    ) -> Result<LogReader, LogError> {
+        // The Imu channels: rate and grouping need all stamps.
+        let mut ids: Vec<u16> = self.channels.keys().copied().collect();
+        ids.sort_unstable();
+        let mut imu = HashMap::new();
+        let mut skipped = Vec::new();
+        for &id in &ids {
+            let Some(ch) = self.channels.get_mut(&id) else {
+                continue;
+            };
+            if ch.kind == Kind::Imu {
+                let stamps = self.imu_stamps.remove(&id).unwrap_or_default();
+                if stamps.len() < 2 {
+                    ch.kind = Kind::Skip(SkipReason::TooFewMessages);
+                } else {
+                    let plan = imu_plan(&ch.topic, &stamps);
+                    for g in &plan.groups {
+                        let key = Key {
+                            log_time: g.log_time,
+                            imu: true,
+                            a: u64::from(id),
+                            b: g.sequence,
+                        };
+                        // Every segment holding one of its messages may hold the block.
+                        let first = segment_of(&self.segments, g.first_msg);
+                        let last = segment_of(&self.segments, g.last_msg);
+                        for seg in &mut self.segments[first..=last] {
+                            seg.add(key);
+                        }
+                        track(
+                            &mut self.sensors,
+                            key,
+                            id,
+                            BlockFacts {
+                                sensor: plan.sensor.clone(),
+                                channels: imu_channels(),
+                                rate: plan.rate,
+                                frames: u64::from(g.len),
+                                t_first_ns: g.t_first_ns,
+                            },
+                        );
+                    }
+                    imu.insert(id, plan);
+                }
+            }
+            if let Kind::Skip(reason) = ch.kind {
+                skipped.push(SkippedChannel {
+                    topic: ch.topic.clone(),
+                    schema_name: ch.schema_name.clone(),
+                    schema_encoding: ch.schema_encoding.clone(),
+                    message_encoding: ch.message_encoding.clone(),
+                    messages: ch.messages,
+                    reason,
+                });
+            }
+        }
+        for (id, n) in &self.orphans {
+            skipped.push(SkippedChannel {
+                topic: format!("(undefined channel {id})"),
+                schema_name: String::new(),
+                schema_encoding: String::new(),
+                message_encoding: String::new(),
+                messages: *n,
+                reason: SkipReason::UndefinedChannel,
+            });
+        }
+        // Blocks of one sensor that disagree: the first such block in key order is the error.
+        let mismatch = self
+            .sensors
+            .iter()
+            .filter_map(|(name, s)| s.other.as_ref().map(|(k, l)| (*k, name, s, l)))
+            .min_by_key(|(k, ..)| *k);
+        if let Some((_, name, s, other)) = mismatch {
+            return Err(LogError::SensorMismatch {
+                path,
+                sensor: name.clone(),
+                expected: s.first.describe(),
+                found: other.describe(),
+            });
+        }
+        let mut tracks: Vec<(String, SensorTrack)> = self.sensors.into_iter().collect();
+        tracks.sort_by_key(|(_, s)| s.first_key);
+        let sensors = tracks
+            .into_iter()
+            .map(|(name, s)| {
+                let (topic, encoding) = match self.channels.get(&s.first_channel) {
+                    Some(ch) => (ch.topic.clone(), encoding_of(ch.kind)),
+                    None => (String::new(), SensorEncoding::Robodiag),
+                };
+                SensorInfo {
+                    name,
+                    channels: s.first.channels,
+                    sample_rate_hz: s.first.rate,
+                    topic,
+                    encoding,
+                    blocks: s.blocks,
+                    frames: s.frames,
+                    t_first_ns: s.t_first_ns,
+                }
+            })
+            .collect();
+        let in_order = !self.out_of_order
+            && match imu.len() {
+                0 => true,
+                // One Imu channel alone: its groups in file order, if their keys do not go down.
+                1 => {
+                    self.other_blocks == 0
+                        && imu
+                            .values()
+                            .all(|p| p.groups.windows(2).all(|w| w[0].log_time <= w[1].log_time))
+                }
+                _ => false,
+            };
+        Ok(LogReader {
+            data_end: self.data_end.unwrap_or(u64::MAX),
+            path,
+            source,
+            options,
+            labels: self.labels,
+            sensors,
+            skipped,
+            messages: self.messages,
+            channels: self.channels,
+            imu,
+            segments: self.segments,
+            slots: self.slot_counts.len(),
+            in_order,
+        })
+    }
+}
+
+/// The segment holding message `msg` (segments are in file order by first message).
+fn segment_of(segments: &[Segment], msg: u64) -> usize {
+    segments
+        .partition_point(|s| s.first_msg <= msg)
+        .saturating_sub(1)
+}
+
+fn track(sensors: &mut HashMap<String, SensorTrack>, key: Key, channel: u16, b: BlockFacts) {
+    let Some(s) = sensors.get_mut(&b.sensor) else {
+        sensors.insert(
+            b.sensor,
+            SensorTrack {
+                first_key: key,
+                first_channel: channel,
+                first: Layout {
+                    channels: b.channels,
+                    rate: b.rate,
+                },
+                other: None,
+                blocks: 1,
+                frames: b.frames,
+                t_first_ns: b.t_first_ns,
+            },
+        );
+        return;
+    };
+    s.blocks += 1;
+    s.frames += b.frames;
+    s.t_first_ns = s.t_first_ns.min(b.t_first_ns);
+    let same = s.first.same(&b.channels, b.rate);
+    let layout = Layout {
+        channels: b.channels,
+        rate: b.rate,
+    };
+    if key < s.first_key {
+        // The new first block; if its layout differs, the old first is the earliest other one.
+        let old = std::mem::replace(&mut s.first, layout);
+        if !same {
+            s.other = Some((s.first_key, old));
+        }
+        s.first_key = key;
+        s.first_channel = channel;
+    } else if !same && s.other.as_ref().is_none_or(|(k, _)| key < *k) {
+        s.other = Some((key, layout));
+    }
+}
+
+fn imu_channels() -> Vec<String> {
+    ["ax", "ay", "az"].iter().map(|s| (*s).to_owned()).collect()
+}
+
+fn classify(
+    ch: &mcap::records::Channel,
+    schemas: &HashMap<u16, (String, String)>,
+    defined_at: u64,
+) -> ChannelInfo {
     let (schema_name, schema_encoding, schema_ok) = if ch.schema_id == 0 {
         (String::new(), String::new(), true)
     } else {
         match schemas.get(&ch.schema_id) {
-            Some(s) => (s.name.clone(), s.encoding.clone(), true),
+            Some((name, encoding)) => (name.clone(), encoding.clone(), true),
             None => (String::new(), String::new(), false),
         }
     };
@@ -416,19 +860,22 @@ fn classify(ch: &mcap::records::Channel, schemas: &HashMap<u16, SchemaInfo>) -> 
     } else {
         match ch.message_encoding.as_str() {
             SAMPLE_ENCODING => Kind::Samples,
-            cdr_imu::CDR_ENCODING if schema_name == IMU_SCHEMA_NAME => Kind::Imu(Vec::new()),
+            cdr_imu::CDR_ENCODING if schema_name == IMU_SCHEMA_NAME => Kind::Imu,
             cdr_imu::CDR_ENCODING => Kind::Skip(SkipReason::UnsupportedRosType),
-            JSON_ENCODING => Kind::Json { ok: false },
+            JSON_ENCODING => Kind::Json,
             _ => Kind::Skip(SkipReason::UnknownEncoding),
         }
     };
-    ChannelState {
+    ChannelInfo {
         topic: ch.topic.clone(),
         schema_name,
         schema_encoding,
         message_encoding: ch.message_encoding.clone(),
         kind,
         messages: 0,
+        defined_at,
+        slot: None,
+        json_ok: false,
     }
 }
 
@@ -436,89 +883,26 @@ fn sensor_of_topic(topic: &str) -> String {
     topic.strip_prefix('/').unwrap_or(topic).to_owned()
 }
 
-fn encoding_of(kind: &Kind) -> SensorEncoding {
+fn encoding_of(kind: Kind) -> SensorEncoding {
     match kind {
-        Kind::Imu(_) => SensorEncoding::Ros2Imu,
-        Kind::Json { .. } => SensorEncoding::Json,
+        Kind::Imu => SensorEncoding::Ros2Imu,
+        Kind::Json => SensorEncoding::Json,
         Kind::Samples | Kind::Skip(_) => SensorEncoding::Robodiag,
     }
 }
 
-fn decode_message(
-    path: &Path,
-    channel_id: u16,
-    state: &mut ChannelState,
-    log_time: u64,
-    data: &[u8],
-    pending: &mut Pending,
-) -> Result<(), LogError> {
-    let index = state.messages;
-    state.messages += 1;
-    let block = match &mut state.kind {
-        Kind::Samples => sample_msg::decode_sample_message(data).map_err(|problem| {
-            LogError::BadSampleMessage {
-                path: path.to_path_buf(),
-                topic: state.topic.clone(),
-                index,
-                problem,
-            }
-        })?,
-        Kind::Imu(acc) => {
-            let imu = cdr_imu::decode_imu(data).map_err(|problem| LogError::BadImuMessage {
-                path: path.to_path_buf(),
-                topic: state.topic.clone(),
-                index,
-                problem,
-            })?;
-            acc.push((
-                imu.stamp_ns().unwrap_or(0),
-                log_time,
-                imu.linear_acceleration,
-            ));
-            return Ok(());
-        }
-        Kind::Json { ok } => {
-            match json_samples::decode_json_samples(
-                data,
-                &sensor_of_topic(&state.topic),
-                log_time,
-                index,
-            ) {
-                Ok(b) => {
-                    *ok = true;
-                    b
-                }
-                Err(_) if !*ok && index == 0 => {
-                    state.kind = Kind::Skip(SkipReason::NotJsonSamples);
-                    return Ok(());
-                }
-                Err(problem) => {
-                    return Err(LogError::BadJsonMessage {
-                        path: path.to_path_buf(),
-                        topic: state.topic.clone(),
-                        index,
-                        problem,
-                    });
-                }
-            }
-        }
-        Kind::Skip(_) => return Ok(()),
-    };
-    pending
-        .blocks
-        .push((log_time, pending.order, channel_id, block));
-    pending.order += 1;
-    Ok(())
-}
-
 /// Median of the positive differences of `t`, if there are any.
 fn median_positive_step(t: impl Iterator<Item = u64>) -> Option<u64> {
-    let t: Vec<u64> = t.collect();
-    let mut d: Vec<u64> = t
-        .windows(2)
-        .filter(|w| w[1] > w[0])
-        .map(|w| w[1] - w[0])
-        .collect();
+    let mut prev = None;
+    let mut d: Vec<u64> = Vec::new();
+    for x in t {
+        if let Some(p) = prev
+            && x > p
+        {
+            d.push(x - p);
+        }
+        prev = Some(x);
+    }
     if d.is_empty() {
         return None;
     }
@@ -526,26 +910,23 @@ fn median_positive_step(t: impl Iterator<Item = u64>) -> Option<u64> {
     Some(d[d.len() / 2])
 }
 
-/// Groups one Imu channel's messages (`(stamp_ns, log_time, accel)`) into blocks.
-fn imu_blocks(
-    channel_id: u16,
-    topic: &str,
-    samples: &[(u64, u64, [f64; 3])],
-    pending: &mut Pending,
-) {
+/// Decides one Imu channel's rate and blocks from its messages' stamps (at least two).
+fn imu_plan(topic: &str, samples: &[ImuStamp]) -> ImuPlan {
     // Header stamps if they are set and increasing for most messages, else log times.
     let stamps_usable = {
-        let increasing = samples.windows(2).filter(|w| w[1].0 > w[0].0).count();
-        samples.iter().all(|s| s.0 != 0) && increasing * 10 >= (samples.len() - 1) * 9
+        let increasing = samples
+            .windows(2)
+            .filter(|w| w[1].stamp > w[0].stamp)
+            .count();
+        samples.iter().all(|s| s.stamp != 0) && increasing * 10 >= (samples.len() - 1) * 9
     };
-    let time = |s: &(u64, u64, [f64; 3])| if stamps_usable { s.0 } else { s.1 };
+    let time = |s: &ImuStamp| if stamps_usable { s.stamp } else { s.log_time };
     // samples.len() >= 2 here; if no step is positive the times are all equal: fall back to 1 ns.
     let step = median_positive_step(samples.iter().map(time))
         .unwrap_or(1)
         .max(1);
     let rate = 1e9 / step as f64;
-    let sensor = sensor_of_topic(topic);
-    let channels: Vec<String> = ["ax", "ay", "az"].iter().map(|s| (*s).to_owned()).collect();
+    let mut groups = Vec::new();
     let mut sequence = 0u64;
     let mut start = 0usize;
     while start < samples.len() {
@@ -558,23 +939,21 @@ fn imu_blocks(
             }
             end += 1;
         }
-        let mut out = Vec::with_capacity(3 * (end - start));
-        for s in &samples[start..end] {
-            out.extend(s.2.iter().map(|&v| v as f32));
-        }
-        let block = LogBlock {
-            sensor: sensor.clone(),
-            channels: channels.clone(),
-            sample_rate_hz: rate,
+        groups.push(ImuGroup {
+            first_msg: samples[start].msg,
+            last_msg: samples[end - 1].msg,
+            // At most IMU_BLOCK_FRAMES.
+            len: (end - start) as u32,
             t_first_ns: time(&samples[start]),
+            log_time: samples[start].log_time,
             sequence,
-            samples: out,
-        };
-        pending
-            .blocks
-            .push((samples[start].1, pending.order, channel_id, block));
-        pending.order += 1;
+        });
         sequence += 1;
         start = end;
+    }
+    ImuPlan {
+        sensor: sensor_of_topic(topic),
+        rate,
+        groups,
     }
 }

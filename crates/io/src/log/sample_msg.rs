@@ -237,16 +237,32 @@ impl<'a> Cursor<'a> {
     }
 }
 
-/// Decodes one sample message. The sample bits are kept exactly (NaN payloads included).
-///
-/// Never allocates more than the message length justifies: the frame count is checked against the
-/// bytes present before the samples are read.
+/// The header of a sample message: everything but the samples, checked against the message length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleHeader {
+    /// Sensor name.
+    pub sensor: String,
+    /// Channel names (at least one).
+    pub channels: Vec<String>,
+    /// Sample rate in Hz (finite, > 0).
+    pub sample_rate_hz: f64,
+    /// Timestamp of frame 0, ns.
+    pub t_first_ns: u64,
+    /// Block number within the sensor.
+    pub sequence: u64,
+    /// Number of frames.
+    pub frames: usize,
+    /// Where the samples start in the message.
+    pub samples_offset: usize,
+}
+
+/// Decodes and checks the header of one sample message without reading its samples: the message
+/// length must match the header exactly, as for [`decode_sample_message`].
 ///
 /// # Errors
 ///
-/// Bad magic or version, truncation, a length that does not match the header, non-UTF-8 names, a bad
-/// rate or no channels.
-pub fn decode_sample_message(buf: &[u8]) -> Result<LogBlock, SampleMessageError> {
+/// As [`decode_sample_message`].
+pub fn decode_sample_header(buf: &[u8]) -> Result<SampleHeader, SampleMessageError> {
     let mut c = Cursor { buf, pos: 0 };
     let magic = c.take("magic", 4)?;
     if magic != SAMPLE_MAGIC {
@@ -274,7 +290,9 @@ pub fn decode_sample_message(buf: &[u8]) -> Result<LogBlock, SampleMessageError>
     }
     let sensor_len = c.u16("sensor name length")? as usize;
     let sensor = c.string("sensor name", sensor_len)?;
-    let mut channels = Vec::with_capacity(n_channels);
+    // At most 65535 names, each at least its 2-byte length field: the count is checked against the
+    // bytes present before the vector is sized.
+    let mut channels = Vec::with_capacity(n_channels.min(buf.len().saturating_sub(c.pos) / 2));
     for _ in 0..n_channels {
         let len = c.u16("channel name length")? as usize;
         channels.push(c.string("channel name", len)?);
@@ -289,16 +307,38 @@ pub fn decode_sample_message(buf: &[u8]) -> Result<LogBlock, SampleMessageError>
             found: buf.len(),
         });
     }
-    let samples = buf[c.pos..]
-        .chunks_exact(4)
-        .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
-        .collect();
-    Ok(LogBlock {
+    Ok(SampleHeader {
         sensor,
         channels,
         sample_rate_hz,
         t_first_ns,
         sequence,
+        frames,
+        samples_offset: c.pos,
+    })
+}
+
+/// Decodes one sample message. The sample bits are kept exactly (NaN payloads included).
+///
+/// Never allocates more than the message length justifies: the frame count is checked against the
+/// bytes present before the samples are read.
+///
+/// # Errors
+///
+/// Bad magic or version, truncation, a length that does not match the header, non-UTF-8 names, a bad
+/// rate or no channels.
+pub fn decode_sample_message(buf: &[u8]) -> Result<LogBlock, SampleMessageError> {
+    let h = decode_sample_header(buf)?;
+    let samples = buf[h.samples_offset..]
+        .chunks_exact(4)
+        .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
+        .collect();
+    Ok(LogBlock {
+        sensor: h.sensor,
+        channels: h.channels,
+        sample_rate_hz: h.sample_rate_hz,
+        t_first_ns: h.t_first_ns,
+        sequence: h.sequence,
         samples,
     })
 }

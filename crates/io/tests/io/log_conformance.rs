@@ -96,7 +96,8 @@ fn every_real_file_reads_with_the_readme_message_count() {
         let r = LogReader::open(&path).unwrap_or_else(|e| panic!("{file}: {e}"));
         assert_eq!(r.message_count(), count, "{file}");
         // None of these carry vibration samples robodiag can use: every channel is skipped and reported.
-        assert!(r.block_slice().is_empty(), "{file}");
+        assert_eq!(r.block_count(), 0, "{file}");
+        assert!(r.blocks().next().is_none(), "{file}");
         assert!(!r.skipped_channels().is_empty(), "{file}");
         assert_eq!(
             r.skipped_channels().iter().map(|s| s.messages).sum::<u64>(),
@@ -244,8 +245,8 @@ fn flipped_bytes_give_an_error_naming_the_file_never_a_panic() {
                 Ok(r) => {
                     let good = LogReader::from_bytes(&bytes, "ok.mcap").unwrap();
                     assert_eq!(
-                        r.block_slice(),
-                        good.block_slice(),
+                        r.read_all_blocks().unwrap(),
+                        good.read_all_blocks().unwrap(),
                         "{c} flip at {pos} changed samples silently"
                     );
                 }

@@ -86,8 +86,8 @@ fn reader_turns_the_python_bag_into_blocks() {
         "{}",
         s.sample_rate_hz
     );
-    let samples: Vec<f32> = r
-        .block_slice()
+    let blocks = r.read_all_blocks().unwrap();
+    let samples: Vec<f32> = blocks
         .iter()
         .flat_map(|b| b.samples.iter().copied())
         .collect();
@@ -96,7 +96,7 @@ fn reader_turns_the_python_bag_into_blocks() {
         .flat_map(|m| m.linear_acceleration.map(|v| v as f32))
         .collect();
     assert_eq!(samples, expected);
-    assert_eq!(r.block_slice()[0].t_first_ns, values[0].stamp_ns().unwrap());
+    assert_eq!(blocks[0].t_first_ns, values[0].stamp_ns().unwrap());
 }
 
 fn imu(i: u64, t_ns: u64) -> Imu {
@@ -140,7 +140,7 @@ fn imu_write_read_round_trip_with_grouping_and_gaps() {
         "{}",
         s.sample_rate_hz
     );
-    let blocks = r.block_slice();
+    let blocks = r.read_all_blocks().unwrap();
     // 256 + 144 before the gap, 200 after.
     assert_eq!(
         blocks.iter().map(|b| b.frames()).collect::<Vec<_>>(),
@@ -170,7 +170,7 @@ fn imu_with_zero_stamps_uses_log_times() {
     let r = LogReader::open(&path).unwrap();
     let s = &r.sensors()[0];
     assert!((s.sample_rate_hz - 200.0).abs() < 1e-9);
-    assert_eq!(r.block_slice()[0].t_first_ns, 0);
+    assert_eq!(r.read_all_blocks().unwrap()[0].t_first_ns, 0);
     assert_eq!(r.skipped_channels().len(), 1);
     assert_eq!(r.skipped_channels()[0].topic, "/lonely");
 }

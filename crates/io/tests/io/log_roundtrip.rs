@@ -280,7 +280,7 @@ fn write_recording_splits_into_blocks_with_times() {
     assert_eq!(n, 4);
     w.finish().unwrap();
     let r = LogReader::open(&path).unwrap();
-    let blocks = r.block_slice();
+    let blocks = r.read_all_blocks().unwrap();
     assert_eq!(
         blocks.iter().map(|b| b.frames()).collect::<Vec<_>>(),
         vec![256, 256, 256, 232]
@@ -369,7 +369,7 @@ fn json_samples_round_trip_and_shapes() {
     w.finish().unwrap();
 
     let r = LogReader::open(&path).unwrap();
-    let blocks = r.block_slice();
+    let blocks = r.read_all_blocks().unwrap();
     let wrist: Vec<&LogBlock> = blocks.iter().filter(|x| x.sensor == "wrist").collect();
     assert_eq!(wrist.len(), 2);
     assert_eq!(wrist[0].samples.len(), b.samples.len());

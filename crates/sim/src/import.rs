@@ -56,8 +56,11 @@ pub fn import_mcap(args: &McapImport) -> Result<(usize, Vec<String>), ImportErro
     for (sensor, label) in reader.labels() {
         w.set_label(sensor, label)?;
     }
-    for b in reader.block_slice() {
-        w.write_block(b)?;
+    // Streamed: one block held at a time (or the reader's ordering window), never the whole log.
+    let mut blocks = 0;
+    for b in reader.blocks() {
+        w.write_block(&b?)?;
+        blocks += 1;
     }
     w.finish()?;
     let skipped = reader
@@ -65,7 +68,7 @@ pub fn import_mcap(args: &McapImport) -> Result<(usize, Vec<String>), ImportErro
         .iter()
         .map(|s| s.topic.clone())
         .collect();
-    Ok((reader.block_slice().len(), skipped))
+    Ok((blocks, skipped))
 }
 
 /// What `robodiag import cwru` imports: the data set, its selection and the log's layout.

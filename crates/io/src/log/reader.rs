@@ -8,8 +8,9 @@
 //! whole): it validates the container (CRCs, framing), decodes every message's header (a ROS 2 `Imu`
 //! message whole, for its stamps), and keeps only what it learns — channels, labels, per-sensor
 //! counts, the `Imu` stamps (24 bytes a message, for the sample rate and the grouping into blocks)
-//! and an index of the file in segments of about [`SEGMENT_BYTES`] of messages with their first
-//! message and the range of block keys in them. The summary section is checked but not relied on:
+//! and an index of the file in segments of about [`LogReaderOptions::segment_bytes`] of messages
+//! (1 MiB by default), each with its first message and the range of block keys in it. The summary
+//! section is checked but not relied on:
 //! frames per sensor, `Imu` stamps and the classification of JSON channels live in the messages, so
 //! files without summary or index read the same as indexed ones.
 //!
@@ -44,8 +45,7 @@ pub use stream::LogBlocks;
 pub const DEFAULT_RECORD_LENGTH_LIMIT: usize = 64 << 20;
 /// Default [`LogReaderOptions::max_held_bytes`]: 16 MiB.
 pub const DEFAULT_MAX_HELD_BYTES: usize = 16 << 20;
-/// Message bytes per segment of the reader's index of the file (a segment starts at a top-level
-/// record, so it is at least one chunk).
+/// Default [`LogReaderOptions::segment_bytes`]: 1 MiB.
 pub const SEGMENT_BYTES: usize = 1 << 20;
 
 /// How a sensor's samples were encoded in the log.
@@ -168,6 +168,10 @@ pub struct LogReaderOptions {
     /// Most bytes of blocks (samples and names) that [`LogReader::blocks`] holds while it puts a log
     /// whose blocks are out of log-time order into order; one block is always allowed.
     pub max_held_bytes: usize,
+    /// Message bytes per segment of the reader's index of the file (a segment is whole top-level
+    /// records, at least one). Smaller segments let an out-of-order pass skip more of the file and
+    /// cost more index memory (about 40 bytes and 8 per usable channel a segment).
+    pub segment_bytes: usize,
 }
 
 impl Default for LogReaderOptions {
@@ -175,6 +179,7 @@ impl Default for LogReaderOptions {
         Self {
             record_length_limit: DEFAULT_RECORD_LENGTH_LIMIT,
             max_held_bytes: DEFAULT_MAX_HELD_BYTES,
+            segment_bytes: SEGMENT_BYTES,
         }
     }
 }
@@ -205,8 +210,10 @@ pub struct LogReader {
     channels: HashMap<u16, ChannelInfo>,
     imu: HashMap<u16, ImuPlan>,
     segments: Vec<Segment>,
-    /// Number of usable channel slots (the length of a full per-channel message count).
-    slots: usize,
+    /// Messages per usable channel slot over the whole file.
+    final_counts: Box<[u64]>,
+    /// The channels each sensor's blocks come from.
+    sensor_channels: HashMap<String, Vec<u16>>,
     /// Offset of the footer: the blocks' passes read records up to here.
     data_end: u64,
     /// Whether the blocks come in log-time order in the file (then one pass streams them).
@@ -317,6 +324,8 @@ impl Layout {
 struct SensorTrack {
     first_key: Key,
     first_channel: u16,
+    /// The channels its blocks came from.
+    channel_ids: Vec<u16>,
     first: Layout,
     other: Option<(Key, Layout)>,
     blocks: u64,
@@ -344,6 +353,7 @@ struct Scan {
     sensors: HashMap<String, SensorTrack>,
     segments: Vec<Segment>,
     segment_bytes: usize,
+    segment_limit: usize,
     last_message_record: Option<u64>,
     slot_counts: Vec<u64>,
     /// Robodiag and JSON blocks: whether keys never went down in file order, and the last key.
@@ -413,7 +423,10 @@ impl LogReader {
                 .with_validate_data_section_crc(true)
                 .with_validate_summary_section_crc(true),
         );
-        let mut scan = Scan::default();
+        let mut scan = Scan {
+            segment_limit: options.segment_bytes,
+            ..Scan::default()
+        };
         while let Some(event) = reader.next_event() {
             match event {
                 Err(problem) => return Err(feed.error(&path, problem, limit)),
@@ -481,7 +494,29 @@ impl LogReader {
     /// errors were reported by [`LogReader::open`]; an item is an error only if the file cannot be
     /// read again or changed since, and the iterator ends after it.
     pub fn blocks(&self) -> LogBlocks<'_> {
-        LogBlocks::new(self)
+        LogBlocks::new(self, None)
+    }
+
+    /// Streams the blocks of these sensors only, as [`LogReader::blocks`] would give them: samples of
+    /// other sensors are not decoded, and stretches of the file without the sensors' channels are
+    /// skipped. Names that are not sensors of the log select nothing.
+    ///
+    /// ```
+    /// use robodiag_io::log::{LogReader, LogWriter, LogWriterOptions};
+    /// let path = std::env::temp_dir().join(format!("blocks-of-doc-{}.mcap", std::process::id()));
+    /// let mut w = LogWriter::create(&path, LogWriterOptions::default()).unwrap();
+    /// w.write_recording("a", &["x".into()], 1000.0, 0, &[1.0; 1000], 250).unwrap();
+    /// w.write_recording("b", &["x".into()], 1000.0, 0, &[2.0; 1000], 250).unwrap();
+    /// w.finish().unwrap();
+    /// let r = LogReader::open(&path).unwrap();
+    /// let b: Vec<_> = r.blocks_of(&["b"]).collect::<Result<_, _>>().unwrap();
+    /// assert_eq!(b.len(), 4);
+    /// assert!(b.iter().all(|b| b.sensor == "b" && b.samples[0] == 2.0));
+    /// # std::fs::remove_file(&path).ok();
+    /// ```
+    pub fn blocks_of<S: AsRef<str>>(&self, sensors: &[S]) -> LogBlocks<'_> {
+        let names: Vec<String> = sensors.iter().map(|s| s.as_ref().to_owned()).collect();
+        LogBlocks::new(self, Some(names))
     }
 
     /// Every block in log-time order, in memory: a convenience for tests and small logs that
@@ -548,7 +583,7 @@ impl Scan {
         self.messages += 1;
         // A new segment starts at the top-level record of a message once the current one is full.
         if self.last_message_record != Some(at) {
-            if self.segments.is_empty() || self.segment_bytes >= SEGMENT_BYTES {
+            if self.segments.is_empty() || self.segment_bytes >= self.segment_limit {
                 self.segments.push(Segment {
                     offset: at,
                     first_msg: msg,
@@ -742,6 +777,10 @@ impl Scan {
         }
         let mut tracks: Vec<(String, SensorTrack)> = self.sensors.into_iter().collect();
         tracks.sort_by_key(|(_, s)| s.first_key);
+        let sensor_channels = tracks
+            .iter_mut()
+            .map(|(name, s)| (name.clone(), std::mem::take(&mut s.channel_ids)))
+            .collect();
         let sensors = tracks
             .into_iter()
             .map(|(name, s)| {
@@ -785,7 +824,8 @@ impl Scan {
             channels: self.channels,
             imu,
             segments: self.segments,
-            slots: self.slot_counts.len(),
+            final_counts: self.slot_counts.into_boxed_slice(),
+            sensor_channels,
             in_order,
         })
     }
@@ -805,6 +845,7 @@ fn track(sensors: &mut HashMap<String, SensorTrack>, key: Key, channel: u16, b: 
             SensorTrack {
                 first_key: key,
                 first_channel: channel,
+                channel_ids: vec![channel],
                 first: Layout {
                     channels: b.channels,
                     rate: b.rate,
@@ -819,6 +860,9 @@ fn track(sensors: &mut HashMap<String, SensorTrack>, key: Key, channel: u16, b: 
     };
     s.blocks += 1;
     s.frames += b.frames;
+    if !s.channel_ids.contains(&channel) {
+        s.channel_ids.push(channel);
+    }
     s.t_first_ns = s.t_first_ns.min(b.t_first_ns);
     let same = s.first.same(&b.channels, b.rate);
     let layout = Layout {

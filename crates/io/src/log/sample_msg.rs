@@ -328,17 +328,26 @@ pub fn decode_sample_header(buf: &[u8]) -> Result<SampleHeader, SampleMessageErr
 /// Bad magic or version, truncation, a length that does not match the header, non-UTF-8 names, a bad
 /// rate or no channels.
 pub fn decode_sample_message(buf: &[u8]) -> Result<LogBlock, SampleMessageError> {
-    let h = decode_sample_header(buf)?;
-    let samples = buf[h.samples_offset..]
-        .chunks_exact(4)
-        .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
-        .collect();
-    Ok(LogBlock {
-        sensor: h.sensor,
-        channels: h.channels,
-        sample_rate_hz: h.sample_rate_hz,
-        t_first_ns: h.t_first_ns,
-        sequence: h.sequence,
-        samples,
-    })
+    Ok(decode_sample_header(buf)?.into_block(buf))
+}
+
+impl SampleHeader {
+    /// The block: this header with the samples of `buf`, the message it was decoded from (a
+    /// different buffer gives the samples after [`SampleHeader::samples_offset`] of that one).
+    pub fn into_block(self, buf: &[u8]) -> LogBlock {
+        let samples = buf
+            .get(self.samples_offset..)
+            .unwrap_or_default()
+            .chunks_exact(4)
+            .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
+            .collect();
+        LogBlock {
+            sensor: self.sensor,
+            channels: self.channels,
+            sample_rate_hz: self.sample_rate_hz,
+            t_first_ns: self.t_first_ns,
+            sequence: self.sequence,
+            samples,
+        }
+    }
 }

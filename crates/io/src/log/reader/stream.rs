@@ -18,8 +18,9 @@ use crate::log::{LogBlock, LogError};
 ///
 /// A log in file order is read in one pass, one block held at a time. Otherwise each pass over the
 /// file keeps the blocks with the smallest keys not yet given out, up to
-/// [`LogReaderOptions::max_held_bytes`](super::LogReaderOptions::max_held_bytes) (at least one), and
-/// skips the segments that cannot hold any of them; [`LogBlocks::peak_held_blocks`] and
+/// [`LogReaderOptions::max_held_bytes`](super::LogReaderOptions::max_held_bytes) (or one block if
+/// that is larger; plus the block being placed, for a moment), and skips the segments that cannot
+/// hold any of them; [`LogBlocks::peak_held_blocks`] and
 /// [`LogBlocks::peak_held_bytes`] tell what it held at most.
 ///
 /// ```
@@ -41,11 +42,33 @@ use crate::log::{LogBlock, LogError};
 /// ```
 pub struct LogBlocks<'r> {
     reader: &'r LogReader,
+    /// [`LogReader::blocks_of`]: the sensors chosen.
+    only: Option<Only>,
     state: State<'r>,
-    held_blocks: usize,
-    held_bytes: usize,
+    gauge: Gauge,
+}
+
+/// What the iteration holds, and held at most.
+#[derive(Debug, Default)]
+struct Gauge {
+    blocks: usize,
+    bytes: usize,
     peak_blocks: usize,
     peak_bytes: usize,
+}
+
+impl Gauge {
+    fn hold(&mut self, bytes: usize) {
+        self.blocks += 1;
+        self.bytes += bytes;
+        self.peak_blocks = self.peak_blocks.max(self.blocks);
+        self.peak_bytes = self.peak_bytes.max(self.bytes);
+    }
+
+    fn release(&mut self, bytes: usize) {
+        self.blocks = self.blocks.saturating_sub(1);
+        self.bytes = self.bytes.saturating_sub(bytes);
+    }
 }
 
 enum State<'r> {
@@ -59,6 +82,41 @@ enum State<'r> {
         ready: std::vec::IntoIter<Held>,
     },
     Done,
+}
+
+/// The sensors [`LogReader::blocks_of`] chose, and where their blocks can be.
+struct Only {
+    names: Vec<String>,
+    /// Their channels' message-count slots.
+    slots: Vec<usize>,
+    /// Segments spanned by their `Imu` channels' blocks (which may cross segments without a
+    /// message of the channel).
+    spans: Vec<(usize, usize)>,
+}
+
+impl Only {
+    fn wants(&self, sensor: &str) -> bool {
+        self.names.iter().any(|n| n == sensor)
+    }
+}
+
+/// Whether segment `i` holds messages of channel slot `slot`.
+fn segment_has(r: &LogReader, i: usize, slot: usize) -> bool {
+    let start = r.segments[i].counts.get(slot).copied().unwrap_or(0);
+    let end = match r.segments.get(i + 1) {
+        Some(next) => next.counts.get(slot).copied().unwrap_or(0),
+        None => r.final_counts.get(slot).copied().unwrap_or(0),
+    };
+    end > start
+}
+
+/// Whether segment `i` can hold a block the iteration gives out at all.
+fn may_hold(r: &LogReader, only: Option<&Only>, i: usize) -> bool {
+    r.segments[i].keys.is_some()
+        && only.is_none_or(|o| {
+            o.slots.iter().any(|&s| segment_has(r, i, s))
+                || o.spans.iter().any(|&(a, b)| (a..=b).contains(&i))
+        })
 }
 
 /// A block with its key, ordered by key.
@@ -99,31 +157,55 @@ fn block_bytes(b: &LogBlock) -> usize {
 }
 
 impl<'r> LogBlocks<'r> {
-    pub(super) fn new(reader: &'r LogReader) -> Self {
-        let state = if reader.segments.is_empty() || reader.block_count() == 0 {
-            State::Done
-        } else if reader.in_order {
-            State::InOrder(Box::new(Cursor::new(reader, 0)))
-        } else {
-            State::Sorted {
+    pub(super) fn new(reader: &'r LogReader, names: Option<Vec<String>>) -> Self {
+        let only = names.map(|names| {
+            let mut slots = Vec::new();
+            let mut spans = Vec::new();
+            for id in names
+                .iter()
+                .filter_map(|n| reader.sensor_channels.get(n))
+                .flatten()
+            {
+                if let Some(slot) = reader.channels.get(id).and_then(|c| c.slot) {
+                    slots.push(slot);
+                }
+                if let Some(plan) = reader.imu.get(id)
+                    && let (Some(first), Some(last)) = (plan.groups.first(), plan.groups.last())
+                {
+                    spans.push((
+                        super::segment_of(&reader.segments, first.first_msg),
+                        super::segment_of(&reader.segments, last.last_msg),
+                    ));
+                }
+            }
+            Only {
+                names,
+                slots,
+                spans,
+            }
+        });
+        let first = (0..reader.segments.len()).find(|&i| may_hold(reader, only.as_ref(), i));
+        let state = match first {
+            None => State::Done,
+            Some(_) if reader.block_count() == 0 => State::Done,
+            Some(i) if reader.in_order => State::InOrder(Box::new(Cursor::new(reader, i))),
+            Some(_) => State::Sorted {
                 after: None,
                 ready: Vec::new().into_iter(),
-            }
+            },
         };
         Self {
             reader,
+            only,
             state,
-            held_blocks: 0,
-            held_bytes: 0,
-            peak_blocks: 0,
-            peak_bytes: 0,
+            gauge: Gauge::default(),
         }
     }
 
     /// Most blocks held at once so far (decoded and not yet given out, the one being given out
     /// included).
     pub fn peak_held_blocks(&self) -> usize {
-        self.peak_blocks
+        self.gauge.peak_blocks
     }
 
     /// Most bytes of blocks held at once so far, counted as [`LogReaderOptions::max_held_bytes`]
@@ -131,25 +213,14 @@ impl<'r> LogBlocks<'r> {
     ///
     /// [`LogReaderOptions::max_held_bytes`]: super::LogReaderOptions::max_held_bytes
     pub fn peak_held_bytes(&self) -> usize {
-        self.peak_bytes
-    }
-
-    fn hold(&mut self, bytes: usize) {
-        self.held_blocks += 1;
-        self.held_bytes += bytes;
-        self.peak_blocks = self.peak_blocks.max(self.held_blocks);
-        self.peak_bytes = self.peak_bytes.max(self.held_bytes);
-    }
-
-    fn release(&mut self, bytes: usize) {
-        self.held_blocks = self.held_blocks.saturating_sub(1);
-        self.held_bytes = self.held_bytes.saturating_sub(bytes);
+        self.gauge.peak_bytes
     }
 
     /// One selection pass: the blocks with the smallest keys above `after`, within the byte limit,
     /// sorted.
     fn pass(&mut self, after: Option<Key>) -> Result<Vec<Held>, LogError> {
         let reader = self.reader;
+        let only = self.only.as_ref();
         let max_bytes = reader.options.max_held_bytes;
         let mut heap: BinaryHeap<Held> = BinaryHeap::new();
         let mut heap_bytes = 0usize;
@@ -157,7 +228,11 @@ impl<'r> LogBlocks<'r> {
         let mut ceiling: Option<Key> = None;
         let wanted = |seg: usize, ceiling: Option<Key>| match reader.segments[seg].keys {
             None => false,
-            Some((lo, hi)) => after.is_none_or(|a| hi > a) && ceiling.is_none_or(|c| lo < c),
+            Some((lo, hi)) => {
+                after.is_none_or(|a| hi > a)
+                    && ceiling.is_none_or(|c| lo < c)
+                    && may_hold(reader, only, seg)
+            }
         };
         let mut seg = 0;
         while seg < reader.segments.len() {
@@ -167,7 +242,7 @@ impl<'r> LogBlocks<'r> {
             }
             let mut cursor = Cursor::new(reader, seg);
             loop {
-                let step = cursor.next_block(&mut |s| wanted(s, ceiling))?;
+                let step = cursor.next_block(only, &mut |s| wanted(s, ceiling))?;
                 let (key, block) = match step {
                     Step::Block(key, block) => (key, block),
                     Step::Stopped(next) => {
@@ -179,13 +254,18 @@ impl<'r> LogBlocks<'r> {
                     continue;
                 }
                 let bytes = block_bytes(&block);
+                // No room, and it would be the first to go: drop it now.
+                if heap_bytes + bytes > max_bytes && heap.peek().is_some_and(|top| key > top.key) {
+                    ceiling = Some(key);
+                    continue;
+                }
                 heap_bytes += bytes;
-                self.hold(bytes);
+                self.gauge.hold(bytes);
                 heap.push(Held { key, bytes, block });
                 while heap_bytes > max_bytes && heap.len() > 1 {
                     if let Some(top) = heap.pop() {
                         heap_bytes -= top.bytes;
-                        self.release(top.bytes);
+                        self.gauge.release(top.bytes);
                         ceiling = Some(top.key);
                     }
                 }
@@ -202,23 +282,34 @@ impl Iterator for LogBlocks<'_> {
         loop {
             match &mut self.state {
                 State::Done => return None,
-                State::InOrder(cursor) => match cursor.next_block(&mut |_| true) {
-                    Ok(Step::Block(_, block)) => {
-                        let bytes = block_bytes(&block);
-                        self.hold(bytes);
-                        self.release(bytes);
-                        return Some(Ok(block));
+                State::InOrder(cursor) => {
+                    let (reader, only) = (self.reader, self.only.as_ref());
+                    match cursor.next_block(only, &mut |s| may_hold(reader, only, s)) {
+                        Ok(Step::Block(_, block)) => {
+                            let bytes = block_bytes(&block);
+                            self.gauge.hold(bytes);
+                            self.gauge.release(bytes);
+                            return Some(Ok(block));
+                        }
+                        // Skipped a stretch without the chosen sensors: go on after it.
+                        Ok(Step::Stopped(next)) => {
+                            self.state = match (next..reader.segments.len())
+                                .find(|&i| may_hold(reader, only, i))
+                            {
+                                Some(i) => State::InOrder(Box::new(Cursor::new(reader, i))),
+                                None => State::Done,
+                            }
+                        }
+                        Err(e) => {
+                            self.state = State::Done;
+                            return Some(Err(e));
+                        }
                     }
-                    Ok(Step::Stopped(_)) => self.state = State::Done,
-                    Err(e) => {
-                        self.state = State::Done;
-                        return Some(Err(e));
-                    }
-                },
+                }
                 State::Sorted { after, ready } => {
                     if let Some(h) = ready.next() {
                         *after = Some(h.key);
-                        self.release(h.bytes);
+                        self.gauge.release(h.bytes);
                         return Some(Ok(h.block));
                     }
                     let after = *after;
@@ -280,7 +371,7 @@ struct Cursor<'r> {
 impl<'r> Cursor<'r> {
     fn new(reader: &'r LogReader, segment: usize) -> Self {
         let seg = &reader.segments[segment];
-        let mut counts = vec![0; reader.slots.max(seg.counts.len())];
+        let mut counts = vec![0; reader.final_counts.len().max(seg.counts.len())];
         counts[..seg.counts.len()].copy_from_slice(&seg.counts);
         Self {
             reader,
@@ -303,7 +394,11 @@ impl<'r> Cursor<'r> {
 
     /// The next block in the order blocks complete in the file. Before the first message of each
     /// later segment, `keep(segment)` says whether to go on; if not, the cursor stops there.
-    fn next_block(&mut self, keep: &mut dyn FnMut(usize) -> bool) -> Result<Step, LogError> {
+    fn next_block(
+        &mut self,
+        only: Option<&Only>,
+        keep: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Step, LogError> {
         let r = self.reader;
         let path = r.path.as_path();
         let limit = r.options.record_length_limit;
@@ -363,7 +458,15 @@ impl<'r> Cursor<'r> {
                 }
             };
             let (header, data) = record;
-            match decode(r, &mut self.counts, &mut self.imu, msg, &header, &data) {
+            match decode(
+                r,
+                only,
+                &mut self.counts,
+                &mut self.imu,
+                msg,
+                &header,
+                &data,
+            ) {
                 Ok(Some(step)) => return Ok(step),
                 Ok(None) => {}
                 Err(e) => {
@@ -380,6 +483,7 @@ impl<'r> Cursor<'r> {
 /// Decodes message `msg` of the file; `Some` when it completes a block.
 fn decode(
     r: &LogReader,
+    only: Option<&Only>,
     counts: &mut [u64],
     imu: &mut HashMap<u16, ImuAssembly>,
     msg: u64,
@@ -402,14 +506,20 @@ fn decode(
     }
     let path = || r.path.clone();
     let block = match ch.kind {
-        Kind::Samples => sample_msg::decode_sample_message(data).map_err(|problem| {
-            LogError::BadSampleMessage {
-                path: path(),
-                topic: ch.topic.clone(),
-                index,
-                problem,
+        Kind::Samples => {
+            let h = sample_msg::decode_sample_header(data).map_err(|problem| {
+                LogError::BadSampleMessage {
+                    path: path(),
+                    topic: ch.topic.clone(),
+                    index,
+                    problem,
+                }
+            })?;
+            if only.is_some_and(|o| !o.wants(&h.sensor)) {
+                return Ok(None);
             }
-        })?,
+            h.into_block(data)
+        }
         Kind::Json => json_samples::decode_json_samples(
             data,
             &sensor_of_topic(&ch.topic),
@@ -426,6 +536,9 @@ fn decode(
             let Some(plan) = r.imu.get(&id) else {
                 return Ok(None);
             };
+            if only.is_some_and(|o| !o.wants(&plan.sensor)) {
+                return Ok(None);
+            }
             return imu_message(plan, imu, id, msg, data).map_err(|problem| {
                 LogError::BadImuMessage {
                     path: path(),
@@ -437,6 +550,9 @@ fn decode(
         }
         Kind::Skip(_) => return Ok(None),
     };
+    if only.is_some_and(|o| !o.wants(&block.sensor)) {
+        return Ok(None);
+    }
     let key = Key {
         log_time: header.log_time,
         imu: false,

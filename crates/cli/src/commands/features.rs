@@ -29,7 +29,7 @@ use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::sidecar::{FeatureSidecar, Provenance, RowInfo};
 use robodiag_features::spec::PipelineSpec;
 
-use robodiag_io::log::{LogBlock, LogReader, RecordingLabel};
+use robodiag_io::log::{LogBlock, LogError, LogReader, RecordingLabel};
 use robodiag_io::npy::{NpyArray, NpyData};
 
 /// Arguments of `robodiag features`.
@@ -67,12 +67,15 @@ pub struct FeaturesArgs {
     pub quiet: bool,
 }
 
-/// One sensor's blocks, in order.
+/// One sensor of the input: a `.npy` signal's one block, or an MCAP sensor whose blocks stream from
+/// the log when its turn comes.
 struct SensorSignal {
     name: String,
     channels: Vec<String>,
     fs: f64,
-    blocks: Vec<LogBlock>,
+    frames: u64,
+    /// The `.npy` input's block (`None` for an MCAP sensor).
+    block: Option<LogBlock>,
     label: Option<RecordingLabel>,
 }
 
@@ -165,14 +168,15 @@ fn read_npy(args: &FeaturesArgs, spec: &PipelineSpec) -> anyhow::Result<Vec<Sens
         name,
         channels,
         fs,
-        blocks: vec![block],
+        frames: block.frames() as u64,
+        block: Some(block),
         label,
     }])
 }
 
-fn read_mcap(args: &FeaturesArgs) -> anyhow::Result<Vec<SensorSignal>> {
-    let reader = LogReader::open(&args.input)?;
-    let labels = reader.labels().clone();
+/// The sensors of the log that `--sensors` picks (all by default); their blocks stay in the log.
+fn read_mcap(args: &FeaturesArgs, reader: &LogReader) -> anyhow::Result<Vec<SensorSignal>> {
+    let labels = reader.labels();
     let mut sensors: BTreeMap<String, SensorSignal> = BTreeMap::new();
     for info in reader.sensors() {
         if !args.sensors.is_empty() && !args.sensors.iter().any(|p| glob_match(p, &info.name)) {
@@ -183,8 +187,9 @@ fn read_mcap(args: &FeaturesArgs) -> anyhow::Result<Vec<SensorSignal>> {
             SensorSignal {
                 label: labels.get(&info.name).cloned(),
                 name: info.name.clone(),
-                blocks: Vec::new(),
-                channels: info.channels,
+                frames: info.frames,
+                block: None,
+                channels: info.channels.clone(),
                 fs: info.sample_rate_hz,
             },
         );
@@ -193,20 +198,6 @@ fn read_mcap(args: &FeaturesArgs) -> anyhow::Result<Vec<SensorSignal>> {
         if !p.contains('*') && !sensors.contains_key(p) {
             bail!("--sensors: {} has no sensor {p:?}", args.input.display());
         }
-    }
-    for block in reader.into_blocks() {
-        let Some(s) = sensors.get_mut(&block.sensor) else {
-            continue;
-        };
-        if block.channels != s.channels {
-            bail!(
-                "{}: sensor {:?} changes channels at block {} (features need one channel layout per sensor)",
-                args.input.display(),
-                block.sensor,
-                block.sequence
-            );
-        }
-        s.blocks.push(block);
     }
     Ok(sensors.into_values().collect())
 }
@@ -233,10 +224,14 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         .input
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
-    let sensors = if is_npy {
-        read_npy(&args, &spec)?
+    let reader = if is_npy {
+        None
     } else {
-        read_mcap(&args)?
+        Some(LogReader::open(&args.input)?)
+    };
+    let sensors = match &reader {
+        None => read_npy(&args, &spec)?,
+        Some(r) => read_mcap(&args, r)?,
     };
     if let Some(rpm) = args.rpm
         && !(rpm.is_finite() && rpm > 0.0)
@@ -246,7 +241,7 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
 
     // Plan: which sensors run, through which channels.
     let mut jobs = Vec::new();
-    for s in &sensors {
+    for s in sensors {
         let Some(map) = map_channels(&spec, &s.channels) else {
             let msg = format!(
                 "sensor {:?} has channels {:?}; pipeline {:?} reads {:?}",
@@ -260,11 +255,7 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         };
         jobs.push((s, map));
     }
-    let total_frames: u64 = jobs
-        .iter()
-        .flat_map(|(s, _)| s.blocks.iter())
-        .map(|b| b.frames() as u64)
-        .sum();
+    let total_frames: u64 = jobs.iter().map(|(s, _)| s.frames).sum();
 
     let mut extractors: Vec<(f64, FeatureExtractor)> = Vec::new();
     let n_features = spec.n_features();
@@ -282,7 +273,7 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         .expect("valid template"),
     );
     let mut row = vec![0.0; n_features];
-    for (s, map) in jobs {
+    for (mut s, map) in jobs {
         let rate = spec.sample_rate_hz.unwrap_or(s.fs);
         let idx = match extractors.iter().position(|(fs, _)| *fs == rate) {
             Some(i) => i,
@@ -311,7 +302,22 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         let window_ns = ((spec.window - 1) as f64 * 1e9 / rate).round() as u64;
         let mut failure: Option<anyhow::Error> = None;
         let mut resets = 0u64;
-        for block in &s.blocks {
+        // The sensor's blocks, in log-time order: streamed from the log, one at a time.
+        let blocks: Box<dyn Iterator<Item = Result<LogBlock, LogError>>> =
+            match (&reader, s.block.take()) {
+                (Some(r), _) => Box::new(r.blocks_of(&[&s.name])),
+                (None, block) => Box::new(block.into_iter().map(Ok)),
+            };
+        for block in blocks {
+            let block = block?;
+            if block.channels != s.channels {
+                bail!(
+                    "{}: sensor {:?} changes channels at block {} (features need one channel layout per sensor)",
+                    args.input.display(),
+                    block.sensor,
+                    block.sequence
+                );
+            }
             let view = SampleBlockRef {
                 sensor: &block.sensor,
                 n_channels: block.channels.len(),

@@ -15,6 +15,7 @@
 //! into the void, and it honours backpressure: a full subscriber buffer makes it wait up to 2 s per block
 //! before counting the block as undelivered. It reports what it sent on stderr.
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -25,7 +26,7 @@ use robodiag_edge_daemon::daemon::{ServiceNames, wall_ns};
 use robodiag_edge_daemon::transport::shm::ShmTransport;
 use robodiag_edge_daemon::transport::{OnFull, Publisher, Transport};
 use robodiag_edge_daemon::wire;
-use robodiag_io::log::LogReader;
+use robodiag_io::log::{LogBlock, LogError, LogReader};
 use robodiag_io::npy::{NpyArray, NpyData};
 
 /// Arguments of `robodiag publish`.
@@ -65,7 +66,7 @@ pub struct PublishArgs {
     pub first_sequence: u64,
 }
 
-/// One block to publish, borrowed from the loaded recording.
+/// One block to publish, borrowed from a block of the recording.
 struct Item<'a> {
     sensor: &'a str,
     n_channels: usize,
@@ -76,9 +77,31 @@ struct Item<'a> {
     samples: &'a [f32],
 }
 
-struct Recording {
-    /// (sensor, n_channels, rate, t_first_ns, sequence, samples)
-    blocks: Vec<(String, usize, f64, u64, u64, Vec<f32>)>,
+/// The recording: an `.npy`'s blocks in memory, or an MCAP log whose blocks stream from the file on
+/// every pass (never held whole).
+enum Recording {
+    Npy(Vec<LogBlock>),
+    Log {
+        reader: LogReader,
+        sensor: Option<String>,
+    },
+}
+
+impl Recording {
+    /// The blocks in log-time order, every sensor or the chosen one.
+    fn blocks(&self) -> Box<dyn Iterator<Item = Result<Cow<'_, LogBlock>, LogError>> + '_> {
+        match self {
+            Self::Npy(blocks) => Box::new(blocks.iter().map(|b| Ok(Cow::Borrowed(b)))),
+            Self::Log {
+                reader,
+                sensor: Some(s),
+            } => Box::new(reader.blocks_of(&[s]).map(|b| b.map(Cow::Owned))),
+            Self::Log {
+                reader,
+                sensor: None,
+            } => Box::new(reader.blocks().map(|b| b.map(Cow::Owned))),
+        }
+    }
 }
 
 fn load(args: &PublishArgs) -> anyhow::Result<Recording> {
@@ -92,23 +115,13 @@ fn load(args: &PublishArgs) -> anyhow::Result<Recording> {
         load_npy(args)
     } else {
         let reader = LogReader::open(&args.input)?;
-        let blocks: Vec<_> = reader
-            .into_blocks()
-            .into_iter()
-            .filter(|b| args.sensor.as_deref().is_none_or(|s| s == b.sensor))
-            .map(|b| {
-                let n = b.channels.len();
-                (
-                    b.sensor,
-                    n,
-                    b.sample_rate_hz,
-                    b.t_first_ns,
-                    b.sequence,
-                    b.samples,
-                )
-            })
-            .collect();
-        if blocks.is_empty() {
+        let blocks: u64 = reader
+            .sensors()
+            .iter()
+            .filter(|s| args.sensor.as_deref().is_none_or(|n| n == s.name))
+            .map(|s| s.blocks)
+            .sum();
+        if blocks == 0 {
             bail!(
                 "{}: no sample blocks{}",
                 args.input.display(),
@@ -118,7 +131,10 @@ fn load(args: &PublishArgs) -> anyhow::Result<Recording> {
                     .unwrap_or_default()
             );
         }
-        Ok(Recording { blocks })
+        Ok(Recording::Log {
+            reader,
+            sensor: args.sensor.clone(),
+        })
     }
 }
 
@@ -155,22 +171,23 @@ fn load_npy(args: &PublishArgs) -> anyhow::Result<Recording> {
         None => stem(&args.input),
     };
     let per_block = args.block.clamp(1, wire::BLOCK_CAPACITY / channels);
+    let names: Vec<String> = (0..channels).map(|c| format!("ch{c}")).collect();
     let mut blocks = Vec::new();
     for (i, chunk) in data.chunks(per_block * channels).enumerate() {
         let t = (i * per_block) as f64 * 1e9 / fs;
-        blocks.push((
-            sensor.clone(),
-            channels,
-            fs,
-            t as u64,
-            i as u64,
-            chunk.to_vec(),
-        ));
+        blocks.push(LogBlock {
+            sensor: sensor.clone(),
+            channels: names.clone(),
+            sample_rate_hz: fs,
+            t_first_ns: t as u64,
+            sequence: i as u64,
+            samples: chunk.to_vec(),
+        });
     }
     if frames == 0 {
         bail!("{}: the array is empty", args.input.display());
     }
-    Ok(Recording { blocks })
+    Ok(Recording::Npy(blocks))
 }
 
 fn stem(p: &Path) -> String {
@@ -180,28 +197,26 @@ fn stem(p: &Path) -> String {
         .to_owned()
 }
 
-/// Splits source blocks above the wire capacity; keeps gaps in the source's sequence numbers.
-fn items(rec: &Recording) -> Vec<Item<'_>> {
-    let mut out = Vec::new();
-    for (sensor, n_channels, rate, t_first, seq, samples) in &rec.blocks {
-        let per = (wire::BLOCK_CAPACITY / (*n_channels).max(1)).max(1);
-        for (k, chunk) in samples.chunks(per * n_channels).enumerate() {
-            out.push(Item {
-                sensor,
-                n_channels: *n_channels,
-                rate: *rate,
-                t_first_ns: t_first + ((k * per) as f64 * 1e9 / rate) as u64,
-                sequence: *seq,
-                samples: chunk,
-            });
-        }
-    }
-    out
+/// Splits a source block above the wire capacity; keeps gaps in the source's sequence numbers.
+fn items(b: &LogBlock) -> impl Iterator<Item = Item<'_>> {
+    let n_channels = b.channels.len();
+    let per = (wire::BLOCK_CAPACITY / n_channels.max(1)).max(1);
+    b.samples
+        .chunks((per * n_channels).max(1))
+        .enumerate()
+        .map(move |(k, chunk)| Item {
+            sensor: &b.sensor,
+            n_channels,
+            rate: b.sample_rate_hz,
+            t_first_ns: b.t_first_ns + ((k * per) as f64 * 1e9 / b.sample_rate_hz) as u64,
+            sequence: b.sequence,
+            samples: chunk,
+        })
 }
 
 /// Per-sensor output numbering.
-struct SensorSeq<'a> {
-    name: &'a str,
+struct SensorSeq {
+    name: String,
     last_source: Option<u64>,
     next: u64,
 }
@@ -216,19 +231,32 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
         bail!("--speed must be a finite number ≥ 0, got {}", args.speed);
     }
     let rec = load(&args)?;
-    let items = items(&rec);
-    for it in &items {
-        let mut b = [0u8; wire::NAME_LEN];
-        wire::encode_name(it.sensor, &mut b).with_context(|| format!("sensor {:?}", it.sensor))?;
-        if !(1..=wire::MAX_CHANNELS).contains(&it.n_channels) {
-            bail!(
-                "sensor {:?} has {} channels; at most {} fit a sample block",
-                it.sensor,
-                it.n_channels,
-                wire::MAX_CHANNELS
-            );
+    // A first pass checks every block and finds the recording's time span; the blocks stream again
+    // for every publishing pass.
+    let mut t0: Option<u64> = None;
+    let mut t_end: Option<u64> = None;
+    for block in rec.blocks() {
+        let block = block?;
+        for it in items(&block) {
+            let mut b = [0u8; wire::NAME_LEN];
+            wire::encode_name(it.sensor, &mut b)
+                .with_context(|| format!("sensor {:?}", it.sensor))?;
+            if !(1..=wire::MAX_CHANNELS).contains(&it.n_channels) {
+                bail!(
+                    "sensor {:?} has {} channels; at most {} fit a sample block",
+                    it.sensor,
+                    it.n_channels,
+                    wire::MAX_CHANNELS
+                );
+            }
+            let end =
+                it.t_first_ns + ((it.samples.len() / it.n_channels) as f64 * 1e9 / it.rate) as u64;
+            t0 = Some(t0.map_or(it.t_first_ns, |t| t.min(it.t_first_ns)));
+            t_end = Some(t_end.map_or(end, |t| t.max(end)));
         }
     }
+    let t0 = t0.unwrap_or(0);
+    let t_end = t_end.unwrap_or(t0);
     let service = match (&args.service, &args.prefix) {
         (Some(s), _) => s.clone(),
         (None, p) => ServiceNames::with_prefix(p.as_deref().unwrap_or("")).samples,
@@ -248,77 +276,76 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
             );
         }
     }
-    let mut seqs: Vec<SensorSeq<'_>> = Vec::new();
-    let t0 = items.iter().map(|i| i.t_first_ns).min().unwrap_or(0);
-    let t_end = items
-        .iter()
-        .map(|i| i.t_first_ns + ((i.samples.len() / i.n_channels) as f64 * 1e9 / i.rate) as u64)
-        .max()
-        .unwrap_or(t0);
+    let mut seqs: Vec<SensorSeq> = Vec::new();
     let pass_ns = t_end.saturating_sub(t0).max(1);
     let start = Instant::now();
     let mut sent = 0u64;
     let mut frames = 0u64;
     let mut pass = 0u64;
     'outer: loop {
-        for it in &items {
-            if args.max_blocks.is_some_and(|m| sent >= m) {
-                break 'outer;
+        for block in rec.blocks() {
+            let block = block?;
+            for it in items(&block) {
+                if args.max_blocks.is_some_and(|m| sent >= m) {
+                    break 'outer;
+                }
+                let signal_ns = (pass * pass_ns + it.t_first_ns.saturating_sub(t0)) as f64;
+                if args.speed > 0.0 {
+                    let due = start + Duration::from_secs_f64(signal_ns / 1e9 / args.speed);
+                    let now = Instant::now();
+                    if due > now {
+                        std::thread::sleep(due - now);
+                    }
+                }
+                let idx = match seqs.iter().position(|s| s.name == it.sensor) {
+                    Some(i) => i,
+                    None => {
+                        seqs.push(SensorSeq {
+                            name: it.sensor.to_owned(),
+                            last_source: None,
+                            next: args.first_sequence,
+                        });
+                        seqs.len() - 1
+                    }
+                };
+                let s = &mut seqs[idx];
+                let mut flags = 0;
+                match s.last_source {
+                    // Split parts share the source number; a jump in the source is kept as a jump.
+                    Some(last) if it.sequence > last + 1 => s.next += it.sequence - last - 1,
+                    None if pass > 0 => {
+                        s.next += 1;
+                        flags |= wire::FLAG_STREAM_START;
+                    }
+                    _ => {}
+                }
+                s.last_source = Some(it.sequence);
+                let sequence = s.next;
+                s.next += 1;
+                let n_frames = it.samples.len() / it.n_channels;
+                let t_first = it.t_first_ns + pass * pass_ns;
+                let mut err = None;
+                publisher.publish(&mut |b: &mut wire::SampleBlock| {
+                    if let Err(e) =
+                        b.set_header(it.sensor, it.n_channels, it.rate, sequence, t_first)
+                    {
+                        err = Some(e);
+                        return;
+                    }
+                    match b.samples_mut(n_frames) {
+                        Ok(dst) => dst.copy_from_slice(&it.samples[..n_frames * it.n_channels]),
+                        Err(e) => err = Some(e),
+                    }
+                    b.flags = flags;
+                    b.sensor_id = idx as u32;
+                    b.t_sent_ns = wall_ns();
+                })?;
+                if let Some(e) = err {
+                    bail!("sensor {:?}: {e}", it.sensor);
+                }
+                sent += 1;
+                frames += n_frames as u64;
             }
-            let signal_ns = (pass * pass_ns + it.t_first_ns.saturating_sub(t0)) as f64;
-            if args.speed > 0.0 {
-                let due = start + Duration::from_secs_f64(signal_ns / 1e9 / args.speed);
-                let now = Instant::now();
-                if due > now {
-                    std::thread::sleep(due - now);
-                }
-            }
-            let idx = match seqs.iter().position(|s| s.name == it.sensor) {
-                Some(i) => i,
-                None => {
-                    seqs.push(SensorSeq {
-                        name: it.sensor,
-                        last_source: None,
-                        next: args.first_sequence,
-                    });
-                    seqs.len() - 1
-                }
-            };
-            let s = &mut seqs[idx];
-            let mut flags = 0;
-            match s.last_source {
-                // Split parts share the source number; a jump in the source is kept as a jump.
-                Some(last) if it.sequence > last + 1 => s.next += it.sequence - last - 1,
-                None if pass > 0 => {
-                    s.next += 1;
-                    flags |= wire::FLAG_STREAM_START;
-                }
-                _ => {}
-            }
-            s.last_source = Some(it.sequence);
-            let sequence = s.next;
-            s.next += 1;
-            let n_frames = it.samples.len() / it.n_channels;
-            let t_first = it.t_first_ns + pass * pass_ns;
-            let mut err = None;
-            publisher.publish(&mut |b: &mut wire::SampleBlock| {
-                if let Err(e) = b.set_header(it.sensor, it.n_channels, it.rate, sequence, t_first) {
-                    err = Some(e);
-                    return;
-                }
-                match b.samples_mut(n_frames) {
-                    Ok(dst) => dst.copy_from_slice(&it.samples[..n_frames * it.n_channels]),
-                    Err(e) => err = Some(e),
-                }
-                b.flags = flags;
-                b.sensor_id = idx as u32;
-                b.t_sent_ns = wall_ns();
-            })?;
-            if let Some(e) = err {
-                bail!("sensor {:?}: {e}", it.sensor);
-            }
-            sent += 1;
-            frames += n_frames as u64;
         }
         if !args.repeat {
             break;

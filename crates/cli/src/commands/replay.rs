@@ -1,11 +1,12 @@
 //! `robodiag replay LOG.mcap`: run a recorded log through the engine, exactly as the daemon would, and
 //! score it when the log carries labels.
 //!
-//! Blocks go to the engine in log-time order. Verdicts are written as JSON lines (`--out V.jsonl`) or as
-//! an MCAP channel `/robodiag/verdicts` with a JSON schema that Foxglove plots (`--out V.mcap`), and with
-//! `--print` to stdout. The closing summary gives the windows, verdicts per class, the undecided count,
-//! accuracy (undecided counted as wrong), fault-type accuracy and the confusion matrix when labels are
-//! present, the engine's counters, and windows per second with the real-time factor.
+//! Blocks stream from the log to the engine in log-time order (the log is never held whole). Verdicts
+//! are written as JSON lines (`--out V.jsonl`) or as an MCAP channel `/robodiag/verdicts` with a JSON
+//! schema that Foxglove plots (`--out V.mcap`), and with `--print` to stdout. The closing summary gives
+//! the windows, verdicts per class, the undecided count, accuracy (undecided counted as wrong),
+//! fault-type accuracy and the confusion matrix when labels are present, the engine's counters, and
+//! windows per second with the real-time factor.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -72,12 +73,16 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         .iter()
         .map(|(sensor, l)| (sensor.clone(), l.class.clone()))
         .collect();
-    let blocks: Vec<_> = reader
-        .block_slice()
+    let selected =
+        |sensor: &str| args.sensors.is_empty() || args.sensors.iter().any(|s| s == sensor);
+    // What the blocks hold, from the reader's first pass: the blocks themselves stream below.
+    let chosen: Vec<_> = reader
+        .sensors()
         .iter()
-        .filter(|b| args.sensors.is_empty() || args.sensors.contains(&b.sensor))
+        .filter(|s| selected(&s.name))
         .collect();
-    if blocks.is_empty() {
+    let n_blocks: u64 = chosen.iter().map(|s| s.blocks).sum();
+    if n_blocks == 0 {
         let skipped: Vec<String> = reader
             .skipped_channels()
             .iter()
@@ -99,22 +104,33 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         );
     }
     let mut out = VerdictSink::open(args.out.as_deref())?;
-    let total_frames: u64 = blocks.iter().map(|b| b.frames() as u64).sum();
+    let total_frames: u64 = chosen.iter().map(|s| s.frames).sum();
     let progress = progress_bar(args.quiet, total_frames);
     let mut tally = Tally::default();
     let mut line = String::new();
     let stdout = std::io::stdout();
     let mut stdout = stdout.lock();
     let start = Instant::now();
-    let t0 = blocks.iter().map(|b| b.t_first_ns).min().unwrap_or(0);
-    let mut signal_ns: BTreeMap<&str, f64> = BTreeMap::new();
+    let t0 = chosen.iter().map(|s| s.t_first_ns).min().unwrap_or(0);
+    let mut signal_ns: BTreeMap<String, f64> = BTreeMap::new();
     let mut verdicts: Vec<Verdict> = Vec::with_capacity(64);
-    for block in &blocks {
+    let mut replayed = 0usize;
+    for block in reader.blocks() {
+        let block = block?;
+        if !selected(&block.sensor) {
+            continue;
+        }
+        replayed += 1;
         if args.speed > 0.0 {
             pace(start, block.t_first_ns.saturating_sub(t0), args.speed);
         }
-        *signal_ns.entry(block.sensor.as_str()).or_default() +=
-            block.frames() as f64 * 1e9 / block.sample_rate_hz;
+        let signal = block.frames() as f64 * 1e9 / block.sample_rate_hz;
+        match signal_ns.get_mut(block.sensor.as_str()) {
+            Some(s) => *s += signal,
+            None => {
+                signal_ns.insert(block.sensor.clone(), 0.0 + signal);
+            }
+        }
         let view = SampleBlockRef {
             sensor: &block.sensor,
             n_channels: block.channels.len(),
@@ -160,7 +176,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let elapsed = start.elapsed().as_secs_f64();
     out.finish()?;
     let signal_s = signal_ns.values().sum::<f64>() / 1e9;
-    let summary = tally.summary(&engine, elapsed, signal_s, blocks.len());
+    let summary = tally.summary(&engine, elapsed, signal_s, replayed);
     writeln!(stdout, "{}", summary.text)?;
     if let Some(path) = &args.summary_json {
         std::fs::write(path, serde_json::to_string_pretty(&summary.json)?)

@@ -59,7 +59,8 @@ fn full_cwru_import_is_bit_exact_with_manifest_labels() {
     let reader = LogReader::open(&out).unwrap();
     let mut by_sensor: BTreeMap<String, Vec<f32>> = BTreeMap::new();
     let mut rates: BTreeMap<String, f64> = BTreeMap::new();
-    for b in reader.block_slice() {
+    for b in reader.blocks() {
+        let b = b.unwrap();
         assert_eq!(b.channels.len(), 1);
         assert!(b.sensor.ends_with(&format!("_{}", b.channels[0])));
         by_sensor
@@ -152,10 +153,8 @@ fn selection_slicing_and_normal_12k() {
         vec![18_296, 24_000, 24_000, 24_000]
     );
     let got: Vec<f32> = r
-        .block_slice()
-        .iter()
-        .filter(|b| b.sensor == "097_DE")
-        .flat_map(|b| b.samples.clone())
+        .blocks_of(&["097_DE"])
+        .flat_map(|b| b.unwrap().samples)
         .collect();
     assert_eq!(got, full[first..first + len]);
     assert_eq!(
@@ -229,9 +228,8 @@ fn fake_set_imports_and_labels() {
     assert_eq!(r.labels()["001_DE"].class, "normal");
     assert_eq!(r.labels()["001_DE"].diameter_in, None);
     assert_eq!(
-        r.block_slice()
-            .iter()
-            .map(|b| b.frames())
+        r.blocks()
+            .map(|b| b.unwrap().frames())
             .collect::<Vec<_>>(),
         vec![300, 300, 300, 100, 300, 300, 300, 100]
     );

@@ -292,11 +292,7 @@ fn simulate_command_writes_identical_labelled_logs() {
         ..Default::default()
     })
     .unwrap();
-    let got: Vec<f32> = r
-        .block_slice()
-        .iter()
-        .flat_map(|b| b.samples.clone())
-        .collect();
+    let got: Vec<f32> = r.blocks().flat_map(|b| b.unwrap().samples).collect();
     assert_eq!(got, expected);
 
     let out = robodiag(&[

@@ -228,9 +228,7 @@ fn fake_set_imports_and_labels() {
     assert_eq!(r.labels()["001_DE"].class, "normal");
     assert_eq!(r.labels()["001_DE"].diameter_in, None);
     assert_eq!(
-        r.blocks()
-            .map(|b| b.unwrap().frames())
-            .collect::<Vec<_>>(),
+        r.blocks().map(|b| b.unwrap().frames()).collect::<Vec<_>>(),
         vec![300, 300, 300, 100, 300, 300, 300, 100]
     );
 }

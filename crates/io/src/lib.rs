@@ -1,12 +1,27 @@
 //! robodiag's file I/O: what comes in from disk and what goes out to it.
 //!
 //! - [`log`]: MCAP sample logs — [`log::LogWriter`] writes robodiag's own sample channels and labels,
-//!   [`log::LogReader`] reads them back together with ROS 2 `sensor_msgs/msg/Imu` (CDR) and JSON sample
-//!   channels recorded by other tools.
-//! - [`npy`]: NumPy `.npy` arrays (f32/f64/i16, 1-D or 2-D), the format of training features and of the
-//!   `dsp` commands' signals.
+//!   [`log::LogReader`] learns a log in one pass and streams its blocks in log-time order, in bounded
+//!   memory, together with ROS 2 `sensor_msgs/msg/Imu` (CDR) and JSON sample channels recorded by
+//!   other tools.
+//! - [`npy`]: NumPy `.npy` arrays (f32/f64, any rank; 1-D or 2-D for signals), the format of training
+//!   features and of the `dsp` commands' signals, read through the `npyz` crate.
+//! - [`sink`]: where verdict lines go — a JSON-lines file or an MCAP verdict channel.
+//! - [`score`]: a replay's verdict counts, accuracy, fault-type accuracy and confusion matrix, and its
+//!   summary.
 //!
 //! This crate depends on no other robodiag crate: the engine, the simulators and the binary build on it.
+//! So verdicts reach [`sink`] and [`score`] as plain data: JSON lines, class names, labels.
+//!
+//! ```
+//! use robodiag_io::score::{ReplayTally, RunFacts};
+//! let mut tally = ReplayTally::default();
+//! tally.add(Some("normal"), false, Some("normal"));
+//! let summary = tally.summary(&RunFacts { blocks: 1, sensors: 1, elapsed_s: 1.0, signal_s: 1.0, ..RunFacts::default() });
+//! assert!(summary.text.contains("accuracy: 100.00 % of 1 labelled windows"));
+//! ```
 
 pub mod log;
 pub mod npy;
+pub mod score;
+pub mod sink;

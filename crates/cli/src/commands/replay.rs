@@ -9,8 +9,7 @@
 //! windows per second with the real-time factor.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -21,6 +20,8 @@ use robodiag::{Engine, EngineConfig, Verdict};
 
 use crate::defaults::{NO_DEFAULT_BUNDLE, default_bundle_dir};
 use robodiag_io::log::LogReader;
+use robodiag_io::score::{EngineCounters, ReplayTally, RunFacts};
+use robodiag_io::sink::VerdictSink;
 
 /// Arguments of `robodiag replay`.
 #[derive(Debug, Args)]
@@ -106,7 +107,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let mut out = VerdictSink::open(args.out.as_deref())?;
     let total_frames: u64 = chosen.iter().map(|s| s.frames).sum();
     let progress = progress_bar(args.quiet, total_frames);
-    let mut tally = Tally::default();
+    let mut tally = ReplayTally::default();
     let mut line = String::new();
     let stdout = std::io::stdout();
     let mut stdout = stdout.lock();
@@ -144,17 +145,16 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         let pushed = engine.push(&view, &mut |v| verdicts.push(*v));
         let latency_us = t.elapsed().as_secs_f64() * 1e6;
         if let Err(e) = pushed {
-            tally
-                .errors
-                .entry(e.to_string())
-                .and_modify(|n| *n += 1)
-                .or_insert(1);
+            tally.add_error(&e.to_string());
         }
         for v in &verdicts {
             let label = labels.get(&block.sensor).map(String::as_str);
             let classes = engine.class_names(v.sensor);
-            tally.add(v, classes, label);
-            if matches!(out, VerdictSink::None) && !args.print {
+            let class = v
+                .class_id
+                .map(|id| classes.get(usize::from(id)).map_or("?", String::as_str));
+            tally.add(class, v.novel, label);
+            if !out.is_open() && !args.print {
                 continue; // nobody reads the line: do not format it
             }
             line.clear();
@@ -176,7 +176,23 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let elapsed = start.elapsed().as_secs_f64();
     out.finish()?;
     let signal_s = signal_ns.values().sum::<f64>() / 1e9;
-    let summary = tally.summary(&engine, elapsed, signal_s, replayed);
+    let h = engine.health();
+    let summary = tally.summary(&RunFacts {
+        blocks: replayed,
+        sensors: engine.n_sensors(),
+        elapsed_s: elapsed,
+        signal_s,
+        engine: EngineCounters {
+            gaps: h.gaps,
+            bad_samples: h.bad_samples,
+            bad_blocks: h.bad_blocks,
+            rate_changes: h.rate_changes,
+            resets: h.resets,
+            refused_blocks: h.refused_blocks,
+            refused_sensor_blocks: h.refused_sensor_blocks,
+            failed_windows: h.failed_windows,
+        },
+    });
     writeln!(stdout, "{}", summary.text)?;
     if let Some(path) = &args.summary_json {
         std::fs::write(path, serde_json::to_string_pretty(&summary.json)?)
@@ -229,257 +245,4 @@ fn progress_bar(quiet: bool, total: u64) -> indicatif::ProgressBar {
         bar.set_style(style);
     }
     bar
-}
-
-/// Where verdicts go.
-enum VerdictSink {
-    None,
-    Jsonl(BufWriter<File>, PathBuf),
-    Mcap(Box<mcap::Writer<BufWriter<File>>>, u16, u32, PathBuf),
-}
-
-/// The JSON schema of the verdict channel (for Foxglove and other MCAP tools).
-const VERDICT_SCHEMA: &str = r#"{"title":"robodiag verdict","type":"object","properties":{
-"sensor":{"type":"string"},"window":{"type":"integer"},"t_end_ns":{"type":"integer"},
-"class":{"type":"string"},"class_id":{"type":["integer","null"]},"belief":{"type":"number"},
-"plausibility":{"type":"number"},"uncertainty":{"type":"number"},"conflict":{"type":"number"},
-"rule":{"type":"string"},"evidences":{"type":"integer"},"masses":{"type":"object"},
-"decimation":{"type":"integer"},"novel":{"type":"boolean"},
-"latency_us":{"type":"number"},"label":{"type":"string"}}}"#;
-
-impl VerdictSink {
-    fn open(path: Option<&Path>) -> anyhow::Result<Self> {
-        let Some(path) = path else {
-            return Ok(Self::None);
-        };
-        let file =
-            File::create(path).with_context(|| format!("{}: cannot create", path.display()))?;
-        let w = BufWriter::new(file);
-        match path.extension().and_then(|e| e.to_str()) {
-            Some("mcap") => {
-                let mut writer = mcap::WriteOptions::new()
-                    .profile("")
-                    .create(w)
-                    .with_context(|| format!("{}: cannot start an MCAP file", path.display()))?;
-                let schema = writer
-                    .add_schema("robodiag.Verdict", "jsonschema", VERDICT_SCHEMA.as_bytes())
-                    .with_context(|| format!("{}: cannot write the schema", path.display()))?;
-                let channel = writer
-                    .add_channel(schema, "/robodiag/verdicts", "json", &BTreeMap::new())
-                    .with_context(|| format!("{}: cannot write the channel", path.display()))?;
-                Ok(Self::Mcap(Box::new(writer), channel, 0, path.to_owned()))
-            }
-            Some("jsonl" | "json" | "ndjson") | None => Ok(Self::Jsonl(w, path.to_owned())),
-            Some(other) => bail!(
-                "{}: unknown verdict format .{other} (expected .jsonl or .mcap)",
-                path.display()
-            ),
-        }
-    }
-
-    fn write(&mut self, line: &str, t_ns: u64) -> anyhow::Result<()> {
-        match self {
-            Self::None => {}
-            Self::Jsonl(w, path) => writeln!(w, "{line}")
-                .with_context(|| format!("{}: write failed", path.display()))?,
-            Self::Mcap(w, channel, seq, path) => {
-                let header = mcap::records::MessageHeader {
-                    channel_id: *channel,
-                    sequence: *seq,
-                    log_time: t_ns,
-                    publish_time: t_ns,
-                };
-                *seq = seq.wrapping_add(1);
-                w.write_to_known_channel(&header, line.as_bytes())
-                    .with_context(|| format!("{}: write failed", path.display()))?;
-            }
-        }
-        Ok(())
-    }
-
-    fn finish(self) -> anyhow::Result<()> {
-        match self {
-            Self::None => {}
-            Self::Jsonl(mut w, path) => w
-                .flush()
-                .with_context(|| format!("{}: write failed", path.display()))?,
-            Self::Mcap(mut w, _, _, path) => {
-                w.finish()
-                    .with_context(|| format!("{}: cannot finish the MCAP file", path.display()))?;
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Running counts for the summary.
-#[derive(Default)]
-struct Tally {
-    windows: u64,
-    per_class: BTreeMap<String, u64>,
-    undecided: u64,
-    /// Undecided because the healthy baseline refused a healthy verdict.
-    novel: u64,
-    labelled: u64,
-    correct: u64,
-    type_correct: u64,
-    /// (label, verdict) → count.
-    confusion: BTreeMap<(String, String), u64>,
-    errors: BTreeMap<String, u64>,
-}
-
-struct Summary {
-    text: String,
-    json: serde_json::Value,
-}
-
-fn fault_type(class: &str) -> &str {
-    class.split('_').next().unwrap_or(class)
-}
-
-impl Tally {
-    fn add(&mut self, v: &Verdict, classes: &[String], label: Option<&str>) {
-        self.windows += 1;
-        if v.novel {
-            self.novel += 1;
-        }
-        let name = match v.class_id {
-            Some(id) => classes.get(usize::from(id)).map_or("?", String::as_str),
-            None => {
-                self.undecided += 1;
-                "undecided"
-            }
-        };
-        *self.per_class.entry(name.to_owned()).or_default() += 1;
-        if let Some(label) = label {
-            self.labelled += 1;
-            if name == label {
-                self.correct += 1;
-            }
-            if v.class_id.is_some() && fault_type(name) == fault_type(label) {
-                self.type_correct += 1;
-            }
-            *self
-                .confusion
-                .entry((label.to_owned(), name.to_owned()))
-                .or_default() += 1;
-        }
-    }
-
-    fn summary(&self, engine: &Engine, elapsed_s: f64, signal_s: f64, blocks: usize) -> Summary {
-        use std::fmt::Write as _;
-        let mut t = String::new();
-        let wps = self.windows as f64 / elapsed_s.max(1e-9);
-        let rtf = signal_s / elapsed_s.max(1e-9);
-        let _ = writeln!(
-            t,
-            "replay: {blocks} blocks, {} sensors, {} windows in {elapsed_s:.3} s ({wps:.0} windows/s, {rtf:.0}x real time)",
-            engine.n_sensors(),
-            self.windows
-        );
-        let _ = writeln!(t, "verdicts per class:");
-        for (c, n) in &self.per_class {
-            let _ = writeln!(t, "  {c:<14} {n}");
-        }
-        if self.novel > 0 {
-            let _ = writeln!(
-                t,
-                "undecided: {} ({} of them healthy verdicts refused by the healthy baseline: features far from healthy vibration)",
-                self.undecided, self.novel
-            );
-        } else {
-            let _ = writeln!(t, "undecided: {}", self.undecided);
-        }
-        let accuracy = (self.labelled > 0).then(|| self.correct as f64 / self.labelled as f64);
-        let type_accuracy =
-            (self.labelled > 0).then(|| self.type_correct as f64 / self.labelled as f64);
-        if let (Some(a), Some(ta)) = (accuracy, type_accuracy) {
-            let _ = writeln!(
-                t,
-                "accuracy: {:.2} % of {} labelled windows (undecided counted wrong); fault type: {:.2} %",
-                100.0 * a,
-                self.labelled,
-                100.0 * ta
-            );
-            let labels: Vec<&String> = self
-                .confusion
-                .keys()
-                .map(|(l, _)| l)
-                .collect::<std::collections::BTreeSet<_>>()
-                .into_iter()
-                .collect();
-            let mut predicted: Vec<&String> = self
-                .confusion
-                .keys()
-                .map(|(_, p)| p)
-                .collect::<std::collections::BTreeSet<_>>()
-                .into_iter()
-                .collect();
-            predicted.sort_by_key(|p| (p.as_str() == "undecided", (*p).clone()));
-            let _ = writeln!(t, "confusion (rows: label, columns: verdict):");
-            let _ = write!(t, "  {:<12}", "");
-            for p in &predicted {
-                let _ = write!(t, " {:>11}", p);
-            }
-            let _ = writeln!(t);
-            for l in &labels {
-                let _ = write!(t, "  {l:<12}");
-                for p in &predicted {
-                    let n = self
-                        .confusion
-                        .get(&((*l).clone(), (*p).clone()))
-                        .copied()
-                        .unwrap_or(0);
-                    let _ = write!(t, " {n:>11}");
-                }
-                let _ = writeln!(t);
-            }
-        } else {
-            let _ = writeln!(t, "accuracy: not scored (the log carries no labels)");
-        }
-        let h = engine.health();
-        let _ = write!(
-            t,
-            "engine: {} gaps, {} bad samples in {} dropped blocks, {} rate changes, {} resets, {} refused blocks, {} failed windows",
-            h.gaps,
-            h.bad_samples,
-            h.bad_blocks,
-            h.rate_changes,
-            h.resets,
-            h.refused_blocks + h.refused_sensor_blocks,
-            h.failed_windows
-        );
-        for (e, n) in &self.errors {
-            let _ = write!(t, "\nerror ({n}x): {e}");
-        }
-        let confusion: Vec<serde_json::Value> = self
-            .confusion
-            .iter()
-            .map(|((l, p), n)| serde_json::json!({"label": l, "verdict": p, "count": n}))
-            .collect();
-        let json = serde_json::json!({
-            "blocks": blocks,
-            "sensors": engine.n_sensors(),
-            "windows": self.windows,
-            "per_class": self.per_class,
-            "undecided": self.undecided,
-            "novel": self.novel,
-            "labelled": self.labelled,
-            "accuracy": accuracy,
-            "fault_type_accuracy": type_accuracy,
-            "confusion": confusion,
-            "elapsed_s": elapsed_s,
-            "signal_s": signal_s,
-            "windows_per_s": wps,
-            "real_time_factor": rtf,
-            "engine": {
-                "gaps": h.gaps, "bad_samples": h.bad_samples, "bad_blocks": h.bad_blocks,
-                "rate_changes": h.rate_changes, "resets": h.resets,
-                "refused_blocks": h.refused_blocks, "refused_sensor_blocks": h.refused_sensor_blocks,
-                "failed_windows": h.failed_windows,
-            },
-            "errors": self.errors,
-        });
-        Summary { text: t, json }
-    }
 }

@@ -192,7 +192,7 @@ pub enum LogError {
     /// A record (or a chunk's header or buffered compressed data) is longer than
     /// [`LogReaderOptions::record_length_limit`].
     #[error(
-        "{path}: {what} at byte {offset} is {len} bytes long, over the record length limit of {limit} bytes"
+        "{path}: not a readable MCAP file: {what} at byte {offset} is {len} bytes long, over the record length limit of {limit} bytes"
     )]
     RecordTooLarge {
         /// The file.

@@ -1,0 +1,446 @@
+//! Scoring a replay: [`ReplayTally`] counts verdicts per class, undecided and novel windows, accuracy
+//! against the log's labels, fault-type accuracy and the confusion matrix; [`ReplayTally::summary`]
+//! renders them, with the run's facts ([`RunFacts`]), as the text and JSON summary of
+//! `robodiag replay`.
+//!
+//! A verdict is given as its class name (`None` when undecided), whether the healthy baseline refused
+//! it (`novel`), and the window's label class if the log has one. The fault type of a class is its
+//! name up to the first `_` (`inner_0.007` → `inner`).
+//!
+//! ```
+//! use robodiag_io::score::ReplayTally;
+//! let mut t = ReplayTally::default();
+//! t.add(Some("inner_0.007"), false, Some("inner_0.007")); // right
+//! t.add(Some("inner_0.014"), false, Some("inner_0.007")); // wrong size, right fault type
+//! t.add(None, true, Some("normal"));                      // undecided: wrong
+//! assert_eq!(t.windows(), 3);
+//! assert_eq!(t.accuracy(), Some(1.0 / 3.0));
+//! assert_eq!(t.fault_type_accuracy(), Some(2.0 / 3.0));
+//! assert_eq!(t.confusion_count("inner_0.007", "inner_0.014"), 1);
+//! assert_eq!(t.confusion_count("normal", "undecided"), 1);
+//! ```
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+
+/// The class name counted for an undecided verdict.
+pub const UNDECIDED: &str = "undecided";
+
+/// The fault type of a class name: the part before the first `_`.
+pub fn fault_type(class: &str) -> &str {
+    class.split('_').next().unwrap_or(class)
+}
+
+/// Running counts of a replay's verdicts.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ReplayTally {
+    windows: u64,
+    per_class: BTreeMap<String, u64>,
+    undecided: u64,
+    /// Undecided because the healthy baseline refused a healthy verdict.
+    novel: u64,
+    labelled: u64,
+    correct: u64,
+    type_correct: u64,
+    /// (label, verdict) → count.
+    confusion: BTreeMap<(String, String), u64>,
+    errors: BTreeMap<String, u64>,
+}
+
+/// The counters of the engine at the end of a run, as the summary reports them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EngineCounters {
+    /// Sequence gaps.
+    pub gaps: u64,
+    /// Non-finite samples.
+    pub bad_samples: u64,
+    /// Blocks dropped for non-finite samples.
+    pub bad_blocks: u64,
+    /// Sample-rate changes.
+    pub rate_changes: u64,
+    /// Stream resets.
+    pub resets: u64,
+    /// Blocks refused (unusable shape, rate or channel).
+    pub refused_blocks: u64,
+    /// Blocks of refused sensors.
+    pub refused_sensor_blocks: u64,
+    /// Windows whose features or inference failed.
+    pub failed_windows: u64,
+}
+
+/// What the summary says about the run besides the verdicts.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunFacts {
+    /// Blocks replayed.
+    pub blocks: usize,
+    /// Sensors the engine had.
+    pub sensors: usize,
+    /// Wall time of the run, s.
+    pub elapsed_s: f64,
+    /// Signal time replayed (all sensors together), s.
+    pub signal_s: f64,
+    /// The engine's counters.
+    pub engine: EngineCounters,
+}
+
+/// The closing summary of a replay: text for the terminal, JSON for `--summary-json`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplaySummary {
+    /// Several lines, no trailing newline.
+    pub text: String,
+    /// The same as JSON.
+    pub json: serde_json::Value,
+}
+
+impl ReplayTally {
+    /// Counts one verdict: its class (`None`: undecided), whether it is novel (the healthy baseline
+    /// refused it), and the window's label class if the log has one.
+    pub fn add(&mut self, class: Option<&str>, novel: bool, label: Option<&str>) {
+        self.windows += 1;
+        if novel {
+            self.novel += 1;
+        }
+        let name = match class {
+            Some(name) => name,
+            None => {
+                self.undecided += 1;
+                UNDECIDED
+            }
+        };
+        *self.per_class.entry(name.to_owned()).or_default() += 1;
+        if let Some(label) = label {
+            self.labelled += 1;
+            if name == label {
+                self.correct += 1;
+            }
+            if class.is_some() && fault_type(name) == fault_type(label) {
+                self.type_correct += 1;
+            }
+            *self
+                .confusion
+                .entry((label.to_owned(), name.to_owned()))
+                .or_default() += 1;
+        }
+    }
+
+    /// Counts one failed push, by its message.
+    pub fn add_error(&mut self, message: &str) {
+        match self.errors.get_mut(message) {
+            Some(n) => *n += 1,
+            None => {
+                self.errors.insert(message.to_owned(), 1);
+            }
+        }
+    }
+
+    /// Verdicts counted.
+    pub fn windows(&self) -> u64 {
+        self.windows
+    }
+
+    /// Verdicts per class name (undecided ones under [`UNDECIDED`]).
+    pub fn per_class(&self) -> &BTreeMap<String, u64> {
+        &self.per_class
+    }
+
+    /// Undecided verdicts.
+    pub fn undecided(&self) -> u64 {
+        self.undecided
+    }
+
+    /// Novel verdicts.
+    pub fn novel(&self) -> u64 {
+        self.novel
+    }
+
+    /// Verdicts of labelled windows.
+    pub fn labelled(&self) -> u64 {
+        self.labelled
+    }
+
+    /// Share of labelled windows whose class is the label (undecided counts as wrong); `None` without
+    /// labels.
+    pub fn accuracy(&self) -> Option<f64> {
+        (self.labelled > 0).then(|| self.correct as f64 / self.labelled as f64)
+    }
+
+    /// Share of labelled windows decided with the label's fault type; `None` without labels.
+    pub fn fault_type_accuracy(&self) -> Option<f64> {
+        (self.labelled > 0).then(|| self.type_correct as f64 / self.labelled as f64)
+    }
+
+    /// Windows labelled `label` that got `verdict`.
+    pub fn confusion_count(&self, label: &str, verdict: &str) -> u64 {
+        self.confusion
+            .get(&(label.to_owned(), verdict.to_owned()))
+            .copied()
+            .unwrap_or(0)
+    }
+
+    /// The confusion matrix's labels (rows, sorted) and verdicts (columns: sorted, `undecided` last).
+    pub fn confusion_axes(&self) -> (Vec<&str>, Vec<&str>) {
+        let labels: Vec<&str> = self
+            .confusion
+            .keys()
+            .map(|(l, _)| l.as_str())
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        let mut predicted: Vec<&str> = self
+            .confusion
+            .keys()
+            .map(|(_, p)| p.as_str())
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        predicted.sort_by_key(|p| (*p == UNDECIDED, *p));
+        (labels, predicted)
+    }
+
+    /// Failed pushes by message.
+    pub fn errors(&self) -> &BTreeMap<String, u64> {
+        &self.errors
+    }
+
+    /// The summary of a run with these counts.
+    pub fn summary(&self, run: &RunFacts) -> ReplaySummary {
+        let mut t = String::new();
+        let elapsed_s = run.elapsed_s;
+        let wps = self.windows as f64 / elapsed_s.max(1e-9);
+        let rtf = run.signal_s / elapsed_s.max(1e-9);
+        let _ = writeln!(
+            t,
+            "replay: {} blocks, {} sensors, {} windows in {elapsed_s:.3} s ({wps:.0} windows/s, {rtf:.0}x real time)",
+            run.blocks, run.sensors, self.windows
+        );
+        let _ = writeln!(t, "verdicts per class:");
+        for (c, n) in &self.per_class {
+            let _ = writeln!(t, "  {c:<14} {n}");
+        }
+        if self.novel > 0 {
+            let _ = writeln!(
+                t,
+                "undecided: {} ({} of them healthy verdicts refused by the healthy baseline: features far from healthy vibration)",
+                self.undecided, self.novel
+            );
+        } else {
+            let _ = writeln!(t, "undecided: {}", self.undecided);
+        }
+        let accuracy = self.accuracy();
+        let type_accuracy = self.fault_type_accuracy();
+        if let (Some(a), Some(ta)) = (accuracy, type_accuracy) {
+            let _ = writeln!(
+                t,
+                "accuracy: {:.2} % of {} labelled windows (undecided counted wrong); fault type: {:.2} %",
+                100.0 * a,
+                self.labelled,
+                100.0 * ta
+            );
+            let (labels, predicted) = self.confusion_axes();
+            let _ = writeln!(t, "confusion (rows: label, columns: verdict):");
+            let _ = write!(t, "  {:<12}", "");
+            for p in &predicted {
+                let _ = write!(t, " {p:>11}");
+            }
+            let _ = writeln!(t);
+            for l in &labels {
+                let _ = write!(t, "  {l:<12}");
+                for p in &predicted {
+                    let _ = write!(t, " {:>11}", self.confusion_count(l, p));
+                }
+                let _ = writeln!(t);
+            }
+        } else {
+            let _ = writeln!(t, "accuracy: not scored (the log carries no labels)");
+        }
+        let h = run.engine;
+        let _ = write!(
+            t,
+            "engine: {} gaps, {} bad samples in {} dropped blocks, {} rate changes, {} resets, {} refused blocks, {} failed windows",
+            h.gaps,
+            h.bad_samples,
+            h.bad_blocks,
+            h.rate_changes,
+            h.resets,
+            h.refused_blocks + h.refused_sensor_blocks,
+            h.failed_windows
+        );
+        for (e, n) in &self.errors {
+            let _ = write!(t, "\nerror ({n}x): {e}");
+        }
+        let confusion: Vec<serde_json::Value> = self
+            .confusion
+            .iter()
+            .map(|((l, p), n)| serde_json::json!({"label": l, "verdict": p, "count": n}))
+            .collect();
+        let json = serde_json::json!({
+            "blocks": run.blocks,
+            "sensors": run.sensors,
+            "windows": self.windows,
+            "per_class": self.per_class,
+            "undecided": self.undecided,
+            "novel": self.novel,
+            "labelled": self.labelled,
+            "accuracy": accuracy,
+            "fault_type_accuracy": type_accuracy,
+            "confusion": confusion,
+            "elapsed_s": elapsed_s,
+            "signal_s": run.signal_s,
+            "windows_per_s": wps,
+            "real_time_factor": rtf,
+            "engine": {
+                "gaps": h.gaps, "bad_samples": h.bad_samples, "bad_blocks": h.bad_blocks,
+                "rate_changes": h.rate_changes, "resets": h.resets,
+                "refused_blocks": h.refused_blocks, "refused_sensor_blocks": h.refused_sensor_blocks,
+                "failed_windows": h.failed_windows,
+            },
+            "errors": self.errors,
+        });
+        ReplaySummary { text: t, json }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 10 windows of three labels: the counts, accuracy, fault type and the matrix by hand.
+    fn sample() -> ReplayTally {
+        let mut t = ReplayTally::default();
+        let verdicts: [(Option<&str>, bool, &str); 10] = [
+            (Some("normal"), false, "normal"),
+            (Some("normal"), false, "normal"),
+            (None, true, "normal"),
+            (Some("inner_0.007"), false, "inner_0.007"),
+            (Some("inner_0.014"), false, "inner_0.007"),
+            (Some("outer_0.007"), false, "inner_0.007"),
+            (None, false, "inner_0.007"),
+            (Some("ball_0.021"), false, "ball_0.021"),
+            (Some("ball_0.021"), false, "ball_0.021"),
+            (Some("normal"), false, "ball_0.021"),
+        ];
+        for (class, novel, label) in verdicts {
+            t.add(class, novel, Some(label));
+        }
+        t
+    }
+
+    #[test]
+    fn counts_accuracy_and_fault_type() {
+        let t = sample();
+        assert_eq!(t.windows(), 10);
+        assert_eq!(t.labelled(), 10);
+        assert_eq!(t.undecided(), 2);
+        assert_eq!(t.novel(), 1);
+        assert_eq!(t.per_class()["normal"], 3);
+        assert_eq!(t.per_class()[UNDECIDED], 2);
+        assert_eq!(t.per_class()["ball_0.021"], 2);
+        assert_eq!(t.per_class().values().sum::<u64>(), 10);
+        // Right: 2 normal + 1 inner_0.007 + 2 ball_0.021.
+        assert_eq!(t.accuracy(), Some(0.5));
+        // Right fault type: those 5 and inner_0.014 for inner_0.007; undecided never counts.
+        assert_eq!(t.fault_type_accuracy(), Some(0.6));
+        assert_eq!(fault_type("inner_0.007"), "inner");
+        assert_eq!(fault_type("normal"), "normal");
+    }
+
+    #[test]
+    fn confusion_matrix() {
+        let t = sample();
+        let (labels, predicted) = t.confusion_axes();
+        assert_eq!(labels, ["ball_0.021", "inner_0.007", "normal"]);
+        // Sorted, undecided last.
+        assert_eq!(
+            predicted,
+            [
+                "ball_0.021",
+                "inner_0.007",
+                "inner_0.014",
+                "normal",
+                "outer_0.007",
+                UNDECIDED
+            ]
+        );
+        let row =
+            |l: &str| -> Vec<u64> { predicted.iter().map(|p| t.confusion_count(l, p)).collect() };
+        assert_eq!(row("normal"), [0, 0, 0, 2, 0, 1]);
+        assert_eq!(row("inner_0.007"), [0, 1, 1, 0, 1, 1]);
+        assert_eq!(row("ball_0.021"), [2, 0, 0, 1, 0, 0]);
+        assert_eq!(t.confusion_count("normal", "ball_0.021"), 0);
+    }
+
+    #[test]
+    fn unlabelled_windows_are_counted_not_scored() {
+        let mut t = ReplayTally::default();
+        t.add(Some("normal"), false, None);
+        t.add(None, false, None);
+        assert_eq!((t.windows(), t.labelled(), t.undecided()), (2, 0, 1));
+        assert_eq!(t.accuracy(), None);
+        assert_eq!(t.fault_type_accuracy(), None);
+        assert_eq!(t.confusion_axes(), (vec![], vec![]));
+        let s = t.summary(&RunFacts {
+            blocks: 3,
+            sensors: 1,
+            elapsed_s: 2.0,
+            signal_s: 4.0,
+            engine: EngineCounters::default(),
+        });
+        assert!(
+            s.text
+                .contains("accuracy: not scored (the log carries no labels)")
+        );
+        assert!(s.text.starts_with(
+            "replay: 3 blocks, 1 sensors, 2 windows in 2.000 s (1 windows/s, 2x real time)"
+        ));
+        assert_eq!(s.json["accuracy"], serde_json::Value::Null);
+        assert_eq!(s.json["per_class"]["undecided"], 1);
+    }
+
+    #[test]
+    fn summary_text_and_json() {
+        let mut t = sample();
+        t.add_error("sensor x: bad block");
+        t.add_error("sensor x: bad block");
+        let s = t.summary(&RunFacts {
+            blocks: 40,
+            sensors: 3,
+            elapsed_s: 0.5,
+            signal_s: 10.0,
+            engine: EngineCounters {
+                gaps: 1,
+                refused_blocks: 2,
+                refused_sensor_blocks: 3,
+                ..EngineCounters::default()
+            },
+        });
+        let lines: Vec<&str> = s.text.lines().collect();
+        assert_eq!(
+            lines[0],
+            "replay: 40 blocks, 3 sensors, 10 windows in 0.500 s (20 windows/s, 20x real time)"
+        );
+        assert!(lines.contains(&"  normal         3"));
+        assert!(lines.contains(
+            &"undecided: 2 (1 of them healthy verdicts refused by the healthy baseline: features far from healthy vibration)"
+        ));
+        assert!(lines.contains(
+            &"accuracy: 50.00 % of 10 labelled windows (undecided counted wrong); fault type: 60.00 %"
+        ));
+        assert!(
+            lines.contains(&"  normal                 0           0           0           2           0           1"),
+            "{}",
+            s.text
+        );
+        assert!(s.text.contains("5 refused blocks"));
+        assert!(s.text.ends_with("\nerror (2x): sensor x: bad block"));
+        assert_eq!(s.json["accuracy"], 0.5);
+        assert_eq!(s.json["fault_type_accuracy"], 0.6);
+        assert_eq!(s.json["windows_per_s"], 20.0);
+        assert_eq!(s.json["errors"]["sensor x: bad block"], 2);
+        assert_eq!(s.json["engine"]["refused_sensor_blocks"], 3);
+        let confusion = s.json["confusion"].as_array().unwrap();
+        assert_eq!(confusion.len(), 8);
+        assert!(confusion.contains(
+            &serde_json::json!({"label": "inner_0.007", "verdict": "undecided", "count": 1})
+        ));
+    }
+}

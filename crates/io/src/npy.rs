@@ -4,6 +4,11 @@
 //! The format is NumPy's: a magic string, a version, a header length, an ASCII Python-dict header
 //! (`descr`, `fortran_order`, `shape`) padded so the data starts on a 64-byte boundary, then the raw values.
 //!
+//! Reading goes through the `npyz` crate: its Python-literal parser (`py_literal`) reads the header and
+//! `npyz` decodes the values; this module checks the header's shape against the bytes present before it
+//! reads or allocates anything for the data. Writing stays here: it writes the header NumPy 2 writes
+//! (64-byte alignment, where `npyz` aligns to 16), so files written before and after are the same bytes.
+//!
 //! ```
 //! use robodiag_io::npy::{NpyArray, NpyData};
 //! let dir = std::env::temp_dir().join(format!("npy-doc-{}", std::process::id()));
@@ -85,6 +90,14 @@ pub enum NpyError {
         /// Bytes present.
         found: usize,
     },
+    /// `npyz` could not decode the values of a header this reader accepted.
+    #[error("{path}: cannot decode the .npy data: {problem}")]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// What `npyz` reported.
+        problem: std::io::Error,
+    },
     /// The array does not have the rank the caller needs.
     #[error("{path}: expected a {expected} array, found shape {shape:?}")]
     Rank {
@@ -154,8 +167,115 @@ pub struct NpyArray {
 
 const MAGIC: &[u8; 6] = b"\x93NUMPY";
 
+/// Longest header accepted (a robodiag array's header is under 128 bytes; NumPy's reader stops at
+/// 10000 by default).
+pub const MAX_HEADER_LEN: usize = 1 << 16;
+
+/// Deepest bracket nesting accepted in a header (plain dtypes need 2).
+const MAX_HEADER_NESTING: usize = 16;
+
+/// Reads into `buf` until it is full or the input ends; returns the bytes read.
+fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+/// The bracket nesting depth of `text` (quotes not considered: a guard, not a parser).
+fn nesting(text: &str) -> usize {
+    let (mut depth, mut max) = (0usize, 0usize);
+    for b in text.bytes() {
+        match b {
+            b'(' | b'[' | b'{' => {
+                depth += 1;
+                max = max.max(depth);
+            }
+            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    max
+}
+
+/// What the header dict says, checked.
+struct Header {
+    descr: String,
+    fortran_order: bool,
+    shape: Vec<usize>,
+}
+
+/// Interprets the header text, parsed as a Python literal by `py_literal` (the parser `npyz` uses).
+fn parse_header(text: &str, path: &Path) -> Result<Header, NpyError> {
+    use py_literal::Value;
+    let bad = |what| NpyError::Header {
+        path: path.to_owned(),
+        what,
+    };
+    if nesting(text) > MAX_HEADER_NESTING {
+        return Err(bad("header nests brackets too deeply"));
+    }
+    let value: Value = text
+        .trim_end_matches(['\n', ' ', '\0'])
+        .parse()
+        .map_err(|_| bad("header is not a Python literal"))?;
+    let Value::Dict(entries) = value else {
+        return Err(bad("header is not a dict"));
+    };
+    let get = |key: &str| {
+        entries
+            .iter()
+            .find(|(k, _)| matches!(k, Value::String(s) if s == key))
+            .map(|(_, v)| v)
+    };
+    let descr = match get("descr") {
+        Some(Value::String(s)) => s.clone(),
+        // A structured dtype (a list of fields) is not one robodiag reads.
+        Some(other) => {
+            return Err(NpyError::Dtype {
+                path: path.to_owned(),
+                descr: other.to_string(),
+            });
+        }
+        None => return Err(bad("no 'descr' entry")),
+    };
+    let fortran_order = match get("fortran_order") {
+        Some(Value::Boolean(b)) => *b,
+        _ => return Err(bad("no 'fortran_order' entry")),
+    };
+    let dims = match get("shape") {
+        Some(Value::Tuple(dims)) => dims,
+        _ => return Err(bad("no 'shape' tuple")),
+    };
+    let mut shape = Vec::with_capacity(dims.len());
+    for d in dims {
+        let dim = match d {
+            Value::Integer(i) => usize::try_from(i).ok(),
+            _ => None,
+        }
+        .ok_or(bad("shape entry is not a non-negative integer"))?;
+        shape.push(dim);
+    }
+    Ok(Header {
+        descr,
+        fortran_order,
+        shape,
+    })
+}
+
 impl NpyArray {
     /// Reads a `.npy` file.
+    ///
+    /// The header is read first: the data is read only once the header is valid, and only as much
+    /// of it as the shape needs (a regular file's length is checked against the shape before any
+    /// data is read), so neither a huge shape nor an endless input (`/dev/zero`, a pipe) makes it
+    /// allocate or read without bound.
     ///
     /// # Errors
     ///
@@ -163,14 +283,17 @@ impl NpyArray {
     /// order, or data that does not match the shape.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, NpyError> {
         let path = path.as_ref();
-        let mut bytes = Vec::new();
-        std::fs::File::open(path)
-            .and_then(|mut f| f.read_to_end(&mut bytes))
-            .map_err(|source| NpyError::Io {
-                path: path.to_owned(),
-                source,
-            })?;
-        Self::from_bytes(&bytes, path)
+        let io = |source| NpyError::Io {
+            path: path.to_owned(),
+            source,
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let len = file
+            .metadata()
+            .ok()
+            .filter(std::fs::Metadata::is_file)
+            .map(|m| m.len());
+        Self::from_reader(std::io::BufReader::new(file), len, path)
     }
 
     /// Parses the bytes of a `.npy` file; `path` is used in error messages only.
@@ -179,22 +302,29 @@ impl NpyArray {
     ///
     /// As [`NpyArray::read`].
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, NpyError> {
+        Self::from_reader(bytes, Some(bytes.len() as u64), path)
+    }
+
+    /// Reads a `.npy` array from `r`, whose total length is `len` if known.
+    fn from_reader(mut r: impl Read, len: Option<u64>, path: &Path) -> Result<Self, NpyError> {
         let p = || path.to_owned();
-        if bytes.len() < 10 || &bytes[..6] != MAGIC {
+        let io = |source| NpyError::Io { path: p(), source };
+        let mut pre = [0u8; 12];
+        if read_up_to(&mut r, &mut pre[..10]).map_err(io)? < 10 || &pre[..6] != MAGIC {
             return Err(NpyError::NotNpy { path: p() });
         }
-        let (major, minor) = (bytes[6], bytes[7]);
+        let (major, minor) = (pre[6], pre[7]);
         let (header_len, start) = match major {
-            1 => (usize::from(u16::from_le_bytes([bytes[8], bytes[9]])), 10),
+            1 => (usize::from(u16::from_le_bytes([pre[8], pre[9]])), 10),
             2 | 3 => {
-                if bytes.len() < 12 {
+                if read_up_to(&mut r, &mut pre[10..12]).map_err(io)? < 2 {
                     return Err(NpyError::Header {
                         path: p(),
                         what: "file ends inside the header length",
                     });
                 }
-                let len = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-                (len as usize, 12)
+                let len = u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]]);
+                (usize::try_from(len).unwrap_or(usize::MAX), 12)
             }
             _ => {
                 return Err(NpyError::Version {
@@ -204,54 +334,37 @@ impl NpyArray {
                 });
             }
         };
-        let data_start = start + header_len;
-        if bytes.len() < data_start {
+        let ends_inside = NpyError::Header {
+            path: p(),
+            what: "file ends inside the header",
+        };
+        if len.is_some_and(|len| len < (start + header_len.min(MAX_HEADER_LEN + 1)) as u64) {
+            return Err(ends_inside);
+        }
+        if header_len > MAX_HEADER_LEN {
             return Err(NpyError::Header {
                 path: p(),
-                what: "file ends inside the header",
+                what: "header longer than 65536 bytes",
             });
         }
-        let header =
-            std::str::from_utf8(&bytes[start..data_start]).map_err(|_| NpyError::Header {
-                path: p(),
-                what: "header is not text",
-            })?;
-        let descr = dict_value(header, "descr")
-            .and_then(|v| v.strip_prefix('\'').or_else(|| v.strip_prefix('"')))
-            .and_then(|v| v.split(['\'', '"']).next())
-            .ok_or(NpyError::Header {
-                path: p(),
-                what: "no 'descr' entry",
-            })?;
-        let fortran = dict_value(header, "fortran_order").ok_or(NpyError::Header {
+        let mut prefix = Vec::with_capacity(start + header_len);
+        prefix.extend_from_slice(&pre[..start]);
+        (&mut r)
+            .take(header_len as u64)
+            .read_to_end(&mut prefix)
+            .map_err(io)?;
+        if prefix.len() < start + header_len {
+            return Err(ends_inside);
+        }
+        let text = std::str::from_utf8(&prefix[start..]).map_err(|_| NpyError::Header {
             path: p(),
-            what: "no 'fortran_order' entry",
+            what: "header is not text",
         })?;
-        if fortran.starts_with("True") {
+        let header = parse_header(text, path)?;
+        if header.fortran_order {
             return Err(NpyError::FortranOrder { path: p() });
         }
-        let shape_text = dict_value(header, "shape")
-            .and_then(|v| v.strip_prefix('('))
-            .and_then(|v| v.split(')').next())
-            .ok_or(NpyError::Header {
-                path: p(),
-                what: "no 'shape' tuple",
-            })?;
-        let mut shape = Vec::new();
-        for part in shape_text
-            .split(',')
-            .map(str::trim)
-            .filter(|s| !s.is_empty())
-        {
-            let dim =
-                part.trim_end_matches('L')
-                    .parse::<usize>()
-                    .map_err(|_| NpyError::Header {
-                        path: p(),
-                        what: "shape entry is not a non-negative integer",
-                    })?;
-            shape.push(dim);
-        }
+        let shape = header.shape;
         let count = shape
             .iter()
             .try_fold(1usize, |acc, &d| acc.checked_mul(d))
@@ -259,14 +372,13 @@ impl NpyArray {
                 path: p(),
                 what: "shape overflows",
             })?;
-        let payload = &bytes[data_start..];
-        let elem = match descr {
+        let elem = match header.descr.as_str() {
             "<f4" => 4,
             "<f8" => 8,
-            other => {
+            _ => {
                 return Err(NpyError::Dtype {
                     path: p(),
-                    descr: other.to_owned(),
+                    descr: header.descr,
                 });
             }
         };
@@ -274,6 +386,24 @@ impl NpyArray {
             path: p(),
             what: "shape overflows",
         })?;
+        // Against the file's length before reading: a huge shape allocates nothing.
+        if let Some(len) = len {
+            let found = usize::try_from(len - (start + header_len) as u64).unwrap_or(usize::MAX);
+            if found != expected {
+                return Err(NpyError::Length {
+                    path: p(),
+                    shape,
+                    expected,
+                    found,
+                });
+            }
+        }
+        // The data, at most one byte more than the shape needs (to tell a longer stream).
+        let mut payload = Vec::new();
+        (&mut r)
+            .take(expected as u64 + 1)
+            .read_to_end(&mut payload)
+            .map_err(io)?;
         if payload.len() != expected {
             return Err(NpyError::Length {
                 path: p(),
@@ -282,20 +412,14 @@ impl NpyArray {
                 found: payload.len(),
             });
         }
+        // The header again through `npyz`, which decodes the values.
+        let decode = |problem| NpyError::Decode { path: p(), problem };
+        let npy_header = npyz::NpyHeader::from_reader(&prefix[..]).map_err(decode)?;
+        let file = npyz::NpyFile::with_header(npy_header, &payload[..]);
         let data = if elem == 4 {
-            NpyData::F32(
-                payload
-                    .chunks_exact(4)
-                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                    .collect(),
-            )
+            NpyData::F32(file.into_vec::<f32>().map_err(decode)?)
         } else {
-            NpyData::F64(
-                payload
-                    .chunks_exact(8)
-                    .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-                    .collect(),
-            )
+            NpyData::F64(file.into_vec::<f64>().map_err(decode)?)
         };
         Ok(Self { shape, data })
     }
@@ -395,16 +519,6 @@ impl NpyArray {
     }
 }
 
-/// The text after `'key':` in a Python dict literal, trimmed at the front.
-fn dict_value<'a>(header: &'a str, key: &str) -> Option<&'a str> {
-    let single = format!("'{key}'");
-    let double = format!("\"{key}\"");
-    let at = header.find(&single).or_else(|| header.find(&double))?;
-    let rest = &header[at + key.len() + 2..];
-    let rest = rest.trim_start().strip_prefix(':')?;
-    Some(rest.trim_start())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -493,5 +607,159 @@ mod tests {
         assert!(matches!(err, NpyError::FortranOrder { .. }));
         let err = NpyArray::from_bytes(&good[..20], p).unwrap_err();
         assert!(matches!(err, NpyError::Header { .. }), "{err}");
+    }
+
+    /// A version 1.0 `.npy` prefix with this header dict (padded as NumPy pads it).
+    fn prefix(dict: &str) -> Vec<u8> {
+        let mut h = dict.to_owned();
+        while (10 + h.len() + 1) % 64 != 0 {
+            h.push(' ');
+        }
+        h.push('\n');
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend_from_slice(&u16::try_from(h.len()).unwrap().to_le_bytes());
+        bytes.extend_from_slice(h.as_bytes());
+        bytes
+    }
+
+    #[test]
+    fn huge_shapes_are_refused_before_any_allocation() {
+        let p = Path::new("huge.npy");
+        for shape in [
+            "(1099511627776,)",
+            "(4294967296, 4294967296)",
+            "(18446744073709551615, 2)",
+        ] {
+            let mut bytes = prefix(&format!(
+                "{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}"
+            ));
+            bytes.extend_from_slice(&[0; 64]);
+            let err = NpyArray::from_bytes(&bytes, p).unwrap_err();
+            assert!(
+                matches!(
+                    err,
+                    NpyError::Length { found: 64, .. }
+                        | NpyError::Header {
+                            what: "shape overflows",
+                            ..
+                        }
+                ),
+                "{shape}: {err}"
+            );
+            // The same from an input of unknown length: only the bytes present are read.
+            let err = NpyArray::from_reader(&bytes[..], None, p).unwrap_err();
+            assert!(
+                matches!(
+                    err,
+                    NpyError::Length { found: 64, .. }
+                        | NpyError::Header {
+                            what: "shape overflows",
+                            ..
+                        }
+                ),
+                "{shape}: {err}"
+            );
+        }
+        // A negative or non-integer dimension.
+        for shape in ["(-1,)", "(2.5,)", "('a',)", "[3]"] {
+            let bytes = prefix(&format!(
+                "{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}"
+            ));
+            let err = NpyArray::from_bytes(&bytes, p).unwrap_err();
+            assert!(matches!(err, NpyError::Header { .. }), "{shape}: {err}");
+        }
+    }
+
+    #[test]
+    fn endless_inputs_are_not_read_forever() {
+        let p = Path::new("endless.npy");
+        // Not a .npy at all: the magic is checked after 10 bytes.
+        let err = NpyArray::from_reader(std::io::repeat(0), None, p).unwrap_err();
+        assert!(matches!(err, NpyError::NotNpy { .. }), "{err}");
+        // A valid header, then more data than the shape: read one byte past it, then stop.
+        let head = prefix("{'descr': '<f8', 'fortran_order': False, 'shape': (4,), }");
+        let err =
+            NpyArray::from_reader(std::io::Read::chain(&head[..], std::io::repeat(0)), None, p)
+                .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                NpyError::Length {
+                    expected: 32,
+                    found: 33,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        #[cfg(unix)]
+        {
+            let err = NpyArray::read("/dev/zero").unwrap_err();
+            assert!(matches!(err, NpyError::NotNpy { .. }), "{err}");
+            assert!(err.to_string().starts_with("/dev/zero: "));
+        }
+    }
+
+    #[test]
+    fn hostile_headers_are_errors() {
+        let p = Path::new("hostile.npy");
+        // Deep nesting, a header longer than the limit (version 2), not a dict, a structured dtype.
+        let deep = format!(
+            "{{'descr': {}'<f4'{}, 'fortran_order': False, 'shape': (1,), }}",
+            "[".repeat(20_000),
+            "]".repeat(20_000)
+        );
+        let mut v1 = b"\x93NUMPY\x01\x00".to_vec();
+        v1.extend_from_slice(&u16::try_from(deep.len()).unwrap().to_le_bytes());
+        v1.extend_from_slice(deep.as_bytes());
+        let err = NpyArray::from_bytes(&v1, p).unwrap_err();
+        assert!(matches!(err, NpyError::Header { .. }), "{err}");
+        let mut v2 = b"\x93NUMPY\x02\x00".to_vec();
+        v2.extend_from_slice(&u32::MAX.to_le_bytes());
+        v2.extend_from_slice(&[b' '; 100]);
+        let err = NpyArray::from_bytes(&v2, p).unwrap_err();
+        assert!(matches!(err, NpyError::Header { .. }), "{err}");
+        let err = NpyArray::from_reader(&v2[..], None, p).unwrap_err();
+        assert!(matches!(err, NpyError::Header { .. }), "{err}");
+        for dict in [
+            "[1, 2, 3]",
+            "{'descr': '<f4', 'shape': (1,), }",
+            "{'descr': '<f4', 'fortran_order': False, }",
+            "{'fortran_order': False, 'shape': (1,), }",
+            "{'descr': '<f4', 'fortran_order': False, 'shape': (1,) ",
+        ] {
+            let mut bytes = prefix(dict);
+            bytes.extend_from_slice(&[0; 4]);
+            let err = NpyArray::from_bytes(&bytes, p).unwrap_err();
+            assert!(matches!(err, NpyError::Header { .. }), "{dict}: {err}");
+            assert!(
+                err.to_string()
+                    .starts_with("hostile.npy: malformed .npy header: ")
+            );
+        }
+        let mut bytes =
+            prefix("{'descr': [('a', '<f4')], 'fortran_order': False, 'shape': (1,), }");
+        bytes.extend_from_slice(&[0; 4]);
+        let err = NpyArray::from_bytes(&bytes, p).unwrap_err();
+        assert!(matches!(err, NpyError::Dtype { .. }), "{err}");
+        let err = NpyArray::from_bytes(b"\x93NUMPY\x07\x00\x10\x00", p).unwrap_err();
+        assert!(matches!(err, NpyError::Version { major: 7, .. }), "{err}");
+    }
+
+    #[test]
+    fn versions_2_and_3_read() {
+        let a = NpyArray {
+            shape: vec![3, 2],
+            data: NpyData::F32(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+        };
+        let v1 = a.to_bytes();
+        let header = &v1[10..];
+        for major in [2u8, 3] {
+            let mut b = vec![0x93, b'N', b'U', b'M', b'P', b'Y', major, 0];
+            let hlen = u16::from_le_bytes([v1[8], v1[9]]) as u32;
+            b.extend_from_slice(&hlen.to_le_bytes());
+            b.extend_from_slice(header);
+            assert_eq!(NpyArray::from_bytes(&b, Path::new("v.npy")).unwrap(), a);
+        }
     }
 }

@@ -12,20 +12,15 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use robodiag::stream::SampleBlockRef;
 use robodiag::{Engine, EngineConfig};
 
-/// A 1-D little-endian f32 .npy file (the CWRU layout), or `None`.
+/// A 1-D float32 .npy file (the CWRU layout), or `None`.
 fn read_f32_npy(path: &Path) -> Option<Vec<f32>> {
-    let bytes = std::fs::read(path).ok()?;
-    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
-    let header = std::str::from_utf8(&bytes[10..10 + header_len]).ok()?;
-    if !header.contains("'<f4'") {
-        return None;
+    match robodiag_io::npy::NpyArray::read(path).ok()? {
+        robodiag_io::npy::NpyArray {
+            shape,
+            data: robodiag_io::npy::NpyData::F32(v),
+        } if shape.len() == 1 => Some(v),
+        _ => None,
     }
-    Some(
-        bytes[10 + header_len..]
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect(),
-    )
 }
 
 fn signal() -> Vec<f32> {

@@ -24,20 +24,13 @@ fn cwru() -> Option<PathBuf> {
 
 /// A little-endian f32 `.npy` file (version 1 header), as the data's README describes it.
 fn read_npy_f32(path: &Path) -> Vec<f32> {
-    let bytes = std::fs::read(path).unwrap();
-    assert_eq!(
-        &bytes[..6],
-        b"\x93NUMPY",
-        "{}: not a .npy file",
-        path.display()
-    );
-    let header_len = usize::from(u16::from_le_bytes([bytes[8], bytes[9]]));
-    let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
-    assert!(header.contains("'<f4'"), "{}: {header}", path.display());
-    bytes[10 + header_len..]
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect()
+    match robodiag_io::npy::NpyArray::read(path).unwrap_or_else(|e| panic!("{e}")) {
+        robodiag_io::npy::NpyArray {
+            data: robodiag_io::npy::NpyData::F32(v),
+            ..
+        } => v,
+        _ => panic!("{}: expected float32 '<f4'", path.display()),
+    }
 }
 
 fn replay(config: &EngineConfig, x: &[f32], rate: f64) -> (Vec<Verdict>, Engine) {

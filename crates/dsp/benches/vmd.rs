@@ -15,9 +15,6 @@ use criterion::{BenchmarkId, Criterion, Throughput};
 use robodiag_dsp::Real;
 use robodiag_dsp::vmd::{VmdFloat, VmdOptions, VmdOutput, VmdPlan, VmdScratch};
 
-#[path = "../tests/vmd_common/mod.rs"]
-mod vmd_common;
-
 const K: usize = 8;
 const ALPHA: f64 = 2000.0;
 const SIZES: [usize; 6] = [1024, 2048, 2500, 4096, 8192, 16384];
@@ -213,8 +210,11 @@ fn time_calls<T: VmdFloat>(
 }
 
 fn compare(path: &str) {
-    let (shape, x) = vmd_common::read_npy_f64(std::path::Path::new(path));
-    assert_eq!(shape.len(), 1, "{path}: expected a 1-D array");
+    let a = robodiag_io::npy::NpyArray::read(path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(a.shape.len(), 1, "{path}: expected a 1-D array");
+    let robodiag_io::npy::NpyData::F64(x) = a.data else {
+        panic!("{path}: expected float64 '<f8'");
+    };
     let n = x.len();
     let plan = VmdPlan::<f64>::new(n, VmdOptions::reference(K, ALPHA)).expect("plan");
     let (wall, best, cpu, reps, out) = time_calls(&plan, &x, Duration::from_secs(2));

@@ -1,4 +1,4 @@
-//! Shared helpers of the VMD integration tests: the golden file, its signals, a minimal `.npy` reader.
+//! Shared helpers of the VMD integration tests: the golden file, its signals, its `.npy` arrays.
 
 #![allow(dead_code)]
 
@@ -88,40 +88,11 @@ pub fn golden_cases() -> Vec<Case> {
         .collect()
 }
 
-/// Reads a little-endian float64 C-order `.npy` file (format 1.0): `(shape, values)`.
+/// Reads a float64 `.npy` file through `robodiag_io::npy`: `(shape, values)`.
 pub fn read_npy_f64(path: &Path) -> (Vec<usize>, Vec<f64>) {
-    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    assert_eq!(&bytes[..6], b"\x93NUMPY", "{}: not .npy", path.display());
-    assert_eq!(bytes[6], 1, "{}: only .npy 1.0", path.display());
-    let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
-    let header = std::str::from_utf8(&bytes[10..10 + hlen]).unwrap();
-    assert!(
-        header.contains("'descr': '<f8'"),
-        "{}: {header}",
-        path.display()
-    );
-    assert!(
-        header.contains("'fortran_order': False"),
-        "{}: {header}",
-        path.display()
-    );
-    let open = header.find("'shape': (").unwrap() + "'shape': (".len();
-    let close = open + header[open..].find(')').unwrap();
-    let shape: Vec<usize> = header[open..close]
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse().unwrap())
-        .collect();
-    let data: Vec<f64> = bytes[10 + hlen..]
-        .chunks_exact(8)
-        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-        .collect();
-    assert_eq!(
-        data.len(),
-        shape.iter().product::<usize>(),
-        "{}",
-        path.display()
-    );
-    (shape, data)
+    let a = robodiag_io::npy::NpyArray::read(path).unwrap_or_else(|e| panic!("{e}"));
+    match a.data {
+        robodiag_io::npy::NpyData::F64(v) => (a.shape, v),
+        robodiag_io::npy::NpyData::F32(_) => panic!("{}: expected float64 '<f8'", path.display()),
+    }
 }

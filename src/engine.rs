@@ -139,7 +139,9 @@ pub enum SensorSetupError {
     #[error(transparent)]
     Features(#[from] robodiag_features::spec::SpecError),
     /// The pipeline reads more channels than a stream front carries.
-    #[error("the pipeline reads {channels} channels, at most {MAX_PIPELINE_CHANNELS} are supported")]
+    #[error(
+        "the pipeline reads {channels} channels, at most {MAX_PIPELINE_CHANNELS} are supported"
+    )]
     TooManyChannels {
         /// Channels the pipeline reads.
         channels: usize,
@@ -548,18 +550,9 @@ impl Engine {
         let per_window = rt.use_model.iter().filter(|&&u| u).count();
         let history_cap = rt.temporal_window * per_window;
         let batch_cap = history_cap + (members_max - 1) * per_window;
-        let history = rt
-            .plan
-            .history(history_cap)
-            .map_err(|e| setup(e.into()))?;
-        let batch = rt
-            .plan
-            .history(batch_cap)
-            .map_err(|e| setup(e.into()))?;
-        let latest = rt
-            .plan
-            .history(per_window)
-            .map_err(|e| setup(e.into()))?;
+        let history = rt.plan.history(history_cap).map_err(|e| setup(e.into()))?;
+        let batch = rt.plan.history(batch_cap).map_err(|e| setup(e.into()))?;
+        let latest = rt.plan.history(per_window).map_err(|e| setup(e.into()))?;
         let work = SensorWork {
             features: vec![0.0; extractor.n_features()],
             context: WindowContext::default(),
@@ -631,16 +624,13 @@ impl SensorWork {
         let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
         let channels = w.channels_into(&mut refs);
         self.extractor
-            .process_window(channels, &self.context, &mut self.features)
-            ?;
-        rt.bundle
-            .predict_models_into(
-                &self.features,
-                &mut self.scratch,
-                &mut self.per_model,
-                &mut self.voted,
-            )
-            ?;
+            .process_window(channels, &self.context, &mut self.features)?;
+        rt.bundle.predict_models_into(
+            &self.features,
+            &mut self.scratch,
+            &mut self.per_model,
+            &mut self.voted,
+        )?;
         let k = rt.bundle.n_classes();
         let reliabilities = rt.bundle.reliabilities();
         if w.index == 0 {
@@ -655,8 +645,7 @@ impl SensorWork {
                 continue;
             }
             rt.plan
-                .evidence_from_probabilities(probs, reliabilities[m], &mut self.row)
-                ?;
+                .evidence_from_probabilities(probs, reliabilities[m], &mut self.row)?;
             // The ring holds whole windows: W × models rows, the oldest window overwritten first.
             self.history.push(&self.row)?;
             mine.push(&self.row)?;
@@ -679,23 +668,20 @@ impl SensorWork {
             self.fused.copy_from_slice(self.batch.evidences());
             None
         } else {
-            Some(
-                match rt.rule {
-                    Combiner::Fixed(rule) => rt.plan.process_combine(
-                        rule,
-                        self.batch.evidences(),
-                        &mut self.ws,
-                        &mut self.fused,
-                    ),
-                    Combiner::Auto(auto) => rt.plan.process_auto(
-                        &auto,
-                        self.batch.evidences(),
-                        &mut self.ws,
-                        &mut self.fused,
-                    ),
-                }
-                ?,
-            )
+            Some(match rt.rule {
+                Combiner::Fixed(rule) => rt.plan.process_combine(
+                    rule,
+                    self.batch.evidences(),
+                    &mut self.ws,
+                    &mut self.fused,
+                ),
+                Combiner::Auto(auto) => rt.plan.process_auto(
+                    &auto,
+                    self.batch.evidences(),
+                    &mut self.ws,
+                    &mut self.fused,
+                ),
+            }?)
         };
         let decision = rt.plan.decide(&self.fused, &rt.decision);
         // The healthy baseline: "healthy" only for features near the healthy training windows.
@@ -759,8 +745,8 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         name: pipe.name.clone(),
         source,
     };
-    let spec = PipelineSpec::from_json_str(&pipe.spec.to_string())
-        .map_err(|e| pipeline_err(e.into()))?;
+    let spec =
+        PipelineSpec::from_json_str(&pipe.spec.to_string()).map_err(|e| pipeline_err(e.into()))?;
     let hash = spec.hash();
     bundle
         .check_pipeline(&hash)
@@ -822,7 +808,9 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
     if let Combiner::Fixed(Rule::Pcr5) = rule {
         let per_window = use_model.iter().filter(|&&u| u).count() * temporal_window;
         if per_window > 2 {
-            return Err(fusion_err(FusionSetupError::Pcr5TooManyEvidences { per_window }));
+            return Err(fusion_err(FusionSetupError::Pcr5TooManyEvidences {
+                per_window,
+            }));
         }
     }
     Ok(BundleRuntime {

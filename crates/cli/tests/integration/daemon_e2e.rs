@@ -86,9 +86,9 @@ fn simulated_log(dir: &Path) -> PathBuf {
     let mut blocks: Vec<LogBlock> = readers
         .iter()
         .flat_map(|(name, r)| {
-            r.block_slice().iter().map(move |b| LogBlock {
+            r.blocks().map(move |b| LogBlock {
                 sensor: name.clone(),
-                ..b.clone()
+                ..b.unwrap()
             })
         })
         .collect();
@@ -222,7 +222,8 @@ fn daemon_equals_replay(tag: &str, log: &Path, dir: &Path) {
 fn daemon_over_shared_memory_equals_replay() {
     let dir = tmp("sim");
     let log = simulated_log(&dir);
-    let sensors = LogReader::open(&log).unwrap().sensors();
+    let reader = LogReader::open(&log).unwrap();
+    let sensors = reader.sensors();
     assert_eq!(sensors.len(), 4, "{sensors:?}");
     daemon_equals_replay("sim", &log, &dir);
     let _ = std::fs::remove_dir_all(&dir);

@@ -27,11 +27,28 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            // One clear line: what went wrong, with its causes joined by ": ".
-            eprintln!("robodiag: error: {err:#}");
+            eprintln!("robodiag: error: {}", error_line(&err));
             ExitCode::FAILURE
         }
     }
+}
+
+/// One clear line: what went wrong, with its causes joined by ": ". A cause whose text the line already
+/// holds is not repeated (an error that names its source in its own message also returns it from
+/// `source()`, so that callers can match on the type).
+fn error_line(err: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
 }
 
 /// The variables read for the log filter, first set wins.
@@ -153,6 +170,25 @@ where
 mod tests {
     use super::*;
     use std::sync::{Arc, Mutex};
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("inner problem")]
+    struct Inner;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("outer: {source}")]
+    struct Outer {
+        #[source]
+        source: Inner,
+    }
+
+    #[test]
+    fn the_error_line_names_each_cause_once() {
+        let err = anyhow::Error::new(Outer { source: Inner }).context("replaying x.mcap");
+        assert_eq!(error_line(&err), "replaying x.mcap: outer: inner problem");
+        let err = anyhow::anyhow!("first").context("second");
+        assert_eq!(error_line(&err), "second: first");
+    }
 
     /// Log lines captured in memory.
     #[derive(Clone, Default)]

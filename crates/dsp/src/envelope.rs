@@ -200,15 +200,10 @@ struct Work<'a> {
     real: &'a mut [f64],
 }
 
-/// `c` seen as `2 · c.len()` reals.
+/// `c` seen as `2 · c.len()` reals (`Complex<f64>` is `#[repr(C)]` `re, im`; num-complex's `bytemuck`
+/// feature makes it `Pod`, so the cast is checked and needs no `unsafe` here).
 fn as_reals(c: &mut [Complex<f64>]) -> &mut [f64] {
-    let len = 2 * c.len();
-    // SAFETY: `Complex<f64>` is `#[repr(C)]` with the two fields `re: f64, im: f64` (num-complex documents it as
-    // memory-layout compatible with `[f64; 2]`): the same alignment as `f64`, no padding, every byte an
-    // initialised `f64`. So the `c.len()` complex values at `c.as_mut_ptr()` are exactly `len` valid `f64`s, the
-    // region stays inside `c`'s allocation, and the exclusive borrow of `c` moves into the returned slice (same
-    // lifetime), so nothing else can reach that memory while it lives.
-    unsafe { core::slice::from_raw_parts_mut(c.as_mut_ptr().cast::<f64>(), len) }
+    bytemuck::cast_slice_mut(c)
 }
 
 impl EnvelopePlan {

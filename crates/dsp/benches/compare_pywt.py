@@ -2,7 +2,7 @@
 (symmetric mode) of a 1050-sample window plus the energies of its 8 nodes, in float64 and in float32.
 
 Usage (from the repository root):
-    CARGO_TARGET_DIR=/work/targets/dsp /work/main/.venv/bin/python crates/dsp/benches/compare_pywt.py
+    .venv/bin/python crates/dsp/benches/compare_pywt.py   (from the repository root; CARGO_TARGET_DIR as for cargo)
 It runs `cargo bench -p robodiag-dsp --bench dsp_stages -- wpt_db4_l3/energies` (short criterion settings; that
 filter runs both `wpt_db4_l3/energies` (f64) and `wpt_db4_l3/energies_f32`), reads criterion's estimates.json
 (mean), times PyWavelets with timeit (best of 5 repeats) on the same signal x[i] = sin(0.37 i) + 0.1 cos(3.1 i),

@@ -1,6 +1,6 @@
 """Generate `src/wavelet/coeffs.rs` from PyWavelets' built-in filter tables.
 
-Run from `crates/dsp`:  /work/main/.venv/bin/python scripts/gen_filters.py
+Run from the repository root: .venv/bin/python crates/dsp/scripts/gen_filters.py
 
 The coefficients are published facts: PyWavelets 1.9 (`pywt/_extensions/c/wavelets_coeffs.template.h`),
 which takes the Daubechies and coiflet values from I. Daubechies, "Ten Lectures on Wavelets" (SIAM 1992),
@@ -8,6 +8,7 @@ Tables 6.1 and 8.1 (recomputed to double precision), and the symlets from the sa
 least-asymmetric root choice. We store the reconstruction low-pass filter (`rec_lo`, sum = sqrt 2) and derive
 the other three as PyWavelets does; this script asserts that the derivation reproduces PyWavelets exactly.
 """
+import os
 import pywt
 
 NAMES = [f"db{i}" for i in range(1, 11)] + [f"sym{i}" for i in range(2, 11)] + [f"coif{i}" for i in range(1, 6)]
@@ -36,5 +37,5 @@ for name in NAMES:
         out.append(f"        {float(c)!r},")
     out.append("    ]),")
 out.append("];")
-open("src/wavelet/coeffs.rs", "w").write("\n".join(out) + "\n")
+open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "wavelet", "coeffs.rs"), "w").write("\n".join(out) + "\n")
 print("wrote", len(NAMES), "filters")

@@ -1,11 +1,12 @@
-"""Golden vectors for robodiag-dsp's envelope module, from scipy.signal.hilbert (scipy in /work/main/.venv).
+"""Golden vectors for robodiag-dsp's envelope module, from scipy.signal.hilbert (scipy in the .venv that scripts/setup-python.sh makes).
 
-Run from this directory: /work/main/.venv/bin/python gen_envelope.py  (writes envelope_golden.json)
+Run from the repository root: .venv/bin/python crates/dsp/tests/data/envelope/gen_envelope.py  (writes envelope_golden.json beside it)
 Signal: x[i] = (1 + 0.6 cos(2 pi 7 i / n)) cos(2 pi 0.23 i) + 0.1 sin(0.9 i + 0.2), for n = 64, 65, 1050.
 Stored: analytic signal (re, im), envelope, and the envelope spectrum 2|FFT(e - mean e)|/n for k = 0..n/2
 (k = 0 set to 0, the Nyquist bin of even n halved), plus a band-limited envelope spectrum (bins whose
 frequency in cycles/sample lies in [0.15, 0.31]: analytic signal from those positive bins only).
 """
+import os
 import json
 
 import numpy as np
@@ -45,5 +46,5 @@ for n in [64, 65, 1050]:
         "spectrum": env_spectrum(e).tolist(),
         "band": [0.15, 0.31], "band_spectrum": env_spectrum(np.abs(zb)).tolist(),
     })
-json.dump({"generator": "gen_envelope.py", "cases": cases}, open("envelope_golden.json", "w"), separators=(",", ":"))
+json.dump({"generator": "gen_envelope.py", "cases": cases}, open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "envelope_golden.json"), "w"), separators=(",", ":"))
 print("ok")

@@ -1,6 +1,6 @@
 """Golden vectors for robodiag-dsp's wavelet packet transform, from PyWavelets 1.9 `WaveletPacket`.
 
-Run from this directory:  /work/main/.venv/bin/python gen_wpt.py   (writes wpt_golden.json)
+Run from the repository root: .venv/bin/python crates/dsp/tests/data/wpt/gen_wpt.py   (writes wpt_golden.json beside it)
 
 Inputs are not stored: `signal(n, seed)` below is reproduced bit-for-bit by the Rust test (an integer LCG
 plus one sine), so each case is (wavelet, mode, n, level, seed).
@@ -11,6 +11,7 @@ sum_k c[k] * cos(0.7 k + 0.3) (a checksum that sees order and sign), and energy,
 `get_level`). Small cases (n <= 64) also store every node and every reconstructed node in full.
 The sweep covers all 24 wavelets x 6 modes, levels 1-7, odd and even n from 16 to 4096.
 """
+import os
 import json
 import math
 
@@ -108,7 +109,7 @@ def main():
             idx += 1
     assert seen_levels == set(range(1, 8)), seen_levels
     print("levels", sorted(seen_levels), "lengths", sorted(seen_n), "cases", len(cases))
-    with open("wpt_golden.json", "w") as fh:
+    with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "wpt_golden.json"), "w") as fh:
         json.dump({"generator": "gen_wpt.py", "pywt": pywt.__version__, "cases": cases}, fh, separators=(",", ":"))
 
 

@@ -1,6 +1,6 @@
 """Golden vectors for the first paper's energy entropy (§3.2), computed directly on PyWavelets 1.9 nodes.
 
-Run: /work/main/.venv/bin/python crates/features/tests/data/energy/gen_energy_entropy.py
+Run from the repository root: .venv/bin/python crates/features/tests/data/energy/gen_energy_entropy.py
 Writes energy_golden.json next to this script.
 
 For each case: decompose x with pywt.WaveletPacket to `level` (get_level first, see reference-values.md §10),

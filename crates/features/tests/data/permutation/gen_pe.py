@@ -1,6 +1,6 @@
 """Golden vectors for permutation entropy: antropy 0.2.3 (`antropy.perm_entropy`).
 
-Run: /work/main/.venv/bin/python crates/features/tests/data/permutation/gen_pe.py
+Run from the repository root: .venv/bin/python crates/features/tests/data/permutation/gen_pe.py
 Writes pe_golden.json next to this script. antropy computes PE in bits (log2) and, with
 normalize=True, divides by log2(order!); ties are ranked by position (stable).
 Multiscale cases coarse-grain by non-overlapping means (pyentrp's convention) and call antropy on each scale.

@@ -1,6 +1,6 @@
 """Golden vectors for the spectral-bands block (NumPy 2).
 
-Run: /work/main/.venv/bin/python crates/features/tests/data/spectrum/gen_spectrum.py
+Run from the repository root: .venv/bin/python crates/features/tests/data/spectrum/gen_spectrum.py
 Mean removed, np.hanning taper (symmetric), |np.fft.rfft|^2, bins grouped with
 np.searchsorted(np.fft.rfftfreq(n, 1/fs), edges) (bin f_k in band b when edge_b <= f_k < edge_b+1),
 then log10(P_b / sum P + 1e-12) ("log-relative") or P_b / sum P ("relative").

@@ -1,6 +1,6 @@
 """Golden vectors for the time-domain statistics (numpy 2 / scipy.stats).
 
-Run: /work/main/.venv/bin/python crates/features/tests/data/stats/gen_stats.py
+Run from the repository root: .venv/bin/python crates/features/tests/data/stats/gen_stats.py
 skewness = scipy.stats.skew(bias=True); kurtosis = scipy.stats.kurtosis(fisher=False, bias=True) (normal = 3);
 std is the population std (ddof=0).
 """

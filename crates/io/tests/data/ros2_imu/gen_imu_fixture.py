@@ -2,7 +2,7 @@
 imu_values.json (the values of every message), used by tests/log_ros2_imu.rs to check robodiag's hand-written
 CDR encoder byte for byte and its decoder value for value.
 
-Run: /work/main/.venv/bin/python gen_imu_fixture.py   (mcap 1.6.0, mcap-ros2-support 0.6.0)
+Run from the repository root: .venv/bin/python crates/io/tests/data/ros2_imu/gen_imu_fixture.py   (mcap 1.6.0, mcap-ros2-support 0.6.0)
 """
 import json
 import math

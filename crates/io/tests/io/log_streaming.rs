@@ -87,7 +87,7 @@ const LIMITS: [(usize, usize); 5] = [
 fn blocks_come_in_log_time_order_whatever_the_file_order() {
     let dir = tempfile::tempdir().unwrap();
     for seed in 1..=12u64 {
-        let mut rng = Rng(seed * 0x9E37_79B9_7F4A_7C15);
+        let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let n_sensors = 1 + rng.below(4) as usize;
         let mut blocks = Vec::new();
         for s in 0..n_sensors {

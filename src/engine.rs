@@ -58,7 +58,7 @@ pub enum EngineError {
         name: String,
         /// What was wrong.
         #[source]
-        source: PipelineProblem,
+        source: Box<PipelineProblem>,
     },
     /// The bundle has more classes than a verdict holds.
     #[error("model bundle {dir}: {classes} classes, a verdict holds at most {MAX_CLASSES}")]
@@ -192,7 +192,7 @@ pub enum EnginePushError {
         sensor: String,
         /// What was wrong.
         #[source]
-        source: SensorSetupError,
+        source: Box<SensorSetupError>,
     },
     /// The block could not be used (shape, channel, rate); the sensor's stream was reset.
     #[error(transparent)]
@@ -515,7 +515,7 @@ impl Engine {
         };
         let setup = |source: SensorSetupError| EnginePushError::SensorSetup {
             sensor: name.to_owned(),
-            source,
+            source: Box::new(source),
         };
         let b = self
             .bundle_index(&sc.bundle)
@@ -743,7 +743,7 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
     let pipeline_err = |source: PipelineProblem| EngineError::Pipeline {
         dir: dir.to_owned(),
         name: pipe.name.clone(),
-        source,
+        source: Box::new(source),
     };
     let spec =
         PipelineSpec::from_json_str(&pipe.spec.to_string()).map_err(|e| pipeline_err(e.into()))?;

@@ -369,7 +369,7 @@ pub struct WireVerdict {
     pub version: u16,
     /// Number of classes.
     pub n_classes: u16,
-    /// [`RuleUsed`] as its `u8` discriminant.
+    /// [`Rule::code`] of the rule, or [`RULE_SINGLE`].
     pub rule: u8,
     /// Bit flags: [`VERDICT_NOVEL`] (the healthy baseline refused a healthy verdict); other bits zero.
     pub flags: u8,

@@ -116,7 +116,13 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let mut signal_ns: BTreeMap<String, f64> = BTreeMap::new();
     let mut verdicts: Vec<Verdict> = Vec::with_capacity(64);
     let mut replayed = 0usize;
-    for block in reader.blocks() {
+    // Only the chosen sensors' samples are decoded.
+    let blocks = if args.sensors.is_empty() {
+        reader.blocks()
+    } else {
+        reader.blocks_of(&args.sensors)
+    };
+    for block in blocks {
         let block = block?;
         if !selected(&block.sensor) {
             continue;

@@ -1,27 +1,7 @@
 //! [`LogReader`]: learns a log in one linear pass that keeps no samples, then streams its blocks in
 //! log-time order with [`LogReader::blocks`].
 //!
-//! ## Passes and memory
-//!
-//! [`LogReader::open`] scans the file front to back with the `mcap` crate's sans-IO
-//! [`LinearReader`], one record at a time (a compressed chunk is decompressed record by record, never
-//! whole): it validates the container (CRCs, framing), decodes every message's header (a ROS 2 `Imu`
-//! message whole, for its stamps), and keeps only what it learns — channels, labels, per-sensor
-//! counts, the `Imu` stamps (24 bytes a message, for the sample rate and the grouping into blocks)
-//! and an index of the file in segments of about [`LogReaderOptions::segment_bytes`] of messages
-//! (1 MiB by default), each with its first message and the range of block keys in it. The summary
-//! section is checked but not relied on:
-//! frames per sensor, `Imu` stamps and the classification of JSON channels live in the messages, so
-//! files without summary or index read the same as indexed ones.
-//!
-//! [`LogReader::blocks`] then decodes the blocks again, one record at a time. A log whose blocks
-//! come in log-time order in the file (the common case) streams straight through, one block held at
-//! a time. Otherwise (sensors written one after the other, `Imu` blocks that close after other
-//! blocks started) the iterator selects the next blocks in log-time order in passes over the
-//! segments that can hold them, holding at most [`LogReaderOptions::max_held_bytes`] of blocks.
-//!
-//! Every record is bounded by [`LogReaderOptions::record_length_limit`]; a longer one is a
-//! [`LogError::RecordTooLarge`] naming the file, the offset and the limit.
+//! The details are in [`LogReader`]'s documentation.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -186,11 +166,32 @@ impl Default for LogReaderOptions {
 
 /// A log, learnt in one pass; its blocks stream from [`LogReader::blocks`].
 ///
-/// [`LogReader::open`] reads the whole file once without keeping samples (see the
-/// [module notes](self#passes-and-memory)): a damaged file, a message that does not decode, a
-/// malformed label or blocks of one sensor that disagree fail here, before any block is
-/// produced. [`LogReader::blocks`] reads the file again, each time it is called, and yields the
-/// blocks in log-time order (ties in file order).
+/// [`LogReader::open`] reads the whole file once without keeping samples: a damaged file, a message
+/// that does not decode, a malformed label or blocks of one sensor that disagree fail here, before
+/// any block is produced. [`LogReader::blocks`] reads the file again, each time it is called, and
+/// yields the blocks in log-time order (ties in file order).
+///
+/// # Passes and memory
+///
+/// [`LogReader::open`] scans the file front to back with the `mcap` crate's sans-IO
+/// [`LinearReader`], one record at a time (a compressed chunk is decompressed record by record, never
+/// whole): it validates the container (CRCs, framing), decodes every message's header (a ROS 2 `Imu`
+/// message whole, for its stamps), and keeps only what it learns — channels, labels, per-sensor
+/// counts, the `Imu` stamps (24 bytes a message, for the sample rate and the grouping into blocks)
+/// and an index of the file in segments of about [`LogReaderOptions::segment_bytes`] of messages
+/// (1 MiB by default), each with its first message and the range of block keys in it. The summary
+/// section is checked but not relied on: frames per sensor, `Imu` stamps and the classification of
+/// JSON channels live in the messages, so files without summary or index read the same as indexed
+/// ones.
+///
+/// [`LogReader::blocks`] then decodes the blocks again, one record at a time. A log whose blocks
+/// come in log-time order in the file (the common case) streams straight through, one block held at
+/// a time. Otherwise (sensors written one after the other, `Imu` blocks that close after other
+/// blocks started) the iterator selects the next blocks in log-time order in passes over the
+/// segments that can hold them, holding at most [`LogReaderOptions::max_held_bytes`] of blocks.
+///
+/// Every record is bounded by [`LogReaderOptions::record_length_limit`]; a longer one is a
+/// [`LogError::RecordTooLarge`] naming the file, the offset and the limit.
 ///
 /// ```
 /// use robodiag_io::log::{LogReader, LogError};

@@ -558,7 +558,7 @@ mod tests {
         let mut bytes = Vec::new();
         bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
         let mut h = String::from("{'descr': '<f4', 'fortran_order': False, 'shape': (3,), }");
-        while (10 + h.len() + 1) % 64 != 0 {
+        while !(10 + h.len() + 1).is_multiple_of(64) {
             h.push(' ');
         }
         h.push('\n');
@@ -612,7 +612,7 @@ mod tests {
     /// A version 1.0 `.npy` prefix with this header dict (padded as NumPy pads it).
     fn prefix(dict: &str) -> Vec<u8> {
         let mut h = dict.to_owned();
-        while (10 + h.len() + 1) % 64 != 0 {
+        while !(10 + h.len() + 1).is_multiple_of(64) {
             h.push(' ');
         }
         h.push('\n');

@@ -98,7 +98,7 @@ impl From<CwruArgs> for CwruImport {
 ///
 /// # Errors
 ///
-/// [`ImportError`] as one line naming the file.
+/// [`ImportError`](robodiag_sim::import::ImportError) as one line naming the file.
 pub fn run(cmd: ImportCommand) -> anyhow::Result<()> {
     match cmd {
         ImportCommand::Cwru(args) => {

@@ -82,7 +82,7 @@ struct Item<'a> {
 enum Recording {
     Npy(Vec<LogBlock>),
     Log {
-        reader: LogReader,
+        reader: Box<LogReader>,
         sensor: Option<String>,
     },
 }
@@ -132,7 +132,7 @@ fn load(args: &PublishArgs) -> anyhow::Result<Recording> {
             );
         }
         Ok(Recording::Log {
-            reader,
+            reader: Box::new(reader),
             sensor: args.sensor.clone(),
         })
     }

@@ -319,7 +319,11 @@ fn an_in_order_log_streams_one_block_at_a_time() {
     assert!(r.is_in_file_order());
     let ((count, held_blocks), peak) = peak_during(|| {
         let mut it = r.blocks();
-        let count = it.by_ref().map(|b| b.unwrap()).count() as u64;
+        let mut count = 0u64;
+        for b in it.by_ref() {
+            b.unwrap();
+            count += 1;
+        }
         (count, it.peak_held_blocks())
     });
     eprintln!("in order: blocks peak {peak} B, {held_blocks} block held");

@@ -38,14 +38,9 @@ fn steady_state_allocates_nothing() {
             OnFull::Wait(Duration::from_secs(10)),
         )
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while publ.subscribers() == 0 {
-        assert!(
-            Instant::now() < deadline,
-            "watchdog: the daemon never subscribed"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    robodiag_testkit::wait_for("the daemon subscribes", Duration::from_secs(60), || {
+        publ.subscribers() > 0
+    });
     let signals: Vec<Vec<f32>> = (0..3)
         .map(|s| robodiag_testkit::signal(256 * 400, 7 + s))
         .collect();

@@ -12,4 +12,4 @@ pub mod paths;
 
 pub use alloc::{CountingAllocator, all_thread_allocations, allocations, count, count_all_threads};
 pub use bundle::{CLASSES, TEST_SPEC, TestPipeline, XorShift, signal, write_test_bundle};
-pub use paths::{SHARED_DATA_ENV, repo_root, robodiag_bin, shared_data};
+pub use paths::{SHARED_DATA_ENV, repo_root, robodiag_bin, shared_data, wait_for};

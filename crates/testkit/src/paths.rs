@@ -39,3 +39,20 @@ pub fn robodiag_bin() -> PathBuf {
         .map_or_else(|| PathBuf::from("target/release"), Path::to_path_buf);
     profile_dir.join("robodiag")
 }
+
+/// Polls `done` every few milliseconds until it holds; panics naming `what` once `timeout` has passed
+/// (a test's watchdog: wait for a condition, never sleep a fixed time and then assert).
+///
+/// # Panics
+///
+/// When `done` still fails after `timeout`.
+pub fn wait_for(what: &str, timeout: std::time::Duration, mut done: impl FnMut() -> bool) {
+    let deadline = std::time::Instant::now() + timeout;
+    while !done() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "watchdog: {what} within {timeout:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}

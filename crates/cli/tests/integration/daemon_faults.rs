@@ -145,14 +145,9 @@ fn publisher(prefix: &str) -> <ShmTransport as Transport>::Publisher<SampleBlock
             OnFull::Wait(Duration::from_secs(5)),
         )
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while p.subscribers() == 0 {
-        assert!(
-            Instant::now() < deadline,
-            "watchdog: the daemon never subscribed"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    robodiag_testkit::wait_for("the daemon subscribes", Duration::from_secs(20), || {
+        p.subscribers() > 0
+    });
     p
 }
 

@@ -196,14 +196,9 @@ fn daemon_ingests_and_publishes<T: Transport>(t: T) {
     let mut publ = t
         .publisher::<SampleBlock>(&opts.services.samples, OnFull::Wait(Duration::from_secs(5)))
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while publ.subscribers() == 0 {
-        assert!(
-            Instant::now() < deadline,
-            "watchdog: the daemon never subscribed"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    robodiag_testkit::wait_for("the daemon subscribes", Duration::from_secs(60), || {
+        publ.subscribers() > 0
+    });
     // 50 blocks of 40 frames = 2000 frames = 20 verdicts per sensor, 2 sensors interleaved.
     for seq in 0..50 {
         for s in ["a", "b"] {

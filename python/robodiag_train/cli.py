@@ -2,6 +2,13 @@
 features`` output.
 
     robodiag-train dbn|forest|extra-trees|bundle --features F.npy --out DIR [--trials N] [--seed S]
+                   [--split auto|group|recording|time] [--healthy-class NAME]
+
+Splits (python/robodiag_train/split.py): `group` and `recording` put whole groups / recordings into train,
+validation and test (stratified by class, deterministic for --seed); `time` splits each run of one class in
+one recording in time. The default, `auto`, takes `group` where the labels name at least 3 groups and every
+class lands in every part, else `recording` where that holds, else `time`. Training stops when a class has
+no windows in one of the parts.
 """
 
 import argparse
@@ -9,7 +16,8 @@ import sys
 
 from .data import FeatureFileError
 from .dbn import DbnOptions
-from .train import TrainError, train_bundle
+from .split import SPLIT_METHODS
+from .train import HEALTHY_CLASS, TrainError, train_bundle
 
 MODELS = {
     "dbn": ["dbn"],
@@ -34,7 +42,13 @@ def build_parser():
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--cv-folds", type=int, default=5)
         p.add_argument("--train-fraction", type=float, default=0.7)
-        p.add_argument("--val-fraction", type=float, default=0.2, help="last part of the training windows used for reliabilities")
+        p.add_argument("--val-fraction", type=float, default=0.2,
+                       help="share of the training part used for the reliabilities (validation)")
+        p.add_argument("--split", choices=SPLIT_METHODS, default="auto",
+                       help="how windows are split into train, validation and test (default auto: group, "
+                            "else recording, else time; see above)")
+        p.add_argument("--healthy-class", default=HEALTHY_CLASS,
+                       help=f"class the healthy baseline is fitted on (default {HEALTHY_CLASS})")
         p.add_argument("--scaler", choices=["none", "min-max", "z-score"], default=None,
                        help="default: min-max when a DBN is trained, else none")
         p.add_argument("--pca", type=int, default=None, help="PCA components (forest / extra trees only)")
@@ -76,8 +90,8 @@ def main(argv=None):
                           finetune_epochs=args.finetune_epochs, seed=args.seed)
         train_bundle(args.features, args.out, models, trials=args.trials, seed=args.seed, scaler=args.scaler,
                      pca=args.pca, cv_folds=args.cv_folds, train_fraction=args.train_fraction,
-                     val_fraction=args.val_fraction, dbn_options=opts,
-                     log=lambda m: print(m, file=sys.stderr))
+                     val_fraction=args.val_fraction, dbn_options=opts, split=args.split,
+                     healthy_class=args.healthy_class, log=lambda m: print(m, file=sys.stderr))
     except (FeatureFileError, TrainError, ValueError) as e:
         print(f"robodiag-train: error: {e}", file=sys.stderr)
         return 2

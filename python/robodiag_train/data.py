@@ -1,8 +1,16 @@
-"""Reading ``robodiag features`` output (``F.npy`` + ``F.json`` sidecar) and the honest splits.
+"""Reading ``robodiag features`` output (``F.npy`` + ``F.json`` sidecar) and the time-split helpers.
 
-Windows cut from one recording overlap, so a random split leaks. Every split here is in time within each
-recording (``sensor``): the first part of its windows for training, the rest for testing, and windows of
-the later part whose time span overlaps the earlier part are dropped (DESIGN.md, "Honest evaluation").
+Each sidecar row names its ``sensor``, ``window`` index, time span and ``label``; newer sidecars also name
+the ``recording`` (``"<input file name>:<sensor>"``), its content hash ``recording_sha256``, the label's
+``group`` and ``segment`` and the ``input`` (an index into ``provenance.inputs``). Old sidecars lack them:
+then the recording is the row's sensor and group, segment and hash are none (``row_recording`` and friends
+apply those defaults).
+
+Windows cut from one recording overlap, so a random split leaks. The time split here works within each
+*run* — a stretch of one recording with one label segment and one class — so a recording that is healthy
+and then faulty gives both classes to every part; windows of a later part whose time span overlaps an
+earlier part are dropped (DESIGN.md, "Honest evaluation"). ``split.py`` builds the full train /
+validation / test split (group, recording or time).
 """
 
 from __future__ import annotations
@@ -50,8 +58,40 @@ class Features:
     def feature_names(self) -> list:
         return list(self.sidecar.get("feature_names") or [])
 
+    @property
+    def inputs(self) -> list:
+        """``provenance.inputs`` (``[{"path", "sha256"}]``), or [] for old sidecars."""
+        return list((self.sidecar.get("provenance") or {}).get("inputs") or [])
+
     def sensors(self) -> np.ndarray:
         return np.array([r["sensor"] for r in self.rows], dtype=object)
+
+    def recordings(self) -> np.ndarray:
+        return np.array([row_recording(r) for r in self.rows], dtype=object)
+
+
+def row_recording(row) -> str:
+    """The row's recording id (``recording``; old sidecars: the sensor)."""
+    rec = row.get("recording")
+    return row["sensor"] if rec is None else rec
+
+
+def row_group(row):
+    """The row's group (``group``, else the label's ``group``), or None."""
+    g = row.get("group")
+    if g is None:
+        g = (row.get("label") or {}).get("group")
+    return g
+
+
+def row_segment(row):
+    """The labelled segment's index within the sensor, or None (a whole-recording label, old sidecars)."""
+    return row.get("segment")
+
+
+def row_class(row):
+    """The row's class name, or None (unlabelled)."""
+    return (row.get("label") or {}).get("class")
 
 
 def sidecar_path(npy: Path) -> Path:
@@ -90,14 +130,33 @@ def load_features(path) -> Features:
     if not np.all(np.isfinite(X)):
         bad = np.argwhere(~np.isfinite(X))[0]
         raise FeatureFileError(f"{path}: row {bad[0]} column {bad[1]} is not finite")
+    inputs = (sidecar.get("provenance") or {}).get("inputs")
+    n_inputs = len(inputs) if isinstance(inputs, list) else None
     labels = []
     for i, r in enumerate(rows):
         for field in ("sensor", "window"):
             if field not in r:
                 raise FeatureFileError(f"{side}: `rows[{i}].{field}` is missing")
         lab = r.get("label")
+        if lab is not None and not isinstance(lab, dict):
+            raise FeatureFileError(f"{side}: `rows[{i}].label` is {type(lab).__name__}, expected an object or null")
         labels.append(None if lab is None else lab.get("class"))
+        _check_row_provenance(side, i, r, n_inputs)
     return Features(path, side, X, sidecar, labels)
+
+
+def _check_row_provenance(side, i, r, n_inputs):
+    """The optional per-row recording fields have the documented types (absent is fine: old sidecars)."""
+    for field, types, expected in (("recording", (str,), "a string"),
+                                   ("recording_sha256", (str, type(None)), "a hex string or null"),
+                                   ("group", (str, type(None)), "a string or null"),
+                                   ("segment", (int, type(None)), "an integer or null"),
+                                   ("input", (int,), "an integer")):
+        if field in r and (not isinstance(r[field], types) or isinstance(r[field], bool)):
+            raise FeatureFileError(f"{side}: `rows[{i}].{field}` is {r[field]!r}, expected {expected}")
+    if "input" in r and n_inputs is not None and not 0 <= r["input"] < n_inputs:
+        raise FeatureFileError(f"{side}: `rows[{i}].input` is {r['input']}, but `provenance.inputs` has "
+                               f"{n_inputs} entries")
 
 
 def class_order(names) -> list:
@@ -105,15 +164,6 @@ def class_order(names) -> list:
     present = set(n for n in names if n is not None)
     known = [c for c in CANONICAL_CLASSES if c in present]
     return known + sorted(present - set(known))
-
-
-def _by_sensor(rows, idx):
-    groups = {}
-    for i in idx:
-        groups.setdefault(rows[i]["sensor"], []).append(i)
-    for s in groups:
-        groups[s].sort(key=lambda i: rows[i]["window"])
-    return groups
 
 
 def _span(row):
@@ -124,13 +174,42 @@ def _span(row):
     return float(t0), float(t1)
 
 
+def _time_key(rows, i):
+    return (_span(rows[i])[0], rows[i]["window"])
+
+
+def by_recording(rows, idx) -> dict:
+    """``idx`` grouped by recording, each list in time order."""
+    groups = {}
+    for i in idx:
+        groups.setdefault(row_recording(rows[i]), []).append(int(i))
+    for ids in groups.values():
+        ids.sort(key=lambda i: _time_key(rows, i))
+    return groups
+
+
+def runs(rows, idx) -> list:
+    """``idx`` cut into runs: maximal stretches of one recording (in time order) with one label segment and
+    one class. Returns a list of ``(recording, segment, class, [row indices in time order])``."""
+    out = []
+    for rec, ids in by_recording(rows, idx).items():
+        cur = None
+        for i in ids:
+            key = (row_segment(rows[i]), row_class(rows[i]))
+            if cur is None or key != (cur[1], cur[2]):
+                cur = (rec, key[0], key[1], [])
+                out.append(cur)
+            cur[3].append(i)
+    return out
+
+
 def time_split(rows, idx, fraction: float):
-    """Splits ``idx`` in time within each sensor: the first ``fraction`` of each sensor's windows (by
-    rank) go to the first part; of the rest, only windows that start at or after the end of the first
+    """Splits ``idx`` in time within each run (see ``runs``): the first ``fraction`` of each run's windows
+    (by rank) go to the first part; of the rest, only windows that start at or after the end of the first
     part's last window go to the second (the straddling ones are dropped). Returns (first, second, dropped)
     as sorted index arrays."""
     first, second, dropped = [], [], []
-    for _, ids in _by_sensor(rows, idx).items():
+    for *_, ids in runs(rows, idx):
         n = len(ids)
         n_first = int(math.ceil(fraction * n - 1e-9))
         n_first = min(max(n_first, 1 if n > 1 else n), n - 1 if n > 1 else n)
@@ -143,17 +222,17 @@ def time_split(rows, idx, fraction: float):
 
 
 def purged_time_folds(rows, idx, k: int):
-    """k folds over ``idx``: each sensor's windows are cut into k contiguous blocks in time; fold b tests
-    block b of every sensor and trains on the other blocks minus the windows that overlap the test block
+    """k folds over ``idx``: each run's windows (see ``runs``) are cut into k contiguous blocks in time; fold
+    b tests block b of every run and trains on the other blocks minus the windows that overlap the test block
     in time (so no window is in train and overlapping a test window). Returns [(train, test)] of positions
     into ``idx``."""
     idx = np.asarray(idx)
     pos = {int(i): p for p, i in enumerate(idx)}
-    groups = _by_sensor(rows, [int(i) for i in idx])
+    groups = [ids for *_, ids in runs(rows, [int(i) for i in idx])]
     folds = []
     for b in range(k):
         train, test = [], []
-        for _, ids in groups.items():
+        for ids in groups:
             n = len(ids)
             blk = [ids[j] for j in range(n) if (j * k) // n == b]
             if not blk:

@@ -7,7 +7,8 @@ numbers are the ones a deployment gets. Undecided verdicts count as errors.
 Protocol (DESIGN.md, "Honest evaluation"):
 
 * **same load** — every recording is split in time: bundles train on windows that end in the first 70 %
-  of each recording (``robodiag-train``'s time split) and are scored on ``--test-log``, which holds only the
+  of each recording (``robodiag-train``'s time split, ``split="time"`` in every training here, since the
+  test log holds the last 30 % of every recording) and are scored on ``--test-log``, which holds only the
   last 30 % (``robodiag import cwru --start 0.7``). Mean ± std over ``--seeds`` training seeds; the
   forest's Bayesian search runs once (seed 0) and its parameters are reused for the other seeds.
 * **cross load** — train on one motor load (plus the only normal recording, 0 hp), score the nine fault
@@ -129,7 +130,8 @@ def unseen_study(binary, feats_path: Path, feats, test_log: Path, work: Path, fo
         subset_features(feats_path, keep, sub)
         bdir = work / f"unseen-{kind}-{value}"
         log(f"[evaluate] unseen {kind} {value}: training without it")
-        train_bundle(sub, bdir, ["dbn", "random_forest"], trials=1, seed=0, forest_params=forest_params, log=log)
+        train_bundle(sub, bdir, ["dbn", "random_forest"], trials=1, seed=0, forest_params=forest_params,
+                     split="time", log=log)
         for baseline in (True, False):
             cfg = work / f"unseen-{'on' if baseline else 'off'}.toml"
             write_config(cfg, bdir, dict(VARIANTS["fused"], healthy_baseline=baseline))
@@ -166,7 +168,7 @@ def run(args) -> int:
         bdir = work / f"same-{seed}"
         log(f"[evaluate] same load, seed {seed}: training")
         trained = train_bundle(feats_path, bdir, ["dbn", "random_forest"], trials=args.trials, seed=seed,
-                               forest_params=forest_params, log=log)
+                               forest_params=forest_params, split="time", log=log)
         if forest_params is None:
             forest_params = {"random_forest": trained["bundle"]["models"][1]["params"]}
         results["same_load"].append({"seed": seed, "scores": score(binary, bdir, test_log, work)})
@@ -185,7 +187,7 @@ def run(args) -> int:
         bdir = work / f"cross-{L}"
         log(f"[evaluate] cross load: training on load {L}")
         train_bundle(sub, bdir, ["dbn", "random_forest"], trials=args.trials, seed=0,
-                     forest_params=forest_params, log=log)
+                     forest_params=forest_params, split="time", log=log)
         for L2 in loads:
             if L2 == L:
                 continue

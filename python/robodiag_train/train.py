@@ -13,7 +13,8 @@ from sklearn.decomposition import PCA
 from sklearn.preprocessing import MinMaxScaler, StandardScaler
 
 from . import __version__
-from .data import class_order, load_features, purged_time_folds, time_split
+from .data import class_order, load_features, purged_time_folds
+from .split import TrainError, make_split, split_summary, trained_on
 from .dbn import DbnOptions, train_dbn
 from .forest import export_forest, forest_proba, make_forest, optimize
 from .report import confusion_png, metrics
@@ -44,6 +45,7 @@ DEFAULT_FUSION = {
 # healthy training windows is "novel": the engine refuses to call it healthy (undecided instead). On the
 # CWRU recordings healthy held-out windows lie at 16-20 and every fault class at a median of 100-500, so a
 # factor of 2 keeps healthy windows healthy with room for drift and still catches unseen faults.
+# The healthy class is named by `--healthy-class` (default "normal", the CWRU and contracts' name).
 HEALTHY_CLASS = "normal"
 BASELINE_FACTOR = 2.0
 
@@ -94,10 +96,6 @@ def baseline_distance(baseline, X):
     return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", Z, P, Z), 0.0))
 
 
-class TrainError(Exception):
-    """Training cannot proceed (message names the file and what is wrong)."""
-
-
 def _fit_preprocessing(X, scaler: str, pca: int | None):
     steps, spec = [], {}
     if scaler == "min-max":
@@ -129,20 +127,28 @@ def _apply(steps, X):
 
 def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=None, pca=None, cv_folds=5,
                  train_fraction=0.7, val_fraction=0.2, dbn_options: DbnOptions | None = None, log=print,
-                 forest_params: dict | None = None, healthy_baseline: bool = True):
+                 forest_params: dict | None = None, healthy_baseline: bool = True, split: str = "auto",
+                 healthy_class: str = HEALTHY_CLASS):
     """Trains ``models`` (a list of "dbn", "random_forest", "extra_trees") on a features file and writes
-    a bundle to ``out_dir`` with ``report.json`` and confusion-matrix PNGs. Returns a dict: ``bundle``
-    (what bundle.json holds), ``models`` (name -> fitted model: scikit-learn estimator or ``Dbn``),
-    ``preprocess`` (the fitted scaler / PCA steps, in order), ``split`` (train / test row indices).
-    ``forest_params`` (kind -> parameters) skips the Bayesian search for those kinds and uses them as given
-    (the evaluation reuses one search across seeds). ``healthy_baseline`` adds the ``baseline`` entry
-    (see ``fit_baseline``) when the classes include ``normal``."""
+    a bundle to ``out_dir`` with ``report.json``, ``TRAINED_WITH.md`` (its split section) and
+    confusion-matrix PNGs. Returns a dict: ``bundle`` (what bundle.json holds), ``models`` (name -> fitted
+    model: scikit-learn estimator or ``Dbn``), ``preprocess`` (the fitted scaler / PCA steps, in order),
+    ``split`` (``train`` = the rows the final models fit, i.e. train + validation; ``fit``, ``validation``,
+    ``test`` and ``purged`` row indices; ``method``) and ``split_info`` (the ``split.Split``).
+    ``split`` is one of ``split.SPLIT_METHODS`` (see ``split.py`` for the methods and the auto rule); every
+    class must get windows in train, validation and test, else ``TrainError``. Unlabelled rows are ignored
+    (their count is logged). ``forest_params`` (kind -> parameters) skips the Bayesian search for those
+    kinds and uses them as given (the evaluation reuses one search across seeds). ``healthy_baseline`` adds
+    the ``baseline`` entry (see ``fit_baseline``) for the class named ``healthy_class`` when present."""
     t_start = time.time()
     feats = load_features(features_path)
     rows = feats.rows
     labelled = np.array([i for i, c in enumerate(feats.labels) if c is not None], dtype=int)
     if len(labelled) == 0:
         raise TrainError(f"{feats.sidecar_path}: no row has a `label` (rows[i].label.class)")
+    n_unlabelled = len(rows) - len(labelled)
+    if n_unlabelled:
+        log(f"[split] ignoring {n_unlabelled} unlabelled row(s) of {len(rows)}")
     classes = class_order(feats.labels[i] for i in labelled)
     if len(classes) < 2:
         raise TrainError(f"{feats.sidecar_path}: labels name {len(classes)} class(es), need at least 2")
@@ -151,11 +157,13 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
     for i in labelled:
         y_all[i] = cid[feats.labels[i]]
 
-    train_idx, test_idx, dropped_test = time_split(rows, labelled, train_fraction)
-    fit_idx, val_idx, dropped_val = time_split(rows, train_idx, 1.0 - val_fraction)
-    missing = sorted(set(range(len(classes))) - set(y_all[train_idx]))
-    if missing:
-        raise TrainError(f"{feats.sidecar_path}: classes {[classes[k] for k in missing]} have no training window")
+    sp = make_split(rows, feats.labels, labelled, classes, split, seed=seed, train_fraction=train_fraction,
+                    val_fraction=val_fraction, source=str(feats.sidecar_path))
+    fit_idx, val_idx, test_idx = sp.train, sp.validation, sp.test
+    train_idx = sp.fitted
+    summary = split_summary(rows, feats.labels, sp, classes)
+    log(f"[split] {sp.method} ({sp.reason}): train {len(fit_idx)}, validation {len(val_idx)}, "
+        f"test {len(test_idx)} windows, {len(sp.purged)} purged")
     if scaler is None:
         scaler = "min-max" if "dbn" in models else "none"
     if "dbn" in models and (scaler != "min-max" or pca):
@@ -250,23 +258,88 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
             "features": os.fspath(feats.path),
             "features_provenance": feats.sidecar.get("provenance"),
             "seed": seed,
-            "split": {"method": "in time within each recording; straddling windows dropped",
+            "split": {"method": SPLIT_DESCRIPTIONS[sp.method], "kind": sp.method, "reason": sp.reason,
                       "train_fraction": train_fraction, "validation_fraction_of_train": val_fraction,
                       "train_rows": int(len(train_idx)), "test_rows": int(len(test_idx)),
                       "fit_rows": int(len(fit_idx)), "validation_rows": int(len(val_idx)),
-                      "dropped_rows": int(len(dropped_test) + len(dropped_val))},
+                      "dropped_rows": int(len(sp.purged)), "unlabelled_rows": int(n_unlabelled)},
             "models": training_models,
             "seconds": round(time.time() - t_start, 3),
         },
     }
-    baseline = fit_baseline(X_all, y_all, classes, fit_idx, val_idx) if healthy_baseline else None
+    baseline = None
+    if healthy_baseline:
+        baseline = fit_baseline(X_all, y_all, classes, fit_idx, val_idx, healthy=healthy_class)
+        if baseline is None:
+            why = "not among the classes" if healthy_class not in classes else "too few windows (10 train, 3 validation)"
+            log(f"[baseline] none: healthy class {healthy_class!r} {why}")
     if baseline is not None:
         bundle["baseline"] = baseline
         log(f"[baseline] healthy class {baseline['class']!r}: threshold {baseline['threshold']:.2f} "
             f"(validation p99 {baseline['calibration']['validation_p99']:.2f})")
     if feats.feature_names:
         bundle["feature_names"] = feats.feature_names
+    bundle["trained_on"] = trained_on(rows, sp)
     (out_dir / "bundle.json").write_text(json.dumps(bundle, indent=1))
-    (out_dir / "report.json").write_text(json.dumps({"classes": classes, "models": report_models}, indent=1))
+    (out_dir / "report.json").write_text(json.dumps({"classes": classes, "models": report_models,
+                                                     "split": summary}, indent=1))
+    write_trained_with(out_dir / "TRAINED_WITH.md", summary, classes, report_models)
     return {"bundle": bundle, "models": fitted, "preprocess": steps,
-            "split": {"train": train_idx, "test": test_idx}}
+            "split": {"train": train_idx, "fit": fit_idx, "validation": val_idx, "test": test_idx,
+                      "purged": sp.purged, "method": sp.method},
+            "split_info": sp}
+
+
+SPLIT_DESCRIPTIONS = {
+    "time": "in time within each recording; straddling windows dropped",
+    "recording": "whole recordings to train, validation and test; stratified by class",
+    "group": "whole groups (the label's group) to train, validation and test; stratified by class",
+}
+
+SECTION_BEGIN = "<!-- robodiag-train: split (generated; edits between these markers are replaced) -->"
+SECTION_END = "<!-- robodiag-train: end of split -->"
+
+
+def split_markdown(summary, classes, report_models) -> str:
+    """The generated split section of ``TRAINED_WITH.md``: the split, the class counts per part, which
+    recordings / groups went where, and the test accuracies."""
+    lines = [SECTION_BEGIN, "## Split", "",
+             f"Method: `{summary['method']}` ({summary['reason']}); {summary['purged_rows']} window(s) purged "
+             "for overlapping an earlier part in time. The models fit train + validation; the reliabilities "
+             "are validation accuracies of models fit on train alone; the test part is scored only.", "",
+             "| class | train | validation | test |", "|---|---|---|---|"]
+    parts = summary["parts"]
+    for c in classes:
+        lines.append(f"| {c} | " + " | ".join(str(parts[p]["classes"][c]) for p in ("train", "validation", "test")) + " |")
+    lines.append("")
+    for p in ("train", "validation", "test"):
+        recs = parts[p]["recordings"]
+        groups = parts[p]["groups"]
+        shown = ", ".join(f"`{r}`" for r in recs[:40]) + (f", … ({len(recs)} in all)" if len(recs) > 40 else "")
+        line = f"- {p}: {len(recs)} recording(s): {shown}"
+        if groups:
+            line += "; groups: " + ", ".join(f"`{g}`" for g in groups)
+        lines.append(line)
+    lines.append("")
+    for name, rep in report_models.items():
+        if rep.get("n"):
+            lines.append(f"- {name}: test accuracy {rep['accuracy']:.4f} on {rep['n']} windows, validation "
+                         f"accuracy {rep['validation_accuracy']:.4f}")
+    lines.append(SECTION_END)
+    return "\n".join(lines) + "\n"
+
+
+def write_trained_with(path: Path, summary, classes, report_models):
+    """Writes the split section into ``TRAINED_WITH.md``: replaces the generated section of an existing
+    file (keeping the hand-written rest), appends it to a file without one, or creates the file."""
+    section = split_markdown(summary, classes, report_models)
+    if path.exists():
+        text = path.read_text()
+        a, b = text.find(SECTION_BEGIN), text.find(SECTION_END)
+        if a >= 0 and b > a:
+            text = text[:a] + section + text[b + len(SECTION_END):].lstrip("\n")
+        else:
+            text = text.rstrip("\n") + "\n\n" + section
+    else:
+        text = "# How this bundle was made\n\nWritten by `robodiag-train`.\n\n" + section
+    path.write_text(text)

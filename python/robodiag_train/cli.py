@@ -46,7 +46,7 @@ def build_parser():
                        help="share of the training part used for the reliabilities (validation)")
         p.add_argument("--split", choices=SPLIT_METHODS, default="auto",
                        help="how windows are split into train, validation and test (default auto: group, "
-                            "else recording, else time; see above)")
+                            "else recording, else time; see `robodiag-train --help`)")
         p.add_argument("--healthy-class", default=HEALTHY_CLASS,
                        help=f"class the healthy baseline is fitted on (default {HEALTHY_CLASS})")
         p.add_argument("--scaler", choices=["none", "min-max", "z-score"], default=None,

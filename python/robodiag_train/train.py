@@ -271,7 +271,8 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
     if healthy_baseline:
         baseline = fit_baseline(X_all, y_all, classes, fit_idx, val_idx, healthy=healthy_class)
         if baseline is None:
-            why = "not among the classes" if healthy_class not in classes else "too few windows (10 train, 3 validation)"
+            why = ("not among the classes" if healthy_class not in classes
+                   else "has too few windows (needs 10 train, 3 validation)")
             log(f"[baseline] none: healthy class {healthy_class!r} {why}")
     if baseline is not None:
         bundle["baseline"] = baseline
@@ -310,7 +311,8 @@ def split_markdown(summary, classes, report_models) -> str:
              "| class | train | validation | test |", "|---|---|---|---|"]
     parts = summary["parts"]
     for c in classes:
-        lines.append(f"| {c} | " + " | ".join(str(parts[p]["classes"][c]) for p in ("train", "validation", "test")) + " |")
+        cells = " | ".join(str(parts[p]["classes"][c]) for p in ("train", "validation", "test"))
+        lines.append(f"| {c} | {cells} |")
     lines.append("")
     for p in ("train", "validation", "test"):
         recs = parts[p]["recordings"]

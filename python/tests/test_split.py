@@ -141,7 +141,8 @@ def test_group_split_keeps_groups_disjoint_and_is_deterministic(tmp_path):
 
 
 def test_recording_split_keeps_recordings_whole(tmp_path):
-    recs = [{"file": "a.mcap", "sensor": f"{c}{k}", "segments": [(c, 25)]} for c in ("normal", "worn") for k in range(4)]
+    recs = [{"file": "a.mcap", "sensor": f"{c}{k}", "segments": [(c, 25)]}
+            for c in ("normal", "worn") for k in range(4)]
     write_recordings(tmp_path / "F.npy", recs)
     f, sp = split_of(tmp_path / "F.npy", "auto", seed=1)
     assert sp.method == "recording" and "0 group(s)" in sp.reason

@@ -47,8 +47,9 @@ def build_parser():
         p.add_argument("--split", choices=SPLIT_METHODS, default="auto",
                        help="how windows are split into train, validation and test (default auto: group, "
                             "else recording, else time; see `robodiag-train --help`)")
-        p.add_argument("--healthy-class", default=HEALTHY_CLASS,
-                       help=f"class the healthy baseline is fitted on (default {HEALTHY_CLASS})")
+        p.add_argument("--healthy-class", default=None, metavar="NAME",
+                       help=f"class the healthy baseline is fitted on (default {HEALTHY_CLASS}, when present; "
+                            "a name given must be a class)")
         p.add_argument("--scaler", choices=["none", "min-max", "z-score"], default=None,
                        help="default: min-max when a DBN is trained, else none")
         p.add_argument("--pca", type=int, default=None, help="PCA components (forest / extra trees only)")

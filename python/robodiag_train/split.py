@@ -252,6 +252,31 @@ def make_split(rows, labels, idx, classes, method="auto", *, seed=0, train_fract
                  test=as_arr["test"], purged=np.asarray(purged, dtype=int), units=names)
 
 
+def unit_folds(rows, labels, idx, method, k, seed=0):
+    """k cross-validation folds over ``idx`` for a group or recording split: whole units (groups or
+    recordings, as ``method`` says) are held out together, spread over the folds class by class (units
+    ordered by their main class, shuffled by ``seed`` within it, dealt round-robin). Returns [(train, test)]
+    of positions into ``idx``; fewer than 2 folds ([]) when ``idx`` has fewer than 2 units."""
+    idx = [int(i) for i in idx]
+    unit_pos = {}
+    for p, i in enumerate(idx):
+        unit_pos.setdefault(_unit_of(method, rows[i]), []).append(p)
+    units = sorted(unit_pos)
+    k = min(int(k), len(units))
+    if k < 2:
+        return []
+    rng = np.random.default_rng(seed)
+    shuffled = [units[j] for j in rng.permutation(len(units))]
+    main = {u: Counter(labels[idx[p]] for p in unit_pos[u]).most_common(1)[0][0] for u in units}
+    fold_of = {u: j % k for j, u in enumerate(sorted(shuffled, key=lambda u: main[u]))}
+    folds = []
+    for b in range(k):
+        test = [p for u in units if fold_of[u] == b for p in unit_pos[u]]
+        train = [p for u in units if fold_of[u] != b for p in unit_pos[u]]
+        folds.append((np.array(sorted(train), dtype=int), np.array(sorted(test), dtype=int)))
+    return folds
+
+
 def trained_on(rows, split: Split) -> dict:
     """The bundle's ``trained_on`` entry: per recording the merged time spans of the windows the models fit
     (train and validation; never test). A row without ``t_start_ns`` / ``t_end_ns`` has no span (old

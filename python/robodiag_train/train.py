@@ -14,7 +14,7 @@ from sklearn.preprocessing import MinMaxScaler, StandardScaler
 
 from . import __version__
 from .data import class_order, load_features, purged_time_folds
-from .split import TrainError, make_split, split_summary, trained_on
+from .split import TrainError, make_split, split_summary, trained_on, unit_folds
 from .dbn import DbnOptions, train_dbn
 from .forest import export_forest, forest_proba, make_forest, optimize
 from .report import confusion_png, metrics
@@ -128,7 +128,7 @@ def _apply(steps, X):
 def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=None, pca=None, cv_folds=5,
                  train_fraction=0.7, val_fraction=0.2, dbn_options: DbnOptions | None = None, log=print,
                  forest_params: dict | None = None, healthy_baseline: bool = True, split: str = "auto",
-                 healthy_class: str = HEALTHY_CLASS):
+                 healthy_class: str | None = None):
     """Trains ``models`` (a list of "dbn", "random_forest", "extra_trees") on a features file and writes
     a bundle to ``out_dir`` with ``report.json``, ``TRAINED_WITH.md`` (its split section) and
     confusion-matrix PNGs. Returns a dict: ``bundle`` (what bundle.json holds), ``models`` (name -> fitted
@@ -139,7 +139,9 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
     class must get windows in train, validation and test, else ``TrainError``. Unlabelled rows are ignored
     (their count is logged). ``forest_params`` (kind -> parameters) skips the Bayesian search for those
     kinds and uses them as given (the evaluation reuses one search across seeds). ``healthy_baseline`` adds
-    the ``baseline`` entry (see ``fit_baseline``) for the class named ``healthy_class`` when present."""
+    the ``baseline`` entry (see ``fit_baseline``) for the class named ``healthy_class``: None means
+    ``HEALTHY_CLASS`` ("normal") when present; a name given must be one of the classes (else
+    ``TrainError``)."""
     t_start = time.time()
     feats = load_features(features_path)
     rows = feats.rows
@@ -152,6 +154,10 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
     classes = class_order(feats.labels[i] for i in labelled)
     if len(classes) < 2:
         raise TrainError(f"{feats.sidecar_path}: labels name {len(classes)} class(es), need at least 2")
+    if healthy_class is not None and healthy_baseline and healthy_class not in classes:
+        raise TrainError(f"{feats.sidecar_path}: --healthy-class {healthy_class}: no such class; the labels name "
+                         f"{', '.join(classes)}")
+    healthy_class = HEALTHY_CLASS if healthy_class is None else healthy_class
     cid = {c: k for k, c in enumerate(classes)}
     y_all = np.full(len(rows), -1, dtype=int)
     for i in labelled:
@@ -192,19 +198,27 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
             params["layers"] = [n_model_in, *opts.hidden, len(classes)]
             name, fname = "dbn", "dbn.json"
         else:
-            folds = purged_time_folds(rows, train_idx, cv_folds)
+            # The search's folds hold out what the split holds out: whole groups / recordings (when the
+            # training part has at least 2), else purged time blocks of each run.
+            folds, cv = [], "purged time-block folds"
+            if sp.method != "time":
+                folds = unit_folds(rows, feats.labels, train_idx, sp.method, cv_folds, seed)
+                cv = f"{sp.method} folds"
+            if len(folds) < 2:
+                folds, cv = purged_time_folds(rows, train_idx, cv_folds), "purged time-block folds"
             if len(folds) < 2:
                 raise TrainError(f"{feats.sidecar_path}: too few training windows for {cv_folds}-fold CV")
             if forest_params and kind in forest_params:
                 params, hist = dict(forest_params[kind]), []
                 log(f"[{kind}] given parameters {params} (no search)")
             else:
-                log(f"[{kind}] Bayesian optimization: {trials} trials, {len(folds)} purged time-block folds")
+                log(f"[{kind}] Bayesian optimization: {trials} trials, {len(folds)} {cv}")
                 params, hist = optimize(kind, Z_all[train_idx], y_all[train_idx], folds, trials, seed)
             info["search_history"] = hist
             info["search_space"] = {"n_estimators": [10, 100], "max_depth": [10, 200],
                                     "min_samples_split": [2, 50], "min_samples_leaf": [1, 20]}
             info["cv_folds"] = len(folds)
+            info["cv"] = cv
 
             def fit(idx, kind=kind, params=params):
                 return make_forest(kind, params, seed).fit(Z_all[idx], y_all[idx])

@@ -11,7 +11,7 @@ import pytest
 from conftest import write_features
 from robodiag_train import cli
 from robodiag_train.data import FeatureFileError, load_features, row_recording
-from robodiag_train.split import TrainError, make_split
+from robodiag_train.split import TrainError, make_split, unit_folds
 from robodiag_train.train import train_bundle
 
 QUIET = {"log": lambda m: None}
@@ -140,6 +140,25 @@ def test_group_split_keeps_groups_disjoint_and_is_deterministic(tmp_path):
     assert len(seeds) > 1, "the seed chooses which groups are held out"
 
 
+def test_group_split_search_folds_hold_out_whole_groups(tmp_path):
+    write_recordings(tmp_path / "F.npy", grouped_recordings(n_groups_per_class=4))
+    f, sp = split_of(tmp_path / "F.npy", "group", seed=2)
+    fitted = sp.fitted
+    folds = unit_folds(f.rows, f.labels, fitted, "group", 3, seed=2)
+    assert len(folds) == 3
+    seen = []
+    for tr, te in folds:
+        g_tr = {f.rows[fitted[p]]["group"] for p in tr}
+        g_te = {f.rows[fitted[p]]["group"] for p in te}
+        assert g_te and not g_tr & g_te
+        assert {f.labels[fitted[p]] for p in tr} == {"normal", "inner", "outer"}
+        seen += list(te)
+    assert sorted(seen) == list(range(len(fitted)))  # every fitted window is tested once
+    res = train_bundle(tmp_path / "F.npy", tmp_path / "b", ["random_forest"], trials=1, cv_folds=3, seed=2,
+                       split="group", **QUIET)
+    assert res["bundle"]["training"]["models"]["random_forest"]["cv"] == "group folds"
+
+
 def test_recording_split_keeps_recordings_whole(tmp_path):
     recs = [{"file": "a.mcap", "sensor": f"{c}{k}", "segments": [(c, 25)]}
             for c in ("normal", "worn") for k in range(4)]
@@ -203,6 +222,11 @@ def test_healthy_class_option_builds_the_baseline(tmp_path, capsys):
     split = bundle["training"]["split"]
     want_fit = split["fit_rows"] * bundle["classes"].count("healthy") // len(bundle["classes"])
     assert base["calibration"]["fit_windows"] == want_fit  # only the healthy train windows
+    # A name given that is not a class stops training (no silent bundle without a baseline).
+    code = cli.main(["forest", "--features", str(tmp_path / "F.npy"), "--out", str(tmp_path / "b2"),
+                     "--healthy-class", "Healthy", "--trials", "1", "--cv-folds", "2"])
+    err = capsys.readouterr().err
+    assert code != 0 and "--healthy-class Healthy: no such class" in err and "healthy, worn" in err, err
 
 
 def test_trained_on_spans_exclude_test_windows(tmp_path):

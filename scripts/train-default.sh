@@ -14,7 +14,9 @@ mkdir -p "$OUT" demo
 set -x
 "$BIN" import cwru "$DATA" --out "$OUT/cwru.mcap" --channels DE,FE
 "$BIN" features --pipeline models/cwru-bearing.toml --input "$OUT/cwru.mcap" --out "$OUT/cwru-features.npy"
-.venv/bin/robodiag-train bundle --features "$OUT/cwru-features.npy" --out models/default --trials 20 --seed 0
+# --split time: the demo log and the evaluation's test log are the last 30 % of every recording, so the bundle
+# must train on the first 70 % of each (a group or recording split would train on whole recordings).
+.venv/bin/robodiag-train bundle --features "$OUT/cwru-features.npy" --out models/default --trials 20 --seed 0 --split time
 # The demo log: one second of the held-out last 30 % of each 0 hp recording (all ten classes), DE only.
 "$BIN" import cwru "$DATA" --out demo/demo.mcap --loads 0 --channels DE --start 0.7 --duration 1
 if [ "${1:-}" = "--evaluate" ]; then

@@ -53,6 +53,7 @@ fn bench_worker(c: &mut Criterion) {
                 sample_rate_hz: 12_000.0,
                 t_first_ns: 0,
                 sequence: seq,
+                channel_names: "",
                 samples: chunk,
             };
             engine.push(&blk, &mut |_| n += 1).unwrap();
@@ -68,6 +69,7 @@ fn bench_worker(c: &mut Criterion) {
                     sample_rate_hz: 12_000.0,
                     t_first_ns: 0,
                     sequence: seq,
+                    channel_names: "",
                     samples: chunk,
                 };
                 engine

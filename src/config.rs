@@ -10,7 +10,9 @@
 //!
 //! [default_sensor]          # applies to every sensor that publishes and has no [[sensor]] entry
 //! bundle = "models/default" # relative paths are relative to the config file
-//! channel = 0               # which channel of the sensor's frames feeds the pipeline
+//! # channels are matched to the pipeline's by name; rename them where they differ:
+//! channels = { vibration = "linear_acceleration.z" }
+//! # channel = 0             # or, for a publisher that names no channels: the first one's position
 //!
 //! [[sensor]]
 //! name = "joint3"
@@ -35,6 +37,8 @@
 use std::path::{Path, PathBuf};
 
 use robodiag_fusion::RuleChoice;
+
+use crate::channels::ChannelMap;
 use serde::Deserialize;
 
 /// What is wrong with a configuration. Every variant names the field.
@@ -105,8 +109,11 @@ pub struct SensorSection {
     pub name: Option<String>,
     /// Model bundle directory.
     pub bundle: Option<PathBuf>,
-    /// Channel index within the sensor's frames.
+    /// Position of the first pipeline channel within the sensor's frames, for publishers that name no
+    /// channels (channels are matched by name otherwise).
     pub channel: Option<usize>,
+    /// Pipeline channel → sensor channel renamings, e.g. `{ vibration = "linear_acceleration.z" }`.
+    pub channels: Option<std::collections::BTreeMap<String, String>>,
     /// Fusion group; sensors of a group fuse their evidence.
     pub group: Option<String>,
 }
@@ -171,8 +178,11 @@ pub struct FusionOverrides {
 pub struct SensorConfig {
     /// Model bundle directory.
     pub bundle: PathBuf,
-    /// Channel index within the sensor's frames.
-    pub channel: usize,
+    /// Position of the first pipeline channel within the sensor's frames (`None`: by name, see
+    /// [`crate::channels`]).
+    pub channel: Option<usize>,
+    /// Pipeline channel → sensor channel renamings.
+    pub channels: ChannelMap,
     /// Fusion group (`None`: the sensor fuses alone).
     pub group: Option<String>,
 }
@@ -197,19 +207,36 @@ pub const DEFAULT_MAX_SENSORS: usize = 64;
 
 impl EngineConfig {
     /// The built-in default: the bundle at `bundle_dir` applied to every sensor that publishes (up to
-    /// [`DEFAULT_MAX_SENSORS`]), channel 0, sensors named `<recording>_<channel>` grouped by recording,
+    /// [`DEFAULT_MAX_SENSORS`]), channels matched by name, sensors named `<recording>_<channel>` grouped by recording,
     /// the bundle's fusion settings, automatic decimation.
     pub fn builtin_default(bundle_dir: impl Into<PathBuf>) -> Self {
         Self {
             max_sensors: DEFAULT_MAX_SENSORS,
             default_sensor: Some(SensorConfig {
                 bundle: bundle_dir.into(),
-                channel: 0,
+                channel: None,
+                channels: ChannelMap::default(),
                 group: None,
             }),
             sensors: Vec::new(),
             fusion: FusionOverrides::default(),
             resample_auto: true,
+        }
+    }
+
+    /// Applies command-line channel renamings (`--channel-map`) to the default sensor and every named
+    /// sensor: they win over the config's own `channels` entries for the same pipeline channel, and
+    /// replace a positional `channel = N`.
+    pub fn apply_channel_map(&mut self, map: &ChannelMap) {
+        if map.is_empty() {
+            return;
+        }
+        let sensors = self.default_sensor.iter_mut().chain(self.sensors.iter_mut().map(|(_, s)| s));
+        for s in sensors {
+            let mut merged = map.clone();
+            merged.extend_missing(&s.channels);
+            s.channels = merged;
+            s.channel = None;
         }
     }
 
@@ -287,7 +314,8 @@ impl EngineConfigFile {
                 })?;
                 Some(SensorConfig {
                     bundle: resolve(bundle),
-                    channel: s.channel.unwrap_or(0),
+                    channel: s.channel,
+                    channels: channel_map("default_sensor", s)?,
                     group: s.group.clone(),
                 })
             }
@@ -325,7 +353,8 @@ impl EngineConfigFile {
                 name,
                 SensorConfig {
                     bundle,
-                    channel: s.channel.unwrap_or(0),
+                    channel: s.channel,
+                    channels: channel_map(&format!("sensor[{i}]"), s)?,
                     group: s.group.clone(),
                 },
             ));
@@ -409,6 +438,27 @@ impl EngineConfigFile {
     }
 }
 
+/// The `channels` table of a sensor section, checked; `channel` and `channels` exclude each other.
+fn channel_map(section: &str, s: &SensorSection) -> Result<ChannelMap, ConfigError> {
+    let Some(table) = &s.channels else {
+        return Ok(ChannelMap::default());
+    };
+    if s.channel.is_some() {
+        return Err(invalid(
+            &format!("{section}.channel"),
+            "either channel (a position, for unnamed channels) or channels (by name), not both",
+            "both",
+        ));
+    }
+    ChannelMap::from_pairs(table.iter().map(|(k, v)| (k.clone(), v.clone()))).map_err(|e| {
+        ConfigError::Invalid {
+            field: format!("{section}.channels"),
+            expected: "pipeline_channel = \"sensor channel\" pairs of non-empty names without commas",
+            got: e.to_string(),
+        }
+    })
+}
+
 fn invalid(field: &str, expected: &'static str, got: impl ToString) -> ConfigError {
     ConfigError::Invalid {
         field: field.to_owned(),
@@ -420,6 +470,32 @@ fn invalid(field: &str, expected: &'static str, got: impl ToString) -> ConfigErr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn channel_maps_from_the_file_and_the_command_line() {
+        let text = r#"
+            [default_sensor]
+            bundle = "m"
+            channels = { vibration = "linear_acceleration.z" }
+            [[sensor]]
+            name = "arm"
+            channel = 2
+        "#;
+        let mut c = EngineConfig::from_toml_str(text, Path::new("/")).unwrap();
+        let d = c.default_sensor.as_ref().unwrap();
+        assert_eq!(d.channels.get("vibration"), Some("linear_acceleration.z"));
+        assert_eq!(c.sensors[0].1.channel, Some(2));
+        c.apply_channel_map(&"vibration=ax".parse().unwrap());
+        assert_eq!(c.default_sensor.as_ref().unwrap().channels.get("vibration"), Some("ax"));
+        assert_eq!(c.sensors[0].1.channel, None);
+        assert_eq!(c.sensors[0].1.channels.get("vibration"), Some("ax"));
+        let both = "[default_sensor]\nbundle = \"m\"\nchannel = 0\nchannels = { a = \"b\" }\n";
+        let e = EngineConfig::from_toml_str(both, Path::new("/")).unwrap_err().to_string();
+        assert!(e.contains("default_sensor.channel"), "{e}");
+        let bad = "[default_sensor]\nbundle = \"m\"\nchannels = { a = \"b,c\" }\n";
+        let e = EngineConfig::from_toml_str(bad, Path::new("/")).unwrap_err().to_string();
+        assert!(e.contains("default_sensor.channels"), "{e}");
+    }
 
     #[test]
     fn parses_a_full_config() {
@@ -443,7 +519,7 @@ mod tests {
         let c = EngineConfig::from_toml_str(text, Path::new("/etc/robodiag")).unwrap();
         assert_eq!(c.max_sensors, 8);
         assert_eq!(c.sensors[0].0, "joint3");
-        assert_eq!(c.sensors[0].1.channel, 1);
+        assert_eq!(c.sensors[0].1.channel, Some(1));
         assert_eq!(
             c.sensors[0].1.bundle,
             Path::new("/etc/robodiag/models/default")

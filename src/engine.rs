@@ -26,6 +26,7 @@ use robodiag_fusion::{
 };
 use robodiag_models::Bundle;
 
+use crate::channels::{ChannelError, ChannelMap, resolve_channels};
 use crate::config::{EngineConfig, SensorConfig};
 use crate::stream::{
     BlockError, BlockReport, MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions,
@@ -197,6 +198,10 @@ pub enum EnginePushError {
     /// The block could not be used (shape, channel, rate); the sensor's stream was reset.
     #[error(transparent)]
     Block(#[from] BlockError),
+    /// The block's channels cannot feed the pipeline's (a channel missing by name, unnamed channels
+    /// where names are needed); the sensor's stream was reset.
+    #[error(transparent)]
+    Channels(#[from] ChannelError),
     /// A window's features or inference failed (non-finite features, for instance); the sensor's stream
     /// was reset.
     #[error("sensor {sensor}, window {window}: {source}")]
@@ -275,6 +280,13 @@ struct Sensor {
     group: Option<usize>,
     front: StreamFront,
     work: SensorWork,
+    /// How the sensor's channels feed the pipeline's: the config's renamings and position.
+    channel_map: ChannelMap,
+    channel_position: Option<usize>,
+    /// The block channel layout (names, count) the front's channel mapping was resolved for; `None`
+    /// until a block resolved (or after a block's channels failed to resolve).
+    layout: Option<usize>,
+    layout_names: String,
 }
 
 /// The per-window working state of a sensor (split from the stream front so both can be borrowed).
@@ -385,6 +397,30 @@ impl Engine {
             .map_or(&[], |s| self.bundles[s.bundle].bundle.classes())
     }
 
+    /// The recordings sensor `index`'s bundle was fitted on, when the bundle says (`None` for an
+    /// unknown index).
+    pub fn trained_on(&self, index: u32) -> Option<&robodiag_models::TrainedOn> {
+        self.sensors
+            .get(index as usize)
+            .and_then(|s| self.bundles[s.bundle].bundle.trained_on())
+    }
+
+    /// Whether any loaded bundle says which recordings it was fitted on.
+    pub fn any_trained_on(&self) -> bool {
+        self.bundles.iter().any(|b| b.bundle.trained_on().is_some())
+    }
+
+    /// The time a window of sensor `index` spans, ns (its frames over the pipeline's rate, before
+    /// decimation: a window's start is its verdict's `t_end_ns` minus this); 0 for an unknown index.
+    pub fn window_span_ns(&self, index: u32) -> u64 {
+        self.sensors.get(index as usize).map_or(0, |s| {
+            let o = s.front.options();
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let ns = (o.window_len as f64 * 1e9 / o.pipeline_rate_hz).round() as u64;
+            ns
+        })
+    }
+
     /// Verdict counts per class of sensor `index` (empty for an unknown index).
     pub fn class_counts(&self, index: u32) -> &[u64] {
         self.sensors
@@ -428,7 +464,48 @@ impl Engine {
             Some(g) if bundle.across_group => &groups[g].1,
             _ => &[],
         };
-        let Sensor { front, work, .. } = sensor;
+        let Sensor {
+            front,
+            work,
+            channel_map,
+            channel_position,
+            layout,
+            layout_names,
+            ..
+        } = sensor;
+        if block.n_channels > 0
+            && (*layout != Some(block.n_channels) || layout_names.as_str() != block.channel_names)
+        {
+            let pipeline = work.extractor.channels();
+            let mut map = [0usize; MAX_PIPELINE_CHANNELS];
+            let resolved = resolve_channels(
+                block.sensor,
+                pipeline,
+                channel_map,
+                *channel_position,
+                block.channel_names,
+                block.n_channels,
+                &mut map,
+            );
+            if let Err(e) = resolved {
+                *layout = None;
+                health.refused_blocks += 1;
+                health.resets += 1;
+                front.reset();
+                work.history.clear();
+                latest[idx].clear();
+                return Err(e.into());
+            }
+            if front.set_channels(&map[..pipeline.len()]) && layout.is_some() {
+                // A new layout mid-stream: the front reset itself; so does the evidence.
+                health.resets += 1;
+                work.history.clear();
+                latest[idx].clear();
+            }
+            *layout = Some(block.n_channels);
+            layout_names.clear();
+            layout_names.push_str(block.channel_names);
+        }
         let mut failure: Option<EnginePushError> = None;
         let sensor_id = u32::try_from(idx).unwrap_or(u32::MAX);
         let pushed = front.push(block, &mut |w: WindowRef<'_>| {
@@ -534,7 +611,8 @@ impl Engine {
             window_len: extractor.window_len(),
             hop: extractor.hop(),
             pipeline_rate_hz: rate,
-            channels: (0..n_pipeline_channels).map(|c| sc.channel + c).collect(),
+            // Placeholder: the first block's channel names decide (see `push`).
+            channels: (0..n_pipeline_channels).collect(),
             resample_auto: self.config.resample_auto,
             lowpass_hz: rt.spec.lowpass_hz,
         })
@@ -597,6 +675,10 @@ impl Engine {
             group,
             front,
             work,
+            channel_map: sc.channels.clone(),
+            channel_position: sc.channel,
+            layout: None,
+            layout_names: String::with_capacity(256),
         });
         self.latest.push(latest);
         self.by_name.insert(name.to_owned(), idx);

@@ -48,6 +48,7 @@
 //!         sample_rate_hz: rate,
 //!         t_first_ns: seq as u64 * 256 * 1_000_000_000 / 12_000,
 //!         sequence: seq as u64,
+//!         channel_names: "",
 //!         samples: frames,
 //!     };
 //!     engine.push(&block, &mut |v| verdicts.push(*v))?;
@@ -65,6 +66,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod channels;
 pub mod config;
 pub mod engine;
 pub mod stream;

@@ -21,7 +21,7 @@
 //! };
 //! let mut front = StreamFront::new(opts).unwrap();
 //! let samples = [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0];
-//! let block = SampleBlockRef { sensor: "s", n_channels: 1, sample_rate_hz: 1000.0, t_first_ns: 0, sequence: 0, samples: &samples };
+//! let block = SampleBlockRef { sensor: "s", n_channels: 1, sample_rate_hz: 1000.0, t_first_ns: 0, sequence: 0, channel_names: "", samples: &samples };
 //! let mut windows = Vec::new();
 //! front.push(&block, &mut |w| windows.push(w.channel(0).to_vec())).unwrap();
 //! assert_eq!(windows, vec![vec![1.0, 2.0, 3.0, 4.0], vec![3.0, 4.0, 5.0, 6.0]]);
@@ -46,6 +46,9 @@ pub struct SampleBlockRef<'a> {
     pub t_first_ns: u64,
     /// The block's sequence number; consecutive blocks of a sensor count up by one.
     pub sequence: u64,
+    /// The channels' names joined with commas (`"x,y,z"`), empty when the publisher names none
+    /// ([`crate::channels`] matches them to the pipeline's).
+    pub channel_names: &'a str,
     /// Interleaved frames: frame 0 channel 0, frame 0 channel 1, …
     pub samples: &'a [f32],
 }
@@ -285,6 +288,23 @@ impl StreamFront {
         &self.opts
     }
 
+    /// Feeds pipeline channel `k` from block channel `channels[k]` from now on; when that changes the
+    /// mapping, the stream is reset (a window never mixes two channel layouts). Returns whether it
+    /// changed. Allocates nothing.
+    ///
+    /// # Panics
+    ///
+    /// If `channels` does not have one entry per pipeline channel (a caller bug).
+    pub fn set_channels(&mut self, channels: &[usize]) -> bool {
+        assert_eq!(channels.len(), self.opts.channels.len(), "one block channel per pipeline channel");
+        if self.opts.channels == channels {
+            return false;
+        }
+        self.opts.channels.copy_from_slice(channels);
+        self.reset();
+        true
+    }
+
     /// The decimation factor in effect (1 = none).
     pub fn decimation(&self) -> u32 {
         u32::try_from(self.decimation).unwrap_or(u32::MAX)
@@ -518,6 +538,7 @@ mod tests {
             sample_rate_hz: rate,
             t_first_ns: seq * 1_000_000,
             sequence: seq,
+            channel_names: "",
             samples,
         }
     }

@@ -3,7 +3,7 @@
 use robodiag::config::{EngineConfig, SensorConfig};
 use robodiag::stream::SampleBlockRef;
 use robodiag::{Engine, EngineError, EnginePushError, Verdict};
-use robodiag_testkit::{signal, test_bundle};
+use robodiag_testkit::{TEST_SPEC_XY, signal, test_bundle};
 
 fn block<'a>(
     sensor: &'a str,
@@ -18,6 +18,7 @@ fn block<'a>(
         sample_rate_hz: rate,
         t_first_ns: t_ns,
         sequence: seq,
+        channel_names: "",
         samples,
     }
 }
@@ -140,7 +141,8 @@ fn group_members_fuse_each_others_latest_evidence() {
     let mut config = EngineConfig::builtin_default(bundle.clone());
     config.default_sensor = Some(SensorConfig {
         bundle,
-        channel: 0,
+        channel: None,
+        channels: Default::default(),
         group: Some("{prefix}".into()),
     });
     let mut e = Engine::new(&config).unwrap();
@@ -267,4 +269,73 @@ fn pcr5_over_more_than_two_evidences_is_refused_at_load() {
     let err = Engine::new(&EngineConfig::builtin_default(&dir)).unwrap_err();
     let text = err.to_string();
     assert!(text.contains("pcr5") && text.contains("6"), "{text}");
+}
+
+/// Interleaves channels into frames.
+fn interleave(channels: &[&[f32]]) -> Vec<f32> {
+    let n = channels[0].len();
+    (0..n).flat_map(|i| channels.iter().map(move |c| c[i])).collect()
+}
+
+/// Feeds interleaved frames of `n_channels` channels named `names`, in blocks of 250 frames.
+fn run_named(engine: &mut Engine, frames: &[f32], n_channels: usize, names: &str) -> Result<Vec<Verdict>, EnginePushError> {
+    let mut out = Vec::new();
+    for (seq, chunk) in frames.chunks(250 * n_channels).enumerate() {
+        let b = SampleBlockRef {
+            sensor: "arm",
+            n_channels,
+            sample_rate_hz: 12_000.0,
+            t_first_ns: seq as u64 * 250 * 1_000_000_000 / 12_000,
+            sequence: seq as u64,
+            channel_names: names,
+            samples: chunk,
+        };
+        engine.push(&b, &mut |v| out.push(*v))?;
+    }
+    Ok(out)
+}
+
+#[test]
+fn channels_are_matched_by_name_whatever_their_order() {
+    let bundle = test_bundle!("xy-order", TEST_SPEC_XY);
+    let (x, y, z) = (signal(3_000, 11), signal(3_000, 12), signal(3_000, 13));
+    let config = EngineConfig::builtin_default(bundle);
+    let mut a = Engine::new(&config).unwrap();
+    let reference = run_named(&mut a, &interleave(&[&x, &y]), 2, "x,y").unwrap();
+    let mut b = Engine::new(&config).unwrap();
+    let swapped = run_named(&mut b, &interleave(&[&z, &y, &x]), 3, "z,y,x").unwrap();
+    assert!(!reference.is_empty());
+    assert_eq!(reference.len(), swapped.len());
+    for (r, s) in reference.iter().zip(&swapped) {
+        assert_eq!(r.masses(), s.masses(), "window {}", r.window);
+        assert_eq!(r.class_id, s.class_id);
+    }
+    // Taken by position instead, the swap would change the features (and so the masses).
+    let mut c = Engine::new(&config).unwrap();
+    let by_position = run_named(&mut c, &interleave(&[&y, &x]), 2, "x,y").unwrap();
+    assert!(reference.iter().zip(&by_position).any(|(r, p)| r.masses() != p.masses()));
+}
+
+#[test]
+fn a_missing_or_unnamed_channel_is_a_clear_error_and_a_map_fixes_it() {
+    let bundle = test_bundle!("xy-missing", TEST_SPEC_XY);
+    let (x, y) = (signal(1_000, 11), signal(1_000, 12));
+    let frames = interleave(&[&x, &y]);
+    let mut config = EngineConfig::builtin_default(bundle);
+    let mut e = Engine::new(&config).unwrap();
+    let err = run_named(&mut e, &frames, 2, "ax,ay").unwrap_err().to_string();
+    assert!(err.contains("arm") && err.contains("\"x\"") && err.contains("ax, ay"), "{err}");
+    assert_eq!(e.health().refused_blocks, 1);
+    let err = run_named(&mut e, &frames, 2, "").unwrap_err().to_string();
+    assert!(err.contains("carry no names"), "{err}");
+    config.apply_channel_map(&"x=ax;y=ay".parse().unwrap());
+    let mut mapped = Engine::new(&config).unwrap();
+    assert!(!run_named(&mut mapped, &frames, 2, "ax,ay").unwrap().is_empty());
+}
+
+#[test]
+fn a_one_channel_pipeline_takes_a_one_channel_sensor_by_any_name() {
+    let mut e = default_engine("single-any-name");
+    let x = signal(1_000, 3);
+    assert!(!run_named(&mut e, &x, 1, "DE").unwrap().is_empty());
 }

@@ -21,6 +21,7 @@ fn steady_state_push_allocates_nothing() {
                 sample_rate_hz: rate,
                 t_first_ns: 0,
                 sequence: seq0 + k as u64,
+                channel_names: "",
                 samples: chunk,
             };
             engine

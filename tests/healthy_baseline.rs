@@ -45,6 +45,7 @@ fn replay(config: &EngineConfig, x: &[f32], rate: f64) -> (Vec<Verdict>, Engine)
             sample_rate_hz: rate,
             t_first_ns: t,
             sequence: seq as u64,
+            channel_names: "",
             samples: chunk,
         };
         engine.push(&b, &mut |v| out.push(*v)).unwrap();

@@ -9,7 +9,8 @@
 //! | [`Health`] | `robodiag/health` | the daemon, every health period | counters since start and since the last report |
 //!
 //! **Names travel with the data.** A sensor is named by a NUL-padded UTF-8 byte array of
-//! [`NAME_LEN`] bytes in every block, and every verdict carries its sensor's name and its bundle's class
+//! [`NAME_LEN`] bytes in every block, its channels by [`CHANNEL_NAMES_LEN`] bytes of comma-joined names
+//! (so the daemon matches them to the pipeline's by name, whatever their order), and every verdict carries its sensor's name and its bundle's class
 //! names ([`CLASS_NAME_LEN`] bytes each). No name table has to be exchanged first, so a listener that
 //! joins late (or a daemon restarted under a running sensor) can print every message on its own. The
 //! class names cost 768 bytes per verdict, which is nothing next to a sample block. The numeric
@@ -30,7 +31,9 @@
 //! let mut block = SampleBlock::default();
 //! block.set_header("joint3", 1, 12_000.0, 7, 0).unwrap();
 //! block.samples_mut(256).unwrap().fill(0.5);
+//! block.set_channel_names(&["vibration"]).unwrap();
 //! assert_eq!(block.sensor_name(), Ok("joint3"));
+//! assert_eq!(block.channel_names(), Ok("vibration"));
 //! assert_eq!(block.samples().map(<[f32]>::len), Ok(256));
 //! assert!(256 <= BLOCK_CAPACITY);
 //! ```
@@ -41,7 +44,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use robodiag::{MAX_CLASSES, Rule};
 
 /// Layout version of every wire type.
-pub const WIRE_VERSION: u16 = 1;
+pub const WIRE_VERSION: u16 = 2;
 /// Most interleaved samples (frames × channels) one [`SampleBlock`] holds.
 pub const BLOCK_CAPACITY: usize = 4096;
 /// Most channels per sensor.
@@ -50,6 +53,8 @@ pub const MAX_CHANNELS: usize = 8;
 pub const MAX_FRAMES_AT_MAX_CHANNELS: usize = BLOCK_CAPACITY / MAX_CHANNELS;
 /// Bytes of a sensor name (UTF-8, NUL-padded; a name of exactly this length has no NUL).
 pub const NAME_LEN: usize = 32;
+/// Bytes of a block's channel names (UTF-8, joined with commas, NUL-padded; all NUL: unnamed).
+pub const CHANNEL_NAMES_LEN: usize = 128;
 /// Bytes of a class name (UTF-8, NUL-padded).
 pub const CLASS_NAME_LEN: usize = 24;
 
@@ -114,6 +119,18 @@ pub enum WireBlockError {
     /// A bad sensor name.
     #[error("sample block sensor name: {0}")]
     Name(#[from] NameError),
+    /// The channel names do not fit, are not one per channel, or contain a comma or control character.
+    #[error(
+        "sample block channel names {names:?}: expected {channels} names without commas or control characters, at most {max} bytes joined with commas"
+    )]
+    ChannelNames {
+        /// The names, comma-joined (truncated to 160 characters).
+        names: String,
+        /// Channels per frame.
+        channels: usize,
+        /// [`CHANNEL_NAMES_LEN`].
+        max: usize,
+    },
 }
 
 /// Writes `name` into a NUL-padded byte array.
@@ -150,13 +167,43 @@ pub fn decode_name(bytes: &[u8]) -> Result<&str, NameError> {
     std::str::from_utf8(&bytes[..end]).map_err(|_| NameError::NotUtf8)
 }
 
+/// Reads comma-joined, NUL-padded channel names and checks there is one per channel (all NUL: unnamed,
+/// `""`).
+///
+/// # Errors
+///
+/// [`WireBlockError::ChannelNames`] when the bytes are not UTF-8 or not `channels` valid names.
+pub fn decode_channel_names(bytes: &[u8], channels: usize) -> Result<&str, WireBlockError> {
+    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+    let bad = || WireBlockError::ChannelNames {
+        names: String::from_utf8_lossy(&bytes[..end]).chars().take(160).collect(),
+        channels,
+        max: CHANNEL_NAMES_LEN,
+    };
+    let names = std::str::from_utf8(&bytes[..end]).map_err(|_| bad())?;
+    if names.is_empty() {
+        return Ok("");
+    }
+    let mut count = 0;
+    for n in names.split(',') {
+        if !robodiag::channels::valid_name(n) {
+            return Err(bad());
+        }
+        count += 1;
+    }
+    if count != channels {
+        return Err(bad());
+    }
+    Ok(names)
+}
+
 /// Flag bit of [`SampleBlock::flags`]: the publisher restarted its stream (sequence restarts).
 pub const FLAG_STREAM_START: u32 = 1;
 
 /// One block of one sensor's samples, interleaved (`f0c0 f0c1 … f1c0 …`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("robodiag::wire::SampleBlock.v1")]
+#[type_name("robodiag::wire::SampleBlock.v2")]
 pub struct SampleBlock {
     /// Per-sensor block counter; a jump is a gap.
     pub sequence: u64,
@@ -178,12 +225,16 @@ pub struct SampleBlock {
     pub flags: u32,
     /// Sensor name, UTF-8, NUL-padded.
     pub sensor: [u8; NAME_LEN],
+    /// The channels' names, UTF-8, joined with commas, NUL-padded; all NUL when the publisher names
+    /// none. The daemon matches them to the pipeline's channels by name.
+    pub channel_names: [u8; CHANNEL_NAMES_LEN],
     /// The samples; only the first `n_frames × n_channels` are meaningful.
     pub samples: [f32; BLOCK_CAPACITY],
 }
 
-/// Bytes of a [`SampleBlock`]: the 48-byte header, the name, the samples; no padding.
-pub const SAMPLE_BLOCK_SIZE: usize = 48 + NAME_LEN + 4 * BLOCK_CAPACITY;
+/// Bytes of a [`SampleBlock`]: the 48-byte header, the sensor and channel names, the samples; no
+/// padding.
+pub const SAMPLE_BLOCK_SIZE: usize = 48 + NAME_LEN + CHANNEL_NAMES_LEN + 4 * BLOCK_CAPACITY;
 const _: () = assert!(size_of::<SampleBlock>() == SAMPLE_BLOCK_SIZE);
 const _: () = assert!(align_of::<SampleBlock>() == 8);
 
@@ -200,13 +251,15 @@ impl Default for SampleBlock {
             sensor_id: 0,
             flags: 0,
             sensor: [0; NAME_LEN],
+            channel_names: [0; CHANNEL_NAMES_LEN],
             samples: [0.0; BLOCK_CAPACITY],
         }
     }
 }
 
 impl SampleBlock {
-    /// Sets every header field but the frame count (set by [`Self::samples_mut`]).
+    /// Sets every header field but the frame count (set by [`Self::samples_mut`]) and the channel
+    /// names (cleared: set them with [`Self::set_channel_names`]).
     ///
     /// # Errors
     ///
@@ -231,12 +284,64 @@ impl SampleBlock {
             });
         }
         encode_name(sensor, &mut self.sensor)?;
+        self.channel_names.fill(0);
         self.version = WIRE_VERSION;
         self.n_channels = n_channels as u16;
         self.sample_rate_hz = sample_rate_hz;
         self.sequence = sequence;
         self.t_first_ns = t_first_ns;
         Ok(())
+    }
+
+    /// Names the channels (one name per channel of the header, in frame order).
+    ///
+    /// # Errors
+    ///
+    /// [`WireBlockError::ChannelNames`] when the count is not the header's channel count, a name is
+    /// empty or has a comma or control character, or the names joined with commas exceed
+    /// [`CHANNEL_NAMES_LEN`] bytes.
+    pub fn set_channel_names<S: AsRef<str>>(&mut self, names: &[S]) -> Result<(), WireBlockError> {
+        let channels = usize::from(self.n_channels);
+        let joined_len =
+            names.iter().map(|n| n.as_ref().len()).sum::<usize>() + names.len().saturating_sub(1);
+        let valid = names.len() == channels
+            && joined_len <= CHANNEL_NAMES_LEN
+            && names.iter().all(|n| robodiag::channels::valid_name(n.as_ref()));
+        if !valid {
+            let mut shown = String::new();
+            for (i, n) in names.iter().enumerate() {
+                if i > 0 {
+                    shown.push(',');
+                }
+                shown.push_str(n.as_ref());
+            }
+            return Err(WireBlockError::ChannelNames {
+                names: shown.chars().take(160).collect(),
+                channels,
+                max: CHANNEL_NAMES_LEN,
+            });
+        }
+        self.channel_names.fill(0);
+        let mut at = 0;
+        for (i, n) in names.iter().enumerate() {
+            if i > 0 {
+                self.channel_names[at] = b',';
+                at += 1;
+            }
+            let b = n.as_ref().as_bytes();
+            self.channel_names[at..at + b.len()].copy_from_slice(b);
+            at += b.len();
+        }
+        Ok(())
+    }
+
+    /// The channel names joined with commas (`""`: unnamed).
+    ///
+    /// # Errors
+    ///
+    /// [`WireBlockError::ChannelNames`] when the bytes are not UTF-8 or not one name per channel.
+    pub fn channel_names(&self) -> Result<&str, WireBlockError> {
+        decode_channel_names(&self.channel_names, usize::from(self.n_channels))
     }
 
     /// Sets the frame count and returns the samples to fill (`n_frames × n_channels` of them).
@@ -297,6 +402,7 @@ impl SampleBlock {
             });
         }
         decode_name(&self.sensor)?;
+        self.channel_names()?;
         Ok(())
     }
 

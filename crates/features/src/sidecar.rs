@@ -1,13 +1,14 @@
 //! The JSON sidecar `F.json` that describes a feature file `F.npy` (contract: `helper-contracts.md`,
 //! "Feature files"): the pipeline (name, hash, spec), the feature names, one entry per row (sensor,
-//! window index per sensor, window times, label), and provenance.
+//! recording and its content id, group, segment, input, window index per sensor, window times, label),
+//! and provenance (the input files with their hashes).
 //!
 //! ```
 //! use robodiag_features::sidecar::{FeatureSidecar, Provenance, RowInfo};
 //! use robodiag_features::spec::PipelineSpec;
 //! let spec = PipelineSpec::builtin("bearing-physics").unwrap();
 //! let mut s = FeatureSidecar::new(&spec, Provenance::new("cwru.mcap"));
-//! s.rows.push(RowInfo { sensor: "105_DE".into(), window: 0, t_start_ns: 0, t_end_ns: 682_666_666, label: None });
+//! s.rows.push(RowInfo::new("105_DE", 0, 0, 682_666_666, None));
 //! let json = s.to_json_string();
 //! let back = FeatureSidecar::from_json_str(&json).unwrap();
 //! assert_eq!(back.pipeline.hash, spec.hash());
@@ -45,8 +46,57 @@ pub struct RowInfo {
     pub t_start_ns: u64,
     /// Time just after the window's last sample (`t_start + window / fs`, ns).
     pub t_end_ns: u64,
-    /// The recording label (a `RecordingLabel` as JSON) or null.
+    /// The window's label (a `RecordingLabel` as JSON: the recording's, or its segment's) or null.
     pub label: Option<serde_json::Value>,
+    /// The recording: `<input file name>:<sensor>` (absent in sidecars written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<String>,
+    /// SHA-256 (hex) of the sensor's samples in its input (see `robodiag_io::recording`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording_sha256: Option<String>,
+    /// The label's group (a machine, a day, a rig run), for group-wise training splits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub group: Option<String>,
+    /// Index of the labelled segment the window lies in, within its sensor (`None`: a recording
+    /// label, or none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segment: Option<usize>,
+    /// Index into [`Provenance::inputs`] of the file the window comes from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input: Option<usize>,
+}
+
+impl RowInfo {
+    /// A row with only the fields every sidecar has.
+    pub fn new(
+        sensor: impl Into<String>,
+        window: u64,
+        t_start_ns: u64,
+        t_end_ns: u64,
+        label: Option<serde_json::Value>,
+    ) -> Self {
+        Self {
+            sensor: sensor.into(),
+            window,
+            t_start_ns,
+            t_end_ns,
+            label,
+            recording: None,
+            recording_sha256: None,
+            group: None,
+            segment: None,
+            input: None,
+        }
+    }
+}
+
+/// One input file of a feature file ([`Provenance::inputs`]).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputFile {
+    /// The path given.
+    pub path: String,
+    /// SHA-256 (hex) of the file.
+    pub sha256: String,
 }
 
 /// The `provenance` object (extra fields may be added).
@@ -58,6 +108,9 @@ pub struct Provenance {
     pub robodiag_version: String,
     /// The tool that wrote it.
     pub created_by: String,
+    /// Every input file, in the order rows' `input` index them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub inputs: Vec<InputFile>,
 }
 
 impl Provenance {
@@ -67,6 +120,7 @@ impl Provenance {
             input: input.into(),
             robodiag_version: env!("CARGO_PKG_VERSION").to_owned(),
             created_by: "robodiag features".to_owned(),
+            inputs: Vec::new(),
         }
     }
 }

@@ -6,6 +6,8 @@
 //!   other tools.
 //! - [`npy`]: NumPy `.npy` arrays (f32/f64, any rank; 1-D or 2-D for signals), the format of training
 //!   features and of the `dsp` commands' signals, read through the `npyz` crate.
+//! - [`recording`]: content ids (SHA-256 of a sensor's samples) that tie training rows, bundles and
+//!   replays to the recordings they come from.
 //! - [`sink`]: where verdict lines go — a JSON-lines file or an MCAP verdict channel.
 //! - [`score`]: a replay's verdict counts, accuracy, fault-type accuracy and confusion matrix, and its
 //!   summary.
@@ -23,5 +25,6 @@
 
 pub mod log;
 pub mod npy;
+pub mod recording;
 pub mod score;
 pub mod sink;

@@ -38,6 +38,9 @@
 //!   "baseline": { … }                       optional: the healthy baseline (crate::baseline) that refuses a
 //!                                           healthy verdict for features far from every healthy window
 //!   "training": { … }                       optional, any JSON: provenance, splits, search history
+//!   "trained_on": {"split": "time",         optional: the recordings fitted on (train + validation
+//!     "recordings": [{"recording": "cwru.mcap:105_DE", "sha256": "…", "sensor": "105_DE",
+//!                     "spans_ns": [[0, 7200000000]]}]}  windows), so replay can report seen windows apart
 //! }
 //! ```
 //!
@@ -235,6 +238,55 @@ pub struct BundleFile {
     /// Training provenance, free-form.
     #[serde(default)]
     pub training: serde_json::Value,
+    /// The recordings the models were fitted on (optional; written by `robodiag-train`).
+    #[serde(default)]
+    pub trained_on: Option<TrainedOn>,
+}
+
+/// The `trained_on` block: which recordings (and which time spans of them) the models were fitted on
+/// (training and validation windows, not test), so a replay can tell seen windows from held-out ones.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainedOn {
+    /// The split method (`group`, `recording` or `time`).
+    #[serde(default)]
+    pub split: String,
+    /// The recordings.
+    #[serde(default)]
+    pub recordings: Vec<TrainedRecording>,
+}
+
+/// One recording in [`TrainedOn`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainedRecording {
+    /// The recording's id (`<input file name>:<sensor>`).
+    pub recording: String,
+    /// SHA-256 (hex) of the sensor's samples in that input (f32 little-endian, interleaved, in block
+    /// order), or null for feature files that did not record it.
+    #[serde(default)]
+    pub sha256: Option<String>,
+    /// The sensor.
+    pub sensor: String,
+    /// Merged `[start, end)` time spans (ns) of the windows fitted on.
+    #[serde(default)]
+    pub spans_ns: Vec<[u64; 2]>,
+}
+
+impl TrainedOn {
+    /// The recording with this content hash, if the models were fitted on it.
+    pub fn by_sha256(&self, sha256: &str) -> Option<&TrainedRecording> {
+        self.recordings
+            .iter()
+            .find(|r| r.sha256.as_deref() == Some(sha256))
+    }
+}
+
+impl TrainedRecording {
+    /// Whether the window `[start, end)` overlaps a span fitted on.
+    pub fn overlaps(&self, start_ns: u64, end_ns: u64) -> bool {
+        self.spans_ns
+            .iter()
+            .any(|&[s, e]| start_ns < e && s < end_ns)
+    }
 }
 
 /// A validated model.
@@ -329,6 +381,7 @@ pub struct Bundle {
     fusion: FusionSettings,
     baseline: Option<Baseline>,
     training: serde_json::Value,
+    trained_on: Option<TrainedOn>,
     has_forest: bool,
 }
 
@@ -547,6 +600,7 @@ impl Bundle {
             fusion: file.fusion,
             baseline,
             training: file.training,
+            trained_on: file.trained_on,
             has_forest,
         })
     }
@@ -636,6 +690,11 @@ impl Bundle {
     /// Training provenance (free-form JSON).
     pub fn training(&self) -> &serde_json::Value {
         &self.training
+    }
+
+    /// The recordings the models were fitted on, when the bundle says.
+    pub fn trained_on(&self) -> Option<&TrainedOn> {
+        self.trained_on.as_ref()
     }
 
     /// Scratch the `predict_*` calls need: the preprocessed row, the preprocessing's own scratch, the

@@ -19,6 +19,26 @@ kind = "statistics"
 channel = "vibration"
 "#;
 
+/// A two-channel variant of [`TEST_SPEC`] (channels `x` and `y`, statistics of each), for tests of
+/// channel matching: `test_bundle!(tag, TEST_SPEC_XY)`.
+pub const TEST_SPEC_XY: &str = r#"
+name = "test-statistics-xy"
+sample_rate_hz = 12000.0
+window = 256
+hop = 128
+channels = ["x", "y"]
+
+[[blocks]]
+kind = "statistics"
+channel = "x"
+prefix = "x_"
+
+[[blocks]]
+kind = "statistics"
+channel = "y"
+prefix = "y_"
+"#;
+
 /// Class names of the test bundle.
 pub const CLASSES: [&str; 3] = ["normal", "inner_0.007", "outer_0.007"];
 
@@ -140,8 +160,11 @@ pub fn signal(n: usize, seed: u64) -> Vec<f32> {
 /// ```
 #[macro_export]
 macro_rules! test_bundle {
-    ($tag:expr) => {{
-        let spec = ::robodiag::features::spec::PipelineSpec::from_toml_str($crate::TEST_SPEC)
+    ($tag:expr) => {
+        $crate::test_bundle!($tag, $crate::TEST_SPEC)
+    };
+    ($tag:expr, $spec:expr) => {{
+        let spec = ::robodiag::features::spec::PipelineSpec::from_toml_str($spec)
             .expect("the test spec parses");
         let pipeline =
             $crate::TestPipeline::new(&spec.name, spec.hash(), spec.to_json(), spec.n_features());

@@ -1,46 +1,60 @@
 //! `robodiag features`: cut recordings into windows, compute a pipeline's features per window, and write
 //! them as `F.npy` (float64, rows × features) with the sidecar `F.json` (pipeline spec and hash, feature
-//! names, and sensor / window index / window times / label of every row).
+//! names, and for every row its sensor, recording, content id, group, segment, window index, window times
+//! and label).
 //!
-//! Input: an MCAP log (every sensor, or those `--sensors` picks; labels come from the log) or a `.npy`
-//! signal (1-D: one channel; 2-D: channels × samples) with `--fs`, optionally `--channels`, `--sensor`,
-//! `--rpm` and `--label`.
+//! Inputs: one or more MCAP logs or `.npy` signals (`--input` is repeatable and takes globs such as
+//! `logs/*.mcap`), all into one feature file — one training set from many recordings. For MCAP, every
+//! sensor or those `--sensors` picks; labels come from the log (whole-recording labels and labelled
+//! segments), and `--label` labels the sensors the log leaves unlabelled. A `.npy` signal (1-D: one
+//! channel; 2-D: channels × samples) takes `--fs`, optionally `--channels`, `--sensor`, `--rpm` and
+//! `--label`.
 //!
-//! Channel mapping: a sensor's channels are matched to the spec's `channels` by name; if they do not all
-//! match but the sensor has exactly as many channels as the spec, they are taken in order (so the built-in
-//! one-channel pipelines, whose channel is `vibration`, run on a CWRU sensor `105_DE` with channel `DE`).
-//! Sensors that fit neither way are skipped with a warning (an error if `--sensors` named them).
+//! Channels are matched to the pipeline's by name, as in replay and the daemon
+//! ([`robodiag::channels`]): `--channel-map vibration=linear_acceleration.z` renames; a one-channel
+//! pipeline takes a one-channel sensor whatever its name. A sensor that lacks a channel is skipped with
+//! a warning naming what it has (an error when `--sensors` named it, or when no sensor fits).
 //!
 //! Windowing is the engine's: every sensor's blocks go through a [`robodiag::stream::StreamFront`], the
 //! same stream front `robodiag replay` and the daemon use, so training sees exactly the windows inference
-//! will see — a sensor at an integer multiple of the pipeline's `sample_rate_hz` is decimated, the spec's
+//! will see — a sensor at another rate than the pipeline's `sample_rate_hz` is resampled, the spec's
 //! `lowpass_hz` is applied, and a sequence gap or a NaN block resets the stream (the window index starts
-//! again from 0; a trailing part shorter than a window is dropped). `t_end_ns` is the time of a window's
-//! last frame, `t_start_ns` is `t_end_ns − (window − 1) / fs`. The shaft speed of a window is the label's
-//! `rpm`, else `--rpm`.
+//! again from 0; a trailing part shorter than a window is dropped). A pipeline whose rate is `auto` (or
+//! absent) is fixed at the rate of the first sensor, and the sidecar's spec records that rate, so the
+//! bundle trained from it runs at it. `t_end_ns` is the time of a window's last frame, `t_start_ns` is
+//! `t_end_ns − (window − 1) / fs`. The shaft speed of a window is the label's `rpm`, else `--rpm`.
+//!
+//! Each row's `recording` is `<input file name>:<sensor>`, its `recording_sha256` the SHA-256 of the
+//! sensor's samples ([`robodiag_io::recording`]), its `group` the label's, its `segment` the index of
+//! the labelled segment it lies in, its `input` an index into `provenance.inputs` (path and SHA-256 of
+//! each input file).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, anyhow, bail};
 use clap::Args;
+use robodiag::channels::{ChannelMap, resolve_channels};
 use robodiag::stream::{MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions};
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
-use robodiag_features::sidecar::{FeatureSidecar, Provenance, RowInfo};
+use robodiag_features::sidecar::{FeatureSidecar, InputFile, Provenance, RowInfo};
 use robodiag_features::spec::PipelineSpec;
 
 use robodiag_io::log::{LogBlock, LogError, LogReader, RecordingLabel};
 use robodiag_io::npy::{NpyArray, NpyData};
+use robodiag_io::recording::{RecordingHashes, file_sha256};
 
 /// Arguments of `robodiag features`.
 #[derive(Debug, Args)]
 pub struct FeaturesArgs {
-    /// A built-in pipeline (wpt-energy-entropy, vmd-mpe-cloud, bearing-physics) or a spec file (.toml).
+    /// A built-in pipeline (wpt-energy-entropy, vmd-mpe-cloud, bearing-physics, generic-vibration) or a
+    /// spec file (.toml).
     #[arg(long)]
     pub pipeline: String,
-    /// The input: an MCAP log or a .npy signal (1-D, or 2-D channels × samples).
-    #[arg(long)]
-    pub input: PathBuf,
+    /// An input: an MCAP log or a .npy signal (1-D, or 2-D channels × samples). Repeatable; globs
+    /// (`logs/*.mcap`) are expanded.
+    #[arg(long, required = true)]
+    pub input: Vec<String>,
     /// The output feature file (.npy); the sidecar is written beside it with the extension .json.
     #[arg(long)]
     pub out: PathBuf,
@@ -59,15 +73,19 @@ pub struct FeaturesArgs {
     /// Shaft speed (rpm) for windows whose label has none.
     #[arg(long)]
     pub rpm: Option<f64>,
-    /// Label of a .npy input, as RecordingLabel JSON.
+    /// Label, as RecordingLabel JSON, of a .npy input and of every MCAP sensor the log does not label.
     #[arg(long)]
     pub label: Option<String>,
+    /// Feed pipeline channel PIPELINE from the sensor's channel SENSOR (repeatable; e.g.
+    /// `vibration=linear_acceleration.z`).
+    #[arg(long = "channel-map", value_name = "PIPELINE=SENSOR")]
+    pub channel_map: Vec<String>,
     /// Do not draw a progress bar.
     #[arg(long)]
     pub quiet: bool,
 }
 
-/// One sensor of the input: a `.npy` signal's one block, or an MCAP sensor whose blocks stream from
+/// One sensor of an input: a `.npy` signal's one block, or an MCAP sensor whose blocks stream from
 /// the log when its turn comes.
 struct SensorSignal {
     name: String,
@@ -76,7 +94,16 @@ struct SensorSignal {
     frames: u64,
     /// The `.npy` input's block (`None` for an MCAP sensor).
     block: Option<LogBlock>,
+    /// The label for windows the log does not label (the sensor's recording label, or `--label`).
     label: Option<RecordingLabel>,
+}
+
+/// One input file, opened.
+struct Input {
+    path: PathBuf,
+    /// `None` for a `.npy` signal.
+    reader: Option<LogReader>,
+    sensors: Vec<SensorSignal>,
 }
 
 /// Loads a built-in pipeline by name or a TOML spec from a file.
@@ -114,14 +141,19 @@ fn glob_match(pattern: &str, name: &str) -> bool {
             .any(|i| glob_match(tail, &rest[i..]))
 }
 
-fn read_npy(args: &FeaturesArgs, spec: &PipelineSpec) -> anyhow::Result<Vec<SensorSignal>> {
+fn read_npy(
+    args: &FeaturesArgs,
+    path: &Path,
+    spec: &PipelineSpec,
+    label: Option<&RecordingLabel>,
+) -> anyhow::Result<Vec<SensorSignal>> {
     let fs = args.fs.ok_or_else(|| {
         anyhow!(
             "--fs is required for a .npy input ({})",
-            args.input.display()
+            path.display()
         )
     })?;
-    let arr = NpyArray::read_1d_or_2d(&args.input)?;
+    let arr = NpyArray::read_1d_or_2d(path)?;
     let (rows, cols) = arr.rows_cols()?;
     // Channels × samples in the file; interleaved frames in a block.
     let flat = arr.data.to_f32();
@@ -134,7 +166,7 @@ fn read_npy(args: &FeaturesArgs, spec: &PipelineSpec) -> anyhow::Result<Vec<Sens
             bail!(
                 "--channels names {} channels, {} has {rows}",
                 args.channels.len(),
-                args.input.display()
+                path.display()
             );
         }
         args.channels.clone()
@@ -143,15 +175,9 @@ fn read_npy(args: &FeaturesArgs, spec: &PipelineSpec) -> anyhow::Result<Vec<Sens
     } else {
         (0..rows).map(|i| format!("ch{i}")).collect()
     };
-    let label = match &args.label {
-        None => None,
-        Some(text) => Some(
-            serde_json::from_str::<RecordingLabel>(text)
-                .context("--label: not RecordingLabel JSON")?,
-        ),
-    };
+    let label = label.cloned();
     let name = args.sensor.clone().unwrap_or_else(|| {
-        args.input
+        path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "signal".to_owned())
@@ -175,7 +201,12 @@ fn read_npy(args: &FeaturesArgs, spec: &PipelineSpec) -> anyhow::Result<Vec<Sens
 }
 
 /// The sensors of the log that `--sensors` picks (all by default); their blocks stay in the log.
-fn read_mcap(args: &FeaturesArgs, reader: &LogReader) -> anyhow::Result<Vec<SensorSignal>> {
+fn read_mcap(
+    args: &FeaturesArgs,
+    path: &Path,
+    reader: &LogReader,
+    label: Option<&RecordingLabel>,
+) -> anyhow::Result<Vec<SensorSignal>> {
     let labels = reader.labels();
     let mut sensors: BTreeMap<String, SensorSignal> = BTreeMap::new();
     for info in reader.sensors() {
@@ -185,7 +216,7 @@ fn read_mcap(args: &FeaturesArgs, reader: &LogReader) -> anyhow::Result<Vec<Sens
         sensors.insert(
             info.name.clone(),
             SensorSignal {
-                label: labels.get(&info.name).cloned(),
+                label: labels.get(&info.name).or(label).cloned(),
                 name: info.name.clone(),
                 frames: info.frames,
                 block: None,
@@ -194,22 +225,49 @@ fn read_mcap(args: &FeaturesArgs, reader: &LogReader) -> anyhow::Result<Vec<Sens
             },
         );
     }
-    for p in &args.sensors {
-        if !p.contains('*') && !sensors.contains_key(p) {
-            bail!("--sensors: {} has no sensor {p:?}", args.input.display());
-        }
-    }
     Ok(sensors.into_values().collect())
 }
 
-/// Maps a sensor's channels onto the spec's: by name, else by position when the counts agree.
-fn map_channels(spec: &PipelineSpec, sensor: &[String]) -> Option<Vec<usize>> {
-    let by_name: Option<Vec<usize>> = spec
-        .channels
-        .iter()
-        .map(|c| sensor.iter().position(|s| s == c))
-        .collect();
-    by_name.or_else(|| (sensor.len() == spec.channels.len()).then(|| (0..sensor.len()).collect()))
+/// The `--input` values with globs expanded, in order (a glob's matches sorted).
+fn expand_inputs(values: &[String]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for v in values {
+        if v.contains(['*', '?', '[']) {
+            let mut matches: Vec<PathBuf> = glob::glob(v)
+                .with_context(|| format!("--input {v:?}: not a valid glob"))?
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("--input {v:?}"))?;
+            if matches.is_empty() {
+                bail!("--input {v:?}: no file matches");
+            }
+            matches.sort();
+            out.extend(matches);
+        } else {
+            out.push(PathBuf::from(v));
+        }
+    }
+    if out.is_empty() {
+        bail!("no --input given");
+    }
+    Ok(out)
+}
+
+/// The label of the window `[t_start, t_end)` of `sensor` and its segment index: a labelled segment of
+/// the log that holds the whole window, else (for a sensor with no segments) its recording label or
+/// the fallback.
+fn window_label<'a>(
+    reader: Option<&'a LogReader>,
+    fallback: Option<&'a RecordingLabel>,
+    sensor: &str,
+    t_start_ns: u64,
+    t_end_ns: u64,
+) -> Option<(&'a RecordingLabel, Option<usize>)> {
+    match reader {
+        Some(r) if r.segments().iter().any(|s| s.sensor == sensor) => r
+            .label_at(sensor, t_start_ns, t_end_ns)
+            .map(|w| (w.label, w.segment)),
+        _ => fallback.map(|l| (l, None)),
+    }
 }
 
 /// Runs `robodiag features`.
@@ -219,48 +277,112 @@ fn map_channels(spec: &PipelineSpec, sensor: &[String]) -> Option<Vec<usize>> {
 /// Unknown pipeline or bad spec (naming the field), unreadable input, NaN/inf samples (naming sensor,
 /// window and channel), no window at all, or a failing write.
 pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
-    let spec = load_pipeline(&args.pipeline)?;
-    let is_npy = args
-        .input
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
-    let reader = if is_npy {
-        None
-    } else {
-        Some(LogReader::open(&args.input)?)
-    };
-    let sensors = match &reader {
-        None => read_npy(&args, &spec)?,
-        Some(r) => read_mcap(&args, r)?,
-    };
+    let mut spec = load_pipeline(&args.pipeline)?;
     if let Some(rpm) = args.rpm
         && !(rpm.is_finite() && rpm > 0.0)
     {
         bail!("--rpm must be a positive number, got {rpm}");
     }
+    let label_arg = match &args.label {
+        None => None,
+        Some(text) => Some(
+            serde_json::from_str::<RecordingLabel>(text)
+                .context("--label: not RecordingLabel JSON")?,
+        ),
+    };
+    let channel_map = super::channel_map(&args.channel_map)?;
+    let paths = expand_inputs(&args.input)?;
+    if paths.iter().any(|p| *p == args.out || *p == args.out.with_extension("json")) {
+        bail!("--out {} would overwrite an input", args.out.display());
+    }
+    let mut inputs = Vec::with_capacity(paths.len());
+    let mut provenance_inputs = Vec::with_capacity(paths.len());
+    for path in paths {
+        let is_npy = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+        let reader = if is_npy {
+            None
+        } else {
+            Some(LogReader::open(&path)?)
+        };
+        let sensors = match &reader {
+            None => read_npy(&args, &path, &spec, label_arg.as_ref())?,
+            Some(r) => read_mcap(&args, &path, r, label_arg.as_ref())?,
+        };
+        provenance_inputs.push(InputFile {
+            sha256: file_sha256(&path).with_context(|| format!("reading {}", path.display()))?,
+            path: path.display().to_string(),
+        });
+        inputs.push(Input {
+            path,
+            reader,
+            sensors,
+        });
+    }
+    for p in &args.sensors {
+        if !p.contains('*') && !inputs.iter().any(|i| i.sensors.iter().any(|s| s.name == *p)) {
+            bail!("--sensors: no input has a sensor {p:?}");
+        }
+    }
 
     // Plan: which sensors run, through which channels.
-    let mut jobs = Vec::new();
-    for s in sensors {
-        let Some(map) = map_channels(&spec, &s.channels) else {
-            let msg = format!(
-                "sensor {:?} has channels {:?}; pipeline {:?} reads {:?}",
-                s.name, s.channels, spec.name, spec.channels
-            );
-            if args.sensors.iter().any(|p| p == &s.name) {
-                bail!("{msg}");
+    let mut jobs: Vec<(usize, SensorSignal, Vec<usize>)> = Vec::new();
+    let mut skipped = Vec::new();
+    for (i, input) in inputs.iter_mut().enumerate() {
+        for s in std::mem::take(&mut input.sensors) {
+            let mut map = [0usize; MAX_PIPELINE_CHANNELS];
+            let n = spec.channels.len().min(MAX_PIPELINE_CHANNELS);
+            let joined = s.channels.join(",");
+            if let Err(e) = resolve_channels(
+                &s.name,
+                &spec.channels,
+                &channel_map,
+                None,
+                &joined,
+                s.channels.len(),
+                &mut map,
+            ) {
+                let msg = format!("{}: {e}", input.path.display());
+                if args.sensors.iter().any(|p| p == &s.name) {
+                    bail!("{msg}");
+                }
+                tracing::warn!("skipping {msg}");
+                skipped.push(msg);
+                continue;
             }
-            tracing::warn!("skipping {msg}");
-            continue;
-        };
-        jobs.push((s, map));
+            jobs.push((i, s, map[..n].to_vec()));
+        }
     }
-    let total_frames: u64 = jobs.iter().map(|(s, _)| s.frames).sum();
+    if jobs.is_empty() {
+        bail!(
+            "no sensor of the input(s) fits pipeline {:?} (it reads {}){}",
+            spec.name,
+            spec.channels.join(", "),
+            if skipped.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", skipped.join("; "))
+            }
+        );
+    }
+    if spec.sample_rate_hz.is_none() {
+        let rate = jobs[0].1.fs;
+        tracing::info!(
+            "pipeline {:?} has no fixed rate: fixed at {rate} Hz, the rate of sensor {:?} (recorded in the sidecar's spec)",
+            spec.name,
+            jobs[0].1.name
+        );
+        spec.sample_rate_hz = Some(rate);
+    }
+    let rate = spec.sample_rate_hz.unwrap_or(jobs[0].1.fs);
+    let total_frames: u64 = jobs.iter().map(|(_, s, _)| s.frames).sum();
 
-    let mut extractors: Vec<(f64, FeatureExtractor)> = Vec::new();
+    let mut fx = FeatureExtractor::new(&spec, rate).with_context(|| format!("pipeline {:?}", spec.name))?;
     let n_features = spec.n_features();
     let mut matrix = Vec::new();
-    let mut sidecar = FeatureSidecar::new(&spec, Provenance::new(args.input.display().to_string()));
+    let input_names: Vec<String> = inputs.iter().map(|i| i.path.display().to_string()).collect();
+    let mut provenance = Provenance::new(input_names.join(", "));
+    provenance.inputs = provenance_inputs;
+    let mut sidecar = FeatureSidecar::new(&spec, provenance);
     let bar = if args.quiet || total_frames < 2_000_000 {
         indicatif::ProgressBar::hidden()
     } else {
@@ -273,18 +395,14 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         .expect("valid template"),
     );
     let mut row = vec![0.0; n_features];
-    for (mut s, map) in jobs {
-        let rate = spec.sample_rate_hz.unwrap_or(s.fs);
-        let idx = match extractors.iter().position(|(fs, _)| *fs == rate) {
-            Some(i) => i,
-            None => {
-                let fx = FeatureExtractor::new(&spec, rate)
-                    .with_context(|| format!("sensor {:?}", s.name))?;
-                extractors.push((rate, fx));
-                extractors.len() - 1
-            }
-        };
-        let fx = &mut extractors[idx].1;
+    let window_ns = ((spec.window - 1) as f64 * 1e9 / rate).round() as u64;
+    for (input_index, mut s, map) in jobs {
+        let input = &inputs[input_index];
+        let file_name = input
+            .path
+            .file_name()
+            .map_or_else(|| input.path.display().to_string(), |f| f.to_string_lossy().into_owned());
+        let recording = format!("{file_name}:{}", s.name);
         let mut front = StreamFront::new(StreamOptions {
             window_len: spec.window,
             hop: spec.hop,
@@ -295,16 +413,14 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         })
         .with_context(|| format!("pipeline {:?} for sensor {:?}", spec.name, s.name))?;
         bar.set_message(s.name.clone());
-        let ctx = WindowContext {
-            rpm: s.label.as_ref().and_then(|l| l.rpm).or(args.rpm),
-        };
-        let label_json = s.label.as_ref().map(serde_json::to_value).transpose()?;
-        let window_ns = ((spec.window - 1) as f64 * 1e9 / rate).round() as u64;
         let mut failure: Option<anyhow::Error> = None;
         let mut resets = 0u64;
+        let first_row = sidecar.rows.len();
+        let mut hashes = RecordingHashes::default();
+        let joined = s.channels.join(",");
         // The sensor's blocks, in log-time order: streamed from the log, one at a time.
         let blocks: Box<dyn Iterator<Item = Result<LogBlock, LogError>>> =
-            match (&reader, s.block.take()) {
+            match (&input.reader, s.block.take()) {
                 (Some(r), _) => Box::new(r.blocks_of(&[&s.name])),
                 (None, block) => Box::new(block.into_iter().map(Ok)),
             };
@@ -313,17 +429,19 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
             if block.channels != s.channels {
                 bail!(
                     "{}: sensor {:?} changes channels at block {} (features need one channel layout per sensor)",
-                    args.input.display(),
+                    input.path.display(),
                     block.sensor,
                     block.sequence
                 );
             }
+            hashes.update(&s.name, &block.samples);
             let view = SampleBlockRef {
                 sensor: &block.sensor,
                 n_channels: block.channels.len(),
                 sample_rate_hz: block.sample_rate_hz,
                 t_first_ns: block.t_first_ns,
                 sequence: block.sequence,
+                channel_names: &joined,
                 samples: &block.samples,
             };
             let report = front
@@ -331,30 +449,58 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
                     if failure.is_some() {
                         return;
                     }
+                    let t_start_ns = w.t_end_ns.saturating_sub(window_ns);
+                    let label = window_label(
+                        input.reader.as_ref(),
+                        s.label.as_ref(),
+                        &s.name,
+                        t_start_ns,
+                        w.t_end_ns,
+                    );
+                    let ctx = WindowContext {
+                        rpm: label.and_then(|(l, _)| l.rpm).or(args.rpm),
+                    };
                     let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
                     let chans = w.channels_into(&mut refs);
                     if let Err(e) = fx.process_window(chans, &ctx, &mut row) {
                         failure = Some(anyhow!(
                             "{}: sensor {:?} window {}: {e}",
-                            args.input.display(),
+                            input.path.display(),
                             s.name,
                             w.index
                         ));
                         return;
                     }
+                    let label_json = match label.map(|(l, _)| serde_json::to_value(l)).transpose() {
+                        Ok(v) => v,
+                        Err(e) => {
+                            failure = Some(e.into());
+                            return;
+                        }
+                    };
+                    let group = label_json
+                        .as_ref()
+                        .and_then(|l| l.get("group"))
+                        .and_then(|g| g.as_str())
+                        .map(str::to_owned);
                     matrix.extend_from_slice(&row);
                     sidecar.rows.push(RowInfo {
                         sensor: s.name.clone(),
                         window: w.index,
-                        t_start_ns: w.t_end_ns.saturating_sub(window_ns),
+                        t_start_ns,
                         t_end_ns: w.t_end_ns,
-                        label: label_json.clone(),
+                        label: label_json,
+                        recording: Some(recording.clone()),
+                        recording_sha256: None,
+                        group,
+                        segment: label.and_then(|(_, seg)| seg),
+                        input: Some(input_index),
                     });
                 })
                 .with_context(|| {
                     format!(
                         "{}: sensor {:?} block {}",
-                        args.input.display(),
+                        input.path.display(),
                         s.name,
                         block.sequence
                     )
@@ -374,6 +520,10 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
                 return Err(e);
             }
             bar.inc(block.frames() as u64);
+        }
+        let sha = hashes.finish().remove(&s.name);
+        for r in &mut sidecar.rows[first_row..] {
+            r.recording_sha256.clone_from(&sha);
         }
         if resets > 0 {
             tracing::warn!(
@@ -395,9 +545,10 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
     let rows = sidecar.rows.len();
     if rows == 0 {
         bail!(
-            "{}: no sensor gave a window for pipeline {:?}",
-            args.input.display(),
-            spec.name
+            "{}: no sensor gave a window for pipeline {:?} (window {} frames at {rate} Hz)",
+            input_names.join(", "),
+            spec.name,
+            spec.window
         );
     }
     NpyArray {
@@ -429,19 +580,5 @@ mod tests {
         assert!(glob_match("105_DE", "105_DE"));
         assert!(glob_match("1*5_*E", "105_DE"));
         assert!(!glob_match("105", "105_DE"));
-    }
-
-    #[test]
-    fn channel_mapping() {
-        let spec = PipelineSpec::builtin("wpt-energy-entropy").unwrap();
-        assert_eq!(map_channels(&spec, &["DE".to_owned()]), Some(vec![0]));
-        assert_eq!(
-            map_channels(&spec, &["DE".to_owned(), "FE".to_owned()]),
-            None
-        );
-        assert_eq!(
-            map_channels(&spec, &["x".to_owned(), "vibration".to_owned()]),
-            Some(vec![1])
-        );
     }
 }

@@ -20,6 +20,7 @@ use robodiag::{Engine, EngineConfig, Verdict};
 
 use crate::defaults::{NO_DEFAULT_BUNDLE, default_bundle_dir};
 use robodiag_io::log::LogReader;
+use robodiag_io::recording::RecordingHashes;
 use robodiag_io::score::{EngineCounters, ReplayTally, RunFacts};
 use robodiag_io::sink::VerdictSink;
 
@@ -49,9 +50,24 @@ pub struct ReplayArgs {
     /// Only replay these sensors (comma-separated names).
     #[arg(long, value_delimiter = ',')]
     pub sensors: Vec<String>,
+    /// Feed pipeline channel PIPELINE from the log's channel SENSOR (repeatable; e.g.
+    /// `vibration=linear_acceleration.z`). Channels are matched by name otherwise.
+    #[arg(long = "channel-map", value_name = "PIPELINE=SENSOR")]
+    pub channel_map: Vec<String>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// A verdict kept until the end of the run, when the recordings' content ids say whether the models
+/// were fitted on its window.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    sensor: u32,
+    t_end_ns: u64,
+    class: Option<u16>,
+    novel: bool,
+    label: Option<usize>,
 }
 
 /// Runs `robodiag replay`.
@@ -65,6 +81,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         bail!("--speed must be a finite number ≥ 0, got {}", args.speed);
     }
     let mut config = engine_config(args.config.as_deref(), args.model.as_deref())?;
+    config.apply_channel_map(&super::channel_map(&args.channel_map)?);
     let reader = LogReader::open(&args.log)?;
     // Offline, every sensor of the log gets a stream: the daemon's cap is about one core's budget.
     config.max_sensors = config.max_sensors.max(reader.sensors().len());
@@ -116,6 +133,13 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let mut signal_ns: BTreeMap<String, f64> = BTreeMap::new();
     let mut verdicts: Vec<Verdict> = Vec::with_capacity(64);
     let mut replayed = 0usize;
+    let mut names: BTreeMap<String, String> = BTreeMap::new();
+    // When a bundle says what it was fitted on, verdicts wait for the end of the run: only then are
+    // the recordings' content ids known, and windows the models have seen are scored apart.
+    let defer = engine.any_trained_on();
+    let mut hashes = RecordingHashes::default();
+    let mut pending: Vec<Pending> = Vec::new();
+    let label_names: Vec<String> = labels.values().cloned().collect::<std::collections::BTreeSet<_>>().into_iter().collect();
     // Only the chosen sensors' samples are decoded.
     let blocks = if args.sensors.is_empty() {
         reader.blocks()
@@ -138,12 +162,19 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 signal_ns.insert(block.sensor.clone(), 0.0 + signal);
             }
         }
+        if defer {
+            hashes.update(&block.sensor, &block.samples);
+        }
+        if !names.contains_key(block.sensor.as_str()) {
+            names.insert(block.sensor.clone(), block.channels.join(","));
+        }
         let view = SampleBlockRef {
             sensor: &block.sensor,
             n_channels: block.channels.len(),
             sample_rate_hz: block.sample_rate_hz,
             t_first_ns: block.t_first_ns,
             sequence: block.sequence,
+            channel_names: names.get(block.sensor.as_str()).map_or("", String::as_str),
             samples: &block.samples,
         };
         verdicts.clear();
@@ -156,10 +187,20 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         for v in &verdicts {
             let label = labels.get(&block.sensor).map(String::as_str);
             let classes = engine.class_names(v.sensor);
-            let class = v
-                .class_id
-                .map(|id| classes.get(usize::from(id)).map_or("?", String::as_str));
-            tally.add(class, v.novel, label);
+            if defer {
+                pending.push(Pending {
+                    sensor: v.sensor,
+                    t_end_ns: v.t_end_ns,
+                    class: v.class_id.map(u16::from),
+                    novel: v.novel,
+                    label: label.and_then(|l| label_names.iter().position(|n| n == l)),
+                });
+            } else {
+                let class = v
+                    .class_id
+                    .map(|id| classes.get(usize::from(id)).map_or("?", String::as_str));
+                tally.add(class, v.novel, label);
+            }
             if !out.is_open() && !args.print {
                 continue; // nobody reads the line: do not format it
             }
@@ -181,6 +222,28 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     progress.finish_and_clear();
     let elapsed = start.elapsed().as_secs_f64();
     out.finish()?;
+    let mut seen = ReplayTally::default();
+    if defer {
+        let hashes = hashes.finish();
+        for p in &pending {
+            let name = engine.sensor_name(p.sensor);
+            let span = engine.window_span_ns(p.sensor);
+            let fitted = engine
+                .trained_on(p.sensor)
+                .zip(hashes.get(name))
+                .and_then(|(t, h)| t.by_sha256(h))
+                .is_some_and(|r| {
+                    r.overlaps(p.t_end_ns.saturating_sub(span), p.t_end_ns.saturating_add(1))
+                });
+            let classes = engine.class_names(p.sensor);
+            let class = p
+                .class
+                .map(|id| classes.get(usize::from(id)).map_or("?", String::as_str));
+            let label = p.label.map(|i| label_names[i].as_str());
+            let t = if fitted { &mut seen } else { &mut tally };
+            t.add(class, p.novel, label);
+        }
+    }
     let signal_s = signal_ns.values().sum::<f64>() / 1e9;
     let h = engine.health();
     let summary = tally.summary(&RunFacts {
@@ -199,10 +262,44 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             failed_windows: h.failed_windows,
         },
     });
+    let mut summary = summary;
+    if seen.windows() > 0 {
+        let accuracy = seen
+            .accuracy()
+            .map_or_else(|| "no labels".to_owned(), |a| format!("accuracy {:.2} %", 100.0 * a));
+        let warning = format!(
+            "warning: {} windows come from recordings the bundle was fitted on ({accuracy} on them); they are not in the figures above",
+            seen.windows()
+        );
+        tracing::warn!("{warning}");
+        summary.text.push('\n');
+        summary.text.push_str(&warning);
+        summary.json["seen_in_training"] = serde_json::json!({
+            "windows": seen.windows(),
+            "labelled": seen.labelled(),
+            "accuracy": seen.accuracy(),
+            "fault_type_accuracy": seen.fault_type_accuracy(),
+            "per_class": seen.per_class(),
+        });
+    }
     writeln!(stdout, "{}", summary.text)?;
     if let Some(path) = &args.summary_json {
         std::fs::write(path, serde_json::to_string_pretty(&summary.json)?)
             .with_context(|| format!("{}: cannot write the summary", path.display()))?;
+    }
+    let windows = tally.windows() + seen.windows();
+    if windows == 0 {
+        bail!(
+            "{}: no window got a verdict ({} blocks refused; the errors above say why)",
+            args.log.display(),
+            h.refused_blocks + h.refused_sensor_blocks
+        );
+    }
+    if !labels.is_empty() && tally.labelled() + seen.labelled() == 0 {
+        bail!(
+            "{}: the log is labelled, but no labelled window got a verdict: nothing was scored",
+            args.log.display()
+        );
     }
     Ok(())
 }

@@ -938,12 +938,16 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
         }
         self.breakdown.handoff.record(handoff_ns);
         let sensor = wire::decode_name(&header.sensor).unwrap_or("?");
+        let n_channels = usize::from(header.n_channels);
         let block = SampleBlockRef {
             sensor,
-            n_channels: usize::from(header.n_channels),
+            n_channels,
             sample_rate_hz: header.sample_rate_hz,
             t_first_ns: header.t_first_ns,
             sequence: header.sequence,
+            // Validated at ingest with the rest of the block.
+            channel_names: wire::decode_channel_names(&header.channel_names, n_channels)
+                .unwrap_or(""),
             samples,
         };
         self.verdicts.clear();

@@ -12,13 +12,15 @@
 
 use robodiag_ring::{Consumer, Producer, RingError, ring};
 
-use crate::wire::{self, NAME_LEN};
+use crate::wire::{self, CHANNEL_NAMES_LEN, NAME_LEN};
 
 /// One block's header, as it travels through the ring.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 pub struct BlockHeader {
     /// Sensor name, NUL-padded.
     pub sensor: [u8; NAME_LEN],
+    /// Channel names, comma-joined, NUL-padded (validated with the block).
+    pub channel_names: [u8; CHANNEL_NAMES_LEN],
     /// Channels per frame.
     pub n_channels: u16,
     /// Frames.
@@ -37,6 +39,24 @@ pub struct BlockHeader {
     pub sample_rate_hz: f64,
     /// A block of this sensor was dropped just before this one.
     pub after_drop: bool,
+}
+
+impl Default for BlockHeader {
+    fn default() -> Self {
+        Self {
+            sensor: [0; NAME_LEN],
+            channel_names: [0; CHANNEL_NAMES_LEN],
+            n_channels: 0,
+            n_frames: 0,
+            sequence: 0,
+            t_first_ns: 0,
+            t_sent_ns: 0,
+            t_received_ns: 0,
+            t_woken_ns: 0,
+            sample_rate_hz: 0.0,
+            after_drop: false,
+        }
+    }
 }
 
 impl BlockHeader {
@@ -131,6 +151,7 @@ impl QueueProducer {
         debug_assert_eq!(pushed, n);
         let header = BlockHeader {
             sensor: block.sensor,
+            channel_names: block.channel_names,
             n_channels: block.n_channels,
             n_frames: block.n_frames,
             sequence: block.sequence,

@@ -482,6 +482,7 @@ pub fn import_cwru(args: &CwruImport) -> Result<ImportSummary, ImportError> {
                 rpm: r.rpm,
                 source: format!("cwru:{}", r.id),
                 extra,
+                group: None,
             };
             writer.set_label(&sensor, &label)?;
             writer.write_recording(

@@ -116,6 +116,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                     ),
                     ("resonance_hz".to_owned(), format!("{}", o.resonance_hz)),
                 ]),
+                group: None,
             };
             ("sim_DE", vec!["DE".to_owned()], o.fs, samples, label)
         }
@@ -143,6 +144,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                     ("model".to_owned(), "soft-actuator".to_owned()),
                     ("severity".to_owned(), format!("{}", o.severity)),
                 ]),
+                group: None,
             };
             (
                 "actuator",

@@ -12,6 +12,9 @@
 //! - **Labels**: one MCAP metadata record per labelled sensor, named `robodiag.label`, with the keys
 //!   `sensor` and `label` (the [`RecordingLabel`] as JSON). Replay and `robodiag features` read them
 //!   with [`LogReader::labels`].
+//! - **Segment labels**: metadata records named `robodiag.segment` that label a stretch
+//!   `[t_start_ns, t_end_ns)` of one sensor ([`SegmentLabel`], see [`labels`]); read with
+//!   [`LogReader::segments`] and [`LogReader::label_at`].
 //!
 //! ## The sample message (`robodiag.samples.v1`)
 //!
@@ -83,12 +86,14 @@ use serde::{Deserialize, Serialize};
 
 pub mod cdr_imu;
 pub mod json_samples;
+pub mod labels;
 mod reader;
 pub mod sample_msg;
 mod writer;
 
 pub use cdr_imu::{CdrError, Imu};
 pub use json_samples::JsonSamplesError;
+pub use labels::{SEGMENT_METADATA_NAME, SegmentLabel, SegmentProblem, WindowLabel};
 pub use reader::{
     DEFAULT_MAX_HELD_BYTES, DEFAULT_RECORD_LENGTH_LIMIT, LogBlocks, LogReader, LogReaderOptions,
     SEGMENT_BYTES, SensorEncoding, SensorInfo, SkipReason, SkippedChannel,
@@ -153,6 +158,10 @@ pub struct RecordingLabel {
     /// Anything else, free-form.
     #[serde(default)]
     pub extra: BTreeMap<String, String>,
+    /// The group the recording belongs to, for honest train/test splits (a machine, a day, a test
+    /// rig run): recordings of one group go to the same side. Absent from the JSON when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub group: Option<String>,
 }
 
 impl RecordingLabel {
@@ -166,6 +175,7 @@ impl RecordingLabel {
             rpm: None,
             source: source.into(),
             extra: BTreeMap::new(),
+            group: None,
         }
     }
 }
@@ -261,6 +271,17 @@ pub enum LogError {
         path: PathBuf,
         /// The missing key.
         key: &'static str,
+    },
+    /// A `robodiag.segment` metadata record is malformed, or a segment given to
+    /// [`LogWriter::add_segment`] is empty or overlaps another of its sensor.
+    #[error("{path}: bad robodiag.segment label for sensor {sensor:?}: {problem}")]
+    BadSegment {
+        /// The file.
+        path: PathBuf,
+        /// The sensor it names (empty if missing).
+        sensor: String,
+        /// What is wrong.
+        problem: SegmentProblem,
     },
     /// Blocks of one sensor disagree on channels or rate (reading or writing).
     #[error("{path}: sensor {sensor}: block has {found}, earlier blocks have {expected}")]

@@ -12,6 +12,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::cdr_imu::{self, IMU_SCHEMA_NAME};
 use super::json_samples::{self, JSON_ENCODING};
+use super::labels::{self, SEGMENT_METADATA_NAME, SegmentLabel, WindowLabel};
 use super::sample_msg::{self, SAMPLE_ENCODING};
 use super::{IMU_BLOCK_FRAMES, LABEL_METADATA_NAME, LogBlock, LogError, RecordingLabel};
 
@@ -205,6 +206,7 @@ pub struct LogReader {
     source: Source,
     options: LogReaderOptions,
     labels: BTreeMap<String, RecordingLabel>,
+    segment_labels: Vec<SegmentLabel>,
     sensors: Vec<SensorInfo>,
     skipped: Vec<SkippedChannel>,
     messages: u64,
@@ -348,6 +350,7 @@ struct Scan {
     schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, ChannelInfo>,
     labels: BTreeMap<String, RecordingLabel>,
+    segment_labels: Vec<SegmentLabel>,
     messages: u64,
     orphans: BTreeMap<u16, u64>,
     imu_stamps: HashMap<u16, Vec<ImuStamp>>,
@@ -372,7 +375,7 @@ impl LogReader {
     ///
     /// [`LogError::Io`] if the file cannot be read, [`LogError::Mcap`] if the container is damaged,
     /// [`LogError::RecordTooLarge`] for a record over the limit, the `Bad*Message` variants if a
-    /// message of a usable channel cannot be decoded, [`LogError::BadLabel`] for a malformed label,
+    /// message of a usable channel cannot be decoded, [`LogError::BadLabel`] for a malformed label, [`LogError::BadSegment`] for a malformed or overlapping segment label,
     /// [`LogError::SensorMismatch`] if blocks of one sensor disagree.
     pub fn open(path: impl AsRef<Path>) -> Result<Self, LogError> {
         Self::open_with_options(path, LogReaderOptions::default())
@@ -462,6 +465,30 @@ impl LogReader {
     /// Labels by sensor name.
     pub fn labels(&self) -> &BTreeMap<String, RecordingLabel> {
         &self.labels
+    }
+
+    /// The segment labels (`robodiag.segment`), sorted by sensor, then start.
+    pub fn segments(&self) -> &[SegmentLabel] {
+        &self.segment_labels
+    }
+
+    /// The label of the window `[t_start_ns, t_end_ns)` of `sensor`: the segment that contains the
+    /// whole window (and its index among the sensor's segments); for a sensor without segments, its
+    /// recording label. A window that straddles a segment boundary or lies outside every segment is
+    /// unlabelled (`None`). See [`super::labels`].
+    pub fn label_at(
+        &self,
+        sensor: &str,
+        t_start_ns: u64,
+        t_end_ns: u64,
+    ) -> Option<WindowLabel<'_>> {
+        labels::label_at(
+            &self.segment_labels,
+            &self.labels,
+            sensor,
+            t_start_ns,
+            t_end_ns,
+        )
     }
 
     /// The sensors, in order of their first block.
@@ -567,6 +594,10 @@ impl Scan {
                         problem,
                     })?;
                 self.labels.insert(sensor.clone(), label);
+            }
+            Record::Metadata(m) if m.name == SEGMENT_METADATA_NAME => {
+                self.segment_labels
+                    .push(labels::from_metadata(path, &m.metadata)?);
             }
             _ => {}
         }
@@ -813,7 +844,9 @@ impl Scan {
                 }
                 _ => false,
             };
+        let segment_labels = labels::sort_and_check(&path, self.segment_labels)?;
         Ok(LogReader {
+            segment_labels,
             data_end: self.data_end.unwrap_or(u64::MAX),
             path,
             source,

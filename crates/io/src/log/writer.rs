@@ -11,6 +11,7 @@ use super::cdr_imu::{self, Imu};
 use super::json_samples::{
     self, JSON_ENCODING, JSON_SCHEMA_ENCODING, JSON_SCHEMA_NAME, JSON_SCHEMA_TEXT,
 };
+use super::labels::{self, SegmentLabel};
 use super::sample_msg::{self, SAMPLE_ENCODING, SAMPLE_SCHEMA_NAME, SAMPLE_SCHEMA_TEXT};
 use super::{LABEL_METADATA_NAME, LogBlock, LogError, RecordingLabel, SAMPLE_TOPIC_PREFIX};
 
@@ -107,6 +108,7 @@ pub struct LogWriter {
     json_schema: Option<u16>,
     sensors: BTreeMap<String, SensorChannel>,
     other_channels: BTreeMap<String, (u16, u32)>,
+    segments: Vec<SegmentLabel>,
     buf: Vec<u8>,
 }
 
@@ -153,6 +155,7 @@ impl LogWriter {
             json_schema: None,
             sensors: BTreeMap::new(),
             other_channels: BTreeMap::new(),
+            segments: Vec::new(),
             buf: Vec::new(),
         })
     }
@@ -184,6 +187,29 @@ impl LogWriter {
         self.inner
             .write_metadata(&metadata)
             .map_err(|problem| LogError::Mcap { path, problem })
+    }
+
+    /// Writes `segment` as one metadata record (`robodiag.segment`, see [`super::labels`]). The
+    /// sensor need not have blocks yet.
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::BadSegment`] if the segment's end is not after its start or it overlaps a segment
+    /// of the same sensor written before; [`LogError::Mcap`] if writing fails.
+    pub fn add_segment(&mut self, segment: &SegmentLabel) -> Result<(), LogError> {
+        labels::check_range(segment)
+            .and_then(|()| labels::check_overlap(&self.segments, segment))
+            .map_err(|problem| LogError::BadSegment {
+                path: self.path.clone(),
+                sensor: segment.sensor.clone(),
+                problem,
+            })?;
+        let path = self.path.clone();
+        self.inner
+            .write_metadata(&labels::to_metadata(segment))
+            .map_err(|problem| LogError::Mcap { path, problem })?;
+        self.segments.push(segment.clone());
+        Ok(())
     }
 
     /// Writes one sample block. The first block of a sensor registers its channel; later blocks must

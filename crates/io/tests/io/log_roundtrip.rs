@@ -183,6 +183,7 @@ fn label(class: &str) -> RecordingLabel {
         rpm: Some(1750.5),
         source: "test:1".into(),
         extra: BTreeMap::from([("k".to_owned(), "v".to_owned())]),
+        group: None,
     }
 }
 

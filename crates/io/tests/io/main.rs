@@ -4,6 +4,7 @@
 mod log_conformance;
 mod log_ros2_imu;
 mod log_roundtrip;
+mod log_segments;
 mod log_streaming;
 mod peak_alloc;
 

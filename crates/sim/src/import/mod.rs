@@ -1,4 +1,6 @@
-//! Importers: the CWRU bearing data set (float32 `.npy` files and
+//! Importers: a CSV manifest of the user's own files ([`manifest`]: WAV, CSV, `.npy`, `.mat`, MCAP,
+//! with recording and segment labels), any MCAP log the reader accepts ([`import_mcap`]), and the
+//! CWRU bearing data set (float32 `.npy` files and
 //! `manifest.json`, see `../shared/data/cwru/README.md`) into one MCAP sample log.
 //!
 //! - One sensor per recording channel, named `<id>_<channel>` (`105_DE`, `097_FE`), with one channel
@@ -22,6 +24,9 @@ use sha2::{Digest, Sha256};
 use robodiag_io::log::{LogCompression, LogError, LogWriter, LogWriterOptions, RecordingLabel};
 use robodiag_io::npy::{NpyArray, NpyData, NpyError};
 
+pub mod manifest;
+pub mod mat;
+
 /// What `robodiag import mcap` does: which file, where to, how compressed.
 #[derive(Debug, Clone)]
 pub struct McapImport {
@@ -38,7 +43,8 @@ pub struct McapImport {
 ///
 /// # Errors
 ///
-/// [`ImportError::Log`] naming the file that could not be read or written.
+/// [`ImportError::Log`] naming the file that could not be read or written;
+/// [`ImportError::NoUsableChannel`] (and no log written) if the file has no channel to import.
 pub fn import_mcap(args: &McapImport) -> Result<(usize, Vec<String>), ImportError> {
     let compression: LogCompression =
         args.compression.parse().map_err(|_| ImportError::Option {
@@ -46,6 +52,17 @@ pub fn import_mcap(args: &McapImport) -> Result<(usize, Vec<String>), ImportErro
             what: format!("{:?} is not zstd, lz4 or none", args.compression),
         })?;
     let reader = robodiag_io::log::LogReader::open(&args.input)?;
+    if reader.sensors().is_empty() {
+        return Err(ImportError::NoUsableChannel {
+            path: args.input.clone(),
+            skipped: reader
+                .skipped_channels()
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join("; "),
+        });
+    }
     let mut w = LogWriter::create(
         &args.out,
         LogWriterOptions {
@@ -170,6 +187,22 @@ pub enum ImportError {
         option: &'static str,
         /// What is wrong.
         what: String,
+    },
+    /// An MCAP file has no channel the reader can use: nothing to import.
+    #[error("{path}: no channel robodiag can read, nothing to import (skipped: {skipped})")]
+    NoUsableChannel {
+        /// The file.
+        path: PathBuf,
+        /// The skipped channels, described, `; `-joined (empty if none).
+        skipped: String,
+    },
+    /// No selected recording has any of the `--channels`: nothing to import.
+    #[error("{path}: no selected recording has any of the channels {channels:?}")]
+    NoChannelSelected {
+        /// The manifest.
+        path: PathBuf,
+        /// `--channels`.
+        channels: Vec<String>,
     },
     /// The filters leave nothing to import.
     #[error(
@@ -422,6 +455,20 @@ pub fn import_cwru(args: &CwruImport) -> Result<ImportSummary, ImportError> {
                 "--normal-12k given but the recording has no derived_12k entry",
             ));
         }
+    }
+    let has_channel = |r: &&ManifestRecording| {
+        let use_12k = args.normal_12k && r.label == "normal";
+        let channels = match (&r.derived_12k, use_12k) {
+            (Some(d), true) => &d.channels,
+            _ => &r.channels,
+        };
+        args.channels.iter().any(|c| channels.contains_key(c))
+    };
+    if !selected.iter().any(has_channel) {
+        return Err(ImportError::NoChannelSelected {
+            path: manifest_path,
+            channels: args.channels.clone(),
+        });
     }
 
     let mut writer = LogWriter::create(

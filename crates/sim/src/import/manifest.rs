@@ -1440,3 +1440,197 @@ fn read_mcap(path: &Path, source: Option<&str>) -> ReadResult<(Vec<f32>, Option<
     }
     Ok((out, Some(sensor.sample_rate_hz)))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    fn run(dir: &Path, manifest: &str) -> Result<ManifestSummary, ManifestError> {
+        let m = write(dir, "m.csv", manifest);
+        import_manifest(&ManifestImport::new(m, dir.join("out.mcap")))
+    }
+
+    fn row_err(e: ManifestError) -> (u64, &'static str, RowProblem) {
+        match e {
+            ManifestError::Row {
+                line,
+                column,
+                problem,
+                ..
+            } => (line, column, problem),
+            other => panic!("not a row error: {other}"),
+        }
+    }
+
+    #[test]
+    fn header_errors_name_the_column() {
+        let d = tempfile::tempdir().unwrap();
+        let e = run(d.path(), "path,sensor,speed\n").unwrap_err();
+        assert!(matches!(&e, ManifestError::UnknownColumn { column, .. } if column == "speed"));
+        assert!(e.to_string().ends_with(
+            "line 1: unknown column \"speed\" (known columns: path, sensor, channel, source, sample_rate_hz, class, group, rpm, t_start_s, t_end_s)"
+        ), "{e}");
+        let e = run(d.path(), "path,channel\n").unwrap_err();
+        assert!(matches!(
+            e,
+            ManifestError::MissingColumn {
+                column: "sensor",
+                ..
+            }
+        ));
+        let e = run(d.path(), "path,sensor,path\n").unwrap_err();
+        assert!(matches!(e, ManifestError::DuplicateColumn { .. }));
+        let e = run(d.path(), "path,sensor\n# only a comment\n").unwrap_err();
+        assert!(matches!(e, ManifestError::NoRows { .. }));
+        assert!(!d.path().join("out.mcap").exists());
+        let e = run(d.path(), "path,sensor\na.csv,s,extra\n").unwrap_err();
+        assert!(matches!(e, ManifestError::Csv { line: 2, .. }), "{e}");
+    }
+
+    #[test]
+    fn row_values_are_checked_with_line_and_column() {
+        let d = tempfile::tempdir().unwrap();
+        let cases = [
+            (
+                "path,sensor,sample_rate_hz\na.csv,s,fast\n",
+                2,
+                "sample_rate_hz",
+            ),
+            (
+                "path,sensor,sample_rate_hz\na.csv,s,-5\n",
+                2,
+                "sample_rate_hz",
+            ),
+            ("path,sensor\na.csv,s\n,s\n", 3, "path"),
+            ("path,sensor,rpm\na.csv,s,1800\n", 2, "rpm"),
+            (
+                "path,sensor,class,t_start_s,t_end_s\na.csv,s,x,2,1\n",
+                2,
+                "t_end_s",
+            ),
+            (
+                "path,sensor,class,t_start_s\na.csv,s,x,-1\n",
+                2,
+                "t_start_s",
+            ),
+        ];
+        for (text, line, column) in cases {
+            let (l, c, _) = row_err(run(d.path(), text).unwrap_err());
+            assert_eq!((l, c), (line, column), "{text}");
+        }
+    }
+
+    #[test]
+    fn csv_data_with_and_without_header() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(d.path(), "h.csv", "t, x ,y\n0,1,2\n1,3,4\n");
+        assert_eq!(read_csv(&p, Some("y")).unwrap(), [2.0, 4.0]);
+        assert_eq!(read_csv(&p, Some("1")).unwrap(), [1.0, 3.0]);
+        assert!(matches!(
+            read_csv(&p, Some("z")),
+            Err(("source", RowProblem::NoSuchSource { .. }))
+        ));
+        assert!(matches!(
+            read_csv(&p, None),
+            Err(("source", RowProblem::SourceNeeded { count: 3, .. }))
+        ));
+        let p = write(d.path(), "n.csv", "0.5\n-1e-3\n");
+        assert_eq!(read_csv(&p, None).unwrap(), [0.5, -1e-3]);
+        let p = write(d.path(), "bad.csv", "x\n1\nabc\n");
+        assert!(matches!(
+            read_csv(&p, None),
+            Err((
+                "path",
+                RowProblem::DataValue {
+                    line: 3,
+                    column: 0,
+                    ..
+                }
+            ))
+        ));
+    }
+
+    #[test]
+    fn wav_integer_pcm_scales_to_unit_range() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("s.wav");
+        let spec = hound::WavSpec {
+            channels: 2,
+            sample_rate: 8000,
+            bits_per_sample: 16,
+            sample_format: hound::SampleFormat::Int,
+        };
+        let mut w = hound::WavWriter::create(&p, spec).unwrap();
+        for s in [i16::MIN, 1, 16384, -2, 32767, 0] {
+            w.write_sample(s).unwrap();
+        }
+        w.finalize().unwrap();
+        let (left, rate) = read_wav(&p, Some("0")).unwrap();
+        assert_eq!(rate, Some(8000.0));
+        assert_eq!(left, [-1.0, 0.5, 32767.0 / 32768.0]);
+        let (right, _) = read_wav(&p, Some("1")).unwrap();
+        assert_eq!(right, [1.0 / 32768.0, -2.0 / 32768.0, 0.0]);
+        assert!(matches!(
+            read_wav(&p, None),
+            Err(("source", RowProblem::SourceNeeded { count: 2, .. }))
+        ));
+        assert!(matches!(
+            read_wav(&p, Some("2")),
+            Err(("source", RowProblem::NoSuchSource { .. }))
+        ));
+    }
+
+    #[test]
+    fn npy_rows_of_a_2d_array() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.npy");
+        NpyArray {
+            shape: vec![2, 3],
+            data: NpyData::F64(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+        }
+        .write(&p)
+        .unwrap();
+        assert_eq!(read_npy(&p, Some("1")).unwrap(), [4.0, 5.0, 6.0]);
+        assert!(matches!(
+            read_npy(&p, None),
+            Err(("source", RowProblem::SourceNeeded { count: 2, .. }))
+        ));
+    }
+
+    #[test]
+    fn overlapping_labels_and_times_past_the_end_are_refused() {
+        let d = tempfile::tempdir().unwrap();
+        write(d.path(), "a.csv", "1\n2\n3\n4\n");
+        let e = run(
+            d.path(),
+            "path,sensor,sample_rate_hz,class,t_start_s,t_end_s\n\
+             a.csv,s,2,x,0,1.5\n\
+             a.csv,s,2,y,1,2\n",
+        )
+        .unwrap_err();
+        let (line, column, p) = row_err(e);
+        assert_eq!((line, column), (3, "t_start_s"));
+        assert!(
+            matches!(p, RowProblem::Overlap { other_line: 2, .. }),
+            "{p}"
+        );
+        assert!(!d.path().join("out.mcap").exists());
+        let e = run(
+            d.path(),
+            "path,sensor,sample_rate_hz,class,t_end_s\na.csv,s,2,x,2.5\n",
+        )
+        .unwrap_err();
+        let (line, column, p) = row_err(e);
+        assert_eq!((line, column), (2, "t_end_s"));
+        assert!(
+            matches!(p, RowProblem::PastEnd { duration: 2.0, .. }),
+            "{p}"
+        );
+    }
+}

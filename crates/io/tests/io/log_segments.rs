@@ -140,11 +140,14 @@ fn raw_segments(path: &Path, records: &[&[(&str, &str)]]) {
     w.finish().unwrap();
 }
 
+/// The keys of one metadata record.
+type Record<'a> = Vec<(&'a str, &'a str)>;
+
 #[test]
 fn malformed_segment_records_name_the_file_and_sensor() {
     let dir = tempfile::tempdir().unwrap();
     let json = serde_json::to_string(&label("inner")).unwrap();
-    let cases: Vec<(Vec<Vec<(&str, &str)>>, &str)> = vec![
+    let cases: Vec<(Vec<Record>, &str)> = vec![
         (
             vec![vec![
                 ("sensor", "s1"),

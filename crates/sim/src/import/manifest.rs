@@ -225,7 +225,7 @@ pub enum ManifestError {
         /// The column at fault.
         column: &'static str,
         /// What is wrong.
-        problem: RowProblem,
+        problem: Box<RowProblem>,
     },
     /// The compression name is not zstd, lz4 or none.
     #[error("--compression {found:?}: expected zstd, lz4 or none")]
@@ -367,7 +367,7 @@ pub enum RowProblem {
     },
     /// An MCAP file could not be read.
     #[error(transparent)]
-    Mcap(LogError),
+    Mcap(Box<LogError>),
     /// The file has no such source.
     #[error("{path} has no {what} {found:?} (it has: {available})")]
     NoSuchSource {
@@ -432,11 +432,9 @@ pub enum RowProblem {
     },
     /// The channels of a sensor disagree on length or rate.
     #[error(
-        "sensor {sensor:?} channel {channel:?}: {frames} frames at {rate} Hz, but channel {other:?} (line {other_line}) has {other_frames} frames at {other_rate} Hz"
+        "channel {channel:?}: {frames} frames at {rate} Hz, but the sensor's channel {other:?} (line {other_line}) has {other_frames} frames at {other_rate} Hz"
     )]
     ChannelMismatch {
-        /// The sensor.
-        sensor: String,
         /// This row's channel.
         channel: String,
         /// Its frames.
@@ -540,7 +538,7 @@ impl Ctx<'_> {
             manifest: self.manifest.to_path_buf(),
             line,
             column,
-            problem,
+            problem: Box::new(problem),
         }
     }
 }
@@ -660,7 +658,7 @@ fn read_rows(manifest: &Path) -> Result<Vec<Row>, ManifestError> {
             manifest: manifest.to_path_buf(),
             line,
             column,
-            problem,
+            problem: Box::new(problem),
         };
         let number = |column: &'static str| -> Result<Option<f64>, ManifestError> {
             cell(column)
@@ -861,7 +859,6 @@ fn write_all(
                             *line,
                             "channel",
                             RowProblem::ChannelMismatch {
-                                sensor: p.name.clone(),
                                 channel: channel.clone(),
                                 frames: samples.len(),
                                 rate,
@@ -1405,7 +1402,7 @@ fn read_mcap(path: &Path, source: Option<&str>) -> ReadResult<(Vec<f32>, Option<
             },
         ));
     };
-    let r = LogReader::open(path).map_err(|e| ("path", RowProblem::Mcap(e)))?;
+    let r = LogReader::open(path).map_err(|e| ("path", RowProblem::Mcap(Box::new(e))))?;
     let no_such = |what, found: &str, available: Vec<&str>| {
         (
             "source",
@@ -1435,7 +1432,7 @@ fn read_mcap(path: &Path, source: Option<&str>) -> ReadResult<(Vec<f32>, Option<
     let width = sensor.channels.len();
     let mut out = Vec::with_capacity(sensor.frames as usize);
     for b in r.blocks_of(&[sensor.name.as_str()]) {
-        let b = b.map_err(|e| ("path", RowProblem::Mcap(e)))?;
+        let b = b.map_err(|e| ("path", RowProblem::Mcap(Box::new(e))))?;
         out.extend(b.samples.iter().skip(c).step_by(width));
     }
     Ok((out, Some(sensor.sample_rate_hz)))
@@ -1463,7 +1460,7 @@ mod tests {
                 column,
                 problem,
                 ..
-            } => (line, column, problem),
+            } => (line, column, *problem),
             other => panic!("not a row error: {other}"),
         }
     }

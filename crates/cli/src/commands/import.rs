@@ -1,10 +1,13 @@
-//! `robodiag import cwru DIR --out LOG.mcap` and `robodiag import mcap IN --out LOG.mcap`: the arguments;
-//! the importers are in [`robodiag_sim::import`].
+//! `robodiag import cwru DIR --out LOG.mcap`, `robodiag import mcap IN --out LOG.mcap` and
+//! `robodiag import manifest MANIFEST.csv --out LOG.mcap`: the arguments; the importers are in
+//! [`robodiag_sim::import`] (the manifest's format in [`robodiag_sim::import::manifest`]). An import
+//! that would write nothing is an error.
 
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 use robodiag_io::log::DEFAULT_BLOCK_FRAMES;
+use robodiag_sim::import::manifest::{ManifestImport, import_manifest};
 use robodiag_sim::import::{CwruImport, McapImport, import_cwru, import_mcap};
 
 /// The data sets `robodiag import` knows.
@@ -14,6 +17,37 @@ pub enum ImportCommand {
     Cwru(CwruArgs),
     /// Any log the reader accepts (robodiag, ROS 2 Imu, JSON samples) into a robodiag log.
     Mcap(McapArgs),
+    /// Your own recordings listed in a CSV manifest (WAV, CSV, .npy, .mat, MCAP; columns path,
+    /// sensor, channel, source, sample_rate_hz, class, group, rpm, t_start_s, t_end_s) into one log
+    /// with recording and segment labels.
+    Manifest(ManifestArgs),
+}
+
+/// Arguments of `robodiag import manifest`.
+#[derive(Debug, Clone, Args)]
+pub struct ManifestArgs {
+    /// The manifest CSV (paths in it are relative to its directory).
+    pub manifest: PathBuf,
+    /// The robodiag log to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Chunk compression: zstd, lz4 or none.
+    #[arg(long, default_value = "zstd")]
+    pub compression: String,
+    /// Frames per sample message.
+    #[arg(long, default_value_t = DEFAULT_BLOCK_FRAMES)]
+    pub block_frames: usize,
+}
+
+impl From<ManifestArgs> for ManifestImport {
+    fn from(a: ManifestArgs) -> Self {
+        Self {
+            manifest: a.manifest,
+            out: a.out,
+            compression: a.compression,
+            block_frames: a.block_frames,
+        }
+    }
 }
 
 /// Arguments of `robodiag import mcap`.
@@ -98,7 +132,8 @@ impl From<CwruArgs> for CwruImport {
 ///
 /// # Errors
 ///
-/// [`robodiag_sim::import::ImportError`] as one line naming the file.
+/// [`robodiag_sim::import::ImportError`] or [`robodiag_sim::import::manifest::ManifestError`] as one
+/// line naming the file (and for a manifest the line and column).
 pub fn run(cmd: ImportCommand) -> anyhow::Result<()> {
     match cmd {
         ImportCommand::Cwru(args) => {
@@ -124,6 +159,20 @@ pub fn run(cmd: ImportCommand) -> anyhow::Result<()> {
                 );
             }
             tracing::info!("wrote {blocks} blocks to {}", out.display());
+            Ok(())
+        }
+        ImportCommand::Manifest(args) => {
+            let out = args.out.clone();
+            let s = import_manifest(&args.into())?;
+            tracing::info!(
+                "wrote {} sensors ({} frames from {} streams, {} recording labels, {} segment labels) to {}",
+                s.sensors,
+                s.frames,
+                s.streams,
+                s.labels,
+                s.segments,
+                out.display()
+            );
             Ok(())
         }
     }

@@ -10,5 +10,6 @@ mod dsp_cli;
 mod dsp_vmd_cli;
 mod fuse_cli;
 mod import_cwru;
+mod import_manifest;
 mod replay_cli;
 mod simulate_signals;

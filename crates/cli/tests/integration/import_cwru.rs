@@ -320,4 +320,15 @@ fn error_cases_name_the_file() {
     b.loads = vec![3];
     let e = expect_err(dir, &b, "no recording matches");
     assert!(matches!(e, ImportError::NothingSelected { .. }));
+    // Recordings selected but none has the channel: nothing written, no log created.
+    let _ = std::fs::remove_file(&out);
+    let mut b = a.clone();
+    b.channels = vec!["BA".into()];
+    let e = expect_err(
+        dir,
+        &b,
+        "no selected recording has any of the channels [\"BA\"]",
+    );
+    assert!(matches!(e, ImportError::NoChannelSelected { .. }));
+    assert!(!out.exists());
 }

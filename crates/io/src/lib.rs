@@ -23,5 +23,6 @@
 
 pub mod log;
 pub mod npy;
+pub mod rate;
 pub mod score;
 pub mod sink;

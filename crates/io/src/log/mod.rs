@@ -1,5 +1,5 @@
 //! robodiag's sample logs in MCAP: [`LogWriter`] writes them, [`LogReader`] reads them back together
-//! with ROS 2 `sensor_msgs/msg/Imu` and JSON sample channels recorded by other tools.
+//! with ROS 2 messages of any type and JSON sample channels recorded by other tools.
 //!
 //! A log holds:
 //!
@@ -38,15 +38,31 @@
 //!
 //! ## Other channels the reader accepts
 //!
-//! - ROS 2 `sensor_msgs/msg/Imu` (schema encoding `ros2msg`, message encoding `cdr`): the linear
-//!   acceleration becomes a sensor named after the topic (leading `/` dropped) with channels `ax ay az`.
-//!   Consecutive messages are grouped into blocks of up to [`IMU_BLOCK_FRAMES`] frames (a new block
-//!   starts at a gap of more than 3 sample periods); the rate is 1e9 / the median positive spacing of
-//!   the header stamps, or of the log times when the stamps are zero or not increasing; each block's
-//!   `t_first_ns` is the time of its first message on that clock. See [`cdr_imu`].
+//! - ROS 2 messages of any type (schema encoding `ros2msg`, message encoding `cdr`): the schema
+//!   text in the file is parsed ([`ros2::msg`]) and each message decoded by it ([`ros2::cdr`]). The
+//!   topic becomes a sensor named after it (leading `/` dropped) whose channels are the message's
+//!   numeric fields by path (`orientation.x` … `linear_acceleration.z`, `orientation_covariance[0]`,
+//!   …; the top-level `header` is the frame time, not a channel). Messages that carry a block of
+//!   samples with their rate are one block each; the rules (channel set fixed by the first message,
+//!   at most [`ros2::MAX_ROS_CHANNELS`] channels) are in [`ros2`]. `ros2idl` schemas are skipped
+//!   ([`SkipReason::Ros2IdlSchema`]), a schema that does not parse too ([`SkipReason::BadSchema`],
+//!   the error in [`SkippedChannel::detail`]).
+//!
+//!   **Frame times and rates** (one frame a message): the header stamps, or the log times when the
+//!   stamps are zero or not increasing for at least 90 % of the messages. The stamps are split into
+//!   runs at gaps (a step over 3 nominal steps, or not positive) and at real changes of rate (the
+//!   mean step over 128 frames moving by more than 0.5 %), and each run's rate is 1e9 / the
+//!   least-squares slope of its stamps, pooled over runs at the same rate ([`crate::rate`]). So
+//!   integer-ns stamps of a 12 kHz IMU (steps of 83 333 / 83 334 ns) give 12 000 Hz within 1e-6 Hz,
+//!   where the median step gave 12 000.048 Hz. Consecutive messages are grouped into blocks of up to
+//!   [`ROS2_BLOCK_FRAMES`] frames within a run; each block's `t_first_ns` is the time of its first
+//!   message on that clock. Runs at different rates give blocks that disagree, which
+//!   [`LogReader::open`] reports as [`LogError::SensorMismatch`]. The open pass keeps 24 bytes a
+//!   message (stamp, log time, position) of these channels, as before, and 8 more a message of one
+//!   channel at a time while it plans that channel.
 //! - JSON sample arrays (message encoding `json`), documented in [`json_samples`].
 //!
-//! Everything else (ROS 1 messages, other ROS 2 types, unknown encodings such as `wrong_format`) is
+//! Everything else (ROS 1 messages, CDR without a `ros2msg` schema, unknown encodings such as `wrong_format`) is
 //! skipped and listed by [`LogReader::skipped_channels`]. A damaged file (truncated, bytes flipped, a
 //! chunk that never closes) is one [`LogError`] naming the file, from [`LogReader::open`].
 //!
@@ -84,6 +100,7 @@ use serde::{Deserialize, Serialize};
 pub mod cdr_imu;
 pub mod json_samples;
 mod reader;
+pub mod ros2;
 pub mod sample_msg;
 mod writer;
 
@@ -102,8 +119,8 @@ pub const LABEL_METADATA_NAME: &str = "robodiag.label";
 pub const SAMPLE_TOPIC_PREFIX: &str = "/robodiag/samples/";
 /// Default frames per block written by the tools.
 pub const DEFAULT_BLOCK_FRAMES: usize = 256;
-/// Frames per block when grouping ROS 2 `Imu` messages.
-pub const IMU_BLOCK_FRAMES: usize = 256;
+/// Most frames per block when grouping ROS 2 messages (one frame each) into blocks.
+pub const ROS2_BLOCK_FRAMES: usize = 256;
 
 /// One block of samples of one sensor, decoded from any supported channel.
 #[derive(Debug, Clone, PartialEq)]
@@ -218,19 +235,19 @@ pub enum LogError {
         /// What is wrong.
         problem: SampleMessageError,
     },
-    /// A ROS 2 `Imu` message could not be decoded.
-    #[error(
-        "{path}: topic {topic}, message {index}: bad sensor_msgs/msg/Imu CDR message: {problem}"
-    )]
-    BadImuMessage {
+    /// A ROS 2 message of a usable channel could not be decoded by its schema.
+    #[error("{path}: topic {topic}, message {index}: bad {schema_name} CDR message: {problem}")]
+    BadRosMessage {
         /// The file.
         path: PathBuf,
         /// The channel's topic.
         topic: String,
+        /// The message type (schema name), e.g. `sensor_msgs/msg/Imu`.
+        schema_name: String,
         /// Position of the message in its channel, from 0.
         index: u64,
         /// What is wrong.
-        problem: CdrError,
+        problem: Box<ros2::Ros2MessageError>,
     },
     /// A JSON sample message (after the first good one of its channel) could not be decoded.
     #[error("{path}: topic {topic}, message {index}: bad JSON sample message: {problem}")]

@@ -10,10 +10,12 @@ use std::sync::Arc;
 use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-use super::cdr_imu::{self, IMU_SCHEMA_NAME};
+use super::cdr_imu;
+use super::ros2::cdr::Decoded;
+use super::ros2::{Ros2ChannelPlan, Ros2Mode, Ros2Refusal};
 use super::json_samples::{self, JSON_ENCODING};
 use super::sample_msg::{self, SAMPLE_ENCODING};
-use super::{IMU_BLOCK_FRAMES, LABEL_METADATA_NAME, LogBlock, LogError, RecordingLabel};
+use super::{ROS2_BLOCK_FRAMES, LABEL_METADATA_NAME, LogBlock, LogError, RecordingLabel};
 
 mod feed;
 mod stream;
@@ -33,8 +35,8 @@ pub const SEGMENT_BYTES: usize = 1 << 20;
 pub enum SensorEncoding {
     /// robodiag's own `robodiag.samples.v1`.
     Robodiag,
-    /// ROS 2 `sensor_msgs/msg/Imu` in CDR (linear acceleration).
-    Ros2Imu,
+    /// ROS 2 messages of any type in CDR (`ros2msg` schema), every numeric field a channel.
+    Ros2,
     /// JSON sample arrays.
     Json,
 }
@@ -63,13 +65,23 @@ pub struct SensorInfo {
 /// Why a channel was skipped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SkipReason {
-    /// A ROS 2 (CDR) message type other than `sensor_msgs/msg/Imu`.
+    /// A CDR channel whose schema is neither `ros2msg` nor `ros2idl` (or has no schema).
     UnsupportedRosType,
+    /// A CDR channel with a `ros2idl` schema: IDL is not parsed.
+    Ros2IdlSchema,
+    /// The `ros2msg` schema does not parse (the detail says where).
+    BadSchema,
+    /// The message type has no numeric field outside the header.
+    NoNumericFields,
+    /// The message type has more than [`MAX_ROS_CHANNELS`](super::ros2::MAX_ROS_CHANNELS) values.
+    TooManyChannels,
+    /// A message's sequences have other lengths than the first message's (the detail names it).
+    LayoutChanged,
     /// A message encoding this reader does not know (ROS 1, protobuf, `wrong_format`, …).
     UnknownEncoding,
     /// A JSON channel whose first message is not a robodiag JSON sample message.
     NotJsonSamples,
-    /// An `Imu` channel with fewer than two messages: no sample rate can be estimated.
+    /// A ROS 2 channel (one frame a message) with fewer than two messages: no sample rate.
     TooFewMessages,
     /// The channel's schema id was never defined.
     MissingSchema,
@@ -80,10 +92,15 @@ pub enum SkipReason {
 impl std::fmt::Display for SkipReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
-            Self::UnsupportedRosType => "ROS 2 message type other than sensor_msgs/msg/Imu",
+            Self::UnsupportedRosType => "CDR channel without a ros2msg schema",
+            Self::Ros2IdlSchema => "ros2idl schemas are not supported",
+            Self::BadSchema => "ros2msg schema does not parse",
+            Self::NoNumericFields => "message type has no numeric field",
+            Self::TooManyChannels => "message type has more than 1024 numeric values",
+            Self::LayoutChanged => "sequence lengths change between messages",
             Self::UnknownEncoding => "unknown message encoding",
             Self::NotJsonSamples => "JSON messages are not robodiag sample arrays",
-            Self::TooFewMessages => "fewer than two Imu messages, no sample rate",
+            Self::TooFewMessages => "fewer than two messages, no sample rate",
             Self::MissingSchema => "schema not defined in the file",
             Self::UndefinedChannel => "channel not defined in the file",
         })
@@ -105,6 +122,8 @@ pub struct SkippedChannel {
     pub messages: u64,
     /// Why.
     pub reason: SkipReason,
+    /// More about why (the schema error, the message whose layout changed), or empty.
+    pub detail: String,
 }
 
 impl std::fmt::Display for SkippedChannel {
@@ -119,7 +138,11 @@ impl std::fmt::Display for SkippedChannel {
             f,
             "{} ({schema}, {}): {}, {} messages",
             self.topic, self.message_encoding, self.reason, self.messages
-        )
+        )?;
+        if !self.detail.is_empty() {
+            write!(f, " ({})", self.detail)?;
+        }
+        Ok(())
     }
 }
 
@@ -209,7 +232,7 @@ pub struct LogReader {
     skipped: Vec<SkippedChannel>,
     messages: u64,
     channels: HashMap<u16, ChannelInfo>,
-    imu: HashMap<u16, ImuPlan>,
+    imu: HashMap<u16, RosPlan>,
     segments: Vec<Segment>,
     /// Messages per usable channel slot over the whole file.
     final_counts: Box<[u64]>,
@@ -235,7 +258,10 @@ struct Key {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Kind {
     Samples,
+    /// ROS 2, one frame a message.
     Imu,
+    /// ROS 2, one block a message.
+    Ros2Block,
     Json,
     Skip(SkipReason),
 }
@@ -255,13 +281,19 @@ struct ChannelInfo {
     slot: Option<usize>,
     /// JSON: the first message decoded.
     json_ok: bool,
+    /// ROS 2: the schema plan (frame mode: channels learnt from the first message).
+    ros2: Option<Box<Ros2ChannelPlan>>,
+    /// ROS 2, frame mode: whether the first message was learnt.
+    learnt: bool,
+    /// Why the channel is skipped, in words (the schema error), or empty.
+    detail: String,
 }
 
-/// How one `Imu` channel becomes blocks, decided from all its stamps.
+/// How one ROS 2 channel (one frame a message) becomes blocks, decided from all its stamps.
 #[derive(Debug)]
-struct ImuPlan {
+pub(super) struct RosPlan {
     sensor: String,
-    rate: f64,
+    channels: Vec<String>,
     groups: Vec<ImuGroup>,
 }
 
@@ -277,6 +309,8 @@ struct ImuGroup {
     /// Log time of its first message (the sort key).
     log_time: u64,
     sequence: u64,
+    /// Its rate (of its run, see [`crate::rate`]).
+    rate: f64,
 }
 
 /// A stretch of the file's data section: whole top-level records, from the one holding message
@@ -345,7 +379,8 @@ struct BlockFacts {
 
 #[derive(Default)]
 struct Scan {
-    schemas: HashMap<u16, (String, String)>,
+    schemas: HashMap<u16, (String, String, String)>,
+    ros2_scratch: Decoded,
     channels: HashMap<u16, ChannelInfo>,
     labels: BTreeMap<String, RecordingLabel>,
     messages: u64,
@@ -534,10 +569,11 @@ impl LogReader {
 impl Scan {
     fn record(&mut self, path: &Path, at: u64, record: Record<'_>) -> Result<(), LogError> {
         match record {
-            Record::Schema { header, .. } => {
-                self.schemas
-                    .entry(header.id)
-                    .or_insert((header.name, header.encoding));
+            Record::Schema { header, data } => {
+                self.schemas.entry(header.id).or_insert_with(|| {
+                    let text = String::from_utf8_lossy(&data).into_owned();
+                    (header.name, header.encoding, text)
+                });
             }
             Record::Channel(ch) => {
                 if self.channels.contains_key(&ch.id) {
@@ -627,18 +663,72 @@ impl Scan {
                 }
             }
             Kind::Imu => {
-                let imu = cdr_imu::decode_imu(data).map_err(|problem| LogError::BadImuMessage {
+                let bad = |problem| LogError::BadRosMessage {
                     path: path.to_path_buf(),
                     topic: ch.topic.clone(),
+                    schema_name: ch.schema_name.clone(),
                     index,
-                    problem,
-                })?;
+                    problem: Box::new(problem),
+                };
+                let Some(plan) = ch.ros2.as_mut() else {
+                    return Ok(());
+                };
+                if !ch.learnt {
+                    ch.learnt = true;
+                    match plan.learn(data, &mut self.ros2_scratch).map_err(bad)? {
+                        Ok(()) => {}
+                        Err(Ros2Refusal::NoNumericFields) => {
+                            ch.kind = Kind::Skip(SkipReason::NoNumericFields);
+                            return Ok(());
+                        }
+                        Err(Ros2Refusal::TooManyChannels) => {
+                            ch.kind = Kind::Skip(SkipReason::TooManyChannels);
+                            return Ok(());
+                        }
+                    }
+                }
+                let m = match plan.decode(data, &mut self.ros2_scratch) {
+                    Ok(m) => m,
+                    Err(super::ros2::Ros2MessageError::LayoutChanged { expected, found }) => {
+                        // The channel set is fixed by the first message: this topic cannot be one
+                        // sensor. Skipped, not an error, so the rest of the log reads.
+                        ch.kind = Kind::Skip(SkipReason::LayoutChanged);
+                        ch.detail = format!(
+                            "message {index} has {found} values, the first has {expected}"
+                        );
+                        self.imu_stamps.remove(&id);
+                        return Ok(());
+                    }
+                    Err(problem) => return Err(bad(problem)),
+                };
                 self.imu_stamps.entry(id).or_default().push(ImuStamp {
-                    stamp: imu.stamp_ns().unwrap_or(0),
+                    stamp: m.stamp_ns.unwrap_or(0),
                     log_time: header.log_time,
                     msg,
                 });
                 return Ok(());
+            }
+            Kind::Ros2Block => {
+                let Some(plan) = ch.ros2.as_ref() else {
+                    return Ok(());
+                };
+                let m = plan.decode(data, &mut self.ros2_scratch).map_err(|problem| {
+                    LogError::BadRosMessage {
+                        path: path.to_path_buf(),
+                        topic: ch.topic.clone(),
+                        schema_name: ch.schema_name.clone(),
+                        index,
+                        problem: Box::new(problem),
+                    }
+                })?;
+                let (rate, c) = m.block.unwrap_or((1.0, 1));
+                BlockFacts {
+                    sensor: sensor_of_topic(&ch.topic),
+                    channels: plan.block_channels(c),
+                    rate,
+                    frames: m.frames as u64,
+                    t_first_ns: block_time(m.stamp_ns, header.log_time),
+                }
             }
             Kind::Json => {
                 match json_samples::decode_json_samples(
@@ -708,10 +798,11 @@ impl Scan {
             };
             if ch.kind == Kind::Imu {
                 let stamps = self.imu_stamps.remove(&id).unwrap_or_default();
+                let channels = ch.ros2.as_ref().map(|p| p.channels.clone()).unwrap_or_default();
                 if stamps.len() < 2 {
                     ch.kind = Kind::Skip(SkipReason::TooFewMessages);
                 } else {
-                    let plan = imu_plan(&ch.topic, &stamps);
+                    let plan = ros_plan(&ch.topic, channels, &stamps);
                     for g in &plan.groups {
                         let key = Key {
                             log_time: g.log_time,
@@ -731,8 +822,8 @@ impl Scan {
                             id,
                             BlockFacts {
                                 sensor: plan.sensor.clone(),
-                                channels: imu_channels(),
-                                rate: plan.rate,
+                                channels: plan.channels.clone(),
+                                rate: g.rate,
                                 frames: u64::from(g.len),
                                 t_first_ns: g.t_first_ns,
                             },
@@ -749,6 +840,7 @@ impl Scan {
                     message_encoding: ch.message_encoding.clone(),
                     messages: ch.messages,
                     reason,
+                    detail: ch.detail.clone(),
                 });
             }
         }
@@ -760,6 +852,7 @@ impl Scan {
                 message_encoding: String::new(),
                 messages: *n,
                 reason: SkipReason::UndefinedChannel,
+                detail: String::new(),
             });
         }
         // Blocks of one sensor that disagree: the first such block in key order is the error.
@@ -883,30 +976,50 @@ fn track(sensors: &mut HashMap<String, SensorTrack>, key: Key, channel: u16, b: 
     }
 }
 
-fn imu_channels() -> Vec<String> {
-    ["ax", "ay", "az"].iter().map(|s| (*s).to_owned()).collect()
+/// A block-of-samples message's first frame time: the header stamp, or the log time when the stamp
+/// is zero or missing.
+pub(super) fn block_time(stamp: Option<u64>, log_time: u64) -> u64 {
+    stamp.filter(|&s| s != 0).unwrap_or(log_time)
 }
 
 fn classify(
     ch: &mcap::records::Channel,
-    schemas: &HashMap<u16, (String, String)>,
+    schemas: &HashMap<u16, (String, String, String)>,
     defined_at: u64,
 ) -> ChannelInfo {
-    let (schema_name, schema_encoding, schema_ok) = if ch.schema_id == 0 {
-        (String::new(), String::new(), true)
+    let (schema_name, schema_encoding, schema_text, schema_ok) = if ch.schema_id == 0 {
+        (String::new(), String::new(), "", true)
     } else {
         match schemas.get(&ch.schema_id) {
-            Some((name, encoding)) => (name.clone(), encoding.clone(), true),
-            None => (String::new(), String::new(), false),
+            Some((name, encoding, text)) => (name.clone(), encoding.clone(), text.as_str(), true),
+            None => (String::new(), String::new(), "", false),
         }
     };
+    let mut ros2 = None;
+    let mut detail = String::new();
     let kind = if !schema_ok {
         Kind::Skip(SkipReason::MissingSchema)
     } else {
         match ch.message_encoding.as_str() {
             SAMPLE_ENCODING => Kind::Samples,
-            cdr_imu::CDR_ENCODING if schema_name == IMU_SCHEMA_NAME => Kind::Imu,
-            cdr_imu::CDR_ENCODING => Kind::Skip(SkipReason::UnsupportedRosType),
+            cdr_imu::CDR_ENCODING => match schema_encoding.as_str() {
+                cdr_imu::ROS2MSG_ENCODING => match Ros2ChannelPlan::new(&schema_name, schema_text) {
+                    Ok(plan) => {
+                        let kind = match plan.mode {
+                            Ros2Mode::Frames => Kind::Imu,
+                            Ros2Mode::Block { .. } => Kind::Ros2Block,
+                        };
+                        ros2 = Some(Box::new(plan));
+                        kind
+                    }
+                    Err(e) => {
+                        detail = e.to_string();
+                        Kind::Skip(SkipReason::BadSchema)
+                    }
+                },
+                "ros2idl" => Kind::Skip(SkipReason::Ros2IdlSchema),
+                _ => Kind::Skip(SkipReason::UnsupportedRosType),
+            },
             JSON_ENCODING => Kind::Json,
             _ => Kind::Skip(SkipReason::UnknownEncoding),
         }
@@ -921,6 +1034,9 @@ fn classify(
         defined_at,
         slot: None,
         json_ok: false,
+        ros2,
+        learnt: false,
+        detail,
     }
 }
 
@@ -930,33 +1046,15 @@ fn sensor_of_topic(topic: &str) -> String {
 
 fn encoding_of(kind: Kind) -> SensorEncoding {
     match kind {
-        Kind::Imu => SensorEncoding::Ros2Imu,
+        Kind::Imu | Kind::Ros2Block => SensorEncoding::Ros2,
         Kind::Json => SensorEncoding::Json,
         Kind::Samples | Kind::Skip(_) => SensorEncoding::Robodiag,
     }
 }
 
-/// Median of the positive differences of `t`, if there are any.
-fn median_positive_step(t: impl Iterator<Item = u64>) -> Option<u64> {
-    let mut prev = None;
-    let mut d: Vec<u64> = Vec::new();
-    for x in t {
-        if let Some(p) = prev
-            && x > p
-        {
-            d.push(x - p);
-        }
-        prev = Some(x);
-    }
-    if d.is_empty() {
-        return None;
-    }
-    d.sort_unstable();
-    Some(d[d.len() / 2])
-}
-
-/// Decides one Imu channel's rate and blocks from its messages' stamps (at least two).
-fn imu_plan(topic: &str, samples: &[ImuStamp]) -> ImuPlan {
+/// Decides one ROS 2 channel's rates and blocks from its messages' stamps (at least two): runs and
+/// rates by [`crate::rate::plan_runs`], blocks of up to [`ROS2_BLOCK_FRAMES`] frames within a run.
+fn ros_plan(topic: &str, channels: Vec<String>, samples: &[ImuStamp]) -> RosPlan {
     // Header stamps if they are set and increasing for most messages, else log times.
     let stamps_usable = {
         let increasing = samples
@@ -966,39 +1064,39 @@ fn imu_plan(topic: &str, samples: &[ImuStamp]) -> ImuPlan {
         samples.iter().all(|s| s.stamp != 0) && increasing * 10 >= (samples.len() - 1) * 9
     };
     let time = |s: &ImuStamp| if stamps_usable { s.stamp } else { s.log_time };
-    // samples.len() >= 2 here; if no step is positive the times are all equal: fall back to 1 ns.
-    let step = median_positive_step(samples.iter().map(time))
-        .unwrap_or(1)
-        .max(1);
-    let rate = 1e9 / step as f64;
+    let times: Vec<u64> = samples.iter().map(time).collect();
+    let mut runs = crate::rate::plan_runs(&times, &crate::rate::RateOptions::default());
+    if runs.is_empty() {
+        // No step is positive (all times equal): one run at a nominal 1 GHz, as 1 ns steps.
+        runs.push(crate::rate::RateRun {
+            start: 0,
+            end: samples.len(),
+            rate_hz: 1e9,
+        });
+    }
     let mut groups = Vec::new();
     let mut sequence = 0u64;
-    let mut start = 0usize;
-    while start < samples.len() {
-        let mut end = start + 1;
-        while end < samples.len() && end - start < IMU_BLOCK_FRAMES {
-            let prev = time(&samples[end - 1]);
-            let next = time(&samples[end]);
-            if next < prev || next - prev > 3 * step {
-                break;
-            }
-            end += 1;
+    for run in &runs {
+        let mut start = run.start;
+        while start < run.end {
+            let end = (start + ROS2_BLOCK_FRAMES).min(run.end);
+            groups.push(ImuGroup {
+                first_msg: samples[start].msg,
+                last_msg: samples[end - 1].msg,
+                // At most ROS2_BLOCK_FRAMES.
+                len: (end - start) as u32,
+                t_first_ns: times[start],
+                log_time: samples[start].log_time,
+                sequence,
+                rate: run.rate_hz,
+            });
+            sequence += 1;
+            start = end;
         }
-        groups.push(ImuGroup {
-            first_msg: samples[start].msg,
-            last_msg: samples[end - 1].msg,
-            // At most IMU_BLOCK_FRAMES.
-            len: (end - start) as u32,
-            t_first_ns: time(&samples[start]),
-            log_time: samples[start].log_time,
-            sequence,
-        });
-        sequence += 1;
-        start = end;
     }
-    ImuPlan {
+    RosPlan {
         sensor: sensor_of_topic(topic),
-        rate,
+        channels,
         groups,
     }
 }

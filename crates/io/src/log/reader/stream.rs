@@ -7,8 +7,9 @@ use mcap::records::op;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::feed::Feed;
-use super::{ImuPlan, Key, Kind, LogReader, sensor_of_topic};
-use crate::log::cdr_imu;
+use super::{Key, Kind, LogReader, RosPlan, block_time, sensor_of_topic};
+use crate::log::ros2::cdr::Decoded;
+use crate::log::ros2::{Ros2ChannelPlan, Ros2MessageError};
 use crate::log::json_samples;
 use crate::log::sample_msg;
 use crate::log::{LogBlock, LogError};
@@ -351,6 +352,13 @@ struct ImuAssembly {
     samples: Vec<f32>,
 }
 
+/// The cursor's ROS 2 state: the blocks being put together, the decoder's scratch.
+#[derive(Default)]
+struct RosScratch {
+    imu: HashMap<u16, ImuAssembly>,
+    decoded: Decoded,
+}
+
 /// Decodes blocks from the start of one segment onwards, one record at a time.
 struct Cursor<'r> {
     reader: &'r LogReader,
@@ -364,7 +372,7 @@ struct Cursor<'r> {
     next_msg: u64,
     /// Messages so far per usable channel slot.
     counts: Vec<u64>,
-    imu: HashMap<u16, ImuAssembly>,
+    scratch: RosScratch,
     done: bool,
 }
 
@@ -387,7 +395,7 @@ impl<'r> Cursor<'r> {
             next_segment: segment + 1,
             next_msg: seg.first_msg,
             counts,
-            imu: HashMap::new(),
+            scratch: RosScratch::default(),
             done: false,
         }
     }
@@ -462,7 +470,7 @@ impl<'r> Cursor<'r> {
                 r,
                 only,
                 &mut self.counts,
-                &mut self.imu,
+                &mut self.scratch,
                 msg,
                 &header,
                 &data,
@@ -485,7 +493,7 @@ fn decode(
     r: &LogReader,
     only: Option<&Only>,
     counts: &mut [u64],
-    imu: &mut HashMap<u16, ImuAssembly>,
+    scratch: &mut RosScratch,
     msg: u64,
     header: &mcap::records::MessageHeader,
     data: &[u8],
@@ -533,20 +541,49 @@ fn decode(
             problem,
         })?,
         Kind::Imu => {
-            let Some(plan) = r.imu.get(&id) else {
+            let (Some(plan), Some(schema)) = (r.imu.get(&id), ch.ros2.as_deref()) else {
                 return Ok(None);
             };
             if only.is_some_and(|o| !o.wants(&plan.sensor)) {
                 return Ok(None);
             }
-            return imu_message(plan, imu, id, msg, data).map_err(|problem| {
-                LogError::BadImuMessage {
+            return imu_message(plan, schema, scratch, id, msg, data).map_err(|problem| {
+                LogError::BadRosMessage {
                     path: path(),
                     topic: ch.topic.clone(),
+                    schema_name: ch.schema_name.clone(),
                     index,
-                    problem,
+                    problem: Box::new(problem),
                 }
             });
+        }
+        Kind::Ros2Block => {
+            let Some(schema) = ch.ros2.as_deref() else {
+                return Ok(None);
+            };
+            let sensor = sensor_of_topic(&ch.topic);
+            if only.is_some_and(|o| !o.wants(&sensor)) {
+                return Ok(None);
+            }
+            let bad = |problem| LogError::BadRosMessage {
+                path: path(),
+                topic: ch.topic.clone(),
+                schema_name: ch.schema_name.clone(),
+                index,
+                problem: Box::new(problem),
+            };
+            let m = schema.decode(data, &mut scratch.decoded).map_err(bad)?;
+            let (rate, c) = m.block.unwrap_or((1.0, 1));
+            let mut samples = Vec::with_capacity(m.frames * c);
+            schema.push_samples(&scratch.decoded, &mut samples);
+            LogBlock {
+                sensor,
+                channels: schema.block_channels(c),
+                sample_rate_hz: rate,
+                t_first_ns: block_time(m.stamp_ns, header.log_time),
+                sequence: index,
+                samples,
+            }
         }
         Kind::Skip(_) => return Ok(None),
     };
@@ -564,12 +601,14 @@ fn decode(
 
 /// Adds `Imu` message `msg` to its channel's block; `Some` when the block is complete.
 fn imu_message(
-    plan: &ImuPlan,
-    imu: &mut HashMap<u16, ImuAssembly>,
+    plan: &RosPlan,
+    schema: &Ros2ChannelPlan,
+    scratch: &mut RosScratch,
     id: u16,
     msg: u64,
     data: &[u8],
-) -> Result<Option<Step>, cdr_imu::CdrError> {
+) -> Result<Option<Step>, Ros2MessageError> {
+    let RosScratch { imu, decoded } = scratch;
     let a = imu.entry(id).or_insert_with(|| ImuAssembly {
         // The first message this cursor sees of the channel: find its group.
         group: plan.groups.partition_point(|g| g.last_msg < msg),
@@ -588,12 +627,12 @@ fn imu_message(
         a.active = true;
         a.frames = 0;
         a.samples.clear();
-        a.samples.reserve_exact(3 * g.len as usize);
+        a.samples
+            .reserve_exact(plan.channels.len() * g.len as usize);
     }
     if a.active {
-        let m = cdr_imu::decode_imu(data)?;
-        a.samples
-            .extend(m.linear_acceleration.iter().map(|&v| v as f32));
+        schema.decode(data, decoded)?;
+        schema.push_samples(decoded, &mut a.samples);
         a.frames += 1;
     }
     if msg != g.last_msg {
@@ -607,8 +646,8 @@ fn imu_message(
     }
     let block = LogBlock {
         sensor: plan.sensor.clone(),
-        channels: super::imu_channels(),
-        sample_rate_hz: plan.rate,
+        channels: plan.channels.clone(),
+        sample_rate_hz: g.rate,
         t_first_ns: g.t_first_ns,
         sequence: g.sequence,
         samples: std::mem::take(&mut a.samples),

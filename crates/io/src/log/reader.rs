@@ -48,7 +48,8 @@ pub struct SensorInfo {
     pub name: String,
     /// Channel names.
     pub channels: Vec<String>,
-    /// Sample rate in Hz (of the first block).
+    /// Sample rate in Hz (of the first block). A ROS 2 sensor of one frame a message whose rate
+    /// changes (see [`crate::rate`]) has blocks at other rates too: each block carries its own.
     pub sample_rate_hz: f64,
     /// The MCAP topic it came from.
     pub topic: String,
@@ -373,6 +374,8 @@ struct BlockFacts {
     sensor: String,
     channels: Vec<String>,
     rate: f64,
+    /// ROS 2, one frame a message: the rate may change between runs (each block has its run's).
+    rate_may_change: bool,
     frames: u64,
     t_first_ns: u64,
 }
@@ -658,6 +661,7 @@ impl Scan {
                     sensor: h.sensor,
                     channels: h.channels,
                     rate: h.sample_rate_hz,
+                    rate_may_change: false,
                     frames: h.frames as u64,
                     t_first_ns: h.t_first_ns,
                 }
@@ -726,6 +730,7 @@ impl Scan {
                     sensor: sensor_of_topic(&ch.topic),
                     channels: plan.block_channels(c),
                     rate,
+                    rate_may_change: false,
                     frames: m.frames as u64,
                     t_first_ns: block_time(m.stamp_ns, header.log_time),
                 }
@@ -744,6 +749,7 @@ impl Scan {
                             sensor: b.sensor,
                             channels: b.channels,
                             rate: b.sample_rate_hz,
+                            rate_may_change: false,
                             t_first_ns: b.t_first_ns,
                         }
                     }
@@ -824,6 +830,7 @@ impl Scan {
                                 sensor: plan.sensor.clone(),
                                 channels: plan.channels.clone(),
                                 rate: g.rate,
+                                rate_may_change: true,
                                 frames: u64::from(g.len),
                                 t_first_ns: g.t_first_ns,
                             },
@@ -958,7 +965,11 @@ fn track(sensors: &mut HashMap<String, SensorTrack>, key: Key, channel: u16, b: 
         s.channel_ids.push(channel);
     }
     s.t_first_ns = s.t_first_ns.min(b.t_first_ns);
-    let same = s.first.same(&b.channels, b.rate);
+    let same = if b.rate_may_change {
+        s.first.channels == b.channels
+    } else {
+        s.first.same(&b.channels, b.rate)
+    };
     let layout = Layout {
         channels: b.channels,
         rate: b.rate,

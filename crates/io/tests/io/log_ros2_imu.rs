@@ -77,10 +77,10 @@ fn reader_turns_the_python_bag_into_blocks() {
     let s = &sensors[0];
     assert_eq!(s.name, "imu/data");
     assert_eq!(s.topic, "/imu/data");
-    assert_eq!(s.encoding, SensorEncoding::Ros2Imu);
-    assert_eq!(s.channels, vec!["ax", "ay", "az"]);
+    assert_eq!(s.encoding, SensorEncoding::Ros2);
+    assert_eq!(s.channels, imu_channel_names());
     assert_eq!(s.frames, values.len() as u64);
-    // Stamps are 5 ms apart up to ns rounding: the median step gives the rate within 1 ppm.
+    // Stamps are 5 ms apart up to ns rounding: the least-squares rate is within 1 ppm.
     assert!(
         (s.sample_rate_hz - rate).abs() / rate < 1e-6,
         "{}",
@@ -91,12 +91,42 @@ fn reader_turns_the_python_bag_into_blocks() {
         .iter()
         .flat_map(|b| b.samples.iter().copied())
         .collect();
-    let expected: Vec<f32> = values
-        .iter()
-        .flat_map(|m| m.linear_acceleration.map(|v| v as f32))
-        .collect();
+    let expected: Vec<f32> = values.iter().flat_map(imu_frame).collect();
     assert_eq!(samples, expected);
     assert_eq!(blocks[0].t_first_ns, values[0].stamp_ns().unwrap());
+}
+
+/// Every numeric field of an `Imu` in wire order (the header left out), as `f32`.
+fn imu_frame(m: &Imu) -> Vec<f32> {
+    m.orientation
+        .iter()
+        .chain(&m.orientation_covariance)
+        .chain(&m.angular_velocity)
+        .chain(&m.angular_velocity_covariance)
+        .chain(&m.linear_acceleration)
+        .chain(&m.linear_acceleration_covariance)
+        .map(|&v| v as f32)
+        .collect()
+}
+
+/// The channels of a `sensor_msgs/msg/Imu` sensor.
+fn imu_channel_names() -> Vec<String> {
+    let mut names = Vec::new();
+    for (vec, parts) in [
+        ("orientation", &["x", "y", "z", "w"][..]),
+        ("orientation_covariance", &[][..]),
+        ("angular_velocity", &["x", "y", "z"][..]),
+        ("angular_velocity_covariance", &[][..]),
+        ("linear_acceleration", &["x", "y", "z"][..]),
+        ("linear_acceleration_covariance", &[][..]),
+    ] {
+        if parts.is_empty() {
+            names.extend((0..9).map(|i| format!("{vec}[{i}]")));
+        } else {
+            names.extend(parts.iter().map(|p| format!("{vec}.{p}")));
+        }
+    }
+    names
 }
 
 fn imu(i: u64, t_ns: u64) -> Imu {
@@ -151,8 +181,11 @@ fn imu_write_read_round_trip_with_grouping_and_gaps() {
         vec![0, 1, 2]
     );
     assert_eq!(blocks[2].t_first_ns, times[400]);
-    for (k, f) in blocks.iter().flat_map(|b| b.samples.chunks(3)).enumerate() {
-        assert_eq!(f, &[k as f32 * 0.5, -(k as f32), 9.81f64 as f32]);
+    assert!(blocks.iter().all(|b| b.channels == imu_channel_names()));
+    for (k, f) in blocks.iter().flat_map(|b| b.samples.chunks(37)).enumerate() {
+        // linear_acceleration.x, .y, .z are channels 25, 26, 27.
+        assert_eq!(&f[25..28], &[k as f32 * 0.5, -(k as f32), 9.81f64 as f32]);
+        assert_eq!(f, imu_frame(&imu(k as u64, 0)).as_slice());
     }
 }
 

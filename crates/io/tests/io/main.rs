@@ -9,3 +9,4 @@ mod peak_alloc;
 
 #[global_allocator]
 static GLOBAL: peak_alloc::PeakAllocator = peak_alloc::PeakAllocator;
+mod log_ros2_generic;

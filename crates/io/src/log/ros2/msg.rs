@@ -367,11 +367,10 @@ fn parse_line(type_name: &str, line: usize, content: &str) -> Result<Option<RawF
     if name.is_empty() {
         return Err(syntax());
     }
+    let after_name = after;
     let after = after.trim_start();
     let constant = after.starts_with('=');
-    if !constant && !after.is_empty() && !content[content.len() - rest.len()..][name_end..]
-        .starts_with(char::is_whitespace)
-    {
+    if !constant && !after.is_empty() && !after_name.starts_with(char::is_whitespace) {
         return Err(syntax());
     }
     let bad_bound = || MsgError::BadBound {
@@ -404,7 +403,13 @@ fn parse_line(type_name: &str, line: usize, content: &str) -> Result<Option<RawF
         return Err(syntax());
     }
     if constant {
+        if after[1..].trim().is_empty() {
+            return Err(syntax());
+        }
         return Ok(None);
+    }
+    if !after.is_empty() && !default_looks_valid(base, arity, after) {
+        return Err(syntax());
     }
     if !is_ident(name) {
         return Err(MsgError::BadFieldName {
@@ -420,6 +425,25 @@ fn parse_line(type_name: &str, line: usize, content: &str) -> Result<Option<RawF
         string_bound,
         line,
     }))
+}
+
+/// Whether `value` can be the default of a field of type `base` (a light check: the value itself is
+/// not used): one number or `true`/`false` for a numeric scalar, `[…]` for an array, anything for a
+/// string.
+fn default_looks_valid(base: &str, arity: Arity, value: &str) -> bool {
+    if arity != Arity::Single {
+        return value.starts_with('[') && value.ends_with(']');
+    }
+    match Primitive::from_name(base) {
+        Some(Primitive::String | Primitive::WString) => true,
+        Some(_) => {
+            value.parse::<f64>().is_ok()
+                || ["true", "false", "True", "False"].contains(&value)
+                || (value.len() == 3 && value.starts_with('\'') && value.ends_with('\''))
+        }
+        // A message type has no default.
+        None => false,
+    }
 }
 
 const TIME_LIKE: [&str; 2] = ["builtin_interfaces/Time", "builtin_interfaces/Duration"];

@@ -11,11 +11,11 @@ use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::cdr_imu;
+use super::json_samples::{self, JSON_ENCODING};
 use super::ros2::cdr::Decoded;
 use super::ros2::{Ros2ChannelPlan, Ros2Mode, Ros2Refusal};
-use super::json_samples::{self, JSON_ENCODING};
 use super::sample_msg::{self, SAMPLE_ENCODING};
-use super::{ROS2_BLOCK_FRAMES, LABEL_METADATA_NAME, LogBlock, LogError, RecordingLabel};
+use super::{LABEL_METADATA_NAME, LogBlock, LogError, ROS2_BLOCK_FRAMES, RecordingLabel};
 
 mod feed;
 mod stream;
@@ -697,9 +697,8 @@ impl Scan {
                         // The channel set is fixed by the first message: this topic cannot be one
                         // sensor. Skipped, not an error, so the rest of the log reads.
                         ch.kind = Kind::Skip(SkipReason::LayoutChanged);
-                        ch.detail = format!(
-                            "message {index} has {found} values, the first has {expected}"
-                        );
+                        ch.detail =
+                            format!("message {index} has {found} values, the first has {expected}");
                         self.imu_stamps.remove(&id);
                         return Ok(());
                     }
@@ -716,15 +715,15 @@ impl Scan {
                 let Some(plan) = ch.ros2.as_ref() else {
                     return Ok(());
                 };
-                let m = plan.decode(data, &mut self.ros2_scratch).map_err(|problem| {
-                    LogError::BadRosMessage {
+                let m = plan
+                    .decode(data, &mut self.ros2_scratch)
+                    .map_err(|problem| LogError::BadRosMessage {
                         path: path.to_path_buf(),
                         topic: ch.topic.clone(),
                         schema_name: ch.schema_name.clone(),
                         index,
                         problem: Box::new(problem),
-                    }
-                })?;
+                    })?;
                 let (rate, c) = m.block.unwrap_or((1.0, 1));
                 BlockFacts {
                     sensor: sensor_of_topic(&ch.topic),
@@ -804,7 +803,11 @@ impl Scan {
             };
             if ch.kind == Kind::Imu {
                 let stamps = self.imu_stamps.remove(&id).unwrap_or_default();
-                let channels = ch.ros2.as_ref().map(|p| p.channels.clone()).unwrap_or_default();
+                let channels = ch
+                    .ros2
+                    .as_ref()
+                    .map(|p| p.channels.clone())
+                    .unwrap_or_default();
                 if stamps.len() < 2 {
                     ch.kind = Kind::Skip(SkipReason::TooFewMessages);
                 } else {
@@ -1014,20 +1017,22 @@ fn classify(
         match ch.message_encoding.as_str() {
             SAMPLE_ENCODING => Kind::Samples,
             cdr_imu::CDR_ENCODING => match schema_encoding.as_str() {
-                cdr_imu::ROS2MSG_ENCODING => match Ros2ChannelPlan::new(&schema_name, schema_text) {
-                    Ok(plan) => {
-                        let kind = match plan.mode {
-                            Ros2Mode::Frames => Kind::Imu,
-                            Ros2Mode::Block { .. } => Kind::Ros2Block,
-                        };
-                        ros2 = Some(Box::new(plan));
-                        kind
+                cdr_imu::ROS2MSG_ENCODING => {
+                    match Ros2ChannelPlan::new(&schema_name, schema_text) {
+                        Ok(plan) => {
+                            let kind = match plan.mode {
+                                Ros2Mode::Frames => Kind::Imu,
+                                Ros2Mode::Block { .. } => Kind::Ros2Block,
+                            };
+                            ros2 = Some(Box::new(plan));
+                            kind
+                        }
+                        Err(e) => {
+                            detail = e.to_string();
+                            Kind::Skip(SkipReason::BadSchema)
+                        }
                     }
-                    Err(e) => {
-                        detail = e.to_string();
-                        Kind::Skip(SkipReason::BadSchema)
-                    }
-                },
+                }
                 "ros2idl" => Kind::Skip(SkipReason::Ros2IdlSchema),
                 _ => Kind::Skip(SkipReason::UnsupportedRosType),
             },

@@ -2,10 +2,12 @@
 //! `../shared/data/ros2-imu` (message counts from their READMEs), and against damaged files:
 //! the broken-on-purpose `chunk_not_closed.mcap`, truncated copies and flipped bytes.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use robodiag_io::log::{
-    LogCompression, LogError, LogReader, LogWriter, LogWriterOptions, RecordingLabel, SkipReason,
+    LogCompression, LogError, LogReader, LogWriter, LogWriterOptions, RecordingLabel,
+    SensorEncoding, SkipReason,
 };
 
 fn shared_data() -> Option<PathBuf> {
@@ -95,15 +97,37 @@ fn every_real_file_reads_with_the_readme_message_count() {
         let path = data.join(file);
         let r = LogReader::open(&path).unwrap_or_else(|e| panic!("{file}: {e}"));
         assert_eq!(r.message_count(), count, "{file}");
-        // None of these carry vibration samples robodiag can use: every channel is skipped and reported.
-        assert_eq!(r.block_count(), 0, "{file}");
-        assert!(r.blocks().next().is_none(), "{file}");
-        assert!(!r.skipped_channels().is_empty(), "{file}");
+        // ROS 2 topics of numeric types are sensors now (one frame a message); the rest is skipped
+        // and reported. Every message is used or skipped.
+        let used: u64 = r
+            .sensors()
+            .iter()
+            .filter(|s| s.encoding == SensorEncoding::Ros2)
+            .map(|s| s.frames)
+            .sum();
         assert_eq!(
-            r.skipped_channels().iter().map(|s| s.messages).sum::<u64>(),
+            r.skipped_channels().iter().map(|s| s.messages).sum::<u64>() + used,
             count,
             "{file}"
         );
+        // The blocks stream whole: as many as the reader counted, every frame of every sensor.
+        let mut blocks = 0u64;
+        let mut frames: HashMap<String, u64> = HashMap::new();
+        for b in r.blocks() {
+            let b = b.unwrap_or_else(|e| panic!("{file}: {e}"));
+            assert_eq!(b.samples.len(), b.frames() * b.channels.len(), "{file}");
+            blocks += 1;
+            *frames.entry(b.sensor.clone()).or_default() += b.frames() as u64;
+        }
+        assert_eq!(blocks, r.block_count(), "{file}");
+        for s in r.sensors() {
+            assert_eq!(
+                frames.get(&s.name).copied().unwrap_or(0),
+                s.frames,
+                "{file} {}",
+                s.name
+            );
+        }
     }
 }
 
@@ -118,19 +142,65 @@ fn skip_reasons_are_reported() {
             |s| s.message_encoding == "wrong_format" && s.reason == SkipReason::UnknownEncoding
         )
     );
+    // A custom ROS 2 type is a sensor: capstan/msg/Quaternions, its header zero (log times).
     let r = LogReader::open(data.join("ros2-imu/controlled_data_0.mcap")).unwrap();
     let quat = r
-        .skipped_channels()
+        .sensors()
         .iter()
         .find(|s| s.topic == "/BNO055_imu/quaternion")
         .unwrap();
-    assert_eq!(quat.reason, SkipReason::UnsupportedRosType);
-    assert_eq!(quat.schema_name, "capstan/msg/Quaternions");
-    assert_eq!(quat.messages, 250);
-    let text = quat.to_string();
+    assert_eq!(quat.encoding, SensorEncoding::Ros2);
+    assert_eq!(quat.frames, 250);
+    // Its header is capstan/OccamHeader, not std_msgs/Header: a channel like any other field. The
+    // strings `name` are not channels; `is_calibrated` (bool[]) is empty throughout.
+    assert_eq!(
+        quat.channels,
+        [
+            "header.seq",
+            "header.stamp.sec",
+            "header.stamp.nanosec",
+            "quat[0].x",
+            "quat[0].y",
+            "quat[0].z",
+            "quat[0].w",
+            "quat[1].x",
+            "quat[1].y",
+            "quat[1].z",
+            "quat[1].w",
+        ]
+    );
+    // README: median spacing about 45 ms.
     assert!(
-        text.contains("/BNO055_imu/quaternion (capstan/msg/Quaternions, cdr)")
-            && text.contains("250 messages"),
+        (15.0..30.0).contains(&quat.sample_rate_hz),
+        "{}",
+        quat.sample_rate_hz
+    );
+    let blocks = r
+        .blocks_of(&["BNO055_imu/quaternion"])
+        .collect::<Result<Vec<_>, _>>()
+        .unwrap();
+    // The first message as mcap_ros2 decodes it: x=0.5974, y=-0.376, z=0.6027, w=0.3723, then
+    // x=-0.2375, y=0.6668, z=-0.6978, w=0.1101.
+    let want = [
+        0.5974, -0.376, 0.6027, 0.3723, -0.2375, 0.6668, -0.6978, 0.1101,
+    ];
+    let q = &blocks[0].samples[3..11];
+    assert!(
+        q.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-6),
+        "{q:?}"
+    );
+    // A type without numbers is skipped and says why.
+    let r = LogReader::open(data.join("mcap-conformance/rosbag2/talker/talker.mcap")).unwrap();
+    let topic = r
+        .skipped_channels()
+        .iter()
+        .find(|s| s.topic == "/topic")
+        .unwrap();
+    assert_eq!(topic.reason, SkipReason::NoNumericFields);
+    assert_eq!(topic.schema_name, "std_msgs/msg/String");
+    let text = topic.to_string();
+    assert!(
+        text.contains("/topic (std_msgs/msg/String, cdr)") && text.contains("10 messages"),
         "{text}"
     );
     let r =

@@ -67,7 +67,11 @@ fn same_bits(a: &[f32], b: &[f32]) -> bool {
 fn check_fixture(file: &str, sensor: &str) -> (LogReader, Vec<LogBlock>) {
     let e = &expected()[file];
     let r = LogReader::open(data_dir().join(file)).unwrap();
-    assert!(r.skipped_channels().is_empty(), "{:?}", r.skipped_channels());
+    assert!(
+        r.skipped_channels().is_empty(),
+        "{:?}",
+        r.skipped_channels()
+    );
     let s = &r.sensors()[0];
     assert_eq!(s.name, sensor);
     assert_eq!(s.encoding, SensorEncoding::Ros2);
@@ -76,7 +80,11 @@ fn check_fixture(file: &str, sensor: &str) -> (LogReader, Vec<LogBlock>) {
     let blocks = r.read_all_blocks().unwrap();
     let got = frames(&blocks);
     for (i, want) in rows(e) {
-        assert!(same_bits(&got[i], &want), "{file} message {i}: {:?} vs {want:?}", got[i]);
+        assert!(
+            same_bits(&got[i], &want),
+            "{file} message {i}: {:?} vs {want:?}",
+            got[i]
+        );
     }
     (r, blocks)
 }
@@ -119,11 +127,19 @@ fn float32_multiarray_is_one_frame_a_message_at_the_log_time_rate() {
     let s = &r.sensors()[0];
     assert_eq!(
         &s.channels[..3],
-        ["layout.dim[0].size", "layout.dim[0].stride", "layout.data_offset"]
+        [
+            "layout.dim[0].size",
+            "layout.dim[0].stride",
+            "layout.data_offset"
+        ]
     );
     assert_eq!(s.channels[3], "data[0]");
     // No header: log times 10 ms apart with < 1 us of jitter.
-    assert!((s.sample_rate_hz - 100.0).abs() < 1e-3, "{}", s.sample_rate_hz);
+    assert!(
+        (s.sample_rate_hz - 100.0).abs() < 1e-3,
+        "{}",
+        s.sample_rate_hz
+    );
     assert_eq!(blocks.len(), 1);
 }
 
@@ -142,7 +158,11 @@ fn wrench_stamped_channels_are_field_paths() {
             "wrench.torque.z"
         ]
     );
-    assert!((s.sample_rate_hz - 500.0).abs() < 1e-3, "{}", s.sample_rate_hz);
+    assert!(
+        (s.sample_rate_hz - 500.0).abs() < 1e-3,
+        "{}",
+        s.sample_rate_hz
+    );
 }
 
 #[test]
@@ -170,7 +190,10 @@ fn custom_type_little_and_big_endian_decode_alike() {
     ] {
         assert!(ch.iter().any(|c| c == want), "{want} not in {ch:?}");
     }
-    assert!(!ch.iter().any(|c| c.starts_with("header") || c.contains("label") || c.contains("names")));
+    assert!(
+        !ch.iter()
+            .any(|c| c.starts_with("header") || c.contains("label") || c.contains("names"))
+    );
 }
 
 #[test]
@@ -196,7 +219,10 @@ fn a_block_of_samples_with_its_rate_is_one_block_a_message() {
         .iter()
         .map(|r| r["stamp"].as_u64().unwrap())
         .collect();
-    assert_eq!(blocks.iter().map(|b| b.t_first_ns).collect::<Vec<_>>(), stamps);
+    assert_eq!(
+        blocks.iter().map(|b| b.t_first_ns).collect::<Vec<_>>(),
+        stamps
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -250,10 +276,18 @@ fn f32ma(data: &[f32]) -> Vec<u8> {
 #[test]
 fn a_sequence_whose_length_changes_skips_the_topic_naming_the_message() {
     let msgs: Vec<(u64, Vec<u8>)> = (0..10u64)
-        .map(|i| (i * 1_000_000, f32ma(&vec![i as f32; if i == 6 { 3 } else { 2 }])))
+        .map(|i| {
+            (
+                i * 1_000_000,
+                f32ma(&vec![i as f32; if i == 6 { 3 } else { 2 }]),
+            )
+        })
         .collect();
-    let r = LogReader::from_bytes(write_bag("std_msgs/msg/Float32MultiArray", F32MA, &msgs), "x.mcap")
-        .unwrap();
+    let r = LogReader::from_bytes(
+        write_bag("std_msgs/msg/Float32MultiArray", F32MA, &msgs),
+        "x.mcap",
+    )
+    .unwrap();
     assert!(r.sensors().is_empty());
     let k = &r.skipped_channels()[0];
     assert_eq!(k.reason, SkipReason::LayoutChanged);
@@ -263,10 +297,19 @@ fn a_sequence_whose_length_changes_skips_the_topic_naming_the_message() {
     let msgs: Vec<(u64, Vec<u8>)> = (0..10u64)
         .map(|i| (i * 1_000_000, f32ma(&[i as f32, -(i as f32)])))
         .collect();
-    let r = LogReader::from_bytes(write_bag("std_msgs/msg/Float32MultiArray", F32MA, &msgs), "x.mcap")
-        .unwrap();
-    assert_eq!(r.sensors()[0].channels, ["layout.data_offset", "data[0]", "data[1]"]);
-    assert_eq!(r.read_all_blocks().unwrap()[0].samples[3..6], [0.0, 1.0, -1.0]);
+    let r = LogReader::from_bytes(
+        write_bag("std_msgs/msg/Float32MultiArray", F32MA, &msgs),
+        "x.mcap",
+    )
+    .unwrap();
+    assert_eq!(
+        r.sensors()[0].channels,
+        ["layout.data_offset", "data[0]", "data[1]"]
+    );
+    assert_eq!(
+        r.read_all_blocks().unwrap()[0].samples[3..6],
+        [0.0, 1.0, -1.0]
+    );
 }
 
 #[test]
@@ -277,14 +320,24 @@ fn hostile_messages_are_errors_never_panics() {
     decode_cdr(&schema, &good, &mut out).unwrap();
     assert_eq!(out.values, [0.0, 1.0, 2.0, 3.0]);
     for cut in 0..good.len() {
-        assert!(decode_cdr(&schema, &good[..cut], &mut out).is_err(), "cut {cut}");
+        assert!(
+            decode_cdr(&schema, &good[..cut], &mut out).is_err(),
+            "cut {cut}"
+        );
     }
     // A sequence count of 2^31: refused before anything is visited or allocated.
     let mut huge = good.clone();
     huge[12..16].copy_from_slice(&(1u32 << 31).to_le_bytes());
     let err = decode_cdr(&schema, &huge, &mut out).unwrap_err();
     assert!(
-        matches!(err, CdrDecodeError::CountTooLarge { count: 0x8000_0000, remaining: 12, .. }),
+        matches!(
+            err,
+            CdrDecodeError::CountTooLarge {
+                count: 0x8000_0000,
+                remaining: 12,
+                ..
+            }
+        ),
         "{err:?}"
     );
     assert!(err.to_string().contains("data"), "{err}");
@@ -296,17 +349,34 @@ fn hostile_messages_are_errors_never_panics() {
         decode_cdr(&schema, &dims, &mut out),
         Err(CdrDecodeError::CountTooLarge { .. })
     ));
-    let msgs = vec![(0, good.clone()), (1_000_000, good.clone()), (2_000_000, huge)];
-    let err = LogReader::from_bytes(write_bag("std_msgs/msg/Float32MultiArray", F32MA, &msgs), "h.mcap")
-        .unwrap_err();
+    let msgs = vec![
+        (0, good.clone()),
+        (1_000_000, good.clone()),
+        (2_000_000, huge),
+    ];
+    let err = LogReader::from_bytes(
+        write_bag("std_msgs/msg/Float32MultiArray", F32MA, &msgs),
+        "h.mcap",
+    )
+    .unwrap_err();
     match &err {
-        LogError::BadRosMessage { topic, index, problem, .. } => {
+        LogError::BadRosMessage {
+            topic,
+            index,
+            problem,
+            ..
+        } => {
             assert_eq!((topic.as_str(), *index), ("/t", 2));
             assert!(matches!(**problem, Ros2MessageError::Cdr { .. }));
         }
         other => panic!("{other}"),
     }
-    assert!(err.to_string().starts_with("h.mcap: topic /t, message 2: bad std_msgs/msg/Float32MultiArray CDR message"), "{err}");
+    assert!(
+        err.to_string().starts_with(
+            "h.mcap: topic /t, message 2: bad std_msgs/msg/Float32MultiArray CDR message"
+        ),
+        "{err}"
+    );
     // Bad encapsulation, no header.
     let mut bad = good.clone();
     bad[1] = 9;
@@ -321,7 +391,17 @@ fn hostile_messages_are_errors_never_panics() {
     // A bounded sequence over its bound.
     let b = parse_ros2msg("t/msg/B", "uint8[<=2] v\n").unwrap();
     let err = decode_cdr(&b, &[0, 1, 0, 0, 3, 0, 0, 0, 1, 2, 3], &mut out).unwrap_err();
-    assert!(matches!(err, CdrDecodeError::OverBound { count: 3, bound: 2, .. }), "{err:?}");
+    assert!(
+        matches!(
+            err,
+            CdrDecodeError::OverBound {
+                count: 3,
+                bound: 2,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
     // A fixed array far larger than the message.
     let f = parse_ros2msg("t/msg/F", "float64[1000000000] v\n").unwrap();
     assert!(matches!(
@@ -333,12 +413,11 @@ fn hostile_messages_are_errors_never_panics() {
 #[test]
 fn hostile_schemas_are_errors_naming_type_and_line() {
     let err = parse_ros2msg("a/msg/R", "float32 x\nR next\n").unwrap_err();
-    assert!(matches!(err, MsgError::Recursive { line: 2, .. }), "{err:?}");
-    let err = parse_ros2msg(
-        "a/msg/P",
-        "Q q\n=====\nMSG: a/Q\nfloat32 v\na/P back\n",
-    )
-    .unwrap_err();
+    assert!(
+        matches!(err, MsgError::Recursive { line: 2, .. }),
+        "{err:?}"
+    );
+    let err = parse_ros2msg("a/msg/P", "Q q\n=====\nMSG: a/Q\nfloat32 v\na/P back\n").unwrap_err();
     assert_eq!(
         err.to_string(),
         "ros2msg schema a/Q, line 5: type a/P contains itself"
@@ -360,10 +439,16 @@ fn hostile_schemas_are_errors_naming_type_and_line() {
     ] {
         let err = parse_ros2msg("a/msg/S", text).unwrap_err();
         let msg = err.to_string();
-        assert!(msg.contains(&format!("a/S, line {line}:")), "{text:?}: {msg}");
+        assert!(
+            msg.contains(&format!("a/S, line {line}:")),
+            "{text:?}: {msg}"
+        );
     }
     let err = parse_ros2msg("a/msg/S", "float32 x\n=====\nnot a msg line\n").unwrap_err();
-    assert!(matches!(err, MsgError::BadSection { line: 3, .. }), "{err:?}");
+    assert!(
+        matches!(err, MsgError::BadSection { line: 3, .. }),
+        "{err:?}"
+    );
     // Deep nesting over the limit.
     let mut text = String::from("T0 t\n");
     for i in 0..40 {
@@ -372,14 +457,25 @@ fn hostile_schemas_are_errors_naming_type_and_line() {
     text.push_str("=====\nMSG: a/T40\nfloat32 v\n");
     assert!(matches!(
         parse_ros2msg("a/msg/Deep", &text),
-        Err(MsgError::TooLarge { what: "nesting depth", .. })
+        Err(MsgError::TooLarge {
+            what: "nesting depth",
+            ..
+        })
     ));
     // Through the reader: the channel is skipped with the parse error as its detail.
-    let bytes = write_bag("a/msg/S", "float32 x\nfloat33 y\n", &[(0, vec![0, 1, 0, 0])]);
+    let bytes = write_bag(
+        "a/msg/S",
+        "float32 x\nfloat33 y\n",
+        &[(0, vec![0, 1, 0, 0])],
+    );
     let r = LogReader::from_bytes(bytes, "s.mcap").unwrap();
     let k = &r.skipped_channels()[0];
     assert_eq!(k.reason, SkipReason::BadSchema);
-    assert!(k.detail.contains("line 2: unknown type float33"), "{}", k.detail);
+    assert!(
+        k.detail.contains("line 2: unknown type float33"),
+        "{}",
+        k.detail
+    );
 }
 
 #[test]
@@ -460,15 +556,22 @@ fn a_real_rate_change_starts_blocks_at_the_new_rate() {
     w.finish().unwrap();
     let r = LogReader::open(&path).unwrap();
     let s = &r.sensors()[0];
-    assert!((s.sample_rate_hz - 12_000.0).abs() < 1e-3, "{}", s.sample_rate_hz);
+    assert!(
+        (s.sample_rate_hz - 12_000.0).abs() < 1e-3,
+        "{}",
+        s.sample_rate_hz
+    );
     let blocks = r.read_all_blocks().unwrap();
     let rates: Vec<f64> = blocks.iter().map(|b| b.sample_rate_hz).collect();
     assert!((rates[0] - 12_000.0).abs() < 1e-3);
-    assert!((rates[rates.len() - 1] - 24_000.0).abs() < 1e-2, "{rates:?}");
+    assert!(
+        (rates[rates.len() - 1] - 24_000.0).abs() < 1e-2,
+        "{rates:?}"
+    );
     // Every frame is there once, in order.
     let az: Vec<f32> = frames(&blocks).iter().map(|f| f[27]).collect();
     assert_eq!(az, (0..6000).map(|i| i as f32).collect::<Vec<_>>());
-    // The change is found within one detection window (128 frames) of frame 3000.
+    // The change is found at frame 3000 (blocks restart there).
     let mut at = 0u64;
     let mut change = None;
     for b in &blocks {
@@ -478,5 +581,5 @@ fn a_real_rate_change_starts_blocks_at_the_new_rate() {
         at += b.frames() as u64;
     }
     let change = change.unwrap();
-    assert!((2872..=3128).contains(&change), "{change}");
+    assert!((2998..=3002).contains(&change), "{change}");
 }

@@ -8,9 +8,9 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::feed::Feed;
 use super::{Key, Kind, LogReader, RosPlan, block_time, sensor_of_topic};
+use crate::log::json_samples;
 use crate::log::ros2::cdr::Decoded;
 use crate::log::ros2::{Ros2ChannelPlan, Ros2MessageError};
-use crate::log::json_samples;
 use crate::log::sample_msg;
 use crate::log::{LogBlock, LogError};
 

@@ -21,14 +21,15 @@
 //! ```
 //! use robodiag_io::log::ros2::{cdr::{decode_cdr, Decoded}, msg::parse_ros2msg};
 //! let schema = parse_ros2msg("demo/msg/Pair", "uint8 a\nfloat64[] b\n").unwrap();
-//! // header, a = 7, 3 bytes padding, count 1 (at offset 4), 4 bytes padding, b[0] = 0.5 (at offset 16)
-//! let mut msg = vec![0, 1, 0, 0, 7, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0];
+//! // header; a = 7, 3 bytes padding, the count 1 at offset 4, b[0] = 0.5 at offset 8 (offsets
+//! // counted after the header)
+//! let mut msg = vec![0, 1, 0, 0, 7, 0, 0, 0, 1, 0, 0, 0];
 //! msg.extend_from_slice(&0.5f64.to_le_bytes());
 //! let mut out = Decoded::default();
 //! decode_cdr(&schema, &msg, &mut out).unwrap();
 //! assert_eq!(out.values, [7.0, 0.5]);
 //! assert_eq!(out.shape, [1]);
-//! assert!(decode_cdr(&schema, &msg[..20], &mut out).is_err());
+//! assert!(decode_cdr(&schema, &msg[..19], &mut out).is_err());
 //! ```
 
 use super::msg::{Arity, FieldType, MessageType, Primitive, Schema};
@@ -119,7 +120,11 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
-    fn take<const N: usize>(&mut self, t: &MessageType, f: &str) -> Result<[u8; N], CdrDecodeError> {
+    fn take<const N: usize>(
+        &mut self,
+        t: &MessageType,
+        f: &str,
+    ) -> Result<[u8; N], CdrDecodeError> {
         let a = N.min(self.max_align);
         let start = self.pos.div_ceil(a) * a;
         let end = start.checked_add(N);
@@ -366,7 +371,11 @@ fn primitive(
             let n = r.count(ty, name, unit)?;
             if let Some(bound) = f.string_bound {
                 // The length counts the NUL of a `string`.
-                let chars = if p == Primitive::String { n.saturating_sub(1) } else { n };
+                let chars = if p == Primitive::String {
+                    n.saturating_sub(1)
+                } else {
+                    n
+                };
                 if chars > bound {
                     return Err(CdrDecodeError::OverBound {
                         type_name: ty.name.clone(),

@@ -234,7 +234,11 @@ impl Ros2ChannelPlan {
     ///
     /// [`Ros2MessageError`]: bad CDR, frame mode: other sequence lengths than the first message,
     /// block mode: a bad rate or channel count.
-    pub fn decode(&self, data: &[u8], scratch: &mut Decoded) -> Result<Ros2Message, Ros2MessageError> {
+    pub fn decode(
+        &self,
+        data: &[u8],
+        scratch: &mut Decoded,
+    ) -> Result<Ros2Message, Ros2MessageError> {
         cdr::decode_cdr(&self.schema, data, scratch)?;
         let stamp_ns = self.header.and_then(|h| {
             let (a, _) = scratch.top[h];
@@ -245,7 +249,9 @@ impl Ros2ChannelPlan {
         match self.mode {
             Ros2Mode::Frames => {
                 if scratch.shape != self.shape {
-                    let header_len = self.header.map_or(0, |h| scratch.top[h].1 - scratch.top[h].0);
+                    let header_len = self
+                        .header
+                        .map_or(0, |h| scratch.top[h].1 - scratch.top[h].0);
                     return Err(Ros2MessageError::LayoutChanged {
                         expected: self.channels.len(),
                         found: scratch.values.len() - header_len,

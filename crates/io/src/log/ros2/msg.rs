@@ -190,7 +190,9 @@ pub enum MsgError {
         found: String,
     },
     /// An array or string bound is not a number below 2^32.
-    #[error("ros2msg schema {type_name}, line {line}: bad bound in type {found:?} (expected [N], [<=N], [] or <=N with N < 2^32)")]
+    #[error(
+        "ros2msg schema {type_name}, line {line}: bad bound in type {found:?} (expected [N], [<=N], [] or <=N with N < 2^32)"
+    )]
     BadBound {
         /// The definition.
         type_name: String,
@@ -210,7 +212,9 @@ pub enum MsgError {
         found: String,
     },
     /// A `MSG:` line does not name a type `pkg/Type`.
-    #[error("ros2msg schema, line {line}: expected `MSG: pkg/Type` after the separator, found {found:?}")]
+    #[error(
+        "ros2msg schema, line {line}: expected `MSG: pkg/Type` after the separator, found {found:?}"
+    )]
     BadSection {
         /// The line.
         line: usize,
@@ -277,7 +281,8 @@ pub fn normalize_type_name(name: &str) -> String {
 
 fn is_ident(s: &str) -> bool {
     let mut c = s.chars();
-    c.next().is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
+    c.next()
+        .is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
         && c.all(|x| x.is_ascii_alphanumeric() || x == '_')
 }
 
@@ -356,9 +361,7 @@ fn parse_line(type_name: &str, line: usize, content: &str) -> Result<Option<RawF
         line,
         found: content.to_owned(),
     };
-    let (ty_tok, rest) = content
-        .split_once(char::is_whitespace)
-        .ok_or_else(syntax)?;
+    let (ty_tok, rest) = content.split_once(char::is_whitespace).ok_or_else(syntax)?;
     let rest = rest.trim_start();
     let name_end = rest
         .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
@@ -525,7 +528,13 @@ struct Resolver<'a> {
 
 impl Resolver<'_> {
     /// Resolves type `name` (used at `line` of `user`); returns its index.
-    fn visit(&mut self, name: &str, user: &str, line: usize, depth: usize) -> Result<usize, MsgError> {
+    fn visit(
+        &mut self,
+        name: &str,
+        user: &str,
+        line: usize,
+        depth: usize,
+    ) -> Result<usize, MsgError> {
         if let Some(&i) = self.index.get(name) {
             return Ok(i);
         }

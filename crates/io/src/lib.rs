@@ -2,8 +2,10 @@
 //!
 //! - [`log`]: MCAP sample logs — [`log::LogWriter`] writes robodiag's own sample channels and labels,
 //!   [`log::LogReader`] learns a log in one pass and streams its blocks in log-time order, in bounded
-//!   memory, together with ROS 2 `sensor_msgs/msg/Imu` (CDR) and JSON sample channels recorded by
-//!   other tools.
+//!   memory, together with ROS 2 messages of any type (CDR with a `ros2msg` schema, every numeric
+//!   field a channel, see [`log::ros2`]) and JSON sample channels recorded by other tools.
+//! - [`rate`]: sample rates from timestamps — runs split at gaps and real rate changes, each with a
+//!   least-squares rate that integer-ns stamps and drift do not move.
 //! - [`npy`]: NumPy `.npy` arrays (f32/f64, any rank; 1-D or 2-D for signals), the format of training
 //!   features and of the `dsp` commands' signals, read through the `npyz` crate.
 //! - [`sink`]: where verdict lines go — a JSON-lines file or an MCAP verdict channel.

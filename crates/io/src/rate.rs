@@ -68,10 +68,13 @@ pub struct RateRun {
 
 /// The median of the positive steps of `t`, if there is one. Allocates one `u64` a step.
 pub fn median_positive_step(t: &[u64]) -> Option<u64> {
-    let mut d: Vec<u64> = t
-        .windows(2)
-        .filter(|w| w[1] > w[0])
-        .map(|w| w[1] - w[0])
+    median_step_by(t.len(), &|i| t[i])
+}
+
+fn median_step_by(n: usize, at: &dyn Fn(usize) -> u64) -> Option<u64> {
+    let mut d: Vec<u64> = (1..n)
+        .filter(|&i| at(i) > at(i - 1))
+        .map(|i| at(i) - at(i - 1))
         .collect();
     if d.is_empty() {
         return None;
@@ -81,17 +84,17 @@ pub fn median_positive_step(t: &[u64]) -> Option<u64> {
 }
 
 /// Least-squares sums of one run: `sxx = Σ (i − ī)²`, `sxy = Σ (i − ī)(t − t̄)`.
-fn sums(t: &[u64]) -> (f64, f64) {
-    let n = t.len() as f64;
-    let t0 = t[0];
+fn sums(at: &dyn Fn(usize) -> u64, a: usize, b: usize) -> (f64, f64) {
+    let n = (b - a) as f64;
+    let t0 = at(a);
     let mean_i = (n - 1.0) / 2.0;
-    let mean_t = t.iter().map(|&x| x.wrapping_sub(t0) as f64).sum::<f64>() / n;
+    let mean_t = (a..b).map(|k| at(k).wrapping_sub(t0) as f64).sum::<f64>() / n;
     let mut sxx = 0.0;
     let mut sxy = 0.0;
-    for (i, &x) in t.iter().enumerate() {
-        let di = i as f64 - mean_i;
+    for k in a..b {
+        let di = (k - a) as f64 - mean_i;
         sxx += di * di;
-        sxy += di * (x.wrapping_sub(t0) as f64 - mean_t);
+        sxy += di * (at(k).wrapping_sub(t0) as f64 - mean_t);
     }
     (sxx, sxy)
 }
@@ -99,7 +102,14 @@ fn sums(t: &[u64]) -> (f64, f64) {
 /// Splits the frame stamps `t` (ns, in frame order) into runs and gives each its rate. Empty for
 /// fewer than two stamps or when no step is positive. Allocates the result and one `u64` a step.
 pub fn plan_runs(t: &[u64], options: &RateOptions) -> Vec<RateRun> {
-    let Some(nominal) = median_positive_step(t) else {
+    plan_runs_by(t.len(), |i| t[i], options)
+}
+
+/// [`plan_runs`] over `n` stamps given by `at(0)` … `at(n − 1)`, for stamps kept in another layout
+/// (no copy of them is made). Allocates the result and one `u64` a step.
+pub fn plan_runs_by(n: usize, at: impl Fn(usize) -> u64, options: &RateOptions) -> Vec<RateRun> {
+    let at: &dyn Fn(usize) -> u64 = &at;
+    let Some(nominal) = median_step_by(n, at) else {
         return Vec::new();
     };
     let nominal = nominal as f64;
@@ -108,19 +118,19 @@ pub fn plan_runs(t: &[u64], options: &RateOptions) -> Vec<RateRun> {
     // 1. Gap-free stretches, 2. split at rate changes.
     let mut bounds: Vec<(usize, usize)> = Vec::new();
     let mut start = 0usize;
-    for k in 1..=t.len() {
-        let gap = k == t.len()
-            || t[k] <= t[k - 1]
-            || (t[k] - t[k - 1]) as f64 > options.gap_factor * nominal;
+    for k in 1..=n {
+        let gap = k == n
+            || at(k) <= at(k - 1)
+            || (at(k) - at(k - 1)) as f64 > options.gap_factor * nominal;
         if gap {
-            split_changes(t, start, k, window, tol, &mut bounds);
+            split_changes(at, start, k, window, tol, &mut bounds);
             start = k;
         }
     }
     // 3. Slopes, pooled over runs that agree.
     let fits: Vec<Option<(f64, f64)>> = bounds
         .iter()
-        .map(|&(a, b)| (b - a >= 2).then(|| sums(&t[a..b])))
+        .map(|&(a, b)| (b - a >= 2).then(|| sums(at, a, b)))
         .collect();
     let mut rate_of: Vec<Option<f64>> = vec![None; bounds.len()];
     let mut group: Vec<usize> = Vec::new();
@@ -169,17 +179,17 @@ pub fn plan_runs(t: &[u64], options: &RateOptions) -> Vec<RateRun> {
         .collect()
 }
 
-/// Splits the gap-free stretch `t[a..b]` at changes of its windowed mean step.
+/// Splits the gap-free stretch `at(a..b)` at changes of its windowed mean step.
 fn split_changes(
-    t: &[u64],
+    at: &dyn Fn(usize) -> u64,
     a: usize,
     b: usize,
     window: usize,
     tol: f64,
     out: &mut Vec<(usize, usize)>,
 ) {
-    let step = |i: usize| (t[i + 1] - t[i]) as f64;
-    let mean = |from: usize, to: usize| (t[to] - t[from]) as f64 / (to - from) as f64;
+    let step = |i: usize| (at(i + 1) - at(i)) as f64;
+    let mean = |from: usize, to: usize| (at(to) - at(from)) as f64 / (to - from) as f64;
     let mut run_start = a;
     let mut reference: Option<f64> = None;
     let mut k = a;

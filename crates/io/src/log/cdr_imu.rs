@@ -1,4 +1,8 @@
-//! ROS 2 `sensor_msgs/msg/Imu` in CDR: a hand-written encoder and decoder.
+//! ROS 2 `sensor_msgs/msg/Imu` in CDR: a hand-written encoder and decoder. [`LogWriter::write_imu`]
+//! uses the encoder; the reader decodes `Imu`, like every ROS 2 type, with the schema-driven decoder of
+//! [`ros2`](super::ros2) (the tests check both give the same values).
+//!
+//! [`LogWriter::write_imu`]: super::LogWriter::write_imu
 //!
 //! Layout (XCDR1, the rosbag2 default): a 4-byte encapsulation header (`00 01 00 00` little-endian,
 //! `00 00 00 00` big-endian), then `i32 sec`, `u32 nanosec`, the string `frame_id` (a `u32` length that

@@ -56,14 +56,16 @@
 //!   integer-ns stamps of a 12 kHz IMU (steps of 83 333 / 83 334 ns) give 12 000 Hz within 1e-6 Hz,
 //!   where the median step gave 12 000.048 Hz. Consecutive messages are grouped into blocks of up to
 //!   [`ROS2_BLOCK_FRAMES`] frames within a run; each block's `t_first_ns` is the time of its first
-//!   message on that clock. Runs at different rates give blocks that disagree, which
-//!   [`LogReader::open`] reports as [`LogError::SensorMismatch`]. The open pass keeps 24 bytes a
-//!   message (stamp, log time, position) of these channels, as before, and 8 more a message of one
-//!   channel at a time while it plans that channel.
+//!   message on that clock. A real change of rate (12 kHz then 24 kHz, or 1 % off) starts a new
+//!   run and new blocks at the new rate: each block carries its run's rate, and
+//!   [`SensorInfo::sample_rate_hz`] is the first block's (robodiag and JSON sensors must keep one
+//!   rate, else [`LogError::SensorMismatch`]). The open pass keeps 24 bytes a message (stamp, log
+//!   time, position) of these channels, as before, and 8 more a step of one channel at a time while
+//!   it plans that channel (the median step, as before).
 //! - JSON sample arrays (message encoding `json`), documented in [`json_samples`].
 //!
-//! Everything else (ROS 1 messages, CDR without a `ros2msg` schema, unknown encodings such as `wrong_format`) is
-//! skipped and listed by [`LogReader::skipped_channels`]. A damaged file (truncated, bytes flipped, a
+//! Everything else (ROS 1 messages, CDR without a `ros2msg` schema, unknown encodings such as
+//! `wrong_format`) is skipped and listed by [`LogReader::skipped_channels`]. A damaged file (truncated, bytes flipped, a
 //! chunk that never closes) is one [`LogError`] naming the file, from [`LogReader::open`].
 //!
 //! ## Memory

@@ -1080,8 +1080,11 @@ fn ros_plan(topic: &str, channels: Vec<String>, samples: &[ImuStamp]) -> RosPlan
         samples.iter().all(|s| s.stamp != 0) && increasing * 10 >= (samples.len() - 1) * 9
     };
     let time = |s: &ImuStamp| if stamps_usable { s.stamp } else { s.log_time };
-    let times: Vec<u64> = samples.iter().map(time).collect();
-    let mut runs = crate::rate::plan_runs(&times, &crate::rate::RateOptions::default());
+    let mut runs = crate::rate::plan_runs_by(
+        samples.len(),
+        |i| time(&samples[i]),
+        &crate::rate::RateOptions::default(),
+    );
     if runs.is_empty() {
         // No step is positive (all times equal): one run at a nominal 1 GHz, as 1 ns steps.
         runs.push(crate::rate::RateRun {
@@ -1101,7 +1104,7 @@ fn ros_plan(topic: &str, channels: Vec<String>, samples: &[ImuStamp]) -> RosPlan
                 last_msg: samples[end - 1].msg,
                 // At most ROS2_BLOCK_FRAMES.
                 len: (end - start) as u32,
-                t_first_ns: times[start],
+                t_first_ns: time(&samples[start]),
                 log_time: samples[start].log_time,
                 sequence,
                 rate: run.rate_hz,

@@ -583,3 +583,72 @@ fn a_real_rate_change_starts_blocks_at_the_new_rate() {
     let change = change.unwrap();
     assert!((2998..=3002).contains(&change), "{change}");
 }
+
+#[test]
+fn channels_that_cannot_be_sensors_are_skipped_with_a_reason() {
+    let cases: [(&str, &str, &[u8], SkipReason); 3] = [
+        (
+            "a/msg/Big",
+            "float32[2000] v\n",
+            &[0, 1, 0, 0],
+            SkipReason::TooManyChannels,
+        ),
+        (
+            "a/msg/Text",
+            "string s\nstring[] more\n",
+            &[0, 1, 0, 0],
+            SkipReason::NoNumericFields,
+        ),
+        (
+            "a/msg/One",
+            "float32 v\n",
+            &[0, 1, 0, 0, 0, 0, 0, 0],
+            SkipReason::TooFewMessages,
+        ),
+    ];
+    for (name, text, head, reason) in cases {
+        let mut m = head.to_vec();
+        m.resize(head.len().max(8 + 2000 * 4), 0);
+        if reason == SkipReason::NoNumericFields {
+            // s = "" (length 1, the NUL), more = [] .
+            m = vec![0, 1, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0];
+        }
+        let msgs: Vec<(u64, Vec<u8>)> = if reason == SkipReason::TooFewMessages {
+            vec![(0, m)]
+        } else {
+            vec![(0, m.clone()), (1000, m)]
+        };
+        let r = LogReader::from_bytes(write_bag(name, text, &msgs), "k.mcap").unwrap();
+        assert!(r.sensors().is_empty(), "{name}");
+        assert_eq!(r.skipped_channels()[0].reason, reason, "{name}");
+    }
+    // An IDL schema is not parsed: skipped, saying so.
+    let mut out = Cursor::new(Vec::new());
+    {
+        let mut w = mcap::WriteOptions::new().create(&mut out).unwrap();
+        let s = w
+            .add_schema(
+                "a/msg/I",
+                "ros2idl",
+                b"module a { module msg { struct I { float x; }; }; };",
+            )
+            .unwrap();
+        let ch = w.add_channel(s, "/idl", "cdr", &BTreeMap::new()).unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
+        };
+        w.write_to_known_channel(&header, &[0, 1, 0, 0, 0, 0, 0, 0])
+            .unwrap();
+        w.finish().unwrap();
+    }
+    let r = LogReader::from_bytes(out.into_inner(), "idl.mcap").unwrap();
+    let k = &r.skipped_channels()[0];
+    assert_eq!((k.reason, k.messages), (SkipReason::Ros2IdlSchema, 1));
+    assert!(
+        k.to_string().contains("ros2idl schemas are not supported"),
+        "{k}"
+    );
+}

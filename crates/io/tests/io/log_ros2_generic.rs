@@ -652,3 +652,22 @@ fn channels_that_cannot_be_sensors_are_skipped_with_a_reason() {
         "{k}"
     );
 }
+
+#[test]
+fn open_and_stream_of_the_12k_bag_stay_bounded() {
+    use crate::peak_alloc::peak_during;
+    let path = data_dir().join("imu_12k.mcap");
+    let (r, open_peak) = peak_during(|| LogReader::open(&path).unwrap());
+    let (frames, stream_peak) =
+        peak_during(|| r.blocks().map(|b| b.unwrap().frames() as u64).sum::<u64>());
+    assert_eq!(frames, 12_000);
+    eprintln!(
+        "imu_12k: open peak {open_peak} B, stream peak {stream_peak} B, rate {}",
+        r.sensors()[0].sample_rate_hz
+    );
+    // 12 000 stamps of 24 bytes (a Vec grown by doubling: at most twice that, 576 KB), the median's
+    // 8 bytes a step, the decompressor's buffers (measured: 638 KB). Streaming holds one block of 256
+    // frames of 37 channels (38 KB) and the chunk buffers (measured: 146 KB).
+    assert!(open_peak < 1 << 20, "{open_peak}");
+    assert!(stream_peak < 512 << 10, "{stream_peak}");
+}

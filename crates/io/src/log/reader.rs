@@ -78,6 +78,8 @@ pub enum SkipReason {
     TooManyChannels,
     /// A message's sequences have other lengths than the first message's (the detail names it).
     LayoutChanged,
+    /// The first message of a ROS 2 channel does not decode by its schema (the detail says why).
+    UndecodableMessage,
     /// A message encoding this reader does not know (ROS 1, protobuf, `wrong_format`, …).
     UnknownEncoding,
     /// A JSON channel whose first message is not a robodiag JSON sample message.
@@ -99,6 +101,7 @@ impl std::fmt::Display for SkipReason {
             Self::NoNumericFields => "message type has no numeric field",
             Self::TooManyChannels => "message type has more than 1024 numeric values",
             Self::LayoutChanged => "sequence lengths change between messages",
+            Self::UndecodableMessage => "first message does not decode by the schema",
             Self::UnknownEncoding => "unknown message encoding",
             Self::NotJsonSamples => "JSON messages are not robodiag sample arrays",
             Self::TooFewMessages => "fewer than two messages, no sample rate",
@@ -679,7 +682,18 @@ impl Scan {
                 };
                 if !ch.learnt {
                     ch.learnt = true;
-                    match plan.learn(data, &mut self.ros2_scratch).map_err(bad)? {
+                    let learnt = match plan.learn(data, &mut self.ros2_scratch) {
+                        Ok(l) => l,
+                        Err(problem) => {
+                            // The first message does not decode by the schema: the schema does not
+                            // describe these bytes (as a JSON channel whose first message is not
+                            // samples), skipped. A later message that does not decode is an error.
+                            ch.kind = Kind::Skip(SkipReason::UndecodableMessage);
+                            ch.detail = format!("message 0: {problem}");
+                            return Ok(());
+                        }
+                    };
+                    match learnt {
                         Ok(()) => {}
                         Err(Ros2Refusal::NoNumericFields) => {
                             ch.kind = Kind::Skip(SkipReason::NoNumericFields);
@@ -715,15 +729,24 @@ impl Scan {
                 let Some(plan) = ch.ros2.as_ref() else {
                     return Ok(());
                 };
-                let m = plan
-                    .decode(data, &mut self.ros2_scratch)
-                    .map_err(|problem| LogError::BadRosMessage {
-                        path: path.to_path_buf(),
-                        topic: ch.topic.clone(),
-                        schema_name: ch.schema_name.clone(),
-                        index,
-                        problem: Box::new(problem),
-                    })?;
+                let m = match plan.decode(data, &mut self.ros2_scratch) {
+                    Ok(m) => m,
+                    Err(problem) if index == 0 => {
+                        // As for one frame a message: a first message that does not decode skips.
+                        ch.kind = Kind::Skip(SkipReason::UndecodableMessage);
+                        ch.detail = format!("message 0: {problem}");
+                        return Ok(());
+                    }
+                    Err(problem) => {
+                        return Err(LogError::BadRosMessage {
+                            path: path.to_path_buf(),
+                            topic: ch.topic.clone(),
+                            schema_name: ch.schema_name.clone(),
+                            index,
+                            problem: Box::new(problem),
+                        });
+                    }
+                };
                 let (rate, c) = m.block.unwrap_or((1.0, 1));
                 BlockFacts {
                     sensor: sensor_of_topic(&ch.topic),

@@ -377,6 +377,21 @@ fn hostile_messages_are_errors_never_panics() {
         ),
         "{err}"
     );
+    // A first message that does not decode: the schema does not describe the bytes, the topic is
+    // skipped saying why (the rest of the log still reads).
+    let msgs = vec![(0, good[..10].to_vec()), (1_000_000, good.clone())];
+    let r = LogReader::from_bytes(
+        write_bag("std_msgs/msg/Float32MultiArray", F32MA, &msgs),
+        "f.mcap",
+    )
+    .unwrap();
+    let k = &r.skipped_channels()[0];
+    assert_eq!(k.reason, SkipReason::UndecodableMessage);
+    assert!(
+        k.detail.starts_with("message 0: CDR message truncated"),
+        "{}",
+        k.detail
+    );
     // Bad encapsulation, no header.
     let mut bad = good.clone();
     bad[1] = 9;

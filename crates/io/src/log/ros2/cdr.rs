@@ -367,7 +367,6 @@ fn primitive(
         Primitive::F64 => f64::from_ne_bytes(r.take(ty, name)?),
         Primitive::String | Primitive::WString => {
             let unit = if p == Primitive::String { 1 } else { 4 };
-            let at = r.pos.div_ceil(4) * 4;
             let n = r.count(ty, name, unit)?;
             if let Some(bound) = f.string_bound {
                 // The length counts the NUL of a `string`.
@@ -385,7 +384,6 @@ fn primitive(
                     });
                 }
             }
-            let _ = at;
             r.skip(n as usize * unit);
             return Ok(None);
         }

@@ -537,6 +537,21 @@ fn schema_forms_constants_defaults_and_builtin_times() {
     let plan = robodiag_io::log::ros2::Ros2ChannelPlan::new("a/msg/All", text).unwrap();
     assert_eq!(plan.mode, Ros2Mode::Frames);
     assert_eq!(plan.header, Some(0));
+    // Plain XCDR2 (0x0007 little-endian, 0x0006 big-endian) aligns a float64 to 4, not 8.
+    let s = parse_ros2msg("a/msg/X", "uint8 a\nfloat64 b\n").unwrap();
+    let mut le = vec![0, 7, 0, 0, 1, 0, 0, 0];
+    le.extend_from_slice(&2.5f64.to_le_bytes());
+    decode_cdr(&s, &le, &mut out).unwrap();
+    assert_eq!(out.values, [1.0, 2.5]);
+    let mut be = vec![0, 6, 0, 0, 1, 0, 0, 0];
+    be.extend_from_slice(&2.5f64.to_be_bytes());
+    decode_cdr(&s, &be, &mut out).unwrap();
+    assert_eq!(out.values, [1.0, 2.5]);
+    // XCDR1 puts it at 8.
+    let mut x1 = vec![0, 1, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0];
+    x1.extend_from_slice(&2.5f64.to_le_bytes());
+    decode_cdr(&s, &x1, &mut out).unwrap();
+    assert_eq!(out.values, [1.0, 2.5]);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -202,18 +202,18 @@ impl Default for LogReaderOptions {
 ///
 /// [`LogReader::open`] scans the file front to back with the `mcap` crate's sans-IO
 /// [`LinearReader`], one record at a time (a compressed chunk is decompressed record by record, never
-/// whole): it validates the container (CRCs, framing), decodes every message's header (a ROS 2 `Imu`
-/// message whole, for its stamps), and keeps only what it learns — channels, labels, per-sensor
-/// counts, the `Imu` stamps (24 bytes a message, for the sample rate and the grouping into blocks)
+/// whole): it validates the container (CRCs, framing), decodes every message's header (a ROS 2
+/// message whole, for its stamps and to check its layout), and keeps only what it learns — channels, labels, per-sensor
+/// counts, the ROS 2 stamps (24 bytes a message, for the sample rate and the grouping into blocks)
 /// and an index of the file in segments of about [`LogReaderOptions::segment_bytes`] of messages
 /// (1 MiB by default), each with its first message and the range of block keys in it. The summary
-/// section is checked but not relied on: frames per sensor, `Imu` stamps and the classification of
+/// section is checked but not relied on: frames per sensor, ROS 2 stamps and the classification of
 /// JSON channels live in the messages, so files without summary or index read the same as indexed
 /// ones.
 ///
 /// [`LogReader::blocks`] then decodes the blocks again, one record at a time. A log whose blocks
 /// come in log-time order in the file (the common case) streams straight through, one block held at
-/// a time. Otherwise (sensors written one after the other, `Imu` blocks that close after other
+/// a time. Otherwise (sensors written one after the other, ROS 2 blocks that close after other
 /// blocks started) the iterator selects the next blocks in log-time order in passes over the
 /// segments that can hold them, holding at most [`LogReaderOptions::max_held_bytes`] of blocks.
 ///
@@ -249,7 +249,7 @@ pub struct LogReader {
 }
 
 /// The sort key of a block: log time, then file order for robodiag and JSON blocks (`a` = the
-/// message's position in the file), then `Imu` blocks by channel id (`a`) and sequence (`b`).
+/// message's position in the file), then ROS 2 blocks of one frame a message by channel id (`a`) and sequence (`b`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 struct Key {
     log_time: u64,
@@ -263,7 +263,7 @@ struct Key {
 enum Kind {
     Samples,
     /// ROS 2, one frame a message.
-    Imu,
+    Ros2Frames,
     /// ROS 2, one block a message.
     Ros2Block,
     Json,
@@ -298,12 +298,12 @@ struct ChannelInfo {
 pub(super) struct RosPlan {
     sensor: String,
     channels: Vec<String>,
-    groups: Vec<ImuGroup>,
+    groups: Vec<RosGroup>,
 }
 
-/// One block of an `Imu` channel: consecutive messages of it.
+/// One block of a ROS 2 channel of one frame a message: consecutive messages of it.
 #[derive(Debug, Clone, Copy)]
-struct ImuGroup {
+struct RosGroup {
     /// Positions in the file (over all messages) of its first and last message.
     first_msg: u64,
     last_msg: u64,
@@ -338,7 +338,7 @@ impl Segment {
     }
 }
 
-struct ImuStamp {
+struct RosStamp {
     stamp: u64,
     log_time: u64,
     msg: u64,
@@ -391,7 +391,7 @@ struct Scan {
     labels: BTreeMap<String, RecordingLabel>,
     messages: u64,
     orphans: BTreeMap<u16, u64>,
-    imu_stamps: HashMap<u16, Vec<ImuStamp>>,
+    ros_stamps: HashMap<u16, Vec<RosStamp>>,
     sensors: HashMap<String, SensorTrack>,
     segments: Vec<Segment>,
     segment_bytes: usize,
@@ -669,7 +669,7 @@ impl Scan {
                     t_first_ns: h.t_first_ns,
                 }
             }
-            Kind::Imu => {
+            Kind::Ros2Frames => {
                 let bad = |problem| LogError::BadRosMessage {
                     path: path.to_path_buf(),
                     topic: ch.topic.clone(),
@@ -713,12 +713,12 @@ impl Scan {
                         ch.kind = Kind::Skip(SkipReason::LayoutChanged);
                         ch.detail =
                             format!("message {index} has {found} values, the first has {expected}");
-                        self.imu_stamps.remove(&id);
+                        self.ros_stamps.remove(&id);
                         return Ok(());
                     }
                     Err(problem) => return Err(bad(problem)),
                 };
-                self.imu_stamps.entry(id).or_default().push(ImuStamp {
+                self.ros_stamps.entry(id).or_default().push(RosStamp {
                     stamp: m.stamp_ns.unwrap_or(0),
                     log_time: header.log_time,
                     msg,
@@ -815,7 +815,7 @@ impl Scan {
         path: PathBuf,
         options: LogReaderOptions,
     ) -> Result<LogReader, LogError> {
-        // The Imu channels: rate and grouping need all stamps.
+        // The ROS 2 channels of one frame a message: rate and grouping need all stamps.
         let mut ids: Vec<u16> = self.channels.keys().copied().collect();
         ids.sort_unstable();
         let mut imu = HashMap::new();
@@ -824,8 +824,8 @@ impl Scan {
             let Some(ch) = self.channels.get_mut(&id) else {
                 continue;
             };
-            if ch.kind == Kind::Imu {
-                let stamps = self.imu_stamps.remove(&id).unwrap_or_default();
+            if ch.kind == Kind::Ros2Frames {
+                let stamps = self.ros_stamps.remove(&id).unwrap_or_default();
                 let channels = ch
                     .ros2
                     .as_ref()
@@ -930,7 +930,7 @@ impl Scan {
         let in_order = !self.out_of_order
             && match imu.len() {
                 0 => true,
-                // One Imu channel alone: its groups in file order, if their keys do not go down.
+                // One such ROS 2 channel alone: its groups in file order, if their keys do not go down.
                 1 => {
                     self.other_blocks == 0
                         && imu
@@ -1044,7 +1044,7 @@ fn classify(
                     match Ros2ChannelPlan::new(&schema_name, schema_text) {
                         Ok(plan) => {
                             let kind = match plan.mode {
-                                Ros2Mode::Frames => Kind::Imu,
+                                Ros2Mode::Frames => Kind::Ros2Frames,
                                 Ros2Mode::Block { .. } => Kind::Ros2Block,
                             };
                             ros2 = Some(Box::new(plan));
@@ -1085,7 +1085,7 @@ fn sensor_of_topic(topic: &str) -> String {
 
 fn encoding_of(kind: Kind) -> SensorEncoding {
     match kind {
-        Kind::Imu | Kind::Ros2Block => SensorEncoding::Ros2,
+        Kind::Ros2Frames | Kind::Ros2Block => SensorEncoding::Ros2,
         Kind::Json => SensorEncoding::Json,
         Kind::Samples | Kind::Skip(_) => SensorEncoding::Robodiag,
     }
@@ -1093,7 +1093,7 @@ fn encoding_of(kind: Kind) -> SensorEncoding {
 
 /// Decides one ROS 2 channel's rates and blocks from its messages' stamps (at least two): runs and
 /// rates by [`crate::rate::plan_runs`], blocks of up to [`ROS2_BLOCK_FRAMES`] frames within a run.
-fn ros_plan(topic: &str, channels: Vec<String>, samples: &[ImuStamp]) -> RosPlan {
+fn ros_plan(topic: &str, channels: Vec<String>, samples: &[RosStamp]) -> RosPlan {
     // Header stamps if they are set and increasing for most messages, else log times.
     let stamps_usable = {
         let increasing = samples
@@ -1102,7 +1102,7 @@ fn ros_plan(topic: &str, channels: Vec<String>, samples: &[ImuStamp]) -> RosPlan
             .count();
         samples.iter().all(|s| s.stamp != 0) && increasing * 10 >= (samples.len() - 1) * 9
     };
-    let time = |s: &ImuStamp| if stamps_usable { s.stamp } else { s.log_time };
+    let time = |s: &RosStamp| if stamps_usable { s.stamp } else { s.log_time };
     let mut runs = crate::rate::plan_runs_by(
         samples.len(),
         |i| time(&samples[i]),
@@ -1122,7 +1122,7 @@ fn ros_plan(topic: &str, channels: Vec<String>, samples: &[ImuStamp]) -> RosPlan
         let mut start = run.start;
         while start < run.end {
             let end = (start + ROS2_BLOCK_FRAMES).min(run.end);
-            groups.push(ImuGroup {
+            groups.push(RosGroup {
                 first_msg: samples[start].msg,
                 last_msg: samples[end - 1].msg,
                 // At most ROS2_BLOCK_FRAMES.

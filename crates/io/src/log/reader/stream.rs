@@ -90,7 +90,7 @@ struct Only {
     names: Vec<String>,
     /// Their channels' message-count slots.
     slots: Vec<usize>,
-    /// Segments spanned by their `Imu` channels' blocks (which may cross segments without a
+    /// Segments spanned by their ROS 2 channels' blocks (which may cross segments without a
     /// message of the channel).
     spans: Vec<(usize, usize)>,
 }
@@ -341,8 +341,8 @@ enum Step {
     Stopped(usize),
 }
 
-/// An `Imu` channel's block being put together.
-struct ImuAssembly {
+/// A ROS 2 channel's block (one frame a message) being put together.
+struct RosAssembly {
     /// Index of the group holding the channel's next message.
     group: usize,
     /// The current group started in this cursor (else it is skipped: its first messages were
@@ -355,7 +355,7 @@ struct ImuAssembly {
 /// The cursor's ROS 2 state: the blocks being put together, the decoder's scratch.
 #[derive(Default)]
 struct RosScratch {
-    imu: HashMap<u16, ImuAssembly>,
+    imu: HashMap<u16, RosAssembly>,
     decoded: Decoded,
 }
 
@@ -540,14 +540,14 @@ fn decode(
             index,
             problem,
         })?,
-        Kind::Imu => {
+        Kind::Ros2Frames => {
             let (Some(plan), Some(schema)) = (r.imu.get(&id), ch.ros2.as_deref()) else {
                 return Ok(None);
             };
             if only.is_some_and(|o| !o.wants(&plan.sensor)) {
                 return Ok(None);
             }
-            return imu_message(plan, schema, scratch, id, msg, data).map_err(|problem| {
+            return ros_frame_message(plan, schema, scratch, id, msg, data).map_err(|problem| {
                 LogError::BadRosMessage {
                     path: path(),
                     topic: ch.topic.clone(),
@@ -599,8 +599,8 @@ fn decode(
     Ok(Some(Step::Block(key, block)))
 }
 
-/// Adds `Imu` message `msg` to its channel's block; `Some` when the block is complete.
-fn imu_message(
+/// Adds ROS 2 message `msg` (one frame) to its channel's block; `Some` when the block is complete.
+fn ros_frame_message(
     plan: &RosPlan,
     schema: &Ros2ChannelPlan,
     scratch: &mut RosScratch,
@@ -609,7 +609,7 @@ fn imu_message(
     data: &[u8],
 ) -> Result<Option<Step>, Ros2MessageError> {
     let RosScratch { imu, decoded } = scratch;
-    let a = imu.entry(id).or_insert_with(|| ImuAssembly {
+    let a = imu.entry(id).or_insert_with(|| RosAssembly {
         // The first message this cursor sees of the channel: find its group.
         group: plan.groups.partition_point(|g| g.last_msg < msg),
         active: false,

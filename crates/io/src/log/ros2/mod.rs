@@ -34,6 +34,35 @@
 //! [`MAX_ROS_CHANNELS`], or samples that are not whole frames are errors of that message. Any other
 //! message type (`std_msgs/msg/Float32MultiArray` included: it has no rate) is one frame per
 //! message, its rate estimated from the stamps by [`crate::rate`].
+//!
+//! ```
+//! use robodiag_io::log::ros2::{Ros2ChannelPlan, Ros2Mode, cdr::Decoded};
+//! // A block of samples: one sequence of numbers and a rate field.
+//! let plan = Ros2ChannelPlan::new("daq/msg/Block", "float64 rate_hz\nint16[] samples\n").unwrap();
+//! assert!(matches!(plan.mode, Ros2Mode::Block { .. }));
+//! let mut msg = vec![0, 1, 0, 0];
+//! msg.extend_from_slice(&2000.0f64.to_le_bytes());
+//! msg.extend_from_slice(&3u32.to_le_bytes());
+//! for v in [1i16, -2, 3] {
+//!     msg.extend_from_slice(&v.to_le_bytes());
+//! }
+//! let mut scratch = Decoded::default();
+//! let m = plan.decode(&msg, &mut scratch).unwrap();
+//! assert_eq!((m.frames, m.block), (3, Some((2000.0, 1))));
+//! let mut samples = Vec::new();
+//! plan.push_samples(&scratch, &mut samples);
+//! assert_eq!(samples, [1.0, -2.0, 3.0]);
+//! assert_eq!(plan.block_channels(1), ["samples"]);
+//!
+//! // Anything else: one frame a message, every number a channel, learnt from the first message.
+//! let mut plan = Ros2ChannelPlan::new("geometry_msgs/msg/Point", "float64 x\nfloat64 y\nfloat64 z\n").unwrap();
+//! let mut msg = vec![0, 1, 0, 0];
+//! for v in [1.0f64, 2.0, 3.0] {
+//!     msg.extend_from_slice(&v.to_le_bytes());
+//! }
+//! plan.learn(&msg, &mut scratch).unwrap().unwrap();
+//! assert_eq!(plan.channels, ["x", "y", "z"]);
+//! ```
 
 pub mod cdr;
 pub mod msg;

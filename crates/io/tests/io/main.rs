@@ -1,5 +1,6 @@
 //! robodiag-io's integration tests, one binary: MCAP logs written and read back, the conformance files of
-//! `../shared/data` (skipped when absent), ROS 2 Imu bags, the streaming reader's order and memory.
+//! `../shared/data` (skipped when absent), ROS 2 bags of any type (Imu, generic), the streaming
+//! reader's order and memory.
 
 mod log_conformance;
 mod log_ros2_imu;

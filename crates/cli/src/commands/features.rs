@@ -34,7 +34,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, anyhow, bail};
 use clap::Args;
-use robodiag::channels::{ChannelMap, resolve_channels};
+use robodiag::channels::resolve_channels;
 use robodiag::stream::{MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions};
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::sidecar::{FeatureSidecar, InputFile, Provenance, RowInfo};
@@ -203,7 +203,6 @@ fn read_npy(
 /// The sensors of the log that `--sensors` picks (all by default); their blocks stay in the log.
 fn read_mcap(
     args: &FeaturesArgs,
-    path: &Path,
     reader: &LogReader,
     label: Option<&RecordingLabel>,
 ) -> anyhow::Result<Vec<SensorSignal>> {
@@ -306,7 +305,7 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         };
         let sensors = match &reader {
             None => read_npy(&args, &path, &spec, label_arg.as_ref())?,
-            Some(r) => read_mcap(&args, &path, r, label_arg.as_ref())?,
+            Some(r) => read_mcap(&args, r, label_arg.as_ref())?,
         };
         provenance_inputs.push(InputFile {
             sha256: file_sha256(&path).with_context(|| format!("reading {}", path.display()))?,

@@ -49,6 +49,11 @@ pub struct PublishArgs {
     /// `.npy`: frames per block.
     #[arg(long, default_value_t = 256)]
     pub block: usize,
+    /// Channel names (comma-separated). `.npy`: the names of its columns (default: unnamed). MCAP:
+    /// publish only these channels of each sensor, in this order (a sensor without them all is an
+    /// error; e.g. `linear_acceleration.z` of a ROS 2 Imu, whose 37 fields do not fit a block).
+    #[arg(long, value_delimiter = ',')]
+    pub channels: Vec<String>,
     /// Prepended to the default service name.
     #[arg(long)]
     pub prefix: Option<String>,
@@ -70,6 +75,8 @@ pub struct PublishArgs {
 struct Item<'a> {
     sensor: &'a str,
     n_channels: usize,
+    /// Channel names (empty: unnamed).
+    names: &'a [String],
     rate: f64,
     t_first_ns: u64,
     /// Sequence in the source (gaps preserved).
@@ -80,7 +87,8 @@ struct Item<'a> {
 /// The recording: an `.npy`'s blocks in memory, or an MCAP log whose blocks stream from the file on
 /// every pass (never held whole).
 enum Recording {
-    Npy(Vec<LogBlock>),
+    /// The blocks, and whether `--channels` named the columns (else they go unnamed).
+    Npy(Vec<LogBlock>, bool),
     Log {
         reader: Box<LogReader>,
         sensor: Option<String>,
@@ -88,10 +96,26 @@ enum Recording {
 }
 
 impl Recording {
+    /// Whether the channels go out with their names.
+    fn named(&self) -> bool {
+        match self {
+            Self::Npy(_, named) => *named,
+            Self::Log { .. } => true,
+        }
+    }
+
+    /// A block as it is published: an MCAP block with only the `--channels` chosen.
+    fn select<'b>(&self, b: Cow<'b, LogBlock>, chosen: &[String]) -> anyhow::Result<Cow<'b, LogBlock>> {
+        match self {
+            Self::Npy(..) => Ok(b),
+            Self::Log { .. } => select_channels(b, chosen),
+        }
+    }
+
     /// The blocks in log-time order, every sensor or the chosen one.
     fn blocks(&self) -> Box<dyn Iterator<Item = Result<Cow<'_, LogBlock>, LogError>> + '_> {
         match self {
-            Self::Npy(blocks) => Box::new(blocks.iter().map(|b| Ok(Cow::Borrowed(b)))),
+            Self::Npy(blocks, _) => Box::new(blocks.iter().map(|b| Ok(Cow::Borrowed(b)))),
             Self::Log {
                 reader,
                 sensor: Some(s),
@@ -171,7 +195,18 @@ fn load_npy(args: &PublishArgs) -> anyhow::Result<Recording> {
         None => stem(&args.input),
     };
     let per_block = args.block.clamp(1, wire::BLOCK_CAPACITY / channels);
-    let names: Vec<String> = (0..channels).map(|c| format!("ch{c}")).collect();
+    let named = !args.channels.is_empty();
+    let names: Vec<String> = if !named {
+        (0..channels).map(|c| format!("ch{c}")).collect()
+    } else if args.channels.len() == channels {
+        args.channels.clone()
+    } else {
+        bail!(
+            "--channels names {} channels, {} has {channels}",
+            args.channels.len(),
+            args.input.display()
+        );
+    };
     let mut blocks = Vec::new();
     for (i, chunk) in data.chunks(per_block * channels).enumerate() {
         let t = (i * per_block) as f64 * 1e9 / fs;
@@ -187,7 +222,7 @@ fn load_npy(args: &PublishArgs) -> anyhow::Result<Recording> {
     if frames == 0 {
         bail!("{}: the array is empty", args.input.display());
     }
-    Ok(Recording::Npy(blocks))
+    Ok(Recording::Npy(blocks, named))
 }
 
 fn stem(p: &Path) -> String {
@@ -197,8 +232,48 @@ fn stem(p: &Path) -> String {
         .to_owned()
 }
 
+/// Picks `--channels` of an MCAP block, in that order (no selection: the block as it is).
+///
+/// # Errors
+///
+/// The block lacks a chosen channel.
+fn select_channels<'b>(
+    b: Cow<'b, LogBlock>,
+    chosen: &[String],
+) -> anyhow::Result<Cow<'b, LogBlock>> {
+    if chosen.is_empty() || b.channels == chosen {
+        return Ok(b);
+    }
+    let idx: Vec<usize> = chosen
+        .iter()
+        .map(|c| {
+            b.channels.iter().position(|n| n == c).with_context(|| {
+                format!(
+                    "--channels: sensor {:?} has no channel {c:?} (it has {})",
+                    b.sensor,
+                    b.channels.join(", ")
+                )
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let n = b.channels.len();
+    let samples = b
+        .samples
+        .chunks_exact(n)
+        .flat_map(|frame| idx.iter().map(move |&i| frame[i]))
+        .collect();
+    Ok(Cow::Owned(LogBlock {
+        sensor: b.sensor.clone(),
+        channels: chosen.to_vec(),
+        sample_rate_hz: b.sample_rate_hz,
+        t_first_ns: b.t_first_ns,
+        sequence: b.sequence,
+        samples,
+    }))
+}
+
 /// Splits a source block above the wire capacity; keeps gaps in the source's sequence numbers.
-fn items(b: &LogBlock) -> impl Iterator<Item = Item<'_>> {
+fn items(b: &LogBlock, named: bool) -> impl Iterator<Item = Item<'_>> {
     let n_channels = b.channels.len();
     let per = (wire::BLOCK_CAPACITY / n_channels.max(1)).max(1);
     b.samples
@@ -207,6 +282,7 @@ fn items(b: &LogBlock) -> impl Iterator<Item = Item<'_>> {
         .map(move |(k, chunk)| Item {
             sensor: &b.sensor,
             n_channels,
+            names: if named { &b.channels } else { &[] },
             rate: b.sample_rate_hz,
             t_first_ns: b.t_first_ns + ((k * per) as f64 * 1e9 / b.sample_rate_hz) as u64,
             sequence: b.sequence,
@@ -236,8 +312,8 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
     let mut t0: Option<u64> = None;
     let mut t_end: Option<u64> = None;
     for block in rec.blocks() {
-        let block = block?;
-        for it in items(&block) {
+        let block = rec.select(block?, &args.channels)?;
+        for it in items(&block, rec.named()) {
             let mut b = [0u8; wire::NAME_LEN];
             wire::encode_name(it.sensor, &mut b)
                 .with_context(|| format!("sensor {:?}", it.sensor))?;
@@ -247,6 +323,14 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
                     it.sensor,
                     it.n_channels,
                     wire::MAX_CHANNELS
+                );
+            }
+            let joined = it.names.iter().map(String::len).sum::<usize>() + it.names.len().saturating_sub(1);
+            if joined > wire::CHANNEL_NAMES_LEN {
+                bail!(
+                    "sensor {:?}: its channel names take {joined} bytes joined, at most {} fit a sample block; pick channels with --channels",
+                    it.sensor,
+                    wire::CHANNEL_NAMES_LEN
                 );
             }
             let end =
@@ -284,8 +368,8 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
     let mut pass = 0u64;
     'outer: loop {
         for block in rec.blocks() {
-            let block = block?;
-            for it in items(&block) {
+            let block = rec.select(block?, &args.channels)?;
+            for it in items(&block, rec.named()) {
                 if args.max_blocks.is_some_and(|m| sent >= m) {
                     break 'outer;
                 }
@@ -328,6 +412,12 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
                 publisher.publish(&mut |b: &mut wire::SampleBlock| {
                     if let Err(e) =
                         b.set_header(it.sensor, it.n_channels, it.rate, sequence, t_first)
+                    {
+                        err = Some(e);
+                        return;
+                    }
+                    if !it.names.is_empty()
+                        && let Err(e) = b.set_channel_names(it.names)
                     {
                         err = Some(e);
                         return;

@@ -1181,8 +1181,11 @@ fn read_wav(path: &Path, source: Option<&str>) -> ReadResult<(Vec<f32>, Option<f
     let c = index_source(path, source, channels, "channel", "channels")?;
     let frames = u64::from(reader.duration());
     too_many(path, frames)?;
-    // The header's count is only a capacity hint, bounded above; the samples come as they are read.
-    let mut out = Vec::with_capacity(frames as usize);
+    // The header's count is only a capacity hint, and no more than the file's bytes can hold; the
+    // samples come as they are read.
+    let file_len = std::fs::metadata(path).map_or(0, |m| m.len());
+    let bytes_per_frame = (u64::from(spec.bits_per_sample).div_ceil(8) * channels as u64).max(1);
+    let mut out = Vec::with_capacity(frames.min(file_len / bytes_per_frame) as usize);
     match spec.sample_format {
         hound::SampleFormat::Float => {
             for (i, s) in reader.samples::<f32>().enumerate() {

@@ -35,6 +35,11 @@
 //!   `process_envelope(&x, &mut env, &mut scratch)`, the amplitude spectrum
 //!   `envelope_spectrum(&x, &mut spectrum /* n/2+1 */, &mut scratch /* Complex<f64>, scratch_len() */)` and the
 //!   power spectrum `envelope_power_spectrum` (same buffers), `bin_frequency(k, fs)`.
+//! - [`resample`]: [`resample::DecimatorPlan`] / [`resample::Decimator`] (integer factors, scipy's `decimate` FIR) and
+//!   [`resample::ResamplerPlan`] / [`resample::Resampler`] (any two rates: scipy's `resample_poly` design as a
+//!   rational polyphase filter, or a fractional-delay table; module [`polyphase`]):
+//!   `ResamplerPlan::new(51_200.0, 12_000.0)?`, `Resampler::new(&plan)`, `process(&x, &mut y) -> usize`,
+//!   `delay()`, `input_position(j)`.
 //! - [`fft::FftPlanners`]: the real and complex FFT planners that spectral stages share.
 //! - [`real`]: the finite check every stage uses ([`real::all_finite`], [`real::first_non_finite`]) and the
 //!   fixed-lane sums ([`real::sum_lanes`], [`real::lane_map_sum`]).
@@ -47,6 +52,7 @@ pub mod envelope;
 pub mod fft;
 pub mod kalman;
 pub mod metrics;
+pub mod polyphase;
 pub mod real;
 pub mod resample;
 pub mod vmd;

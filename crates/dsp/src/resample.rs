@@ -7,6 +7,9 @@
 //! output as `scipy.signal.lfilter(b, 1, x)[::q]` on the whole signal (the zero-phase variant of `decimate`
 //! needs the future, which a stream does not have; the causal filter delays by `10 q` input samples).
 //!
+//! For any other pair of rates (51.2 kHz → 12 kHz, 12 000.048 Hz → 12 kHz) see [`ResamplerPlan`] and
+//! [`Resampler`] (module [`crate::polyphase`]).
+//!
 //! ```
 //! use robodiag_dsp::resample::{Decimator, DecimatorPlan};
 //! let plan = DecimatorPlan::new(4).unwrap();
@@ -16,6 +19,10 @@
 //! let n = d.process(&x, &mut y);
 //! assert_eq!(n, 250);
 //! ```
+
+pub use crate::polyphase::{
+    RateRole, Resampler, ResamplerError, ResamplerKind, ResamplerMethod, ResamplerOptions, ResamplerPlan,
+};
 
 use multiversion::multiversion;
 use multiversion::target::target_cfg_f;
@@ -144,7 +151,7 @@ fn hamming_sinc(n: usize, cutoff: f64) -> Vec<f64> {
     taps
 }
 
-fn sinc(x: f64) -> f64 {
+pub(crate) fn sinc(x: f64) -> f64 {
     if x == 0.0 {
         1.0
     } else {
@@ -382,7 +389,7 @@ fn fir_symmetric_run<const L: usize>(x: &[f64], taps: &[f64], out: &mut [f64]) {
 /// `Σ a[i] b[i]` with four independent accumulators, so the compiler can keep them in vector lanes (a
 /// single running sum must be added in order and does not vectorize).
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     debug_assert_eq!(a.len(), b.len());
     let mut acc = [0.0f64; 4];
     let (a4, a_rest) = a.split_at(a.len() - a.len() % 4);

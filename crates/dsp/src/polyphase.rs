@@ -361,9 +361,7 @@ impl ResamplerPlan {
             _ => None,
         };
         match (options.method, fraction) {
-            (ResamplerMethod::Arbitrary, _) => {
-                Self::arbitrary(input_hz, output_hz, options.phases)
-            }
+            (ResamplerMethod::Arbitrary, _) => Self::arbitrary(input_hz, output_hz, options.phases),
             (ResamplerMethod::Rational, None) => Err(ResamplerError::NotRational {
                 input_hz,
                 output_hz,
@@ -387,12 +385,7 @@ impl ResamplerPlan {
         }
     }
 
-    fn rational(
-        input_hz: f64,
-        output_hz: f64,
-        up: u64,
-        down: u64,
-    ) -> Result<Self, ResamplerError> {
+    fn rational(input_hz: f64, output_hz: f64, up: u64, down: u64) -> Result<Self, ResamplerError> {
         let taps_len = rational_taps(up, down);
         if taps_len > MAX_TAPS as u64 {
             return Err(ResamplerError::Taps {
@@ -642,11 +635,15 @@ impl Resampler {
 
     /// Exactly how many outputs the next [`Resampler::process`] of `input_len` inputs writes.
     pub fn output_len(&self, input_len: usize) -> usize {
+        if input_len == 0 {
+            // A warm-up output whose window lies wholly before the first input waits for that input.
+            return 0;
+        }
         let end = self.plan.history as u128 + input_len as u128;
         let k = match self.plan.core {
-            Core::Rational { up, down, .. } => {
-                (end * up as u128).saturating_sub(self.cursor).div_ceil(down as u128)
-            }
+            Core::Rational { up, down, .. } => (end * up as u128)
+                .saturating_sub(self.cursor)
+                .div_ceil(down as u128),
             Core::Arbitrary { m, step, .. } => ((end - m as u128) << 64)
                 .saturating_sub(self.cursor)
                 .div_ceil(step),

@@ -21,7 +21,8 @@
 //! ```
 
 pub use crate::polyphase::{
-    RateRole, Resampler, ResamplerError, ResamplerKind, ResamplerMethod, ResamplerOptions, ResamplerPlan,
+    RateRole, Resampler, ResamplerError, ResamplerKind, ResamplerMethod, ResamplerOptions,
+    ResamplerPlan,
 };
 
 use multiversion::multiversion;

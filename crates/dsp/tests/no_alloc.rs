@@ -3,6 +3,7 @@
 use robodiag_dsp::denoise::{DenoiseBasis, DenoiseOptions, DenoisePlan};
 use robodiag_dsp::envelope::{Complex, EnvelopePlan};
 use robodiag_dsp::kalman::{KalmanModel, KalmanOptions, KalmanPlan};
+use robodiag_dsp::resample::{Resampler, ResamplerPlan};
 use robodiag_dsp::wavelet::Wavelet;
 use robodiag_dsp::window::Windower;
 use robodiag_dsp::wpt::{Mode, WptPlan};
@@ -117,4 +118,25 @@ fn hot_calls_do_not_allocate() {
     });
     assert_eq!(a, 0, "windower");
     assert!(sum > 0.0);
+
+    for (fs_in, fs_out) in [
+        (51_200.0, 12_000.0),
+        (48_828.0, 12_000.0),
+        (12_000.048, 12_000.0),
+    ] {
+        let plan = ResamplerPlan::new(fs_in, fs_out).unwrap();
+        let mut r = Resampler::new(&plan);
+        let mut out = vec![0.0; Resampler::max_output_len(&plan, 700)];
+        let mut total = 0;
+        let (_, a) = count(|| {
+            for _ in 0..3 {
+                for chunk in x.chunks(700) {
+                    total += r.process(chunk, &mut out);
+                }
+            }
+            r.reset();
+        });
+        assert_eq!(a, 0, "resampler {fs_in} -> {fs_out}");
+        assert!(total > 0);
+    }
 }

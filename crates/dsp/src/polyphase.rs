@@ -252,7 +252,7 @@ pub struct ResamplerPlan {
 /// `Some(m)` when `hz` is `m` millihertz to 1 part in 10⁹.
 fn millihertz(hz: f64) -> Option<u64> {
     let m = (hz * 1000.0).round();
-    (m >= 1.0 && m <= 9.0e15 && (hz - m / 1000.0).abs() <= 1e-9 * hz).then_some(m as u64)
+    ((1.0..=9.0e15).contains(&m) && (hz - m / 1000.0).abs() <= 1e-9 * hz).then_some(m as u64)
 }
 
 fn gcd(mut a: u64, mut b: u64) -> u64 {

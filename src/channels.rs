@@ -333,9 +333,17 @@ mod tests {
     fn a_missing_channel_names_sensor_channel_and_what_it_has() {
         let mut out = [0; 8];
         let p = names(&["vibration"]);
-        let e = resolve_channels("imu", &p, &ChannelMap::default(), None, "ax,ay,az", 3, &mut out)
-            .unwrap_err()
-            .to_string();
+        let e = resolve_channels(
+            "imu",
+            &p,
+            &ChannelMap::default(),
+            None,
+            "ax,ay,az",
+            3,
+            &mut out,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("imu") && e.contains("\"vibration\"") && e.contains("ax, ay, az"),
             "{e}"

@@ -231,7 +231,10 @@ impl EngineConfig {
         if map.is_empty() {
             return;
         }
-        let sensors = self.default_sensor.iter_mut().chain(self.sensors.iter_mut().map(|(_, s)| s));
+        let sensors = self
+            .default_sensor
+            .iter_mut()
+            .chain(self.sensors.iter_mut().map(|(_, s)| s));
         for s in sensors {
             let mut merged = map.clone();
             merged.extend_missing(&s.channels);
@@ -486,14 +489,21 @@ mod tests {
         assert_eq!(d.channels.get("vibration"), Some("linear_acceleration.z"));
         assert_eq!(c.sensors[0].1.channel, Some(2));
         c.apply_channel_map(&"vibration=ax".parse().unwrap());
-        assert_eq!(c.default_sensor.as_ref().unwrap().channels.get("vibration"), Some("ax"));
+        assert_eq!(
+            c.default_sensor.as_ref().unwrap().channels.get("vibration"),
+            Some("ax")
+        );
         assert_eq!(c.sensors[0].1.channel, None);
         assert_eq!(c.sensors[0].1.channels.get("vibration"), Some("ax"));
         let both = "[default_sensor]\nbundle = \"m\"\nchannel = 0\nchannels = { a = \"b\" }\n";
-        let e = EngineConfig::from_toml_str(both, Path::new("/")).unwrap_err().to_string();
+        let e = EngineConfig::from_toml_str(both, Path::new("/"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("default_sensor.channel"), "{e}");
         let bad = "[default_sensor]\nbundle = \"m\"\nchannels = { a = \"b,c\" }\n";
-        let e = EngineConfig::from_toml_str(bad, Path::new("/")).unwrap_err().to_string();
+        let e = EngineConfig::from_toml_str(bad, Path::new("/"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("default_sensor.channels"), "{e}");
     }
 

@@ -28,7 +28,7 @@
 //! ```
 
 use robodiag_dsp::real::all_finite;
-use robodiag_dsp::resample::{Decimator, DecimatorPlan};
+use robodiag_dsp::resample::{Decimator, DecimatorPlan, Resampler, ResamplerPlan};
 
 /// Most pipeline channels one stream can feed.
 pub const MAX_PIPELINE_CHANNELS: usize = 8;
@@ -71,7 +71,8 @@ pub struct StreamOptions {
     pub pipeline_rate_hz: f64,
     /// For each pipeline channel, the index of the block channel that feeds it.
     pub channels: Vec<usize>,
-    /// Decimate integer-multiple rates (else refuse them).
+    /// Convert other rates to the pipeline's: an integer multiple by the decimating FIR, any other rate
+    /// by the polyphase resampler ([`robodiag_dsp::resample::ResamplerPlan`]); `false`: refuse them.
     pub resample_auto: bool,
     /// Low-pass every pipeline channel at this frequency (after any decimation), with a
     /// [`LOWPASS_TAPS`]-tap Hamming FIR; `None`: no filter.
@@ -83,6 +84,15 @@ pub const LOWPASS_TAPS: usize = 101;
 
 /// Input frames conditioned per pass (blocks longer than this are taken in passes).
 const CHUNK: usize = 512;
+
+/// Relative tolerance within which two rates are the same rate (100 ppm): a rate estimated from a
+/// clock with drift or integer-ns stamps, and a pipeline rate it matches, are not a rate change and need
+/// no resampling; a 100 ppm error moves a 3 kHz line by 0.3 Hz, far below a spectral bin.
+pub const SAME_RATE_TOLERANCE: f64 = 1e-4;
+
+/// Resampler plans kept per stream (one per input rate seen); a stream that keeps changing between
+/// more rates plans again.
+const MAX_RESAMPLER_PLANS: usize = 4;
 
 /// Invalid stream options.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -142,9 +152,9 @@ pub enum BlockError {
         /// Channels the block has.
         n_channels: usize,
     },
-    /// The rate is neither the pipeline's nor an integer multiple it may decimate.
+    /// The rate is not the pipeline's and resampling is off, or no resampler can be planned for it.
     #[error(
-        "sensor {sensor}: sample rate {rate_hz} Hz does not fit the pipeline's {pipeline_hz} Hz (expected it or an integer multiple 2..=64 with resampling on)"
+        "sensor {sensor}: sample rate {rate_hz} Hz does not fit the pipeline's {pipeline_hz} Hz (resampling is off, or the ratio is beyond what the resampler plans)"
     )]
     Rate {
         /// The sensor.
@@ -180,7 +190,7 @@ pub struct WindowRef<'a> {
     pub index: u64,
     /// Timestamp of the window's last frame, ns.
     pub t_end_ns: u64,
-    /// Decimation factor in effect (1 = none).
+    /// Decimation factor in effect (1 = none; also 1 when the resampler converts the rate).
     pub decimation: u32,
 }
 
@@ -225,9 +235,17 @@ pub struct StreamFront {
     decimation: usize,
     decimators: Vec<Decimator>,
     plans: Vec<(usize, DecimatorPlan)>,
-    /// De-interleaved input of one chunk, `channels × CHUNK`.
+    /// The resampler per pipeline channel when the rate is neither the pipeline's nor a multiple.
+    resamplers: Vec<Resampler>,
+    resampler_plans: Vec<(u64, ResamplerPlan)>,
+    /// Input frames fed to the resamplers since they were reset, and the time of the first.
+    resampled_in: u64,
+    resample_t0_ns: u64,
+    /// Per-channel stride of `raw` and `work`: `CHUNK`, or the resampler's most outputs per chunk.
+    stride: usize,
+    /// De-interleaved input of one chunk, `channels × stride`.
     raw: Vec<f64>,
-    /// The other conditioning buffer, `channels × CHUNK`.
+    /// The other conditioning buffer, `channels × stride`.
     work: Vec<f64>,
     /// The conditioning low-pass, one per pipeline channel (empty: none).
     lowpass: Vec<Decimator>,
@@ -277,6 +295,11 @@ impl StreamFront {
             decimation: 1,
             decimators: Vec::with_capacity(n),
             plans: Vec::new(),
+            resamplers: Vec::with_capacity(n),
+            resampler_plans: Vec::new(),
+            resampled_in: 0,
+            resample_t0_ns: 0,
+            stride: CHUNK,
             raw: vec![0.0; n * CHUNK],
             work: vec![0.0; n * CHUNK],
             opts,
@@ -296,7 +319,11 @@ impl StreamFront {
     ///
     /// If `channels` does not have one entry per pipeline channel (a caller bug).
     pub fn set_channels(&mut self, channels: &[usize]) -> bool {
-        assert_eq!(channels.len(), self.opts.channels.len(), "one block channel per pipeline channel");
+        assert_eq!(
+            channels.len(),
+            self.opts.channels.len(),
+            "one block channel per pipeline channel"
+        );
         if self.opts.channels == channels {
             return false;
         }
@@ -310,11 +337,19 @@ impl StreamFront {
         u32::try_from(self.decimation).unwrap_or(u32::MAX)
     }
 
+    /// Whether the polyphase resampler converts the current rate (neither the pipeline's nor a
+    /// multiple of it).
+    pub fn resampling(&self) -> bool {
+        !self.resamplers.is_empty()
+    }
+
     /// Discards the partial window and the filter state; the next window is index 0.
     pub fn reset(&mut self) {
         self.filled = 0;
         self.windows = 0;
         self.decimators.iter_mut().for_each(Decimator::reset);
+        self.resamplers.iter_mut().for_each(Resampler::reset);
+        self.resampled_in = 0;
         self.lowpass.iter_mut().for_each(Decimator::reset);
     }
 
@@ -356,18 +391,20 @@ impl StreamFront {
             report.gap = true;
         }
         self.next_seq = Some(block.sequence.wrapping_add(1));
-        // Rate.
-        if self.rate_hz != Some(block.sample_rate_hz) {
+        // Rate: within SAME_RATE_TOLERANCE of the current one it is the same stream.
+        let same_rate = self
+            .rate_hz
+            .is_some_and(|r| (block.sample_rate_hz - r).abs() <= SAME_RATE_TOLERANCE * r);
+        if !same_rate {
             if self.rate_hz.is_some() {
                 report.rate_changed = true;
             }
             self.rate_hz = None;
-            match self.factor_for(block.sample_rate_hz) {
-                Some(q) => {
-                    self.set_decimation(q);
+            match self.conversion_for(block.sample_rate_hz) {
+                Some(conversion) if self.set_conversion(conversion) => {
                     self.rate_hz = Some(block.sample_rate_hz);
                 }
-                None => {
+                _ => {
                     self.reset();
                     return Err(BlockError::Rate {
                         sensor: block.sensor.to_owned(),
@@ -402,8 +439,15 @@ impl StreamFront {
         if bad > 0 {
             return Ok(report);
         }
-        let ns_per_frame = 1e9 / block.sample_rate_hz;
+        // Times follow the rate the stream was set up for (a block within tolerance keeps it).
+        let stream_rate = self.rate_hz.unwrap_or(block.sample_rate_hz);
+        let ns_per_frame = 1e9 / stream_rate;
         let q = self.decimation;
+        let resampling = !self.resamplers.is_empty();
+        if resampling && self.resampled_in == 0 {
+            self.resample_t0_ns = block.t_first_ns;
+        }
+        let stride = self.stride;
         let wl = self.opts.window_len;
         let hop = self.opts.hop;
         let nc = self.opts.channels.len();
@@ -413,21 +457,36 @@ impl StreamFront {
             let len = frames.len() / nch;
             let first_frame = ci * CHUNK;
             for (k, &c) in self.opts.channels.iter().enumerate() {
-                let dst = &mut self.raw[k * CHUNK..k * CHUNK + len];
+                let dst = &mut self.raw[k * stride..k * stride + len];
                 for (d, frame) in dst.iter_mut().zip(frames.chunks_exact(nch)) {
                     *d = f64::from(frame[c]);
                 }
             }
-            // Output j of this chunk belongs to input frame `first_frame + phase + j · q`.
-            let (phase, m, mut in_raw) = if q == 1 {
+            // Output j of this chunk belongs to input frame `first_frame + phase + j · q` (decimation),
+            // or to the resampler's input position of its output index (resampling).
+            let first_out = self
+                .resamplers
+                .first()
+                .map_or(0, Resampler::next_output_index);
+            let (phase, m, mut in_raw) = if resampling {
+                let mut m = 0;
+                for (k, r) in self.resamplers.iter_mut().enumerate() {
+                    m = r.process(
+                        &self.raw[k * stride..k * stride + len],
+                        &mut self.work[k * stride..(k + 1) * stride],
+                    );
+                }
+                self.resampled_in += len as u64;
+                (0, m, false)
+            } else if q == 1 {
                 (0, len, true)
             } else {
                 let phase = self.decimators[0].phase();
                 let mut m = 0;
                 for (k, d) in self.decimators.iter_mut().enumerate() {
                     m = d.process(
-                        &self.raw[k * CHUNK..k * CHUNK + len],
-                        &mut self.work[k * CHUNK..(k + 1) * CHUNK],
+                        &self.raw[k * stride..k * stride + len],
+                        &mut self.work[k * stride..(k + 1) * stride],
                     );
                 }
                 (phase, m, false)
@@ -440,8 +499,8 @@ impl StreamFront {
                 };
                 for (k, lp) in self.lowpass.iter_mut().enumerate() {
                     let got = lp.process(
-                        &src[k * CHUNK..k * CHUNK + m],
-                        &mut dst[k * CHUNK..(k + 1) * CHUNK],
+                        &src[k * stride..k * stride + m],
+                        &mut dst[k * stride..(k + 1) * stride],
                     );
                     debug_assert_eq!(got, m);
                 }
@@ -453,16 +512,25 @@ impl StreamFront {
                 let take = (m - j).min(wl - self.filled);
                 for k in 0..nc {
                     self.buf[k * wl + self.filled..k * wl + self.filled + take]
-                        .copy_from_slice(&fin[k * CHUNK + j..k * CHUNK + j + take]);
+                        .copy_from_slice(&fin[k * stride + j..k * stride + j + take]);
                 }
                 self.filled += take;
                 j += take;
                 if self.filled == wl {
-                    let i = first_frame + phase + (j - 1) * q;
                     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-                    let t_end_ns = block
-                        .t_first_ns
-                        .saturating_add((i as f64 * ns_per_frame).round() as u64);
+                    let t_end_ns = if resampling {
+                        let at = self.resamplers[0]
+                            .plan()
+                            .input_position(first_out + (j - 1) as u64)
+                            .max(0.0);
+                        self.resample_t0_ns
+                            .saturating_add((at * ns_per_frame).round() as u64)
+                    } else {
+                        let i = first_frame + phase + (j - 1) * q;
+                        block
+                            .t_first_ns
+                            .saturating_add((i as f64 * ns_per_frame).round() as u64)
+                    };
                     on_window(WindowRef {
                         data: &self.buf,
                         window_len: wl,
@@ -482,25 +550,74 @@ impl StreamFront {
         Ok(report)
     }
 
-    /// The decimation factor for an input rate, or `None` when it cannot be used.
-    fn factor_for(&self, rate: f64) -> Option<usize> {
+    /// How an input rate becomes the pipeline's, or `None` when it cannot.
+    fn conversion_for(&self, rate: f64) -> Option<Conversion> {
         let p = self.opts.pipeline_rate_hz;
         if !(rate.is_finite() && rate > 0.0) {
             return None;
         }
-        if (rate - p).abs() <= 1e-9 * p {
-            return Some(1);
+        if (rate - p).abs() <= SAME_RATE_TOLERANCE * p {
+            return Some(Conversion::Decimate(1));
         }
         if !self.opts.resample_auto {
             return None;
         }
         let ratio = rate / p;
         let q = ratio.round();
-        if (2.0..=64.0).contains(&q) && (ratio - q).abs() <= 1e-9 * ratio {
+        if (2.0..=64.0).contains(&q) && (ratio - q).abs() <= SAME_RATE_TOLERANCE * ratio {
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-            Some(q as usize)
-        } else {
-            None
+            return Some(Conversion::Decimate(q as usize));
+        }
+        Some(Conversion::Resample(rate))
+    }
+
+    /// Sets the stream up for `conversion`; `false` when no resampler can be planned for the rate.
+    fn set_conversion(&mut self, conversion: Conversion) -> bool {
+        match conversion {
+            Conversion::Decimate(q) => {
+                self.resamplers.clear();
+                self.set_stride(CHUNK);
+                self.set_decimation(q);
+                true
+            }
+            Conversion::Resample(rate) => {
+                self.decimation = 1;
+                self.decimators.clear();
+                let key = rate.to_bits();
+                let plan = match self.resampler_plans.iter().find(|(k, _)| *k == key) {
+                    Some((_, p)) => p.clone(),
+                    None => match ResamplerPlan::new(rate, self.opts.pipeline_rate_hz) {
+                        Ok(p) => {
+                            if self.resampler_plans.len() >= MAX_RESAMPLER_PLANS {
+                                self.resampler_plans.remove(0);
+                            }
+                            self.resampler_plans.push((key, p.clone()));
+                            p
+                        }
+                        Err(_) => {
+                            self.resamplers.clear();
+                            return false;
+                        }
+                    },
+                };
+                self.set_stride(Resampler::max_output_len(&plan, CHUNK).max(CHUNK));
+                self.resamplers.clear();
+                for _ in 0..self.opts.channels.len() {
+                    self.resamplers.push(Resampler::new(&plan));
+                }
+                self.resampled_in = 0;
+                true
+            }
+        }
+    }
+
+    /// Resizes the conditioning buffers to `stride` per channel (only when a rate change needs it).
+    fn set_stride(&mut self, stride: usize) {
+        if stride != self.stride {
+            self.stride = stride;
+            let n = self.opts.channels.len();
+            self.raw.resize(n * stride, 0.0);
+            self.work.resize(n * stride, 0.0);
         }
     }
 
@@ -525,6 +642,15 @@ impl StreamFront {
             }
         }
     }
+}
+
+/// How a stream's rate becomes the pipeline's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Conversion {
+    /// Keep every `q`-th sample after the anti-aliasing FIR (`q = 1`: the rate is the pipeline's).
+    Decimate(usize),
+    /// The polyphase resampler from this rate.
+    Resample(f64),
 }
 
 #[cfg(test)]
@@ -597,7 +723,7 @@ mod tests {
         let r = f.push(&block(&[1.0; 8], 1, 3000.0, 5), &mut sink).unwrap();
         assert!(r.rate_changed && r.reset);
         let err = f
-            .push(&block(&[1.0; 8], 1, 1500.0, 6), &mut sink)
+            .push(&block(&[1.0; 8], 1, f64::NAN, 6), &mut sink)
             .unwrap_err();
         assert!(matches!(err, BlockError::Rate { .. }), "{err}");
 
@@ -763,5 +889,90 @@ mod tests {
             Err(StreamOptionsError::Lowpass { .. })
         ));
         assert!(StreamFront::new(lp(400.0)).is_ok());
+    }
+
+    #[test]
+    fn rates_within_the_tolerance_are_the_pipeline_rate_and_no_change() {
+        // A 12 kHz sensor whose rate is estimated from integer-ns stamps, block by block.
+        let mut o = opts(100, 100, vec![0]);
+        o.pipeline_rate_hz = 12_000.0;
+        let mut f = StreamFront::new(o).unwrap();
+        let x: Vec<f32> = (0..250).map(|i| (i as f32 * 0.1).sin()).collect();
+        let mut windows = 0;
+        for (seq, rate) in [12_000.048, 12_000.05, 11_999.99, 12_000.0]
+            .into_iter()
+            .enumerate()
+        {
+            let r = f
+                .push(&block(&x, 1, rate, seq as u64), &mut |w| {
+                    windows += 1;
+                    assert_eq!(w.decimation, 1);
+                })
+                .unwrap();
+            assert!(!r.rate_changed && !r.reset, "rate {rate}");
+            assert!(!f.resampling());
+        }
+        assert_eq!(windows, 10);
+        // 1 % off is a real change, and is resampled.
+        let r = f.push(&block(&x, 1, 12_120.0, 4), &mut |_| {}).unwrap();
+        assert!(r.rate_changed && f.resampling());
+    }
+
+    #[test]
+    fn other_rates_are_resampled_as_the_whole_signal_would_be() {
+        // 51.2 kHz into a 12 kHz pipeline, two channels swapped: the windows are the whole signal through
+        // the resampler, cut as the pipeline cuts them, whatever the block sizes.
+        let (fin, fout) = (51_200.0, 12_000.0);
+        let mut o = opts(256, 100, vec![1, 0]);
+        o.pipeline_rate_hz = fout;
+        let frames = 20_000;
+        let x: Vec<f32> = (0..2 * frames)
+            .map(|i| ((i as f32 * 0.013).sin() + ((i * 31) % 17) as f32 / 17.0) as f32)
+            .collect();
+        let plan = ResamplerPlan::new(fin, fout).unwrap();
+        let mut chans = Vec::new();
+        for &c in &[1usize, 0] {
+            let xc: Vec<f64> = (0..frames).map(|f| f64::from(x[f * 2 + c])).collect();
+            let mut y = vec![0.0; Resampler::max_output_len(&plan, frames)];
+            let m = Resampler::new(&plan).process(&xc, &mut y);
+            y.truncate(m);
+            chans.push(y);
+        }
+        let ns_per_in = 1e9 / fin;
+        let mut want: Vec<(Vec<f64>, u64)> = Vec::new();
+        let mut k = 0;
+        while k * 100 + 256 <= chans[0].len() {
+            let mut w = chans[0][k * 100..k * 100 + 256].to_vec();
+            w.extend_from_slice(&chans[1][k * 100..k * 100 + 256]);
+            let at = plan.input_position((k * 100 + 255) as u64).max(0.0);
+            want.push((w, (at * ns_per_in).round() as u64));
+            k += 1;
+        }
+        assert!(want.len() > 40);
+        for block_frames in [1, 7, 256, 511, 512, 513, 4096] {
+            let mut f = StreamFront::new(o.clone()).unwrap();
+            let mut got: Vec<(Vec<f64>, u64)> = Vec::new();
+            for (seq, b) in x.chunks(2 * block_frames).enumerate() {
+                let mut blk = block(b, 2, fin, seq as u64);
+                blk.t_first_ns = (seq as f64 * block_frames as f64 * ns_per_in).round() as u64;
+                f.push(&blk, &mut |w| {
+                    let mut v = w.channel(0).to_vec();
+                    v.extend_from_slice(w.channel(1));
+                    got.push((v, w.t_end_ns));
+                })
+                .unwrap();
+            }
+            assert!(f.resampling());
+            assert_eq!(got.len(), want.len(), "blocks of {block_frames}");
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(g.1, w.1, "blocks of {block_frames}, window {i}: end time");
+                assert!(
+                    g.0.iter()
+                        .zip(&w.0)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "blocks of {block_frames}, window {i}: samples differ"
+                );
+            }
+        }
     }
 }

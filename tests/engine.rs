@@ -274,11 +274,18 @@ fn pcr5_over_more_than_two_evidences_is_refused_at_load() {
 /// Interleaves channels into frames.
 fn interleave(channels: &[&[f32]]) -> Vec<f32> {
     let n = channels[0].len();
-    (0..n).flat_map(|i| channels.iter().map(move |c| c[i])).collect()
+    (0..n)
+        .flat_map(|i| channels.iter().map(move |c| c[i]))
+        .collect()
 }
 
 /// Feeds interleaved frames of `n_channels` channels named `names`, in blocks of 250 frames.
-fn run_named(engine: &mut Engine, frames: &[f32], n_channels: usize, names: &str) -> Result<Vec<Verdict>, EnginePushError> {
+fn run_named(
+    engine: &mut Engine,
+    frames: &[f32],
+    n_channels: usize,
+    names: &str,
+) -> Result<Vec<Verdict>, EnginePushError> {
     let mut out = Vec::new();
     for (seq, chunk) in frames.chunks(250 * n_channels).enumerate() {
         let b = SampleBlockRef {
@@ -313,7 +320,12 @@ fn channels_are_matched_by_name_whatever_their_order() {
     // Taken by position instead, the swap would change the features (and so the masses).
     let mut c = Engine::new(&config).unwrap();
     let by_position = run_named(&mut c, &interleave(&[&y, &x]), 2, "x,y").unwrap();
-    assert!(reference.iter().zip(&by_position).any(|(r, p)| r.masses() != p.masses()));
+    assert!(
+        reference
+            .iter()
+            .zip(&by_position)
+            .any(|(r, p)| r.masses() != p.masses())
+    );
 }
 
 #[test]
@@ -323,14 +335,23 @@ fn a_missing_or_unnamed_channel_is_a_clear_error_and_a_map_fixes_it() {
     let frames = interleave(&[&x, &y]);
     let mut config = EngineConfig::builtin_default(bundle);
     let mut e = Engine::new(&config).unwrap();
-    let err = run_named(&mut e, &frames, 2, "ax,ay").unwrap_err().to_string();
-    assert!(err.contains("arm") && err.contains("\"x\"") && err.contains("ax, ay"), "{err}");
+    let err = run_named(&mut e, &frames, 2, "ax,ay")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("arm") && err.contains("\"x\"") && err.contains("ax, ay"),
+        "{err}"
+    );
     assert_eq!(e.health().refused_blocks, 1);
     let err = run_named(&mut e, &frames, 2, "").unwrap_err().to_string();
     assert!(err.contains("carry no names"), "{err}");
     config.apply_channel_map(&"x=ax;y=ay".parse().unwrap());
     let mut mapped = Engine::new(&config).unwrap();
-    assert!(!run_named(&mut mapped, &frames, 2, "ax,ay").unwrap().is_empty());
+    assert!(
+        !run_named(&mut mapped, &frames, 2, "ax,ay")
+            .unwrap()
+            .is_empty()
+    );
 }
 
 #[test]

@@ -176,7 +176,10 @@ pub fn decode_name(bytes: &[u8]) -> Result<&str, NameError> {
 pub fn decode_channel_names(bytes: &[u8], channels: usize) -> Result<&str, WireBlockError> {
     let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
     let bad = || WireBlockError::ChannelNames {
-        names: String::from_utf8_lossy(&bytes[..end]).chars().take(160).collect(),
+        names: String::from_utf8_lossy(&bytes[..end])
+            .chars()
+            .take(160)
+            .collect(),
         channels,
         max: CHANNEL_NAMES_LEN,
     };
@@ -306,7 +309,9 @@ impl SampleBlock {
             names.iter().map(|n| n.as_ref().len()).sum::<usize>() + names.len().saturating_sub(1);
         let valid = names.len() == channels
             && joined_len <= CHANNEL_NAMES_LEN
-            && names.iter().all(|n| robodiag::channels::valid_name(n.as_ref()));
+            && names
+                .iter()
+                .all(|n| robodiag::channels::valid_name(n.as_ref()));
         if !valid {
             let mut shown = String::new();
             for (i, n) in names.iter().enumerate() {

@@ -52,6 +52,8 @@ pub mod preprocess;
 pub mod voting;
 
 pub use baseline::{Baseline, BaselineFile};
-pub use bundle::{Bundle, BundleModel, FusionSettings, Model, ModelKind, TrainedOn, TrainedRecording};
+pub use bundle::{
+    Bundle, BundleModel, FusionSettings, Model, ModelKind, TrainedOn, TrainedRecording,
+};
 pub use error::{BundleError, BundleProblem, InvalidField, PipelineMismatch, PredictError};
 pub use robodiag_fusion::{Rule, RuleChoice};

@@ -11,5 +11,7 @@ pub mod bundle;
 pub mod paths;
 
 pub use alloc::{CountingAllocator, all_thread_allocations, allocations, count, count_all_threads};
-pub use bundle::{CLASSES, TEST_SPEC, TEST_SPEC_XY, TestPipeline, XorShift, signal, write_test_bundle};
+pub use bundle::{
+    CLASSES, TEST_SPEC, TEST_SPEC_XY, TestPipeline, XorShift, signal, write_test_bundle,
+};
 pub use paths::{SHARED_DATA_ENV, repo_root, robodiag_bin, shared_data, wait_for};

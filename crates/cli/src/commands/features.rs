@@ -147,12 +147,9 @@ fn read_npy(
     spec: &PipelineSpec,
     label: Option<&RecordingLabel>,
 ) -> anyhow::Result<Vec<SensorSignal>> {
-    let fs = args.fs.ok_or_else(|| {
-        anyhow!(
-            "--fs is required for a .npy input ({})",
-            path.display()
-        )
-    })?;
+    let fs = args
+        .fs
+        .ok_or_else(|| anyhow!("--fs is required for a .npy input ({})", path.display()))?;
     let arr = NpyArray::read_1d_or_2d(path)?;
     let (rows, cols) = arr.rows_cols()?;
     // Channels × samples in the file; interleaved frames in a block.
@@ -177,8 +174,7 @@ fn read_npy(
     };
     let label = label.cloned();
     let name = args.sensor.clone().unwrap_or_else(|| {
-        path
-            .file_stem()
+        path.file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "signal".to_owned())
     });
@@ -291,13 +287,18 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
     };
     let channel_map = super::channel_map(&args.channel_map)?;
     let paths = expand_inputs(&args.input)?;
-    if paths.iter().any(|p| *p == args.out || *p == args.out.with_extension("json")) {
+    if paths
+        .iter()
+        .any(|p| *p == args.out || *p == args.out.with_extension("json"))
+    {
         bail!("--out {} would overwrite an input", args.out.display());
     }
     let mut inputs = Vec::with_capacity(paths.len());
     let mut provenance_inputs = Vec::with_capacity(paths.len());
     for path in paths {
-        let is_npy = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+        let is_npy = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
         let reader = if is_npy {
             None
         } else {
@@ -318,7 +319,11 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         });
     }
     for p in &args.sensors {
-        if !p.contains('*') && !inputs.iter().any(|i| i.sensors.iter().any(|s| s.name == *p)) {
+        if !p.contains('*')
+            && !inputs
+                .iter()
+                .any(|i| i.sensors.iter().any(|s| s.name == *p))
+        {
             bail!("--sensors: no input has a sensor {p:?}");
         }
     }
@@ -375,10 +380,14 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
     let rate = spec.sample_rate_hz.unwrap_or(jobs[0].1.fs);
     let total_frames: u64 = jobs.iter().map(|(_, s, _)| s.frames).sum();
 
-    let mut fx = FeatureExtractor::new(&spec, rate).with_context(|| format!("pipeline {:?}", spec.name))?;
+    let mut fx =
+        FeatureExtractor::new(&spec, rate).with_context(|| format!("pipeline {:?}", spec.name))?;
     let n_features = spec.n_features();
     let mut matrix = Vec::new();
-    let input_names: Vec<String> = inputs.iter().map(|i| i.path.display().to_string()).collect();
+    let input_names: Vec<String> = inputs
+        .iter()
+        .map(|i| i.path.display().to_string())
+        .collect();
     let mut provenance = Provenance::new(input_names.join(", "));
     provenance.inputs = provenance_inputs;
     let mut sidecar = FeatureSidecar::new(&spec, provenance);
@@ -397,10 +406,10 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
     let window_ns = ((spec.window - 1) as f64 * 1e9 / rate).round() as u64;
     for (input_index, mut s, map) in jobs {
         let input = &inputs[input_index];
-        let file_name = input
-            .path
-            .file_name()
-            .map_or_else(|| input.path.display().to_string(), |f| f.to_string_lossy().into_owned());
+        let file_name = input.path.file_name().map_or_else(
+            || input.path.display().to_string(),
+            |f| f.to_string_lossy().into_owned(),
+        );
         let recording = format!("{file_name}:{}", s.name);
         let mut front = StreamFront::new(StreamOptions {
             window_len: spec.window,

@@ -20,8 +20,9 @@ pub mod simulate;
 pub fn channel_map(values: &[String]) -> anyhow::Result<robodiag::channels::ChannelMap> {
     let mut map = robodiag::channels::ChannelMap::default();
     for v in values {
-        let part: robodiag::channels::ChannelMap =
-            v.parse().map_err(|e| anyhow::anyhow!("--channel-map: {e}"))?;
+        let part: robodiag::channels::ChannelMap = v
+            .parse()
+            .map_err(|e| anyhow::anyhow!("--channel-map: {e}"))?;
         for (p, s) in part.pairs() {
             map.insert(p.clone(), s.clone())
                 .map_err(|e| anyhow::anyhow!("--channel-map: {e}"))?;

@@ -105,7 +105,11 @@ impl Recording {
     }
 
     /// A block as it is published: an MCAP block with only the `--channels` chosen.
-    fn select<'b>(&self, b: Cow<'b, LogBlock>, chosen: &[String]) -> anyhow::Result<Cow<'b, LogBlock>> {
+    fn select<'b>(
+        &self,
+        b: Cow<'b, LogBlock>,
+        chosen: &[String],
+    ) -> anyhow::Result<Cow<'b, LogBlock>> {
         match self {
             Self::Npy(..) => Ok(b),
             Self::Log { .. } => select_channels(b, chosen),
@@ -325,7 +329,8 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
                     wire::MAX_CHANNELS
                 );
             }
-            let joined = it.names.iter().map(String::len).sum::<usize>() + it.names.len().saturating_sub(1);
+            let joined =
+                it.names.iter().map(String::len).sum::<usize>() + it.names.len().saturating_sub(1);
             if joined > wire::CHANNEL_NAMES_LEN {
                 bail!(
                     "sensor {:?}: its channel names take {joined} bytes joined, at most {} fit a sample block; pick channels with --channels",

@@ -139,7 +139,12 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let defer = engine.any_trained_on();
     let mut hashes = RecordingHashes::default();
     let mut pending: Vec<Pending> = Vec::new();
-    let label_names: Vec<String> = labels.values().cloned().collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let label_names: Vec<String> = labels
+        .values()
+        .cloned()
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
     // Only the chosen sensors' samples are decoded.
     let blocks = if args.sensors.is_empty() {
         reader.blocks()
@@ -233,7 +238,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 .zip(hashes.get(name))
                 .and_then(|(t, h)| t.by_sha256(h))
                 .is_some_and(|r| {
-                    r.overlaps(p.t_end_ns.saturating_sub(span), p.t_end_ns.saturating_add(1))
+                    r.overlaps(
+                        p.t_end_ns.saturating_sub(span),
+                        p.t_end_ns.saturating_add(1),
+                    )
                 });
             let classes = engine.class_names(p.sensor);
             let class = p
@@ -264,9 +272,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     });
     let mut summary = summary;
     if seen.windows() > 0 {
-        let accuracy = seen
-            .accuracy()
-            .map_or_else(|| "no labels".to_owned(), |a| format!("accuracy {:.2} %", 100.0 * a));
+        let accuracy = seen.accuracy().map_or_else(
+            || "no labels".to_owned(),
+            |a| format!("accuracy {:.2} %", 100.0 * a),
+        );
         let warning = format!(
             "warning: {} windows come from recordings the bundle was fitted on ({accuracy} on them); they are not in the figures above",
             seen.windows()

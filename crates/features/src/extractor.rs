@@ -42,7 +42,7 @@ use crate::permutation::{
 };
 use crate::spec::{
     BlockSpec, DenoiseSpec, ImfSelection, NodeOrder, PipelineSpec, SpecError, SpecProblem,
-    SpeedSource,
+    SpectralSource, SpeedSource,
 };
 use crate::spectrum::BandSpectrumPlan;
 use crate::stats::{TimeStatsError, time_stats_into};
@@ -198,7 +198,14 @@ enum Runner {
     Cloud(BackwardCloudOptions),
     Stats,
     Fault(Box<FaultRunner>),
-    Spectrum(Box<BandSpectrumPlan>),
+    Spectrum(Box<SpectrumRunner>),
+}
+
+/// A `spectral-bands` block: the band powers of the window's spectrum, or of its squared envelope's.
+struct SpectrumRunner {
+    plan: BandSpectrumPlan,
+    /// For `source = "envelope"`: the Hilbert envelope plan, the squared envelope and the scratch.
+    envelope: Option<(EnvelopePlan, Vec<f64>, Vec<Complex<f64>>)>,
 }
 
 enum Denoiser {
@@ -417,6 +424,15 @@ impl FeatureExtractor {
                     }))
                 }
                 BlockSpec::SpectralBands(b) => {
+                    let envelope = match b.source {
+                        SpectralSource::Power => None,
+                        SpectralSource::Envelope => {
+                            let plan = EnvelopePlan::with_planners(n, planners)
+                                .map_err(|e| invalid(spec, at("source"), SpecProblem::dsp(e)))?;
+                            let scratch = vec![Complex::default(); plan.scratch_len()];
+                            Some((plan, vec![0.0; n], scratch))
+                        }
+                    };
                     let range = b.range_hz.unwrap_or([0.0, sample_rate_hz / 2.0]);
                     let plan = BandSpectrumPlan::with_planners(
                         n,
@@ -427,7 +443,7 @@ impl FeatureExtractor {
                         planners,
                     )
                     .map_err(|e| invalid(spec, at("bands"), SpecProblem::dsp(e)))?;
-                    Runner::Spectrum(Box::new(plan))
+                    Runner::Spectrum(Box::new(SpectrumRunner { plan, envelope }))
                 }
             };
             blocks.push(Block {
@@ -570,7 +586,17 @@ impl FeatureExtractor {
                         .process(&f.power, rpm / 60.0, &mut f.scratch, o)
                         .map_err(|e| stage(e.into()))?;
                 }
-                Runner::Spectrum(plan) => plan.process(x, o).map_err(|e| stage(e.into()))?,
+                Runner::Spectrum(r) => match &mut r.envelope {
+                    None => r.plan.process(x, o).map_err(|e| stage(e.into()))?,
+                    Some((env, squared, scratch)) => {
+                        env.process_envelope(x, squared, scratch)
+                            .map_err(|e| stage(e.into()))?;
+                        for v in squared.iter_mut() {
+                            *v *= *v;
+                        }
+                        r.plan.process(squared, o).map_err(|e| stage(e.into()))?;
+                    }
+                },
             }
         }
         debug_assert_eq!(offset, out.len());

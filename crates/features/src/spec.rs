@@ -66,7 +66,12 @@ use crate::permutation::{
 pub const SPEC_VERSION: u32 = 1;
 
 /// Names of the built-in pipelines.
-pub const BUILTIN_NAMES: [&str; 3] = ["wpt-energy-entropy", "vmd-mpe-cloud", "bearing-physics"];
+pub const BUILTIN_NAMES: [&str; 4] = [
+    "wpt-energy-entropy",
+    "vmd-mpe-cloud",
+    "bearing-physics",
+    "generic-vibration",
+];
 
 /// A whole feature pipeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -80,8 +85,10 @@ pub struct PipelineSpec {
     /// Free text; not hashed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
-    /// The sample rate the pipeline is meant for; when set, data at another rate is refused.
-    #[serde(default)]
+    /// The sample rate the pipeline runs at: data at another rate is resampled to it. `"auto"` (or
+    /// absent): fixed by the training data — `robodiag features` records the rate of the first sensor in
+    /// the feature file's spec, so the bundle trained from it carries that rate.
+    #[serde(default, deserialize_with = "rate_or_auto")]
     pub sample_rate_hz: Option<f64>,
     /// Low-pass cutoff in Hz applied to every channel before the blocks, in the stream (a causal
     /// 101-tap Hamming FIR run by `robodiag::stream::StreamFront`, so the engine and `robodiag features`
@@ -427,6 +434,47 @@ pub struct SpectralBandsSpec {
     /// `log-relative` (default) or `relative`.
     #[serde(default)]
     pub scale: crate::spectrum::SpectralScale,
+    /// `power` (default): the window's power spectrum; `envelope`: the power spectrum of its squared
+    /// Hilbert envelope (where bearing defects show as lines at their repetition rates, whatever
+    /// resonance they excite). Not serialized when `power`, so older hashes are unchanged.
+    #[serde(default, skip_serializing_if = "SpectralSource::is_power")]
+    pub source: SpectralSource,
+}
+
+/// What a `spectral-bands` block takes the spectrum of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpectralSource {
+    /// The window itself.
+    #[default]
+    Power,
+    /// The squared Hilbert envelope of the window.
+    Envelope,
+}
+
+impl SpectralSource {
+    /// Whether this is the default, `power`.
+    pub fn is_power(&self) -> bool {
+        *self == Self::Power
+    }
+}
+
+/// `sample_rate_hz`: a number, `"auto"` or null.
+fn rate_or_auto<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Rate {
+        Hz(f64),
+        Word(String),
+    }
+    match Option::<Rate>::deserialize(d)? {
+        None => Ok(None),
+        Some(Rate::Hz(hz)) => Ok(Some(hz)),
+        Some(Rate::Word(w)) if w == "auto" => Ok(None),
+        Some(Rate::Word(w)) => Err(serde::de::Error::custom(format!(
+            "sample_rate_hz: expected a rate in Hz or \"auto\", got {w:?}"
+        ))),
+    }
 }
 
 fn default_bearing() -> BearingGeometry {
@@ -562,7 +610,7 @@ pub enum SpecError {
         /// The name given.
         name: String,
         /// The built-ins.
-        expected: [&'static str; 3],
+        expected: [&'static str; 4],
     },
     /// A field with a bad value.
     #[error("pipeline spec {pipeline:?}: `{field}`: {problem}")]
@@ -805,6 +853,42 @@ impl PipelineSpec {
                         rpm: None,
                         envelope_band_hz: Some([2000.0, 5500.0]),
                         bands: FaultBandOptions::default(),
+                    }),
+                ],
+            }),
+            "generic-vibration" => Ok(Self {
+                name: name.to_owned(),
+                version: SPEC_VERSION,
+                description: Some(
+                    "Any machine: time statistics, relative spectral bands, envelope-spectrum bands; \
+                     no bearing geometry; at the training data's rate"
+                        .to_owned(),
+                ),
+                sample_rate_hz: None,
+                lowpass_hz: None,
+                window: 4096,
+                hop: 2048,
+                channels: vec![vib()],
+                blocks: vec![
+                    BlockSpec::Statistics(StatisticsSpec {
+                        common: BlockCommon::new(vib()),
+                    }),
+                    BlockSpec::SpectralBands(SpectralBandsSpec {
+                        common: BlockCommon::new(vib()),
+                        bands: 32,
+                        range_hz: None,
+                        scale: crate::spectrum::SpectralScale::LogRelative,
+                        source: SpectralSource::Power,
+                    }),
+                    BlockSpec::SpectralBands(SpectralBandsSpec {
+                        common: BlockCommon {
+                            prefix: Some("env".to_owned()),
+                            ..BlockCommon::new(vib())
+                        },
+                        bands: 32,
+                        range_hz: Some([0.0, 1000.0]),
+                        scale: crate::spectrum::SpectralScale::LogRelative,
+                        source: SpectralSource::Envelope,
                     }),
                 ],
             }),
@@ -1239,11 +1323,27 @@ mod tests {
     use super::*;
 
     #[test]
+    fn sample_rate_auto_is_a_floating_rate() {
+        let base = "name = \"r\"\nwindow = 64\nhop = 64\nchannels = [\"vibration\"]\n[[blocks]]\nkind = \"statistics\"\nchannel = \"vibration\"\n";
+        let auto =
+            PipelineSpec::from_toml_str(&format!("sample_rate_hz = \"auto\"\n{base}")).unwrap();
+        assert_eq!(auto.sample_rate_hz, None);
+        assert_eq!(auto, PipelineSpec::from_toml_str(base).unwrap());
+        let fixed =
+            PipelineSpec::from_toml_str(&format!("sample_rate_hz = 12000\n{base}")).unwrap();
+        assert_eq!(fixed.sample_rate_hz, Some(12_000.0));
+        let e =
+            PipelineSpec::from_toml_str(&format!("sample_rate_hz = \"fast\"\n{base}")).unwrap_err();
+        assert!(e.to_string().contains("auto"), "{e}");
+    }
+
+    #[test]
     fn builtins_validate_and_count() {
         for (name, n) in [
             ("wpt-energy-entropy", 128),
             ("vmd-mpe-cloud", 18),
             ("bearing-physics", 33),
+            ("generic-vibration", 75),
         ] {
             let s = PipelineSpec::builtin(name).unwrap();
             s.validate().unwrap();

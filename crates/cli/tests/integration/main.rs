@@ -11,5 +11,6 @@ mod dsp_vmd_cli;
 mod fuse_cli;
 mod import_cwru;
 mod import_manifest;
+mod own_robot;
 mod replay_cli;
 mod simulate_signals;

@@ -2,7 +2,8 @@
 # Installs everything the tests need (the Rust crates at the locked versions, the declared MSRV toolchain,
 # the Python venv with python/ and the reference libraries) and runs every test: fmt, clippy, the Rust
 # unit, integration and doc tests once with debug assertions and overflow checks on (profile `ci`), the
-# loom models of the ring, the MSRV build, the Python tests and the docs.
+# loom models of the ring, the MSRV build, the Python tests, the README's "Your own robot" journey and the
+# docs.
 #
 # Stage costs on the 2-core development VM (clean target dir) are in the README ("Tests").
 set -euo pipefail
@@ -43,6 +44,9 @@ CARGO_TARGET_DIR="$target_dir/msrv" cargo "+$msrv" check --workspace --all-targe
 stage "Python tests"
 export ROBODIAG_BIN="$target_dir/release/robodiag"
 .venv/bin/python -m pytest -q python/tests
+
+stage "the README's \"Your own robot\" journey on ROS 2 bags it makes (scripts/own-robot/journey.sh)"
+ROBODIAG_BIN="$target_dir/release/robodiag" bash scripts/own-robot/journey.sh "$target_dir/own-robot-journey"
 
 stage "docs"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet --locked

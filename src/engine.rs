@@ -410,13 +410,15 @@ impl Engine {
         self.bundles.iter().any(|b| b.bundle.trained_on().is_some())
     }
 
-    /// The time a window of sensor `index` spans, ns (its frames over the pipeline's rate, before
-    /// decimation: a window's start is its verdict's `t_end_ns` minus this); 0 for an unknown index.
+    /// The time from a window's first frame to its last, ns, for sensor `index` (`window − 1` frames at
+    /// the pipeline's rate): a window's first frame is at its verdict's `t_end_ns` minus this, as the
+    /// rows of `robodiag features` have it; 0 for an unknown index.
     pub fn window_span_ns(&self, index: u32) -> u64 {
         self.sensors.get(index as usize).map_or(0, |s| {
             let o = s.front.options();
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-            let ns = (o.window_len as f64 * 1e9 / o.pipeline_rate_hz).round() as u64;
+            let ns =
+                (o.window_len.saturating_sub(1) as f64 * 1e9 / o.pipeline_rate_hz).round() as u64;
             ns
         })
     }

@@ -369,7 +369,13 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         );
     }
     if spec.sample_rate_hz.is_none() {
-        let rate = jobs[0].1.fs;
+        // A rate estimated from stamps (10000.000000009 Hz) is recorded as the whole number it is.
+        let fs = jobs[0].1.fs;
+        let rate = if (fs - fs.round()).abs() <= 1e-6 * fs {
+            fs.round()
+        } else {
+            fs
+        };
         tracing::info!(
             "pipeline {:?} has no fixed rate: fixed at {rate} Hz, the rate of sensor {:?} (recorded in the sidecar's spec)",
             spec.name,

@@ -15,7 +15,7 @@ use robodiag_sim::import::{CwruImport, McapImport, import_cwru, import_mcap};
 pub enum ImportCommand {
     /// The CWRU bearing data (manifest.json + npy/) into one MCAP log.
     Cwru(CwruArgs),
-    /// Any log the reader accepts (robodiag, ROS 2 Imu, JSON samples) into a robodiag log.
+    /// Any log the reader accepts (robodiag, ROS 2 messages of any type, JSON samples) into a robodiag log.
     Mcap(McapArgs),
     /// Your own recordings listed in a CSV manifest (WAV, CSV, .npy, .mat, MCAP; columns path,
     /// sensor, channel, source, sample_rate_hz, class, group, rpm, t_start_s, t_end_s) into one log

@@ -86,11 +86,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     // Offline, every sensor of the log gets a stream: the daemon's cap is about one core's budget.
     config.max_sensors = config.max_sensors.max(reader.sensors().len());
     let mut engine = Engine::new(&config)?;
-    let labels: BTreeMap<String, String> = reader
-        .labels()
-        .iter()
-        .map(|(sensor, l)| (sensor.clone(), l.class.clone()))
-        .collect();
+    // Whether the log is labelled at all (recording labels or labelled segments); each verdict's label
+    // is the one of its window (`LogReader::label_at`).
+    let labelled_log = !reader.labels().is_empty() || !reader.segments().is_empty();
     let selected =
         |sensor: &str| args.sensors.is_empty() || args.sensors.iter().any(|s| s == sensor);
     // What the blocks hold, from the reader's first pass: the blocks themselves stream below.
@@ -139,9 +137,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let defer = engine.any_trained_on();
     let mut hashes = RecordingHashes::default();
     let mut pending: Vec<Pending> = Vec::new();
-    let label_names: Vec<String> = labels
+    let label_names: Vec<String> = reader
+        .labels()
         .values()
-        .cloned()
+        .map(|l| l.class.clone())
+        .chain(reader.segments().iter().map(|g| g.label.class.clone()))
         .collect::<std::collections::BTreeSet<_>>()
         .into_iter()
         .collect();
@@ -190,7 +190,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             tally.add_error(&e.to_string());
         }
         for v in &verdicts {
-            let label = labels.get(&block.sensor).map(String::as_str);
+            let span = engine.window_span_ns(v.sensor);
+            let label = reader
+                .label_at(&block.sensor, v.t_end_ns.saturating_sub(span), v.t_end_ns)
+                .map(|w| w.label.class.as_str());
             let classes = engine.class_names(v.sensor);
             if defer {
                 pending.push(Pending {
@@ -277,11 +280,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             |a| format!("accuracy {:.2} %", 100.0 * a),
         );
         let warning = format!(
-            "warning: {} windows come from recordings the bundle was fitted on ({accuracy} on them); they are not in the figures above",
+            "{} windows come from recordings the bundle was fitted on ({accuracy} on them); they are not in the figures above",
             seen.windows()
         );
         tracing::warn!("{warning}");
-        summary.text.push('\n');
+        summary.text.push_str("\nwarning: ");
         summary.text.push_str(&warning);
         summary.json["seen_in_training"] = serde_json::json!({
             "windows": seen.windows(),
@@ -304,7 +307,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             h.refused_blocks + h.refused_sensor_blocks
         );
     }
-    if !labels.is_empty() && tally.labelled() + seen.labelled() == 0 {
+    if labelled_log && tally.labelled() + seen.labelled() == 0 {
         bail!(
             "{}: the log is labelled, but no labelled window got a verdict: nothing was scored",
             args.log.display()

@@ -44,8 +44,10 @@
 //! - Rows of one `sensor` with different `channel`s form one multi-channel sensor: the files of its
 //!   channels must have the same length and rate.
 //! - Several files for one sensor and channel are **parts** placed one after the other, as the CWRU
-//!   importer does: part k+1 starts 1 s after part k ends, rounded up to a whole second. Every channel
-//!   of a sensor needs the same number of parts. Each sensor's first part starts at time 0.
+//!   importer does: part k+1 starts 1 s after part k ends, rounded up to a whole second, and its first
+//!   block's sequence number skips one (a gap: the engine resets there, so no window spans two parts).
+//!   Every channel of a sensor needs the same number of parts, at the same rate (within 100 ppm: rates
+//!   estimated from stamps differ in their last digits). Each sensor's first part starts at time 0.
 //! - Rows on the same file and channel (same `path` and `source`) are one stream; their `class`es
 //!   label it. A row with a `class` and no times labels its whole file; with `t_start_s`/`t_end_s`,
 //!   that stretch. A sensor with one part and one whole-file label gets a recording label
@@ -877,7 +879,8 @@ fn write_all(
                 continue;
             };
             match sensor_rate {
-                Some(first) if first.to_bits() != rate.to_bits() => {
+                // The same rate within 100 ppm (rates estimated from stamps differ in the last digits).
+                Some(first) if (first - rate).abs() > 1e-4 * first => {
                     return Err(ctx.err(
                         first_line,
                         "path",
@@ -890,7 +893,7 @@ fn write_all(
                 }
                 _ => sensor_rate = Some(rate),
             }
-            // One block at a time, interleaved, the sequence continuing over the parts.
+            // One block at a time, interleaved; the sequence jumps by one between parts.
             let mut block = LogBlock {
                 sensor: p.name.clone(),
                 channels: names.clone(),
@@ -912,6 +915,9 @@ fn write_all(
                 sequence += 1;
                 f += n;
             }
+            // A part is a recording of its own: the next one starts after a sequence gap, so no window
+            // of the engine (which resets at a gap) spans two parts.
+            sequence += 1;
             part_spans.push((t0_ns, frames, rate));
             summary.frames += frames as u64;
             let seconds = (frames as f64 / rate).ceil() as u64 + 1;

@@ -927,7 +927,7 @@ mod tests {
         o.pipeline_rate_hz = fout;
         let frames = 20_000;
         let x: Vec<f32> = (0..2 * frames)
-            .map(|i| ((i as f32 * 0.013).sin() + ((i * 31) % 17) as f32 / 17.0) as f32)
+            .map(|i| (i as f32 * 0.013).sin() + ((i * 31) % 17) as f32 / 17.0)
             .collect();
         let plan = ResamplerPlan::new(fin, fout).unwrap();
         let mut chans = Vec::new();

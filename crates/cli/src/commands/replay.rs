@@ -199,7 +199,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 pending.push(Pending {
                     sensor: v.sensor,
                     t_end_ns: v.t_end_ns,
-                    class: v.class_id.map(u16::from),
+                    class: v.class_id,
                     novel: v.novel,
                     label: label.and_then(|l| label_names.iter().position(|n| n == l)),
                 });

@@ -263,6 +263,17 @@ struct BundleRuntime {
     theta_index: usize,
     /// Whether the bundle's healthy baseline (if any) guards healthy verdicts.
     healthy_baseline: bool,
+    /// The taxonomy's components (empty without a taxonomy).
+    components: ComponentLevel,
+}
+
+/// A bundle's classes by component, for the component level of its verdicts.
+#[derive(Debug, Clone, Default)]
+struct ComponentLevel {
+    /// Each component's name and set of classes.
+    components: Vec<(String, robodiag_fusion::FocalSet)>,
+    /// The component of each class.
+    class_component: Vec<usize>,
 }
 
 /// The planned form of the bundle's (or config's) [`RuleChoice`].
@@ -802,6 +813,13 @@ impl SensorWork {
         v.belief = v.masses[best];
         v.plausibility = v.masses[best] + theta;
         v.uncertainty = theta;
+        rt.components.apply(
+            rt.plan.sets(),
+            &rt.decision,
+            &self.fused,
+            (class, best, novel),
+            &mut v,
+        );
         match summary {
             Some(s) => {
                 v.conflict = s.conflict;
@@ -815,6 +833,94 @@ impl SensorWork {
             }
         }
         Ok(v)
+    }
+}
+
+impl ComponentLevel {
+    /// From a bundle's taxonomy (empty without one).
+    fn new(taxonomy: Option<&robodiag_models::Taxonomy>, n_classes: usize) -> Self {
+        let Some(t) = taxonomy else {
+            return Self::default();
+        };
+        let components = (0..t.components().len())
+            .map(|c| {
+                let set = t
+                    .classes_of(c)
+                    .fold(robodiag_fusion::FocalSet::EMPTY, |s, i| {
+                        s.union(robodiag_fusion::FocalSet::singleton(i))
+                    });
+                (t.components()[c].clone(), set)
+            })
+            .collect();
+        let class_component = (0..n_classes)
+            .map(|i| t.component_of(i).unwrap_or(0))
+            .collect();
+        Self {
+            components,
+            class_component,
+        }
+    }
+
+    /// Fills the component fields of `v` from the fused masses over `sets`: the belief and
+    /// plausibility of each component's set of classes; the decided class's component, or — when the
+    /// class is undecided (`outcome.0` is `None`; `outcome.1` the best class, `outcome.2` whether the
+    /// baseline called the window novel) — the component the evidence is sure of, by the decision rule's
+    /// minimum belief, maximum uncertainty and minimum margin over the next component (never the healthy
+    /// component of a novel window). Allocates nothing.
+    fn apply(
+        &self,
+        sets: &[robodiag_fusion::FocalSet],
+        decision: &DecisionOptions,
+        fused: &[f64],
+        outcome: (Option<usize>, usize, bool),
+        v: &mut Verdict,
+    ) {
+        if self.components.is_empty() {
+            return;
+        }
+        let (class, best_class, novel) = outcome;
+        v.n_components = u8::try_from(self.components.len()).unwrap_or(u8::MAX);
+        let bel_pl = |set: robodiag_fusion::FocalSet| {
+            let (mut bel, mut pl) = (0.0, 0.0);
+            for (s, &m) in sets.iter().zip(fused) {
+                if s.is_subset_of(set) {
+                    bel += m;
+                }
+                if !s.intersection(set).is_empty() {
+                    pl += m;
+                }
+            }
+            (bel, pl)
+        };
+        let (mut best, mut best_bel, mut second_bel) =
+            (self.class_component[best_class], -1.0, -1.0);
+        for (c, (_, set)) in self.components.iter().enumerate() {
+            let (bel, _) = bel_pl(*set);
+            if bel > best_bel {
+                second_bel = best_bel;
+                best_bel = bel;
+                best = c;
+            } else if bel > second_bel {
+                second_bel = bel;
+            }
+        }
+        let chosen = match class {
+            Some(c) => Some(self.class_component[c]),
+            None => {
+                let healthy_novel =
+                    novel && self.components[best].0 == robodiag_models::HEALTHY_COMPONENT;
+                (best_bel >= decision.min_belief
+                    && v.uncertainty <= decision.max_uncertainty
+                    && best_bel - second_bel.max(0.0) >= decision.min_margin
+                    && !healthy_novel)
+                    .then_some(best)
+            }
+        };
+        let shown = chosen.unwrap_or(best);
+        let (bel, pl) = bel_pl(self.components[shown].1);
+        v.component_belief = bel;
+        v.component_plausibility = pl;
+        v.set_component(chosen.map(|c| self.components[c].0.as_str()));
     }
 }
 
@@ -897,7 +1003,9 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
             }));
         }
     }
+    let components = ComponentLevel::new(bundle.taxonomy(), k);
     Ok(BundleRuntime {
+        components,
         use_model,
         dir: dir.to_owned(),
         theta_index: plan.theta_index(),
@@ -911,4 +1019,64 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         rule,
         decision,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robodiag_fusion::FocalSet;
+
+    fn level() -> ComponentLevel {
+        // normal | inner_0.007, inner_0.014 | outer_0.007
+        ComponentLevel {
+            components: vec![
+                ("normal".into(), FocalSet::singleton(0)),
+                (
+                    "inner_race".into(),
+                    FocalSet::singleton(1).union(FocalSet::singleton(2)),
+                ),
+                ("outer_race".into(), FocalSet::singleton(3)),
+            ],
+            class_component: vec![0, 1, 1, 2],
+        }
+    }
+
+    #[test]
+    fn the_component_is_decided_when_the_size_is_not() {
+        let sets: Vec<FocalSet> = (0..4)
+            .map(FocalSet::singleton)
+            .chain([FocalSet::theta(4)])
+            .collect();
+        let decision = DecisionOptions {
+            min_belief: 0.5,
+            max_uncertainty: 0.3,
+            min_margin: 0.1,
+            ..DecisionOptions::default()
+        };
+        // The two inner-race sizes split the evidence: no class, but the inner race for sure.
+        let fused = [0.05, 0.4, 0.4, 0.05, 0.1];
+        let mut v = Verdict::EMPTY;
+        v.uncertainty = 0.1;
+        level().apply(&sets, &decision, &fused, (None, 1, false), &mut v);
+        assert_eq!(v.component(), Some("inner_race"));
+        assert!((v.component_belief - 0.8).abs() < 1e-12);
+        assert!((v.component_plausibility - 0.9).abs() < 1e-12);
+        assert_eq!(v.n_components, 3);
+        // Split between two components: undecided, the best one's belief shown.
+        let fused = [0.05, 0.4, 0.0, 0.45, 0.1];
+        level().apply(&sets, &decision, &fused, (None, 3, false), &mut v);
+        assert_eq!(v.component(), None);
+        assert!((v.component_belief - 0.45).abs() < 1e-12);
+        // A decided class decides its component.
+        level().apply(&sets, &decision, &fused, (Some(3), 3, false), &mut v);
+        assert_eq!(v.component(), Some("outer_race"));
+        // A novel window is never called healthy at the component level either.
+        let fused = [0.9, 0.0, 0.0, 0.0, 0.1];
+        level().apply(&sets, &decision, &fused, (None, 0, true), &mut v);
+        assert_eq!(v.component(), None);
+        // Without a taxonomy nothing is written.
+        let mut w = Verdict::EMPTY;
+        ComponentLevel::default().apply(&sets, &decision, &fused, (None, 0, false), &mut w);
+        assert_eq!((w.n_components, w.component()), (0, None));
+    }
 }

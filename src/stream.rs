@@ -152,9 +152,11 @@ pub enum BlockError {
         /// Channels the block has.
         n_channels: usize,
     },
-    /// The rate is not the pipeline's and resampling is off, or no resampler can be planned for it.
+    /// The rate is not the pipeline's and resampling is off, the rate is below the pipeline's (the
+    /// sensor lacks the upper band the models were trained on: resampling up would fake it), or no
+    /// resampler can be planned for it.
     #[error(
-        "sensor {sensor}: sample rate {rate_hz} Hz does not fit the pipeline's {pipeline_hz} Hz (resampling is off, or the ratio is beyond what the resampler plans)"
+        "sensor {sensor}: sample rate {rate_hz} Hz does not fit the pipeline's {pipeline_hz} Hz (a rate below the pipeline's lacks the band its models were trained on: train at this rate, e.g. with sample_rate_hz = \"auto\"; a higher rate is resampled unless resampling is off)"
     )]
     Rate {
         /// The sensor.
@@ -559,7 +561,7 @@ impl StreamFront {
         if (rate - p).abs() <= SAME_RATE_TOLERANCE * p {
             return Some(Conversion::Decimate(1));
         }
-        if !self.opts.resample_auto {
+        if !self.opts.resample_auto || rate < p {
             return None;
         }
         let ratio = rate / p;

@@ -6,6 +6,8 @@ use robodiag_fusion::Rule;
 
 /// The largest number of classes a bundle may have; masses are stored in fixed arrays of this size + 1 (Θ).
 pub const MAX_CLASSES: usize = 32;
+/// Bytes of a component name in a verdict (UTF-8, NUL-padded).
+pub const COMPONENT_NAME_LEN: usize = 24;
 
 /// One verdict: the fused evidence of a window and the decision taken on it.
 ///
@@ -42,6 +44,16 @@ pub struct Verdict {
     /// The fusion chose the bundle's healthy class, but the window's features lie beyond the healthy
     /// baseline (`robodiag_models::baseline`): the verdict is undecided instead.
     pub novel: bool,
+    /// Components the bundle's taxonomy declares (0: no taxonomy, no component level).
+    pub n_components: u8,
+    /// The decided component (`inner_race`, `outer_race`, `normal`, …), UTF-8 NUL-padded; all NUL when
+    /// undecided (or without a taxonomy). Decided with the class's, or on its own when the fused evidence
+    /// is sure of the component but not of the class (which part to replace, not yet how worn).
+    pub component_name: [u8; COMPONENT_NAME_LEN],
+    /// Belief of the decided component's set of classes (of the best component when undecided).
+    pub component_belief: f64,
+    /// Plausibility of that set.
+    pub component_plausibility: f64,
 }
 
 impl Verdict {
@@ -61,6 +73,10 @@ impl Verdict {
         evidences: 0,
         decimation: 1,
         novel: false,
+        n_components: 0,
+        component_name: [0; COMPONENT_NAME_LEN],
+        component_belief: 0.0,
+        component_plausibility: 0.0,
     };
 
     /// The masses over the classes and Θ (Θ last).
@@ -68,9 +84,35 @@ impl Verdict {
         &self.masses[..=usize::from(self.n_classes)]
     }
 
+    /// The decided component's name (`None`: undecided, or no taxonomy).
+    pub fn component(&self) -> Option<&str> {
+        let end = self
+            .component_name
+            .iter()
+            .position(|&b| b == 0)
+            .unwrap_or(COMPONENT_NAME_LEN);
+        if end == 0 {
+            return None;
+        }
+        std::str::from_utf8(&self.component_name[..end]).ok()
+    }
+
+    /// Sets the decided component's name (truncated at a character boundary to fit).
+    pub fn set_component(&mut self, name: Option<&str>) {
+        self.component_name = [0; COMPONENT_NAME_LEN];
+        if let Some(name) = name {
+            let mut end = name.len().min(COMPONENT_NAME_LEN);
+            while !name.is_char_boundary(end) {
+                end -= 1;
+            }
+            self.component_name[..end].copy_from_slice(&name.as_bytes()[..end]);
+        }
+    }
+
     /// Appends this verdict as one JSON line (no newline) to `out`, in DESIGN.md's field order:
     /// `sensor, window, t_end_ns, class, class_id, belief, plausibility, uncertainty, conflict, rule, evidences`,
-    /// then `masses` (an object by class name, `"*"` for Θ), `decimation` when it is not 1, `novel` when
+    /// then `masses` (an object by class name, `"*"` for Θ), `component`, `component_belief` and
+    /// `component_plausibility` when the bundle has a taxonomy, `decimation` when it is not 1, `novel` when
     /// true, `latency_us` when given and `label` when given.
     pub fn write_json(
         &self,
@@ -117,6 +159,15 @@ impl Verdict {
             let _ = write!(out, "{}:{}", json_str(name), json_f64(*m));
         }
         out.push('}');
+        if self.n_components > 0 {
+            let _ = write!(
+                out,
+                ",\"component\":{},\"component_belief\":{},\"component_plausibility\":{}",
+                json_str(self.component().unwrap_or("undecided")),
+                json_f64(self.component_belief),
+                json_f64(self.component_plausibility)
+            );
+        }
         if self.decimation != 1 {
             let _ = write!(out, ",\"decimation\":{}", self.decimation);
         }

@@ -15,6 +15,7 @@ from sklearn.preprocessing import MinMaxScaler, StandardScaler
 from . import __version__
 from .data import class_order, load_features, purged_time_folds
 from .split import TrainError, make_split, split_summary, trained_on, unit_folds
+from .taxonomy import taxonomy
 from .dbn import DbnOptions, train_dbn
 from .forest import export_forest, forest_proba, make_forest, optimize
 from .report import confusion_png, metrics
@@ -295,6 +296,9 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
     if feats.feature_names:
         bundle["feature_names"] = feats.feature_names
     bundle["trained_on"] = trained_on(rows, sp)
+    tax = taxonomy(rows, classes)
+    if tax is not None:
+        bundle["taxonomy"] = tax
     (out_dir / "bundle.json").write_text(json.dumps(bundle, indent=1))
     (out_dir / "report.json").write_text(json.dumps({"classes": classes, "models": report_models,
                                                      "split": summary}, indent=1))

@@ -41,6 +41,7 @@
 use std::fmt::Write as _;
 
 use iceoryx2::prelude::ZeroCopySend;
+use robodiag::verdict::COMPONENT_NAME_LEN;
 use robodiag::{MAX_CLASSES, Rule};
 
 /// Layout version of every wire type.
@@ -445,7 +446,7 @@ pub const UNDECIDED: i32 = -1;
 /// One verdict on the wire: [`robodiag::Verdict`] plus names and latency.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("robodiag::wire::Verdict.v1")]
+#[type_name("robodiag::wire::Verdict.v2")]
 pub struct WireVerdict {
     /// Window index in the sensor's stream.
     pub window: u64,
@@ -468,6 +469,10 @@ pub struct WireVerdict {
     pub uncertainty: f64,
     /// Conflict K.
     pub conflict: f64,
+    /// Belief of the decided component's classes (of the best component when undecided).
+    pub component_belief: f64,
+    /// Plausibility of that set.
+    pub component_plausibility: f64,
     /// Decided class, or [`UNDECIDED`].
     pub class_id: i32,
     /// The engine's sensor index.
@@ -484,18 +489,28 @@ pub struct WireVerdict {
     pub rule: u8,
     /// Bit flags: [`VERDICT_NOVEL`] (the healthy baseline refused a healthy verdict); other bits zero.
     pub flags: u8,
+    /// Components of the bundle's taxonomy (0: no component level).
+    pub n_components: u8,
     /// Zero.
-    pub reserved: [u8; 2],
+    pub reserved: u8,
     /// Sensor name, UTF-8, NUL-padded.
     pub sensor: [u8; NAME_LEN],
     /// Class names (first `n_classes`), UTF-8, NUL-padded.
     pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
+    /// The decided component's name, UTF-8, NUL-padded (all NUL: undecided or none).
+    pub component_name: [u8; COMPONENT_NAME_LEN],
 }
 
-/// Bytes of a [`WireVerdict`]: five `u64`, the masses, four `f64`, four 32-bit and six 8/16-bit
-/// fields (8 bytes), the sensor name, the class names; no padding.
-pub const WIRE_VERDICT_SIZE: usize =
-    5 * 8 + 8 * (MAX_CLASSES + 1) + 4 * 8 + 4 * 4 + 8 + NAME_LEN + CLASS_NAME_LEN * MAX_CLASSES;
+/// Bytes of a [`WireVerdict`]: five `u64`, the masses, six `f64`, four 32-bit and six 8/16-bit
+/// fields (8 bytes), the sensor name, the class names, the component name; no padding.
+pub const WIRE_VERDICT_SIZE: usize = 5 * 8
+    + 8 * (MAX_CLASSES + 1)
+    + 6 * 8
+    + 4 * 4
+    + 8
+    + NAME_LEN
+    + CLASS_NAME_LEN * MAX_CLASSES
+    + COMPONENT_NAME_LEN;
 const _: () = assert!(size_of::<WireVerdict>() == WIRE_VERDICT_SIZE);
 const _: () = assert!(align_of::<WireVerdict>() == 8);
 
@@ -516,6 +531,8 @@ impl Default for WireVerdict {
             plausibility: 0.0,
             uncertainty: 0.0,
             conflict: 0.0,
+            component_belief: 0.0,
+            component_plausibility: 0.0,
             class_id: UNDECIDED,
             sensor_id: 0,
             evidences: 0,
@@ -524,9 +541,11 @@ impl Default for WireVerdict {
             n_classes: 0,
             rule: RULE_SINGLE,
             flags: 0,
-            reserved: [0; 2],
+            n_components: 0,
+            reserved: 0,
             sensor: [0; NAME_LEN],
             class_names: [[0; CLASS_NAME_LEN]; MAX_CLASSES],
+            component_name: [0; COMPONENT_NAME_LEN],
         }
     }
 }
@@ -594,7 +613,11 @@ impl WireVerdict {
         self.n_classes = v.n_classes;
         self.rule = rule_code(v.rule);
         self.flags = if v.novel { VERDICT_NOVEL } else { 0 };
-        self.reserved = [0; 2];
+        self.n_components = v.n_components;
+        self.reserved = 0;
+        self.component_belief = v.component_belief;
+        self.component_plausibility = v.component_plausibility;
+        self.component_name = v.component_name;
         self.class_names = *class_names;
         Ok(())
     }
@@ -616,6 +639,10 @@ impl WireVerdict {
             evidences: self.evidences,
             decimation: self.decimation,
             novel: self.flags & VERDICT_NOVEL != 0,
+            n_components: self.n_components,
+            component_name: self.component_name,
+            component_belief: self.component_belief,
+            component_plausibility: self.component_plausibility,
         }
     }
 

@@ -38,6 +38,8 @@
 //!   "baseline": { … }                       optional: the healthy baseline (crate::baseline) that refuses a
 //!                                           healthy verdict for features far from every healthy window
 //!   "training": { … }                       optional, any JSON: provenance, splits, search history
+//!   "taxonomy": {"normal": {"component": "normal"},   optional: each class's component and severity
+//!     "inner_0.007": {"component": "inner_race", "severity": "0.007 in"}, …},
 //!   "trained_on": {"split": "time",         optional: the recordings fitted on (train + validation
 //!     "recordings": [{"recording": "cwru.mcap:105_DE", "sha256": "…", "sensor": "105_DE",
 //!                     "spans_ns": [[0, 7200000000]]}]}  windows), so replay can report seen windows apart
@@ -72,7 +74,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use robodiag_fusion::RuleChoice;
@@ -241,6 +243,113 @@ pub struct BundleFile {
     /// The recordings the models were fitted on (optional; written by `robodiag-train`).
     #[serde(default)]
     pub trained_on: Option<TrainedOn>,
+    /// Each class's component and severity (optional): what the verdict's component level and the
+    /// physics evidence work with, instead of anything parsing class names.
+    #[serde(default)]
+    pub taxonomy: Option<BTreeMap<String, ClassTaxonomy>>,
+}
+
+/// One class in the bundle's `taxonomy`: the component it is a condition of (`normal`, `inner_race`,
+/// `outer_race`, `ball`, `cage`, or a user's own) and its severity (free text, e.g. `0.007 in`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClassTaxonomy {
+    /// The component.
+    pub component: String,
+    /// The severity, if the class has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub severity: Option<String>,
+}
+
+/// The component name of healthy classes.
+pub const HEALTHY_COMPONENT: &str = "normal";
+
+/// A bundle's classes grouped by component: every class's component index, and the components in order
+/// of their first class.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Taxonomy {
+    components: Vec<String>,
+    of_class: Vec<usize>,
+    severities: Vec<Option<String>>,
+}
+
+impl Taxonomy {
+    /// The taxonomy of `classes` from the bundle's `taxonomy` block.
+    ///
+    /// # Errors
+    ///
+    /// [`InvalidField`] naming the first class the block leaves out, an entry for a class the bundle
+    /// does not have, or an empty component name.
+    pub fn new(
+        classes: &[String],
+        block: &BTreeMap<String, ClassTaxonomy>,
+    ) -> Result<Self, InvalidField> {
+        if let Some(unknown) = block.keys().find(|k| !classes.contains(k)) {
+            return Err(InvalidField::new(
+                format!("taxonomy.{unknown}"),
+                BundleProblem::UnknownClass {
+                    found: unknown.clone(),
+                },
+            ));
+        }
+        let mut components: Vec<String> = Vec::new();
+        let mut of_class = Vec::with_capacity(classes.len());
+        let mut severities = Vec::with_capacity(classes.len());
+        for class in classes {
+            let entry = block.get(class).ok_or_else(|| {
+                InvalidField::new(
+                    "taxonomy",
+                    BundleProblem::Untaxed {
+                        class: class.clone(),
+                    },
+                )
+            })?;
+            if entry.component.is_empty() {
+                return Err(InvalidField::new(
+                    format!("taxonomy.{class}.component"),
+                    BundleProblem::EmptyString,
+                ));
+            }
+            let c = match components.iter().position(|c| *c == entry.component) {
+                Some(c) => c,
+                None => {
+                    components.push(entry.component.clone());
+                    components.len() - 1
+                }
+            };
+            of_class.push(c);
+            severities.push(entry.severity.clone());
+        }
+        Ok(Self {
+            components,
+            of_class,
+            severities,
+        })
+    }
+
+    /// The components, in order of their first class.
+    pub fn components(&self) -> &[String] {
+        &self.components
+    }
+
+    /// The component index of class `class`.
+    pub fn component_of(&self, class: usize) -> Option<usize> {
+        self.of_class.get(class).copied()
+    }
+
+    /// The classes of component `component`, in class order.
+    pub fn classes_of(&self, component: usize) -> impl Iterator<Item = usize> + '_ {
+        self.of_class
+            .iter()
+            .enumerate()
+            .filter(move |&(_, &c)| c == component)
+            .map(|(i, _)| i)
+    }
+
+    /// The severity of class `class`, if it has one.
+    pub fn severity_of(&self, class: usize) -> Option<&str> {
+        self.severities.get(class).and_then(|s| s.as_deref())
+    }
 }
 
 /// The `trained_on` block: which recordings (and which time spans of them) the models were fitted on
@@ -382,6 +491,7 @@ pub struct Bundle {
     baseline: Option<Baseline>,
     training: serde_json::Value,
     trained_on: Option<TrainedOn>,
+    taxonomy: Option<Taxonomy>,
     has_forest: bool,
 }
 
@@ -585,6 +695,10 @@ impl Bundle {
                 model,
             });
         }
+        let taxonomy = match &file.taxonomy {
+            None => None,
+            Some(block) => Some(Taxonomy::new(&file.classes, block).map_err(invalid)?),
+        };
         let has_forest = models.iter().any(|m| matches!(m.model, Model::Forest(_)));
         let voting = Voting::new(models.iter().map(|m| m.reliability).collect(), n_classes)
             .map_err(|e| invalid(e.within("models")))?;
@@ -601,6 +715,7 @@ impl Bundle {
             baseline,
             training: file.training,
             trained_on: file.trained_on,
+            taxonomy,
             has_forest,
         })
     }
@@ -690,6 +805,11 @@ impl Bundle {
     /// Training provenance (free-form JSON).
     pub fn training(&self) -> &serde_json::Value {
         &self.training
+    }
+
+    /// The classes' components, when the bundle declares a taxonomy.
+    pub fn taxonomy(&self) -> Option<&Taxonomy> {
+        self.taxonomy.as_ref()
     }
 
     /// The recordings the models were fitted on, when the bundle says.

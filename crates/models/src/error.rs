@@ -151,6 +151,12 @@ pub enum BundleProblem {
     /// PCA whitening needs `explained_variance`.
     #[error("is missing, but `whiten` is true")]
     Missing,
+    /// A taxonomy that leaves a class without a component.
+    #[error("has no entry for class {class:?} (a taxonomy names every class's component)")]
+    Untaxed {
+        /// The class.
+        class: String,
+    },
 }
 
 /// A field of a model or bundle file that failed validation: its path (`trees[3].children_left[17]`) and

@@ -53,7 +53,8 @@ pub mod voting;
 
 pub use baseline::{Baseline, BaselineFile};
 pub use bundle::{
-    Bundle, BundleModel, FusionSettings, Model, ModelKind, TrainedOn, TrainedRecording,
+    Bundle, BundleModel, ClassTaxonomy, FusionSettings, HEALTHY_COMPONENT, Model, ModelKind,
+    Taxonomy, TrainedOn, TrainedRecording,
 };
 pub use error::{BundleError, BundleProblem, InvalidField, PipelineMismatch, PredictError};
 pub use robodiag_fusion::{Rule, RuleChoice};

@@ -36,8 +36,12 @@
 //! [`DEFAULT_PHASES`] = 1024) and interpolates linearly between adjacent phases; each phase is normalised
 //! to unit DC gain. The interpolation error against the exact prototype evaluated at every output's true
 //! position (the "direct sinc", each output's weights normalised the same way) is bounded by
-//! [`ResamplerPlan::error_bound`] times the input's peak: about `8 c² / P²` (≈ 8·10⁻⁶ at P = 1024, c = 1),
-//! computed from the table's second differences at plan time and tested against a slow direct reference.
+//! [`ResamplerPlan::error_bound`] times the input's peak. The bound is computed at plan time from the table's
+//! second differences (`1.25 · Σₖ maxₚ |rowₚ₋₁ − 2 rowₚ + rowₚ₊₁|ₖ / 8`) and is below `12 c² / P²`: 2.4·10⁻⁶
+//! at P = 1024, c ≈ 1 (12 000.048 → 12 000), where the error measured against a slow direct-sinc reference
+//! is 1·10⁻⁷ of the peak (`arbitrary_ratio_matches_the_direct_sinc_within_the_stated_bound`). Between two
+//! phases the weights are interpolated, so the path is a little less exact than the rational one but
+//! equally deterministic.
 //!
 //! # Streaming and time stamps
 //!
@@ -708,8 +712,7 @@ impl Resampler {
                         let p = (fp >> 64) as usize;
                         let a = ((fp as u64) >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
                         let x = &data[i + 1 - m..=i + m];
-                        let y0 = dot(x, &self.plan.table[p * w..p * w + w]);
-                        let y1 = dot(x, &self.plan.table[(p + 1) * w..(p + 2) * w]);
+                        let (y0, y1) = dot2(x, &self.plan.table[p * w..(p + 2) * w]);
                         out[written] = y0 + a * (y1 - y0);
                         written += 1;
                         self.cursor += step;
@@ -723,6 +726,37 @@ impl Resampler {
         debug_assert_eq!(written, need);
         written
     }
+}
+
+/// `(Σ x[k] rows[k], Σ x[k] rows[w + k])` for two adjacent table rows (`rows.len() = 2 x.len()`), in one pass
+/// over `x` with four lanes per sum, added in the same order as [`dot`]'s.
+#[inline]
+fn dot2(x: &[f64], rows: &[f64]) -> (f64, f64) {
+    let w = x.len();
+    debug_assert_eq!(rows.len(), 2 * w);
+    let (r0, r1) = rows.split_at(w);
+    let mut a = [0.0f64; 4];
+    let mut b = [0.0f64; 4];
+    let body = w - w % 4;
+    for ((xs, p), q) in x[..body]
+        .chunks_exact(4)
+        .zip(r0[..body].chunks_exact(4))
+        .zip(r1[..body].chunks_exact(4))
+    {
+        for l in 0..4 {
+            a[l] += xs[l] * p[l];
+            b[l] += xs[l] * q[l];
+        }
+    }
+    let (mut ta, mut tb) = (0.0, 0.0);
+    for k in body..w {
+        ta += x[k] * r0[k];
+        tb += x[k] * r1[k];
+    }
+    (
+        (a[0] + a[2]) + (a[1] + a[3]) + ta,
+        (b[0] + b[2]) + (b[1] + b[3]) + tb,
+    )
 }
 
 #[cfg(test)]
@@ -853,6 +887,17 @@ mod tests {
         let mut y = vec![f64::NAN; Resampler::max_output_len(&plan, x.len())];
         assert_eq!(r.process(&x, &mut y), 1000);
         assert_eq!(&y[..1000], &x[..]);
+    }
+
+    #[test]
+    fn dot2_is_two_dots_bitwise() {
+        for w in [1usize, 3, 4, 21, 22, 40] {
+            let x: Vec<f64> = (0..w).map(|i| (i as f64 * 0.7).sin()).collect();
+            let rows: Vec<f64> = (0..2 * w).map(|i| (i as f64 * 1.3).cos()).collect();
+            let (a, b) = dot2(&x, &rows);
+            assert_eq!(a.to_bits(), dot(&x, &rows[..w]).to_bits());
+            assert_eq!(b.to_bits(), dot(&x, &rows[w..]).to_bits());
+        }
     }
 
     #[test]

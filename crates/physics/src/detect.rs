@@ -1,0 +1,336 @@
+//! Defect families in the squared envelope spectrum and their detection statistic.
+//!
+//! # Families
+//!
+//! Each [`Defect`] is a family of lines: carriers `h · f_d` for `h = 1 ..= H` ([`DetectionOptions::harmonics`],
+//! default 3) and, where the defect is modulated, sidebands `h · f_d ± f_s`:
+//!
+//! | defect | `f_d` | sidebands `f_s` | why |
+//! |---|---|---|---|
+//! | outer race | BPFO | none | the defect sits still in the load zone: constant impacts |
+//! | inner race | BPFI | shaft `fr` | the defect turns with the shaft through the load zone |
+//! | ball | 2 × BSF | cage FTF | a ball defect strikes both races once per spin and travels with the cage |
+//! | cage | FTF | none | |
+//!
+//! The ball family starts at 2×BSF, not BSF: a spall on a ball hits the inner and the outer race once per
+//! spin each, so the impact rate is 2×BSF; the odd multiples of BSF only appear when the two impacts differ
+//! (Randall & Antoni, MSSP 25 (2011), §2.3).
+//!
+//! # One line
+//!
+//! A line expected at `f` is searched for as the largest SES bin within `f ± max(tolerance · f,
+//! min_tolerance_bins · df)` (default ±2 % of `f`, at least one bin: slip moves real defect frequencies
+//! 1–2 % below the kinematic ones, and the speed estimate has its own error). Its **level** is
+//! `20 log10(peak / floor)` dB (the SES is an amplitude spectrum, so this is also the power ratio in dB),
+//! where the floor is the median SES over `f ± max(floor_width · f, min_floor_bins · df)` without the
+//! search window (default ±10 % of `f`, at least 8 bins): a local noise floor that ignores the peak itself
+//! and, being a median, the few other lines that may fall in the band. Levels are clipped to ±100 dB. A line
+//! whose search window leaves the spectrum (`f` above Nyquist, or fewer than 4 floor bins) is *out of
+//! range* and takes no part.
+//!
+//! # The statistic
+//!
+//! Per defect, the **mean over its in-range lines of `max(0, level)`** in dB. The mean rewards families
+//! whose harmonics and sidebands all stand out, which a lone coincident peak (a shaft harmonic that happens
+//! to sit near one carrier) does not; clipping at 0 dB keeps the holes between lines — a line in a trough
+//! of the floor — from cancelling the lines that are there. On noise each line's level is the maximum of a
+//! few Rayleigh-like bins over their median, a few dB, so the statistic's null distribution is narrow and
+//! its quantile makes a usable threshold ([`crate::calibration`]). It is 0 when no line is in range.
+
+use robodiag_features::bearing::FaultFrequencies;
+use serde::{Deserialize, Serialize};
+
+/// Highest number of harmonics per family.
+pub const MAX_HARMONICS: usize = 5;
+/// Highest number of lines per family (carriers and two sidebands each).
+pub const MAX_LINES: usize = 3 * MAX_HARMONICS;
+
+/// A bearing defect, in the order of [`Defect::ALL`] (also the order of [`crate::evidence::Component`]
+/// after `Normal`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Defect {
+    /// Inner race (BPFI with ±fr sidebands).
+    InnerRace,
+    /// Outer race (BPFO).
+    OuterRace,
+    /// Rolling element (2×BSF with ±FTF sidebands).
+    Ball,
+    /// Cage (FTF).
+    Cage,
+}
+
+impl Defect {
+    /// All defects, in index order.
+    pub const ALL: [Defect; 4] = [Self::InnerRace, Self::OuterRace, Self::Ball, Self::Cage];
+
+    /// Index in [`Defect::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Short name (`inner_race`, `outer_race`, `ball`, `cage`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::InnerRace => "inner_race",
+            Self::OuterRace => "outer_race",
+            Self::Ball => "ball",
+            Self::Cage => "cage",
+        }
+    }
+
+    /// The family's fundamental and sideband spacing in Hz (0 = no sidebands).
+    pub fn family(self, f: &FaultFrequencies) -> (f64, f64) {
+        match self {
+            Self::InnerRace => (f.bpfi, f.shaft),
+            Self::OuterRace => (f.bpfo, 0.0),
+            Self::Ball => (2.0 * f.bsf, f.ftf),
+            Self::Cage => (f.ftf, 0.0),
+        }
+    }
+}
+
+/// How lines are searched for (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectionOptions {
+    /// Harmonics `1 ..= H` of each family (`1 ..= MAX_HARMONICS`).
+    pub harmonics: usize,
+    /// Search half-width as a fraction of the line frequency (`[0, 0.2)`).
+    pub tolerance: f64,
+    /// Smallest search half-width in SES bins.
+    pub min_tolerance_bins: f64,
+    /// Noise-floor half-width as a fraction of the line frequency (`(tolerance, 0.5)`).
+    pub floor_width: f64,
+    /// Smallest noise-floor half-width in SES bins (at least `min_tolerance_bins + 4`).
+    pub min_floor_bins: f64,
+}
+
+impl Default for DetectionOptions {
+    /// 3 harmonics, ±2 % (at least 1 bin) search, ±10 % (at least 8 bins) floor.
+    fn default() -> Self {
+        Self {
+            harmonics: 3,
+            tolerance: 0.02,
+            min_tolerance_bins: 1.0,
+            floor_width: 0.10,
+            min_floor_bins: 8.0,
+        }
+    }
+}
+
+/// One line of a family, as found.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LineDetection {
+    /// Harmonic number `h` (1-based).
+    pub harmonic: u8,
+    /// −1 lower sideband, 0 carrier, +1 upper sideband.
+    pub sideband: i8,
+    /// Where the line should be (Hz).
+    pub expected_hz: f64,
+    /// The frequency of the largest bin in the search window (Hz); 0 when out of range.
+    pub found_hz: f64,
+    /// Peak over local floor in dB (±100 dB clip); 0 when out of range.
+    pub level_db: f64,
+    /// The local floor (median SES amplitude around the line).
+    pub floor: f64,
+    /// Whether the line was inside the spectrum.
+    pub in_range: bool,
+}
+
+/// One defect's detection in one window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DefectDetection {
+    /// The defect.
+    pub defect: Defect,
+    /// The family's fundamental (Hz).
+    pub fundamental_hz: f64,
+    /// The statistic: mean of `max(0, level_db)` over the in-range lines (module docs).
+    pub statistic_db: f64,
+    lines: [LineDetection; MAX_LINES],
+    n_lines: usize,
+}
+
+impl DefectDetection {
+    pub(crate) fn empty(defect: Defect) -> Self {
+        Self {
+            defect,
+            fundamental_hz: 0.0,
+            statistic_db: 0.0,
+            lines: [LineDetection::default(); MAX_LINES],
+            n_lines: 0,
+        }
+    }
+
+    /// The family's lines, by harmonic, each as lower sideband, carrier, upper sideband when the family has
+    /// sidebands.
+    pub fn lines(&self) -> &[LineDetection] {
+        &self.lines[..self.n_lines]
+    }
+
+    /// Number of lines inside the spectrum.
+    pub fn lines_in_range(&self) -> usize {
+        self.lines().iter().filter(|l| l.in_range).count()
+    }
+
+    /// Number of in-range lines at least `db` over their floor.
+    pub fn lines_over(&self, db: f64) -> usize {
+        self.lines()
+            .iter()
+            .filter(|l| l.in_range && l.level_db >= db)
+            .count()
+    }
+}
+
+/// Searches one line at `f` Hz in `ses` (bin width `df`), using `floor_buf` (at least `ses.len()`) for the
+/// median.
+fn search_line(
+    ses: &[f64],
+    df: f64,
+    f: f64,
+    opts: &DetectionOptions,
+    floor_buf: &mut [f64],
+) -> LineDetection {
+    let mut line = LineDetection {
+        expected_hz: f,
+        ..LineDetection::default()
+    };
+    let last = ses.len() - 1;
+    if !(f.is_finite() && f > 0.0) {
+        return line;
+    }
+    let tw = (opts.tolerance * f).max(opts.min_tolerance_bins * df);
+    let fw = (opts.floor_width * f).max(opts.min_floor_bins * df);
+    let lo = ((f - tw) / df).ceil().max(1.0);
+    let hi = ((f + tw) / df).floor();
+    if hi > last as f64 || hi < lo {
+        return line;
+    }
+    let (lo, hi) = (lo as usize, hi as usize);
+    let flo = (((f - fw) / df).ceil().max(1.0)) as usize;
+    let fhi = (((f + fw) / df).floor().min(last as f64)) as usize;
+    let mut m = 0;
+    for k in flo..=fhi {
+        if k < lo || k > hi {
+            floor_buf[m] = ses[k];
+            m += 1;
+        }
+    }
+    if m < 4 {
+        return line;
+    }
+    let (mut best, mut peak) = (lo, ses[lo]);
+    for (k, &v) in ses.iter().enumerate().take(hi + 1).skip(lo + 1) {
+        if v > peak {
+            best = k;
+            peak = v;
+        }
+    }
+    let buf = &mut floor_buf[..m];
+    let (_, median, _) = buf.select_nth_unstable_by(m / 2, f64::total_cmp);
+    let floor = *median;
+    let tiny = 1e-300;
+    line.found_hz = best as f64 * df;
+    line.floor = floor;
+    line.level_db = (20.0 * ((peak + tiny) / (floor + tiny)).log10()).clamp(-100.0, 100.0);
+    line.in_range = true;
+    line
+}
+
+/// Fills `out` with `defect`'s lines in `ses` and its statistic.
+pub(crate) fn detect(
+    defect: Defect,
+    freqs: &FaultFrequencies,
+    ses: &[f64],
+    df: f64,
+    opts: &DetectionOptions,
+    floor_buf: &mut [f64],
+    out: &mut DefectDetection,
+) {
+    let (fd, fs) = defect.family(freqs);
+    out.defect = defect;
+    out.fundamental_hz = fd;
+    out.n_lines = 0;
+    let (mut sum, mut count) = (0.0, 0usize);
+    for h in 1..=opts.harmonics {
+        let centre = h as f64 * fd;
+        let sides: &[i8] = if fs > 0.0 { &[-1, 0, 1] } else { &[0] };
+        for &s in sides {
+            let mut line = search_line(ses, df, centre + f64::from(s) * fs, opts, floor_buf);
+            line.harmonic = h as u8;
+            line.sideband = s;
+            if line.in_range {
+                sum += line.level_db.max(0.0);
+                count += 1;
+            }
+            out.lines[out.n_lines] = line;
+            out.n_lines += 1;
+        }
+    }
+    out.statistic_db = if count == 0 { 0.0 } else { sum / count as f64 };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_over_a_flat_floor_reads_its_ratio() {
+        let mut ses = vec![1.0; 1000];
+        ses[101] = 10.0; // expected at 100 Hz, 1 % off: inside ±2 %
+        let mut buf = vec![0.0; 1000];
+        let l = search_line(&ses, 1.0, 100.0, &DetectionOptions::default(), &mut buf);
+        assert!(l.in_range);
+        assert_eq!(l.found_hz, 101.0);
+        assert!((l.level_db - 20.0).abs() < 1e-9);
+        // 3 % off: outside the window, the floor reads 0 dB.
+        let l = search_line(&ses, 1.0, 97.5, &DetectionOptions::default(), &mut buf);
+        assert!(l.level_db.abs() < 1e-9, "{l:?}");
+        // Above Nyquist.
+        let l = search_line(&ses, 1.0, 990.0, &DetectionOptions::default(), &mut buf);
+        assert!(!l.in_range);
+    }
+
+    #[test]
+    fn the_inner_race_family_has_sidebands() {
+        let f = FaultFrequencies {
+            shaft: 30.0,
+            ftf: 12.0,
+            bpfo: 90.0,
+            bpfi: 144.0,
+            bsf: 72.0,
+        };
+        let mut ses = vec![1.0; 2000];
+        for h in 1..=3 {
+            ses[144 * h] = 100.0;
+            ses[144 * h - 30] = 10.0;
+            ses[144 * h + 30] = 10.0;
+        }
+        let mut buf = vec![0.0; 2000];
+        let mut d = DefectDetection::empty(Defect::InnerRace);
+        detect(
+            Defect::InnerRace,
+            &f,
+            &ses,
+            1.0,
+            &DetectionOptions::default(),
+            &mut buf,
+            &mut d,
+        );
+        assert_eq!(d.lines().len(), 9);
+        assert_eq!(d.lines_over(19.0), 9);
+        assert!((d.statistic_db - (3.0 * 40.0 + 6.0 * 20.0) / 9.0).abs() < 1e-9);
+        let mut o = DefectDetection::empty(Defect::OuterRace);
+        detect(
+            Defect::OuterRace,
+            &f,
+            &ses,
+            1.0,
+            &DetectionOptions::default(),
+            &mut buf,
+            &mut o,
+        );
+        assert_eq!(o.lines().len(), 3);
+        assert!(o.statistic_db < 1e-9);
+    }
+}

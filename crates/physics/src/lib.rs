@@ -1,0 +1,783 @@
+//! robodiag's physics stage: which bearing component is damaged, from envelope analysis at the bearing's
+//! defect frequencies — no training on the machine's operating condition.
+//!
+//! The stage follows the condition-monitoring procedure of Randall & Antoni ("Rolling element bearing
+//! diagnostics — a tutorial", MSSP 25 (2011)), one window at a time:
+//!
+//! 1. **Pre-whitening** ([`Prewhitening::Cepstral`]): `x_cpw = IFFT(X / |X|)` (Borghesani et al., MSSP 36
+//!    (2013); Randall, "cepstral pre-whitening"). Every bin gets unit magnitude, so the discrete shaft, gear
+//!    and electrical lines lose the dominance they have in the raw spectrum, while the phase — which is
+//!    what makes a train of impacts impulsive — is kept. DC is dropped.
+//! 2. **Band selection by spectral kurtosis**: Antoni's fast kurtogram on the 1/3-binary tree, with ideal
+//!    FFT-grid bands (`kurtogram` module docs, [`KurtogramOptions`]): the band with the largest kurtosis of
+//!    its complex envelope, among the bands inside `[band_lo_hz, band_hi_hz]` that are at least as wide as
+//!    the highest defect line searched (an envelope only holds modulation frequencies up to its band's
+//!    width).
+//! 3. **The squared envelope spectrum** (SES) of the whitened window in that band (below).
+//! 4. **Defect families** ([`detect`]): each defect's harmonics and sidebands searched in the SES within
+//!    ±2 %, each measured against a local median floor, combined into one statistic in dB.
+//! 5. [`calibration::Calibration`] turns the statistics into exceedances over a threshold with a stated
+//!    false-alarm rate, and [`evidence::evidence_masses`] into a Dempster–Shafer mass assignment.
+//!
+//! [`order::OrderResampler`] resamples a window to constant shaft angle when the speed varies within it.
+//!
+//! # The squared envelope spectrum
+//!
+//! With `W` the (whitened) spectrum of the window, `z = IFFT(2 W · 1_band)` (the analytic signal of the
+//! band, the inverse FFT including `1/n`), `e = |z|²` and `E = FFT(e − mean e)`, the SES is single-sided
+//! and in amplitude units: `SES[k] = 2 |E[k]| / n` for `0 < k < n/2`, `SES[n/2] = |E[n/2]| / n`,
+//! `SES[0] = 0`; bin `k` at `k · fs / n` Hz. A component `a cos(2π f t)` of the squared envelope reads `a`
+//! at `f`. Only ratios of SES values are used downstream, so the scale is immaterial; with whitening the
+//! band's bins all have modulus 1 and the SES does not depend on the signal's level.
+//!
+//! # Example
+//!
+//! ```
+//! use robodiag_features::bearing::BearingGeometry;
+//! use robodiag_physics::{PhysicsOptions, PhysicsPlan};
+//! use robodiag_physics::detect::Defect;
+//!
+//! // Outer-race impacts ringing a 3 kHz resonance, on a noisy 12 kHz window.
+//! let (fs, n, fr) = (12_000.0, 8192, 1797.0 / 60.0);
+//! let g = BearingGeometry::SKF_6205;
+//! let bpfo = g.fault_frequencies(fr * 60.0).bpfo;
+//! let mut s = 7u64;
+//! let x: Vec<f32> = (0..n).map(|i| {
+//!     s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+//!     let noise = ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5;
+//!     let t = i as f64 / fs;
+//!     let since = t % (1.0 / bpfo);
+//!     let ring = (-600.0 * since).exp() * (std::f64::consts::TAU * 3000.0 * since).sin();
+//!     (ring + 0.3 * noise + 0.5 * (std::f64::consts::TAU * fr * t).sin()) as f32
+//! }).collect();
+//! let plan = PhysicsPlan::new(PhysicsOptions::default(), n, fs)?;
+//! let mut scratch = plan.make_scratch();
+//! let mut result = plan.make_result();
+//! plan.process(&x, fr, &g, &mut scratch, &mut result)?;
+//! let outer = result.detection(Defect::OuterRace);
+//! assert!(outer.statistic_db > 10.0, "{outer:?}");
+//! assert!(result.detection(Defect::InnerRace).statistic_db < outer.statistic_db / 2.0);
+//! assert!((result.band.centre_hz - 3000.0).abs() < result.band.bandwidth_hz);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use std::sync::Arc;
+
+use realfft::RealToComplex;
+use rustfft::Fft;
+use rustfft::num_complex::Complex;
+use serde::{Deserialize, Serialize};
+
+use robodiag_dsp::Real;
+use robodiag_dsp::fft::FftPlanners;
+use robodiag_dsp::real::first_non_finite;
+use robodiag_features::bearing::{BearingGeometry, BearingGeometryError, FaultFrequencies};
+
+pub mod calibration;
+pub mod detect;
+pub mod evidence;
+mod kurtogram;
+pub mod order;
+
+use detect::{Defect, DefectDetection, DetectionOptions, MAX_HARMONICS};
+use kurtogram::Level;
+
+/// Smallest window the stage accepts.
+pub const MIN_WINDOW: usize = 64;
+
+/// The pre-whitening applied before band selection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Prewhitening {
+    /// Cepstral pre-whitening `X / |X|` (the default).
+    #[default]
+    Cepstral,
+    /// None: the raw spectrum (DC dropped).
+    None,
+}
+
+/// Options of the spectral-kurtosis band selection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KurtogramOptions {
+    /// Deepest level: bands down to `fs / 2^(max_level + 1)` wide (`0 ..= 10`).
+    pub max_level: usize,
+    /// Levels whose bands would hold fewer bins than this are not planned (at least 2).
+    pub min_band_bins: usize,
+    /// Bins below this frequency are removed from every band (where the shaft and defect harmonics live).
+    pub band_lo_hz: f64,
+    /// Bins above this frequency are removed from every band; `None` = Nyquist.
+    pub band_hi_hz: Option<f64>,
+    /// A band is a candidate only if its width is at least this factor times the highest defect line
+    /// searched (inner, outer and ball families), and at least half its bins lie in the range.
+    pub min_bandwidth_factor: f64,
+}
+
+impl Default for KurtogramOptions {
+    /// Levels 0 to 6 (down to 1/64 of Nyquist), bands of at least 8 bins, range 500 Hz to Nyquist,
+    /// bandwidth at least the highest line.
+    fn default() -> Self {
+        Self {
+            max_level: 6,
+            min_band_bins: 8,
+            band_lo_hz: 500.0,
+            band_hi_hz: None,
+            min_bandwidth_factor: 1.0,
+        }
+    }
+}
+
+/// Options of the stage.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsOptions {
+    /// Pre-whitening.
+    pub prewhiten: Prewhitening,
+    /// Band selection.
+    pub kurtogram: KurtogramOptions,
+    /// Line search and statistic.
+    pub detection: DetectionOptions,
+}
+
+/// Invalid options or window layout, from [`PhysicsPlan::new`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PhysicsPlanError {
+    /// The window is shorter than [`MIN_WINDOW`].
+    #[error("physics stage: window of {len} samples is too short; expected at least {min}")]
+    WindowTooShort {
+        /// Length given.
+        len: usize,
+        /// Smallest length.
+        min: usize,
+    },
+    /// The sample rate is not positive and finite.
+    #[error("physics stage: sample rate must be positive and finite, got {hz} Hz")]
+    SampleRate {
+        /// Rate given.
+        hz: f64,
+    },
+    /// An option is out of range.
+    #[error("physics stage: option {field} = {value} is invalid; expected {expected}")]
+    Option {
+        /// The option.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is allowed.
+        expected: &'static str,
+    },
+}
+
+/// Bad input to [`PhysicsPlan::process`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PhysicsError {
+    /// A buffer (window, scratch, result) does not fit the plan.
+    #[error("physics stage: {what} has length {got}; expected {expected}")]
+    Length {
+        /// Which buffer.
+        what: &'static str,
+        /// Length the plan needs.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// A NaN or infinite sample.
+    #[error("physics stage: sample {index} is NaN or infinite; expected finite samples")]
+    NonFinite {
+        /// First bad sample.
+        index: usize,
+    },
+    /// The shaft rate is zero, negative or not finite.
+    #[error("physics stage: shaft rate must be positive and finite, got {hz} Hz")]
+    ShaftRate {
+        /// Rate given.
+        hz: f64,
+    },
+    /// The bearing geometry is invalid.
+    #[error("physics stage: {0}")]
+    Geometry(#[from] BearingGeometryError),
+}
+
+/// The band the kurtogram chose.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SelectedBand {
+    /// Centre frequency (Hz).
+    pub centre_hz: f64,
+    /// Nominal width `fs / (2 nb)` (Hz).
+    pub bandwidth_hz: f64,
+    /// Antoni's level (0, 1, 1.6, 2, 2.6, …).
+    pub level: f64,
+    /// Band index within the level.
+    pub index: usize,
+    /// Spectral kurtosis of the band's complex envelope.
+    pub kurtosis: f64,
+    /// False when no band met the width and range conditions and the whole range (level 0) was used.
+    pub candidate: bool,
+}
+
+/// The stage's result for one window. Made by [`PhysicsPlan::make_result`], filled by
+/// [`PhysicsPlan::process`].
+#[derive(Debug, Clone)]
+pub struct PhysicsResult {
+    /// Shaft rate used (Hz).
+    pub fr_hz: f64,
+    /// The defect frequencies at `fr_hz`.
+    pub frequencies: FaultFrequencies,
+    /// The band the SES was taken in.
+    pub band: SelectedBand,
+    /// Per defect, in [`Defect::ALL`] order.
+    pub detections: [DefectDetection; 4],
+    /// SES bin width (Hz).
+    pub ses_bin_hz: f64,
+    ses: Vec<f64>,
+    kurtogram: Vec<f64>,
+}
+
+impl PhysicsResult {
+    /// The detection of `defect`.
+    pub fn detection(&self, defect: Defect) -> &DefectDetection {
+        &self.detections[defect.index()]
+    }
+
+    /// The four statistics in [`Defect::ALL`] order.
+    pub fn statistics(&self) -> [f64; 4] {
+        self.detections.map(|d| d.statistic_db)
+    }
+
+    /// The squared envelope spectrum (crate docs), `n / 2 + 1` bins of [`Self::ses_bin_hz`].
+    pub fn ses(&self) -> &[f64] {
+        &self.ses
+    }
+
+    /// The kurtogram, level by level (see [`PhysicsPlan::kurtogram_layout`]); NaN for the bands that were
+    /// not candidates and so not computed.
+    pub fn kurtogram(&self) -> &[f64] {
+        &self.kurtogram
+    }
+}
+
+/// Working buffers of [`PhysicsPlan::process`]; made by [`PhysicsPlan::make_scratch`].
+#[derive(Debug, Clone)]
+pub struct PhysicsScratch {
+    /// `n / 2 + 1` bins: the window's spectrum, whitened; then the SES's transform.
+    spec: Vec<Complex<f64>>,
+    /// `n` values: band envelopes, then the analytic signal.
+    buf: Vec<Complex<f64>>,
+    /// `n` reals.
+    real: Vec<f64>,
+    /// FFT scratch.
+    fft: Vec<Complex<f64>>,
+    /// Median buffer.
+    floor: Vec<f64>,
+}
+
+/// The planned stage for windows of one length and sample rate (see the crate docs).
+#[derive(Clone)]
+pub struct PhysicsPlan {
+    opts: PhysicsOptions,
+    n: usize,
+    fs: f64,
+    forward: Arc<dyn RealToComplex<f64>>,
+    inverse: Arc<dyn Fft<f64>>,
+    levels: Vec<Level>,
+    n_bands_total: usize,
+    fft_scratch: usize,
+    /// Kept bins `keep.0 ..= keep.1` (the frequency range).
+    keep: (usize, usize),
+}
+
+impl std::fmt::Debug for PhysicsPlan {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PhysicsPlan")
+            .field("opts", &self.opts)
+            .field("n", &self.n)
+            .field("fs", &self.fs)
+            .field("levels", &self.levels.len())
+            .finish_non_exhaustive()
+    }
+}
+
+fn option(field: &'static str, value: f64, expected: &'static str) -> PhysicsPlanError {
+    PhysicsPlanError::Option {
+        field,
+        value,
+        expected,
+    }
+}
+
+impl PhysicsPlan {
+    /// Plans the stage for `window_len` samples at `sample_rate_hz`.
+    ///
+    /// # Errors
+    ///
+    /// [`PhysicsPlanError::WindowTooShort`] below [`MIN_WINDOW`], [`PhysicsPlanError::SampleRate`],
+    /// [`PhysicsPlanError::Option`] for an option out of its documented range.
+    pub fn new(
+        options: PhysicsOptions,
+        window_len: usize,
+        sample_rate_hz: f64,
+    ) -> Result<Self, PhysicsPlanError> {
+        Self::with_planners(options, window_len, sample_rate_hz, &mut FftPlanners::new())
+    }
+
+    /// [`PhysicsPlan::new`] with FFT plans shared through `planners`.
+    ///
+    /// # Errors
+    ///
+    /// As [`PhysicsPlan::new`].
+    pub fn with_planners(
+        options: PhysicsOptions,
+        window_len: usize,
+        sample_rate_hz: f64,
+        planners: &mut FftPlanners,
+    ) -> Result<Self, PhysicsPlanError> {
+        let n = window_len;
+        if n < MIN_WINDOW {
+            return Err(PhysicsPlanError::WindowTooShort {
+                len: n,
+                min: MIN_WINDOW,
+            });
+        }
+        let fs = sample_rate_hz;
+        if !(fs.is_finite() && fs > 0.0) {
+            return Err(PhysicsPlanError::SampleRate { hz: fs });
+        }
+        let k = options.kurtogram;
+        let d = options.detection;
+        if k.max_level > 10 {
+            return Err(option("kurtogram.max_level", k.max_level as f64, "0..=10"));
+        }
+        if k.min_band_bins < 2 {
+            return Err(option(
+                "kurtogram.min_band_bins",
+                k.min_band_bins as f64,
+                ">= 2",
+            ));
+        }
+        let nyquist = fs / 2.0;
+        let hi = k.band_hi_hz.unwrap_or(nyquist);
+        if !(k.band_lo_hz.is_finite() && k.band_lo_hz >= 0.0 && k.band_lo_hz < nyquist) {
+            return Err(option(
+                "kurtogram.band_lo_hz",
+                k.band_lo_hz,
+                "in [0, fs / 2)",
+            ));
+        }
+        if !(hi.is_finite() && hi > k.band_lo_hz && hi <= nyquist) {
+            return Err(option(
+                "kurtogram.band_hi_hz",
+                hi,
+                "in (band_lo_hz, fs / 2]",
+            ));
+        }
+        if !(k.min_bandwidth_factor.is_finite() && k.min_bandwidth_factor >= 0.0) {
+            return Err(option(
+                "kurtogram.min_bandwidth_factor",
+                k.min_bandwidth_factor,
+                ">= 0",
+            ));
+        }
+        if d.harmonics == 0 || d.harmonics > MAX_HARMONICS {
+            return Err(option(
+                "detection.harmonics",
+                d.harmonics as f64,
+                "1..=5",
+            ));
+        }
+        if !(d.tolerance.is_finite() && (0.0..0.2).contains(&d.tolerance)) {
+            return Err(option("detection.tolerance", d.tolerance, "in [0, 0.2)"));
+        }
+        if !(d.min_tolerance_bins.is_finite() && d.min_tolerance_bins >= 0.0) {
+            return Err(option(
+                "detection.min_tolerance_bins",
+                d.min_tolerance_bins,
+                ">= 0",
+            ));
+        }
+        if !(d.floor_width.is_finite() && d.floor_width > d.tolerance && d.floor_width < 0.5) {
+            return Err(option(
+                "detection.floor_width",
+                d.floor_width,
+                "in (tolerance, 0.5)",
+            ));
+        }
+        if !(d.min_floor_bins.is_finite() && d.min_floor_bins >= d.min_tolerance_bins + 4.0) {
+            return Err(option(
+                "detection.min_floor_bins",
+                d.min_floor_bins,
+                ">= min_tolerance_bins + 4",
+            ));
+        }
+        let df = fs / n as f64;
+        let half = n / 2;
+        let keep = (
+            ((k.band_lo_hz / df).ceil() as usize).max(1),
+            ((hi / df).floor() as usize).min(half),
+        );
+        if keep.0 > keep.1 {
+            return Err(option(
+                "kurtogram.band_hi_hz",
+                hi,
+                "a range holding at least one FFT bin",
+            ));
+        }
+        let forward = planners.real_forward(n);
+        let inverse = planners.complex_inverse(n);
+        let levels = kurtogram::plan_levels(n, k.max_level, k.min_band_bins, planners);
+        let n_bands_total = levels.iter().map(|l| l.n_bands).sum();
+        let fft_scratch = levels
+            .iter()
+            .map(|l| l.inverse.get_inplace_scratch_len())
+            .chain([
+                forward.get_scratch_len(),
+                inverse.get_inplace_scratch_len(),
+            ])
+            .max()
+            .unwrap_or(0);
+        Ok(Self {
+            opts: options,
+            n,
+            fs,
+            forward,
+            inverse,
+            levels,
+            n_bands_total,
+            fft_scratch,
+            keep,
+        })
+    }
+
+    /// The options.
+    pub fn options(&self) -> &PhysicsOptions {
+        &self.opts
+    }
+
+    /// Window length.
+    pub fn window_len(&self) -> usize {
+        self.n
+    }
+
+    /// Sample rate (Hz).
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.fs
+    }
+
+    /// SES length, `n / 2 + 1`.
+    pub fn ses_len(&self) -> usize {
+        self.n / 2 + 1
+    }
+
+    /// SES bin width `fs / n` (Hz).
+    pub fn ses_bin_hz(&self) -> f64 {
+        self.fs / self.n as f64
+    }
+
+    /// The kurtogram's layout: per planned level, Antoni's level number and its number of bands (the flat
+    /// kurtogram holds the levels one after the other, bands by increasing frequency).
+    pub fn kurtogram_layout(&self) -> Vec<(f64, usize)> {
+        self.levels.iter().map(|l| (l.level, l.n_bands)).collect()
+    }
+
+    /// Total bands over all levels (the kurtogram's length).
+    pub fn kurtogram_len(&self) -> usize {
+        self.n_bands_total
+    }
+
+    /// Fresh scratch for this plan (allocates).
+    pub fn make_scratch(&self) -> PhysicsScratch {
+        let zero = Complex::new(0.0, 0.0);
+        PhysicsScratch {
+            spec: vec![zero; self.ses_len()],
+            buf: vec![zero; self.n],
+            real: vec![0.0; self.n],
+            fft: vec![zero; self.fft_scratch],
+            floor: vec![0.0; self.ses_len()],
+        }
+    }
+
+    /// A result sized for this plan (allocates).
+    pub fn make_result(&self) -> PhysicsResult {
+        PhysicsResult {
+            fr_hz: 0.0,
+            frequencies: BearingGeometry::SKF_6205.fault_frequencies(0.0),
+            band: SelectedBand::default(),
+            detections: Defect::ALL.map(DefectDetection::empty),
+            ses_bin_hz: self.ses_bin_hz(),
+            ses: vec![0.0; self.ses_len()],
+            kurtogram: vec![f64::NAN; self.n_bands_total],
+        }
+    }
+
+    fn check_scratch(&self, s: &PhysicsScratch) -> Result<(), PhysicsError> {
+        for (what, expected, got) in [
+            ("scratch spectrum", self.ses_len(), s.spec.len()),
+            ("scratch buffer", self.n, s.buf.len()),
+            ("scratch reals", self.n, s.real.len()),
+            ("scratch fft", self.fft_scratch, s.fft.len()),
+            ("scratch floor", self.ses_len(), s.floor.len()),
+        ] {
+            if expected != got {
+                return Err(PhysicsError::Length {
+                    what,
+                    expected,
+                    got,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn check_window<T: Real>(&self, x: &[T]) -> Result<(), PhysicsError> {
+        if x.len() != self.n {
+            return Err(PhysicsError::Length {
+                what: "window",
+                expected: self.n,
+                got: x.len(),
+            });
+        }
+        if let Some(index) = first_non_finite(x) {
+            return Err(PhysicsError::NonFinite { index });
+        }
+        Ok(())
+    }
+
+    /// Spectrum of `x` into `s.spec`, whitened (or not) and with DC dropped.
+    fn whitened_spectrum<T: Real>(&self, x: &[T], s: &mut PhysicsScratch) {
+        for (r, &v) in s.real.iter_mut().zip(x) {
+            *r = v.to_f64();
+        }
+        let done = self
+            .forward
+            .process_with_scratch(&mut s.real, &mut s.spec, &mut s.fft);
+        debug_assert!(done.is_ok(), "{done:?}");
+        s.spec[0] = Complex::new(0.0, 0.0);
+        if self.opts.prewhiten == Prewhitening::Cepstral {
+            for c in s.spec.iter_mut() {
+                let m = c.norm();
+                *c = if m > 0.0 && m.is_finite() {
+                    *c / m
+                } else {
+                    Complex::new(0.0, 0.0)
+                };
+            }
+        }
+    }
+
+    /// Nominal edges (Hz) of band `j` of `level`.
+    fn band_edges(&self, level: &Level, j: usize) -> (f64, f64) {
+        let w = self.fs / 2.0 / level.n_bands as f64;
+        (j as f64 * w, (j + 1) as f64 * w)
+    }
+
+    /// Bins of band `j` of `level` that lie in the range.
+    fn kept_bins(&self, level: &Level, j: usize) -> usize {
+        let start = level.start(j, self.n / 2);
+        let end = start + level.bins - 1;
+        let lo = start.max(self.keep.0);
+        let hi = end.min(self.keep.1);
+        if hi >= lo { hi - lo + 1 } else { 0 }
+    }
+
+    /// Fills `kurtogram` with the kurtosis of every band passing `candidate`, NaN elsewhere; returns the
+    /// best (level index, band, K).
+    fn kurtogram_pass(
+        &self,
+        s: &mut PhysicsScratch,
+        kurtogram: &mut [f64],
+        candidate: impl Fn(&Self, &Level, usize) -> bool,
+    ) -> Option<(usize, usize, f64)> {
+        let half = self.n / 2;
+        let mut best: Option<(usize, usize, f64)> = None;
+        for (li, level) in self.levels.iter().enumerate() {
+            for j in 0..level.n_bands {
+                let slot = level.offset + j;
+                if !candidate(self, level, j) {
+                    kurtogram[slot] = f64::NAN;
+                    continue;
+                }
+                let fft_len = level.inverse.get_inplace_scratch_len();
+                let k = kurtogram::band_kurtosis(
+                    level,
+                    &s.spec,
+                    level.start(j, half),
+                    self.keep,
+                    &mut s.buf[..level.bins],
+                    &mut s.fft[..fft_len],
+                );
+                kurtogram[slot] = k;
+                if best.is_none_or(|b| k > b.2) {
+                    best = Some((li, j, k));
+                }
+            }
+        }
+        best
+    }
+
+    /// The whole kurtogram of `window` (every planned band, candidates or not) into `out`
+    /// ([`Self::kurtogram_len`] values, layout [`Self::kurtogram_layout`]), after the pre-whitening and with
+    /// the frequency range applied. Allocates nothing.
+    ///
+    /// # Errors
+    ///
+    /// [`PhysicsError::Length`] for a window, scratch or `out` that does not fit, [`PhysicsError::NonFinite`].
+    pub fn kurtogram_into<T: Real>(
+        &self,
+        window: &[T],
+        scratch: &mut PhysicsScratch,
+        out: &mut [f64],
+    ) -> Result<(), PhysicsError> {
+        self.check_window(window)?;
+        self.check_scratch(scratch)?;
+        if out.len() != self.n_bands_total {
+            return Err(PhysicsError::Length {
+                what: "kurtogram",
+                expected: self.n_bands_total,
+                got: out.len(),
+            });
+        }
+        self.whitened_spectrum(window, scratch);
+        self.kurtogram_pass(scratch, out, |p, l, j| p.kept_bins(l, j) > 0);
+        Ok(())
+    }
+
+    /// The highest defect line searched in the inner, outer and ball families (Hz).
+    fn highest_line(&self, f: &FaultFrequencies) -> f64 {
+        let h = self.opts.detection.harmonics as f64;
+        [Defect::InnerRace, Defect::OuterRace, Defect::Ball]
+            .into_iter()
+            .map(|d| {
+                let (fd, sb) = d.family(f);
+                h * fd + sb
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Runs the stage on one window at shaft rate `fr_hz` for bearing `geometry`, into `out`. Allocates
+    /// nothing.
+    ///
+    /// # Errors
+    ///
+    /// [`PhysicsError::Length`] for a window, scratch or result that does not fit the plan,
+    /// [`PhysicsError::NonFinite`] for a NaN or infinite sample, [`PhysicsError::ShaftRate`] for a shaft
+    /// rate that is not positive and finite, [`PhysicsError::Geometry`] for an invalid geometry. On error
+    /// `out` is left as it was.
+    pub fn process<T: Real>(
+        &self,
+        window: &[T],
+        fr_hz: f64,
+        geometry: &BearingGeometry,
+        scratch: &mut PhysicsScratch,
+        out: &mut PhysicsResult,
+    ) -> Result<(), PhysicsError> {
+        self.check_window(window)?;
+        self.check_scratch(scratch)?;
+        for (what, expected, got) in [
+            ("result SES", self.ses_len(), out.ses.len()),
+            ("result kurtogram", self.n_bands_total, out.kurtogram.len()),
+        ] {
+            if expected != got {
+                return Err(PhysicsError::Length {
+                    what,
+                    expected,
+                    got,
+                });
+            }
+        }
+        if !(fr_hz.is_finite() && fr_hz > 0.0) {
+            return Err(PhysicsError::ShaftRate { hz: fr_hz });
+        }
+        geometry.validate()?;
+        let freqs = geometry.fault_frequencies(fr_hz * 60.0);
+        let s = scratch;
+        self.whitened_spectrum(window, s);
+
+        // Band selection.
+        let min_bw = self.opts.kurtogram.min_bandwidth_factor * self.highest_line(&freqs);
+        let best = self.kurtogram_pass(s, &mut out.kurtogram, |p, l, j| {
+            let (lo, hi) = p.band_edges(l, j);
+            hi - lo >= min_bw && 2 * p.kept_bins(l, j) >= l.bins
+        });
+        let (li, j, k, candidate) = match best {
+            Some((li, j, k)) => (li, j, k, true),
+            None => {
+                // No band is wide enough: the whole range (level 0).
+                let level = &self.levels[0];
+                let fft_len = level.inverse.get_inplace_scratch_len();
+                let k = kurtogram::band_kurtosis(
+                    level,
+                    &s.spec,
+                    0,
+                    self.keep,
+                    &mut s.buf[..level.bins],
+                    &mut s.fft[..fft_len],
+                );
+                (0, 0, k, false)
+            }
+        };
+        let level = &self.levels[li];
+        let (lo_hz, hi_hz) = self.band_edges(level, j);
+        out.band = SelectedBand {
+            centre_hz: 0.5 * (lo_hz + hi_hz),
+            bandwidth_hz: hi_hz - lo_hz,
+            level: level.level,
+            index: j,
+            kurtosis: k,
+            candidate,
+        };
+
+        // Squared envelope spectrum of the band.
+        let start = level.start(j, self.n / 2);
+        let (blo, bhi) = (
+            start.max(self.keep.0),
+            (start + level.bins - 1).min(self.keep.1),
+        );
+        let zero = Complex::new(0.0, 0.0);
+        s.buf.fill(zero);
+        if blo <= bhi {
+            for kk in blo..=bhi {
+                s.buf[kk] = s.spec[kk] * 2.0;
+            }
+        }
+        self.inverse.process_with_scratch(&mut s.buf, &mut s.fft);
+        let inv_n = 1.0 / self.n as f64;
+        let mut mean = 0.0;
+        for (r, z) in s.real.iter_mut().zip(&s.buf) {
+            *r = z.norm_sqr() * inv_n * inv_n;
+            mean += *r;
+        }
+        mean *= inv_n;
+        for r in s.real.iter_mut() {
+            *r -= mean;
+        }
+        let done = self
+            .forward
+            .process_with_scratch(&mut s.real, &mut s.spec, &mut s.fft);
+        debug_assert!(done.is_ok(), "{done:?}");
+        let scale = 2.0 * inv_n;
+        for (o, c) in out.ses.iter_mut().zip(&s.spec) {
+            *o = c.norm() * scale;
+        }
+        out.ses[0] = 0.0;
+        if self.n.is_multiple_of(2) {
+            out.ses[self.n / 2] *= 0.5;
+        }
+
+        // Defect families.
+        let df = self.ses_bin_hz();
+        for (slot, defect) in out.detections.iter_mut().zip(Defect::ALL) {
+            detect::detect(
+                defect,
+                &freqs,
+                &out.ses,
+                df,
+                &self.opts.detection,
+                &mut s.floor,
+                slot,
+            );
+        }
+        out.fr_hz = fr_hz;
+        out.frequencies = freqs;
+        out.ses_bin_hz = df;
+        Ok(())
+    }
+}

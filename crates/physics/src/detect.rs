@@ -30,12 +30,21 @@
 //!
 //! # The statistic
 //!
-//! Per defect, the **mean over its in-range lines of `max(0, level)`** in dB. The mean rewards families
-//! whose harmonics and sidebands all stand out, which a lone coincident peak (a shaft harmonic that happens
-//! to sit near one carrier) does not; clipping at 0 dB keeps the holes between lines — a line in a trough
-//! of the floor — from cancelling the lines that are there. On noise each line's level is the maximum of a
-//! few Rayleigh-like bins over their median, a few dB, so the statistic's null distribution is narrow and
-//! its quantile makes a usable threshold ([`crate::calibration`]). It is 0 when no line is in range.
+//! The largest of `m` noise bins stands over their median even without a line, the more so the wider the
+//! window — and the window widens with the harmonic (±2 % of 3×BPFI covers several times the bins of ±2 %
+//! of BPFI). So each line's level is first taken relative to what noise alone would give: if the SES bins
+//! of noise have a Rayleigh amplitude (the squared envelope of Gaussian noise has a complex Gaussian
+//! spectrum away from DC), a bin over the median by the factor `r` has `P(bin > r · median) = 2^(−r²)`, and
+//! the median of the largest of `m` bins is `r_m = √(−log2(1 − 2^(−1/m)))`, i.e. `null_db(m) = 20 log10
+//! r_m` (0 dB for one bin, 6.3 dB for 13). The line's **excess** is `level_db − null_db(m)`.
+//!
+//! Per defect, the statistic is the **mean over its in-range lines of `max(0, excess_db)`** in dB. The
+//! mean rewards families whose harmonics and sidebands all stand out, which a lone coincident peak (a shaft
+//! harmonic that happens to sit near one carrier) does not; clipping at 0 dB keeps the holes between
+//! lines — a line in a trough of the floor — from cancelling the lines that are there. On noise each
+//! line's excess is spread around 0 whatever the window, so the statistic's null distribution is narrow
+//! and about the same for every window length, and its quantile makes a usable threshold
+//! ([`crate::calibration`]). It is 0 when no line is in range.
 
 use robodiag_features::bearing::FaultFrequencies;
 use serde::{Deserialize, Serialize};
@@ -132,6 +141,8 @@ pub struct LineDetection {
     pub found_hz: f64,
     /// Peak over local floor in dB (±100 dB clip); 0 when out of range.
     pub level_db: f64,
+    /// `level_db` minus the median level noise alone would reach in the same window (module docs).
+    pub excess_db: f64,
     /// The local floor (median SES amplitude around the line).
     pub floor: f64,
     /// Whether the line was inside the spectrum.
@@ -145,7 +156,7 @@ pub struct DefectDetection {
     pub defect: Defect,
     /// The family's fundamental (Hz).
     pub fundamental_hz: f64,
-    /// The statistic: mean of `max(0, level_db)` over the in-range lines (module docs).
+    /// The statistic: mean of `max(0, excess_db)` over the in-range lines (module docs).
     pub statistic_db: f64,
     lines: [LineDetection; MAX_LINES],
     n_lines: usize,
@@ -233,8 +244,17 @@ fn search_line(
     line.found_hz = best as f64 * df;
     line.floor = floor;
     line.level_db = (20.0 * ((peak + tiny) / (floor + tiny)).log10()).clamp(-100.0, 100.0);
+    line.excess_db = line.level_db - null_db(hi - lo + 1);
     line.in_range = true;
     line
+}
+
+/// The median level (dB over the median) of the largest of `m` Rayleigh bins: `20 log10 √(−log2(1 −
+/// 2^(−1/m)))`.
+pub fn null_db(m: usize) -> f64 {
+    let m = m.max(1) as f64;
+    let tail = 1.0 - (-1.0 / m).exp2();
+    10.0 * (-tail.log2()).log10()
 }
 
 /// Fills `out` with `defect`'s lines in `ses` and its statistic.
@@ -260,7 +280,7 @@ pub(crate) fn detect(
             line.harmonic = h as u8;
             line.sideband = s;
             if line.in_range {
-                sum += line.level_db.max(0.0);
+                sum += line.excess_db.max(0.0);
                 count += 1;
             }
             out.lines[out.n_lines] = line;
@@ -283,12 +303,22 @@ mod tests {
         assert!(l.in_range);
         assert_eq!(l.found_hz, 101.0);
         assert!((l.level_db - 20.0).abs() < 1e-9);
+        // ±2 Hz at 1 Hz bins: 5 bins searched.
+        assert!((l.excess_db - (20.0 - null_db(5))).abs() < 1e-9);
         // 3 % off: outside the window, the floor reads 0 dB.
         let l = search_line(&ses, 1.0, 97.5, &DetectionOptions::default(), &mut buf);
         assert!(l.level_db.abs() < 1e-9, "{l:?}");
         // Above Nyquist.
         let l = search_line(&ses, 1.0, 990.0, &DetectionOptions::default(), &mut buf);
         assert!(!l.in_range);
+    }
+
+    #[test]
+    fn the_noise_maximum_grows_with_the_window() {
+        assert!(null_db(1).abs() < 1e-12);
+        // m = 13: 2^(-1/13) = 0.94807, r² = -log2(0.05193) = 4.2672, 10 log10 = 6.301 dB.
+        assert!((null_db(13) - 6.301).abs() < 1e-3, "{}", null_db(13));
+        assert!((2..50).all(|m| null_db(m) > null_db(m - 1)));
     }
 
     #[test]
@@ -319,7 +349,9 @@ mod tests {
         );
         assert_eq!(d.lines().len(), 9);
         assert_eq!(d.lines_over(19.0), 9);
-        assert!((d.statistic_db - (3.0 * 40.0 + 6.0 * 20.0) / 9.0).abs() < 1e-9);
+        let want: f64 = d.lines().iter().map(|l| l.excess_db).sum::<f64>() / 9.0;
+        assert!((d.statistic_db - want).abs() < 1e-9);
+        assert!(d.lines().iter().all(|l| l.excess_db > 10.0));
         let mut o = DefectDetection::empty(Defect::OuterRace);
         detect(
             Defect::OuterRace,

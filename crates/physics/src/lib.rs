@@ -37,19 +37,32 @@
 //! use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 //! use robodiag_physics::detect::Defect;
 //!
-//! // Outer-race impacts ringing a 3 kHz resonance, on a noisy 12 kHz window.
+//! // Outer-race impacts ringing a 3 kHz resonance, on a noisy 12 kHz window. The impact times jitter by
+//! // 1 % of the period (roller slip): a strictly periodic train would be a set of discrete lines, which
+//! // the pre-whitening removes on purpose.
 //! let (fs, n, fr) = (12_000.0, 8192, 1797.0 / 60.0);
 //! let g = BearingGeometry::SKF_6205;
-//! let bpfo = g.fault_frequencies(fr * 60.0).bpfo;
+//! let period = 1.0 / g.fault_frequencies(fr * 60.0).bpfo;
 //! let mut s = 7u64;
-//! let x: Vec<f32> = (0..n).map(|i| {
+//! let mut uniform = move || {
 //!     s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-//!     let noise = ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5;
+//!     ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+//! };
+//! let mut x: Vec<f64> = (0..n).map(|i| {
 //!     let t = i as f64 / fs;
-//!     let since = t % (1.0 / bpfo);
-//!     let ring = (-600.0 * since).exp() * (std::f64::consts::TAU * 3000.0 * since).sin();
-//!     (ring + 0.3 * noise + 0.5 * (std::f64::consts::TAU * fr * t).sin()) as f32
+//!     0.3 * uniform() + 0.5 * (std::f64::consts::TAU * fr * t).sin()
 //! }).collect();
+//! let mut k = 0.0;
+//! while k * period < n as f64 / fs {
+//!     let t0 = (k + 0.035 * uniform()) * period; // ±1 % standard deviation
+//!     for (i, v) in x.iter_mut().enumerate() {
+//!         let dt = i as f64 / fs - t0;
+//!         if (0.0..0.01).contains(&dt) {
+//!             *v += (-600.0 * dt).exp() * (std::f64::consts::TAU * 3000.0 * dt).sin();
+//!         }
+//!     }
+//!     k += 1.0;
+//! }
 //! let plan = PhysicsPlan::new(PhysicsOptions::default(), n, fs)?;
 //! let mut scratch = plan.make_scratch();
 //! let mut result = plan.make_result();

@@ -14,7 +14,17 @@
 //! distribution: the stage's statistics on Gaussian white noise windows (4096 windows of 8192 samples at
 //! 12 kHz and 4096 of 2048 samples, default options; the test `white_noise_default_thresholds` in
 //! `tests/stage.rs` re-measures them). The default is the larger of the two 99 % quantiles, rounded up to
-//! 0.5 dB, plus the same 1 dB guard.
+//! 0.5 dB, plus the same 1 dB guard. Measured (SKF 6205 at 1797 rpm, `examples/null.rs 4096`):
+//!
+//! | window | median (in, out, ball, cage) dB | 99 % quantile dB |
+//! |---|---|---|
+//! | 8192 | 0.77, 0.82, 0.85, 1.01 | 1.98, 3.37, 2.18, 4.48 |
+//! | 2048 | 1.05, 0.94, 1.11, 0.96 | 2.71, 4.24, 2.95, 4.37 |
+//!
+//! so [`WHITE_NOISE_Q99_DB`] = 3.0, 4.5, 3.0, 4.5 dB. The outer race's null is the widest because its
+//! family has 3 lines to average against the inner race's and the ball's 9. Real healthy machines are not
+//! white noise (their SES holds shaft-rate and electrical lines that the whitening does not fully remove),
+//! so fit on healthy data when there is some.
 //!
 //! A calibration is serde-serialisable to keep in a model bundle or a config.
 
@@ -29,7 +39,7 @@ pub const DEFAULT_ALPHA: f64 = 0.01;
 pub const DEFAULT_GUARD_DB: f64 = 1.0;
 /// The 99 % quantiles of the statistics on white noise (dB), [`Defect::ALL`] order, before the guard
 /// (module docs).
-pub const WHITE_NOISE_Q99_DB: [f64; 4] = [3.0, 4.5, 3.0, 5.0];
+pub const WHITE_NOISE_Q99_DB: [f64; 4] = [3.0, 4.5, 3.0, 4.5];
 
 /// Where a calibration's thresholds came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

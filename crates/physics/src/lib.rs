@@ -119,15 +119,21 @@ pub struct KurtogramOptions {
     pub min_band_bins: usize,
     /// Bins below this frequency are removed from every band (where the shaft and defect harmonics live).
     pub band_lo_hz: f64,
-    /// Bins above this frequency are removed from every band; `None` = Nyquist.
+    /// Bins above this frequency are removed from every band; `None` = `band_hi_nyquist_fraction` of
+    /// Nyquist.
     pub band_hi_hz: Option<f64>,
+    /// The upper edge when `band_hi_hz` is `None`, as a fraction of Nyquist (`(0, 1]`). Recorders' anti-alias
+    /// filters roll off in the last 10–20 % below Nyquist; the pre-whitening would lift whatever is left
+    /// there (converter noise, glitches) to the level of the rest of the spectrum, and a single glitch has a
+    /// very large kurtosis.
+    pub band_hi_nyquist_fraction: f64,
     /// A band is a candidate only if its width is at least this factor times the highest defect line
     /// searched (inner, outer and ball families), and at least half its bins lie in the range.
     pub min_bandwidth_factor: f64,
 }
 
 impl Default for KurtogramOptions {
-    /// Levels 0 to 6 (down to 1/64 of Nyquist), bands of at least 8 bins, range 500 Hz to Nyquist,
+    /// Levels 0 to 6 (down to 1/64 of Nyquist), bands of at least 8 bins, range 500 Hz to 0.85 Nyquist,
     /// bandwidth at least the highest line.
     fn default() -> Self {
         Self {
@@ -135,6 +141,7 @@ impl Default for KurtogramOptions {
             min_band_bins: 8,
             band_lo_hz: 500.0,
             band_hi_hz: None,
+            band_hi_nyquist_fraction: 0.85,
             min_bandwidth_factor: 1.0,
         }
     }
@@ -368,7 +375,11 @@ impl PhysicsPlan {
             ));
         }
         let nyquist = fs / 2.0;
-        let hi = k.band_hi_hz.unwrap_or(nyquist);
+        let f = k.band_hi_nyquist_fraction;
+        if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+            return Err(option("kurtogram.band_hi_nyquist_fraction", f, "in (0, 1]"));
+        }
+        let hi = k.band_hi_hz.unwrap_or(f * nyquist);
         if !(k.band_lo_hz.is_finite() && k.band_lo_hz >= 0.0 && k.band_lo_hz < nyquist) {
             return Err(option(
                 "kurtogram.band_lo_hz",

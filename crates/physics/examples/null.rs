@@ -5,12 +5,17 @@ use robodiag_physics::calibration::quantile_inverted_cdf;
 use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 
 fn main() {
-    let windows: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(1024);
+    let windows: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(1024);
     let g = BearingGeometry::SKF_6205;
     let fr = 1797.0 / 60.0;
     let mut s = 12345u64;
     let mut uniform = move || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     };
     for n in [8192usize, 2048] {
@@ -28,8 +33,14 @@ fn main() {
                 stats[d].push(v);
             }
         }
-        let q: Vec<f64> = stats.iter_mut().map(|c| quantile_inverted_cdf(c, 0.99)).collect();
-        let med: Vec<f64> = stats.iter_mut().map(|c| quantile_inverted_cdf(c, 0.5)).collect();
+        let q: Vec<f64> = stats
+            .iter_mut()
+            .map(|c| quantile_inverted_cdf(c, 0.99))
+            .collect();
+        let med: Vec<f64> = stats
+            .iter_mut()
+            .map(|c| quantile_inverted_cdf(c, 0.5))
+            .collect();
         println!("n {n}, {windows} windows: median {med:.2?}, q99 {q:.2?}");
     }
 }

@@ -68,7 +68,9 @@ pub enum CalibrationError {
         expected: &'static str,
     },
     /// A statistic is NaN or infinite.
-    #[error("calibration: statistic {defect} of window {window} is not finite; expected finite values")]
+    #[error(
+        "calibration: statistic {defect} of window {window} is not finite; expected finite values"
+    )]
     NonFinite {
         /// Window index.
         window: usize,
@@ -115,11 +117,7 @@ impl Calibration {
     ///
     /// [`CalibrationError::Empty`], [`CalibrationError::Option`] for `alpha` outside `(0, 0.5)` or a
     /// negative guard, [`CalibrationError::NonFinite`].
-    pub fn fit(
-        healthy: &[[f64; 4]],
-        alpha: f64,
-        guard_db: f64,
-    ) -> Result<Self, CalibrationError> {
+    pub fn fit(healthy: &[[f64; 4]], alpha: f64, guard_db: f64) -> Result<Self, CalibrationError> {
         if healthy.is_empty() {
             return Err(CalibrationError::Empty);
         }
@@ -209,10 +207,7 @@ mod tests {
             .collect();
         let c = Calibration::fit(&healthy, 0.01, 0.0).unwrap();
         assert_eq!(c.thresholds_db, [9.89, 19.78, 10.89, 0.0]);
-        let over = healthy
-            .iter()
-            .filter(|r| r[0] > c.thresholds_db[0])
-            .count();
+        let over = healthy.iter().filter(|r| r[0] > c.thresholds_db[0]).count();
         assert_eq!(over, 10);
         let json = serde_json::to_string(&c).unwrap();
         let back: Calibration = serde_json::from_str(&json).unwrap();

@@ -221,9 +221,9 @@ fn search_line(
     let flo = (((f - fw) / df).ceil().max(1.0)) as usize;
     let fhi = (((f + fw) / df).floor().min(last as f64)) as usize;
     let mut m = 0;
-    for k in flo..=fhi {
+    for (k, &v) in ses.iter().enumerate().take(fhi + 1).skip(flo) {
         if k < lo || k > hi {
-            floor_buf[m] = ses[k];
+            floor_buf[m] = v;
             m += 1;
         }
     }

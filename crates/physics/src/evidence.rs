@@ -133,11 +133,13 @@ impl EvidenceOptions {
     ///
     /// [`EvidenceError::Option`] naming the first bad option.
     pub fn validate(&self) -> Result<(), EvidenceError> {
-        let bad = |field, value, expected| Err(EvidenceError::Option {
-            field,
-            value,
-            expected,
-        });
+        let bad = |field, value, expected| {
+            Err(EvidenceError::Option {
+                field,
+                value,
+                expected,
+            })
+        };
         if !(self.max_fault_mass > 0.0 && self.max_fault_mass < 0.99) {
             return bad("max_fault_mass", self.max_fault_mass, "in (0, 0.99)");
         }
@@ -173,10 +175,13 @@ pub fn evidence_masses(
 }
 
 /// The mapping on exceedances (dB, [`Defect::ALL`] order) and the band's kurtosis; options assumed valid.
-pub fn masses_from_exceedances(exceed: [f64; 4], kurtosis: f64, opts: &EvidenceOptions) -> [f64; 6] {
+pub fn masses_from_exceedances(
+    exceed: [f64; 4],
+    kurtosis: f64,
+    opts: &EvidenceOptions,
+) -> [f64; 6] {
     let mut m = [0.0; 6];
-    let support =
-        exceed.map(|e| opts.max_fault_mass * (1.0 - (-e.max(0.0) / opts.scale_db).exp()));
+    let support = exceed.map(|e| opts.max_fault_mass * (1.0 - (-e.max(0.0) / opts.scale_db).exp()));
     let total: f64 = support.iter().sum();
     if total > 0.0 {
         let top = support.iter().copied().fold(0.0, f64::max);
@@ -185,7 +190,11 @@ pub fn masses_from_exceedances(exceed: [f64; 4], kurtosis: f64, opts: &EvidenceO
         }
     } else {
         let margin = exceed.iter().map(|e| -e).fold(f64::INFINITY, f64::min);
-        let k = if kurtosis.is_finite() { kurtosis } else { f64::INFINITY };
+        let k = if kurtosis.is_finite() {
+            kurtosis
+        } else {
+            f64::INFINITY
+        };
         let h = (-(k - opts.healthy_kurtosis).max(0.0)).exp();
         m[0] = opts.max_normal_mass * (1.0 - (-margin.max(0.0) / opts.scale_db).exp()) * h;
     }
@@ -218,11 +227,17 @@ mod tests {
         assert!((m[2] - 0.9).abs() < 1e-9);
         // Two defects equally over share the top support.
         let m = masses_from_exceedances([6.0, 6.0, -1.0, -1.0], 0.5, &o);
-        assert!((m[1] - m[2]).abs() < 1e-12 && (m[1] + m[2] - 0.9 * (1.0 - (-2.0f64).exp())).abs() < 1e-12);
+        assert!(
+            (m[1] - m[2]).abs() < 1e-12
+                && (m[1] + m[2] - 0.9 * (1.0 - (-2.0f64).exp())).abs() < 1e-12
+        );
         // Healthy-looking: normal; impulsive without lines: mostly Θ.
         let calm = masses_from_exceedances([-10.0; 4], 0.5, &o);
         let knock = masses_from_exceedances([-10.0; 4], 8.0, &o);
-        assert!(calm[0] > 0.5 && knock[0] < 0.01 && knock[5] > 0.99, "{calm:?} {knock:?}");
+        assert!(
+            calm[0] > 0.5 && knock[0] < 0.01 && knock[5] > 0.99,
+            "{calm:?} {knock:?}"
+        );
         assert!(matches!(
             EvidenceOptions {
                 max_fault_mass: 0.995,

@@ -9,7 +9,7 @@
 //!    and electrical lines lose the dominance they have in the raw spectrum, while the phase — which is
 //!    what makes a train of impacts impulsive — is kept. DC is dropped.
 //! 2. **Band selection by spectral kurtosis**: Antoni's fast kurtogram on the 1/3-binary tree, with ideal
-//!    FFT-grid bands (`kurtogram` module docs, [`KurtogramOptions`]): the band with the largest kurtosis of
+//!    FFT-grid bands ([`kurtogram`], [`KurtogramOptions`]): the band with the largest kurtosis of
 //!    its complex envelope, among the bands inside `[band_lo_hz, band_hi_hz]` that are at least as wide as
 //!    the highest defect line searched (an envelope only holds modulation frequencies up to its band's
 //!    width).
@@ -23,7 +23,8 @@
 //!
 //! # The squared envelope spectrum
 //!
-//! With `W` the (whitened) spectrum of the window, `z = IFFT(2 W · 1_band)` (the analytic signal of the
+//! With `W` the spectrum of the window (whitened, except with [`Prewhitening::None`] and
+//! [`Prewhitening::SelectionOnly`]), `z = IFFT(2 W · 1_band)` (the analytic signal of the
 //! band, the inverse FFT including `1/n`), `e = |z|²` and `E = FFT(e − mean e)`, the SES is single-sided
 //! and in amplitude units: `SES[k] = 2 |E[k]| / n` for `0 < k < n/2`, `SES[n/2] = |E[n/2]| / n`,
 //! `SES[0] = 0`; bin `k` at `k · fs / n` Hz. A component `a cos(2π f t)` of the squared envelope reads `a`
@@ -89,7 +90,7 @@ use robodiag_features::bearing::{BearingGeometry, BearingGeometryError, FaultFre
 pub mod calibration;
 pub mod detect;
 pub mod evidence;
-mod kurtogram;
+pub mod kurtogram;
 pub mod order;
 
 use detect::{Defect, DefectDetection, DetectionOptions, MAX_HARMONICS};
@@ -102,9 +103,14 @@ pub const MIN_WINDOW: usize = 64;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Prewhitening {
-    /// Cepstral pre-whitening `X / |X|` (the default).
+    /// Cepstral pre-whitening `X / |X|` for the band selection and the SES (the default).
     #[default]
     Cepstral,
+    /// Cepstral pre-whitening for the band selection only; the SES is taken of the raw (not whitened)
+    /// band. The kurtogram is not steered by discrete components, while the SES keeps the resonance's
+    /// own weighting of the bins, which holds more of the impacts' energy than the flat whitened band when
+    /// the impacts dominate the band.
+    SelectionOnly,
     /// None: the raw spectrum (DC dropped).
     None,
 }
@@ -281,6 +287,8 @@ impl PhysicsResult {
 pub struct PhysicsScratch {
     /// `n / 2 + 1` bins: the window's spectrum, whitened; then the SES's transform.
     spec: Vec<Complex<f64>>,
+    /// `n / 2 + 1` bins: the raw spectrum ([`Prewhitening::SelectionOnly`]).
+    raw: Vec<Complex<f64>>,
     /// `n` values: band envelopes, then the analytic signal.
     buf: Vec<Complex<f64>>,
     /// `n` reals.
@@ -402,11 +410,7 @@ impl PhysicsPlan {
             ));
         }
         if d.harmonics == 0 || d.harmonics > MAX_HARMONICS {
-            return Err(option(
-                "detection.harmonics",
-                d.harmonics as f64,
-                "1..=5",
-            ));
+            return Err(option("detection.harmonics", d.harmonics as f64, "1..=5"));
         }
         if !(d.tolerance.is_finite() && (0.0..0.2).contains(&d.tolerance)) {
             return Err(option("detection.tolerance", d.tolerance, "in [0, 0.2)"));
@@ -452,10 +456,7 @@ impl PhysicsPlan {
         let fft_scratch = levels
             .iter()
             .map(|l| l.inverse.get_inplace_scratch_len())
-            .chain([
-                forward.get_scratch_len(),
-                inverse.get_inplace_scratch_len(),
-            ])
+            .chain([forward.get_scratch_len(), inverse.get_inplace_scratch_len()])
             .max()
             .unwrap_or(0);
         Ok(Self {
@@ -512,6 +513,7 @@ impl PhysicsPlan {
         let zero = Complex::new(0.0, 0.0);
         PhysicsScratch {
             spec: vec![zero; self.ses_len()],
+            raw: vec![zero; self.ses_len()],
             buf: vec![zero; self.n],
             real: vec![0.0; self.n],
             fft: vec![zero; self.fft_scratch],
@@ -535,6 +537,7 @@ impl PhysicsPlan {
     fn check_scratch(&self, s: &PhysicsScratch) -> Result<(), PhysicsError> {
         for (what, expected, got) in [
             ("scratch spectrum", self.ses_len(), s.spec.len()),
+            ("scratch raw spectrum", self.ses_len(), s.raw.len()),
             ("scratch buffer", self.n, s.buf.len()),
             ("scratch reals", self.n, s.real.len()),
             ("scratch fft", self.fft_scratch, s.fft.len()),
@@ -575,7 +578,10 @@ impl PhysicsPlan {
             .process_with_scratch(&mut s.real, &mut s.spec, &mut s.fft);
         debug_assert!(done.is_ok(), "{done:?}");
         s.spec[0] = Complex::new(0.0, 0.0);
-        if self.opts.prewhiten == Prewhitening::Cepstral {
+        if self.opts.prewhiten == Prewhitening::SelectionOnly {
+            s.raw.copy_from_slice(&s.spec);
+        }
+        if self.opts.prewhiten != Prewhitening::None {
             for c in s.spec.iter_mut() {
                 let m = c.norm();
                 *c = if m > 0.0 && m.is_finite() {
@@ -757,9 +763,14 @@ impl PhysicsPlan {
         );
         let zero = Complex::new(0.0, 0.0);
         s.buf.fill(zero);
+        let source = if self.opts.prewhiten == Prewhitening::SelectionOnly {
+            &s.raw
+        } else {
+            &s.spec
+        };
         if blo <= bhi {
-            for kk in blo..=bhi {
-                s.buf[kk] = s.spec[kk] * 2.0;
+            for (b, c) in s.buf[blo..=bhi].iter_mut().zip(&source[blo..=bhi]) {
+                *b = c * 2.0;
             }
         }
         self.inverse.process_with_scratch(&mut s.buf, &mut s.fft);

@@ -46,7 +46,9 @@ pub enum OrderError {
         index: usize,
     },
     /// A speed is not positive and finite.
-    #[error("order tracking: speed {hz} Hz at sample {index} is invalid; expected positive and finite")]
+    #[error(
+        "order tracking: speed {hz} Hz at sample {index} is invalid; expected positive and finite"
+    )]
     Speed {
         /// Where.
         index: usize,
@@ -54,7 +56,9 @@ pub enum OrderError {
         hz: f64,
     },
     /// Tacho pulse times that do not increase, or fewer than two.
-    #[error("order tracking: tacho pulse {index} does not follow the previous one in time (need at least two increasing times)")]
+    #[error(
+        "order tracking: tacho pulse {index} does not follow the previous one in time (need at least two increasing times)"
+    )]
     Tacho {
         /// The offending pulse.
         index: usize,

@@ -17,10 +17,13 @@ fn processing_a_window_allocates_nothing() {
         let mut result = plan.make_result();
         let mut kurt = vec![0.0; plan.kurtogram_len()];
         let x: Vec<f32> = (0..n)
-            .map(|i| ((i * 7919) % 1013) as f32 / 1013.0 - 0.5 + if i % 97 == 0 { 3.0 } else { 0.0 })
+            .map(|i| {
+                ((i * 7919) % 1013) as f32 / 1013.0 - 0.5 + if i % 97 == 0 { 3.0 } else { 0.0 }
+            })
             .collect();
         // Once to warm up (FFT twiddles are planned already; nothing should be lazy).
-        plan.process(&x, 29.95, &g, &mut scratch, &mut result).unwrap();
+        plan.process(&x, 29.95, &g, &mut scratch, &mut result)
+            .unwrap();
         let (r, allocs) = count(|| {
             for _ in 0..3 {
                 plan.process(&x, 29.95, &g, &mut scratch, &mut result)?;

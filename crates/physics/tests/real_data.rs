@@ -22,19 +22,37 @@ fn cwru_drive_end_faults_real_data() {
         return;
     };
     let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(root.join("manifest.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(root.join("manifest.json")).unwrap())
+            .unwrap();
     let no_whitening = PhysicsOptions {
         prewhiten: Prewhitening::None,
         ..PhysicsOptions::default()
     };
-    let default = run(&root, &manifest, PhysicsOptions::default(), "default options");
+    let default = run(
+        &root,
+        &manifest,
+        PhysicsOptions::default(),
+        "default options",
+    );
     let raw = run(&root, &manifest, no_whitening, "no pre-whitening");
+    let selection = PhysicsOptions {
+        prewhiten: Prewhitening::SelectionOnly,
+        ..PhysicsOptions::default()
+    };
+    let _ = run(
+        &root,
+        &manifest,
+        selection,
+        "pre-whitening for the band selection only",
+    );
     // Envelope analysis should find the inner-race faults of most recordings and the outer-race faults of
     // the 0.007 and 0.021 in recordings. The 0.014 in outer-race recordings (197–200) and the ball faults
     // are reported, not asserted: the CWRU benchmark study of Smith & Randall (MSSP 64–65, 2015) found
     // most of them without a clear envelope signature at the drive end.
     for (table, inner_min) in [(&default, 9), (&raw, 11)] {
-        let inner = ["105", "106", "107", "108", "169", "170", "171", "172", "209", "210", "211", "212"];
+        let inner = [
+            "105", "106", "107", "108", "169", "170", "171", "172", "209", "210", "211", "212",
+        ];
         let found = inner.iter().filter(|id| table[**id]).count();
         assert!(found >= inner_min, "inner race: {found} of 12 recordings");
         for id in ["130", "131", "132", "133", "234", "235", "236", "237"] {
@@ -61,7 +79,10 @@ fn run(
     // Calibrate on the healthy baseline.
     let normal = recs.iter().find(|e| e["id"] == "097").unwrap();
     let rpm = normal["rpm"].as_f64().unwrap();
-    let x = NpyArray::read(root.join("npy/097_DE_12k.npy")).unwrap().data.to_f32();
+    let x = NpyArray::read(root.join("npy/097_DE_12k.npy"))
+        .unwrap()
+        .data
+        .to_f32();
     let mut healthy = Vec::new();
     let mut start = 0;
     while start + N <= x.len() {
@@ -76,7 +97,9 @@ fn run(
         cal.n_windows, cal.thresholds_db
     );
 
-    println!("| rec | label | dia | hp | windows | detected as label | top = label | mean stats (in, out, ball, cage) dB | band (kHz) |");
+    println!(
+        "| rec | label | dia | hp | windows | detected as label | top = label | mean stats (in, out, ball, cage) dB | band (kHz) |"
+    );
     println!("|---|---|---|---|---|---|---|---|---|");
     let ev = EvidenceOptions::default();
     let mut right = BTreeMap::<String, bool>::new();

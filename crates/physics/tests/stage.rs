@@ -75,7 +75,11 @@ fn kurtogram_ses_and_statistics_match_numpy() {
         let mut r = plan.make_result();
         plan.process(&x, fr, &geom, &mut scratch, &mut r).unwrap();
         let band = &case["band"];
-        assert_eq!(r.band.index as u64, band["index"].as_u64().unwrap(), "{name}");
+        assert_eq!(
+            r.band.index as u64,
+            band["index"].as_u64().unwrap(),
+            "{name}"
+        );
         assert!((r.band.level - band["level"].as_f64().unwrap()).abs() < 1e-12);
         assert!((r.band.kurtosis - band["kurtosis"].as_f64().unwrap()).abs() < 1e-9);
         let ses = floats(&case["ses"]);
@@ -97,10 +101,12 @@ fn dft(x: &[Complex<f64>], sign: f64) -> Vec<Complex<f64>> {
     let n = x.len();
     (0..n)
         .map(|k| {
-            x.iter().enumerate().fold(Complex::new(0.0, 0.0), |acc, (i, v)| {
-                let a = sign * std::f64::consts::TAU * ((k * i) % n) as f64 / n as f64;
-                acc + v * Complex::from_polar(1.0, a)
-            })
+            x.iter()
+                .enumerate()
+                .fold(Complex::new(0.0, 0.0), |acc, (i, v)| {
+                    let a = sign * std::f64::consts::TAU * ((k * i) % n) as f64 / n as f64;
+                    acc + v * Complex::from_polar(1.0, a)
+                })
         })
         .collect()
 }
@@ -111,7 +117,11 @@ fn the_stage_matches_a_slow_reference() {
     let fs = 12_000.0;
     let geom = BearingGeometry::SKF_6205;
     for n in [256usize, 300, 512] {
-        for prewhiten in [Prewhitening::Cepstral, Prewhitening::None] {
+        for prewhiten in [
+            Prewhitening::Cepstral,
+            Prewhitening::None,
+            Prewhitening::SelectionOnly,
+        ] {
             let opts = PhysicsOptions {
                 prewhiten,
                 kurtogram: KurtogramOptions {
@@ -132,7 +142,8 @@ fn the_stage_matches_a_slow_reference() {
             let xc: Vec<Complex<f64>> = x.iter().map(|&v| Complex::new(v, 0.0)).collect();
             let mut w = dft(&xc, -1.0);
             w[0] = Complex::new(0.0, 0.0);
-            if prewhiten == Prewhitening::Cepstral {
+            let raw = w.clone();
+            if prewhiten != Prewhitening::None {
                 for c in w.iter_mut() {
                     let m = c.norm();
                     *c = if m > 0.0 { *c / m } else { *c };
@@ -148,7 +159,13 @@ fn the_stage_matches_a_slow_reference() {
                 for j in 0..nb {
                     let start = j * half / nb;
                     let c: Vec<Complex<f64>> = (start..start + bins)
-                        .map(|k| if in_range(k) { w[k] } else { Complex::new(0.0, 0.0) })
+                        .map(|k| {
+                            if in_range(k) {
+                                w[k]
+                            } else {
+                                Complex::new(0.0, 0.0)
+                            }
+                        })
                         .collect();
                     let kept = (start..start + bins).filter(|&k| in_range(k)).count();
                     let c = dft(&c, 1.0);
@@ -176,7 +193,8 @@ fn the_stage_matches_a_slow_reference() {
                         "n {n} {prewhiten:?} K[{i}]: {a} vs {b}"
                     );
                 }
-                plan.process(&x, 29.95, &geom, &mut scratch, &mut r).unwrap();
+                plan.process(&x, 29.95, &geom, &mut scratch, &mut r)
+                    .unwrap();
             }
             // The SES of the band it chose, by the definition.
             let (nb, j) = (
@@ -191,7 +209,11 @@ fn the_stage_matches_a_slow_reference() {
             let mut zs = vec![Complex::new(0.0, 0.0); n];
             for k in start..start + bins {
                 if in_range(k) {
-                    zs[k] = w[k] * 2.0;
+                    zs[k] = if prewhiten == Prewhitening::SelectionOnly {
+                        raw[k]
+                    } else {
+                        w[k]
+                    } * 2.0;
                 }
             }
             let z: Vec<Complex<f64>> = dft(&zs, 1.0).iter().map(|c| c / n as f64).collect();
@@ -227,7 +249,11 @@ fn the_stage_matches_a_slow_reference() {
                     slot += 1;
                 }
             }
-            assert!((r.band.kurtosis - best).abs() < 1e-9, "{} vs {best}", r.band.kurtosis);
+            assert!(
+                (r.band.kurtosis - best).abs() < 1e-9,
+                "{} vs {best}",
+                r.band.kurtosis
+            );
         }
     }
 }
@@ -363,7 +389,10 @@ fn white_noise_default_thresholds() {
                 WHITE_NOISE_Q99_DB[d]
             );
         }
-        assert_eq!(cal.thresholds_db[0], WHITE_NOISE_Q99_DB[0] + DEFAULT_GUARD_DB);
+        assert_eq!(
+            cal.thresholds_db[0],
+            WHITE_NOISE_Q99_DB[0] + DEFAULT_GUARD_DB
+        );
     }
 }
 
@@ -526,8 +555,8 @@ fn calibration_on_simulated_healthy_windows() {
     let cal = Calibration::fit(&stats, 0.01, DEFAULT_GUARD_DB).unwrap();
     assert_eq!(cal.n_windows, 60);
     for row in &stats {
-        for d in 0..4 {
-            assert!(row[d] < cal.thresholds_db[d]);
+        for (v, t) in row.iter().zip(&cal.thresholds_db) {
+            assert!(v < t);
         }
     }
     let outer = simulate_bearing(&BearingSimOptions {

@@ -18,6 +18,10 @@
 //! name = "joint3"
 //! bundle = "models/default"
 //! group = "joint3-bearing"  # sensors of one group fuse their evidence (e.g. drive end + fan end)
+//! # The monitored bearing and its shaft speed: envelope analysis at the bearing's defect frequencies
+//! # becomes evidence fused with the bundle's models (which need a taxonomy), or alone without a bundle.
+//! bearing = { balls = 9, ball_diameter = 7.94, pitch_diameter = 39.04, contact_angle_deg = 0.0 }
+//! rpm = 1797
 //!
 //! [fusion]                  # every field optional: the bundle's settings apply otherwise
 //! rule = "improved"         # dempster | improved | murphy | deng | yager | auto
@@ -37,6 +41,8 @@
 use std::path::{Path, PathBuf};
 
 use robodiag_fusion::RuleChoice;
+
+use robodiag_features::bearing::BearingGeometry;
 
 use crate::channels::ChannelMap;
 use serde::Deserialize;
@@ -116,6 +122,13 @@ pub struct SensorSection {
     pub channels: Option<std::collections::BTreeMap<String, String>>,
     /// Fusion group; sensors of a group fuse their evidence.
     pub group: Option<String>,
+    /// The monitored bearing's geometry: turns on the physics evidence (envelope analysis at its defect
+    /// frequencies), fused with the bundle's models, or alone when no bundle is given.
+    pub bearing: Option<BearingGeometry>,
+    /// The shaft speed in rpm (required with `bearing`).
+    pub rpm: Option<f64>,
+    /// Use the physics evidence (default: whenever `bearing` is given).
+    pub physics: Option<bool>,
 }
 
 /// `[fusion]`.
@@ -176,8 +189,10 @@ pub struct FusionOverrides {
 /// One sensor's checked settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorConfig {
-    /// Model bundle directory.
-    pub bundle: PathBuf,
+    /// Model bundle directory (`None`: physics evidence alone, see [`PhysicsSetup`]).
+    pub bundle: Option<PathBuf>,
+    /// The physics evidence for this sensor's bearing (`None`: models alone).
+    pub physics: Option<PhysicsSetup>,
     /// Position of the first pipeline channel within the sensor's frames (`None`: by name, see
     /// [`crate::channels`]).
     pub channel: Option<usize>,
@@ -185,6 +200,15 @@ pub struct SensorConfig {
     pub channels: ChannelMap,
     /// Fusion group (`None`: the sensor fuses alone).
     pub group: Option<String>,
+}
+
+/// The physics evidence of a sensor: its bearing and shaft speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhysicsSetup {
+    /// The bearing geometry (validated).
+    pub geometry: BearingGeometry,
+    /// Shaft speed, rpm.
+    pub rpm: f64,
 }
 
 /// A checked engine configuration.
@@ -213,7 +237,8 @@ impl EngineConfig {
         Self {
             max_sensors: DEFAULT_MAX_SENSORS,
             default_sensor: Some(SensorConfig {
-                bundle: bundle_dir.into(),
+                bundle: Some(bundle_dir.into()),
+                physics: None,
                 channel: None,
                 channels: ChannelMap::default(),
                 group: None,
@@ -310,13 +335,17 @@ impl EngineConfigFile {
                         format!("{:?}", s.name),
                     ));
                 }
-                let bundle = s.bundle.as_deref().ok_or_else(|| ConfigError::Invalid {
-                    field: "default_sensor.bundle".into(),
-                    expected: "a model bundle directory",
-                    got: "nothing".into(),
-                })?;
+                let physics = physics_setup("default_sensor", s)?;
+                if s.bundle.is_none() && physics.is_none() {
+                    return Err(ConfigError::Invalid {
+                        field: "default_sensor.bundle".into(),
+                        expected: "a model bundle directory (or a bearing and rpm for physics alone)",
+                        got: "nothing".into(),
+                    });
+                }
                 Some(SensorConfig {
-                    bundle: resolve(bundle),
+                    bundle: s.bundle.as_deref().map(&resolve),
+                    physics,
                     channel: s.channel,
                     channels: channel_map("default_sensor", s)?,
                     group: s.group.clone(),
@@ -342,20 +371,24 @@ impl EngineConfigFile {
                     &name,
                 ));
             }
+            let physics = physics_setup(&format!("sensor[{i}]"), s)?;
             let bundle = s
                 .bundle
                 .as_deref()
                 .map(&resolve)
-                .or_else(|| default_sensor.as_ref().map(|d| d.bundle.clone()))
-                .ok_or_else(|| ConfigError::Invalid {
+                .or_else(|| default_sensor.as_ref().and_then(|d| d.bundle.clone()));
+            if bundle.is_none() && physics.is_none() {
+                return Err(ConfigError::Invalid {
                     field: format!("sensor[{i}].bundle"),
-                    expected: "a model bundle directory (or a [default_sensor] bundle)",
+                    expected: "a model bundle directory (or a [default_sensor] bundle, or a bearing and rpm for physics alone)",
                     got: "nothing".into(),
-                })?;
+                });
+            }
             sensors.push((
                 name,
                 SensorConfig {
                     bundle,
+                    physics,
                     channel: s.channel,
                     channels: channel_map(&format!("sensor[{i}]"), s)?,
                     group: s.group.clone(),
@@ -439,6 +472,60 @@ impl EngineConfigFile {
             resample_auto,
         })
     }
+}
+
+/// The physics evidence of a sensor section: `bearing` and `rpm`, checked (`physics = false` turns it
+/// off).
+fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup>, ConfigError> {
+    if s.physics == Some(false) {
+        return Ok(None);
+    }
+    let Some(g) = s.bearing else {
+        if s.physics == Some(true) {
+            return Err(invalid(
+                &format!("{section}.bearing"),
+                "a bearing = { balls, ball_diameter, pitch_diameter, contact_angle_deg } for physics = true",
+                "nothing",
+            ));
+        }
+        if let Some(rpm) = s.rpm {
+            return Err(invalid(
+                &format!("{section}.bearing"),
+                "a bearing geometry with rpm (rpm is the physics evidence's shaft speed)",
+                format!("rpm = {rpm} alone"),
+            ));
+        }
+        return Ok(None);
+    };
+    let geometry = BearingGeometry::new(
+        g.balls,
+        g.ball_diameter,
+        g.pitch_diameter,
+        g.contact_angle_deg,
+    )
+    .map_err(|e| ConfigError::Invalid {
+        field: format!("{section}.bearing"),
+        expected: "a valid bearing geometry",
+        got: e.to_string(),
+    })?;
+    let rpm = match s.rpm {
+        Some(r) if r.is_finite() && r > 0.0 && r <= 1e6 => r,
+        Some(r) => {
+            return Err(invalid(
+                &format!("{section}.rpm"),
+                "a shaft speed in (0, 1e6] rpm",
+                r,
+            ));
+        }
+        None => {
+            return Err(invalid(
+                &format!("{section}.rpm"),
+                "the shaft speed in rpm (the physics evidence needs it)",
+                "nothing",
+            ));
+        }
+    };
+    Ok(Some(PhysicsSetup { geometry, rpm }))
 }
 
 /// The `channels` table of a sensor section, checked; `channel` and `channels` exclude each other.
@@ -531,8 +618,8 @@ mod tests {
         assert_eq!(c.sensors[0].0, "joint3");
         assert_eq!(c.sensors[0].1.channel, Some(1));
         assert_eq!(
-            c.sensors[0].1.bundle,
-            Path::new("/etc/robodiag/models/default")
+            c.sensors[0].1.bundle.as_deref(),
+            Some(Path::new("/etc/robodiag/models/default"))
         );
         assert_eq!(c.fusion.rule, Some(RuleChoice::Auto));
         assert_eq!(c.fusion.temporal_window, Some(5));

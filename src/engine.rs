@@ -25,6 +25,9 @@ use robodiag_fusion::{
     EvidenceHistory, FusionPlan, FusionWorkspace, HistoryError, PlanError, Rule, RuleChoice,
 };
 use robodiag_models::Bundle;
+use robodiag_physics::calibration::Calibration;
+use robodiag_physics::evidence::{EvidenceOptions, masses_from_exceedances};
+use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 
 use crate::channels::{ChannelError, ChannelMap, resolve_channels};
 use crate::config::{EngineConfig, SensorConfig};
@@ -153,6 +156,14 @@ pub enum SensorSetupError {
     /// The evidence histories.
     #[error(transparent)]
     Plan(#[from] PlanError),
+    /// A bearing is configured but the bundle's classes have no components to give its evidence to.
+    #[error(
+        "the physics evidence (bearing and rpm in the config) needs a bundle with a taxonomy (each class's component); this bundle has none — retrain it with robodiag-train, or drop the bundle to diagnose from the physics alone"
+    )]
+    PhysicsNeedsTaxonomy,
+    /// The physics stage cannot be planned for the sensor's window and rate.
+    #[error(transparent)]
+    Physics(robodiag_physics::PhysicsPlanError),
 }
 
 /// What failed in one window ([`EnginePushError::Window`]).
@@ -173,6 +184,9 @@ pub enum WindowError {
     /// The combination of the window's evidences.
     #[error("fusion: {0}")]
     Combine(#[from] CombineError),
+    /// The physics stage.
+    #[error("physics: {0}")]
+    Physics(#[from] robodiag_physics::PhysicsError),
 }
 
 /// Why a block was refused. The engine keeps running; the counters say what happened.
@@ -248,9 +262,17 @@ pub struct EngineHealth {
 /// A loaded bundle with its planned fusion.
 #[derive(Debug)]
 struct BundleRuntime {
-    dir: PathBuf,
-    bundle: Bundle,
+    /// The bundle's directory; `None` for the physics-only frame.
+    dir: Option<PathBuf>,
+    /// The bundle; `None` for the physics-only frame (no models: physics evidence alone).
+    bundle: Option<Bundle>,
+    /// The class names (the bundle's, or the physics-only frame's components).
+    classes: Vec<String>,
+    /// The pipeline; for the physics-only frame a template whose window is set per sensor's rate.
     spec: PipelineSpec,
+    /// For each physics component ([`robodiag_physics::evidence::Component`] order, Θ excluded): the plan
+    /// set its mass goes to (`None`: to Θ, the frame has no such class).
+    physics_sets: [Option<usize>; 5],
     plan: FusionPlan,
     rule: Combiner,
     decision: DecisionOptions,
@@ -319,6 +341,20 @@ struct SensorWork {
     /// Scratch of the healthy baseline's distance (empty without one).
     baseline_scratch: Vec<f64>,
     class_counts: Vec<u64>,
+    /// The physics stage of a sensor whose bearing is configured.
+    physics: Option<PhysicsWork>,
+}
+
+/// One sensor's physics stage: the plan for its window and rate, its bearing and speed, its buffers.
+#[derive(Debug)]
+struct PhysicsWork {
+    plan: PhysicsPlan,
+    scratch: robodiag_physics::PhysicsScratch,
+    result: robodiag_physics::PhysicsResult,
+    geometry: robodiag_features::bearing::BearingGeometry,
+    fr_hz: f64,
+    calibration: Calibration,
+    options: EvidenceOptions,
 }
 
 /// The streaming worker. See the module docs.
@@ -355,24 +391,27 @@ impl Engine {
             health: EngineHealth::default(),
             planners: FftPlanners::new(),
         };
-        let dirs: Vec<PathBuf> = config
+        let dirs: Vec<Option<PathBuf>> = config
             .default_sensor
             .iter()
             .map(|s| s.bundle.clone())
             .chain(config.sensors.iter().map(|(_, s)| s.bundle.clone()))
             .collect();
         for dir in dirs {
-            engine.bundle_index(&dir)?;
+            engine.bundle_index(dir.as_deref())?;
         }
         Ok(engine)
     }
 
-    /// The index of the bundle at `dir`, loading it on first use.
-    fn bundle_index(&mut self, dir: &Path) -> Result<usize, EngineError> {
-        if let Some(i) = self.bundles.iter().position(|b| b.dir == dir) {
+    /// The index of the bundle at `dir` (`None`: the physics-only frame), loading it on first use.
+    fn bundle_index(&mut self, dir: Option<&Path>) -> Result<usize, EngineError> {
+        if let Some(i) = self.bundles.iter().position(|b| b.dir.as_deref() == dir) {
             return Ok(i);
         }
-        let rt = load_bundle(dir, &self.config)?;
+        let rt = match dir {
+            Some(dir) => load_bundle(dir, &self.config)?,
+            None => physics_only_runtime(&self.config)?,
+        };
         self.bundles.push(rt);
         Ok(self.bundles.len() - 1)
     }
@@ -405,7 +444,7 @@ impl Engine {
     pub fn class_names(&self, index: u32) -> &[String] {
         self.sensors
             .get(index as usize)
-            .map_or(&[], |s| self.bundles[s.bundle].bundle.classes())
+            .map_or(&[], |s| self.bundles[s.bundle].classes.as_slice())
     }
 
     /// The recordings sensor `index`'s bundle was fitted on, when the bundle says (`None` for an
@@ -413,12 +452,14 @@ impl Engine {
     pub fn trained_on(&self, index: u32) -> Option<&robodiag_models::TrainedOn> {
         self.sensors
             .get(index as usize)
-            .and_then(|s| self.bundles[s.bundle].bundle.trained_on())
+            .and_then(|s| self.bundles[s.bundle].bundle.as_ref()?.trained_on())
     }
 
     /// Whether any loaded bundle says which recordings it was fitted on.
     pub fn any_trained_on(&self) -> bool {
-        self.bundles.iter().any(|b| b.bundle.trained_on().is_some())
+        self.bundles
+            .iter()
+            .any(|b| b.bundle.as_ref().is_some_and(|b| b.trained_on().is_some()))
     }
 
     /// The time from a window's first frame to its last, ns, for sensor `index` (`window − 1` frames at
@@ -608,12 +649,47 @@ impl Engine {
             source: Box::new(source),
         };
         let b = self
-            .bundle_index(&sc.bundle)
+            .bundle_index(sc.bundle.as_deref())
             .map_err(|e| setup(Box::new(e).into()))?;
         let rt = &self.bundles[b];
         let rate = rt.spec.sample_rate_hz.unwrap_or(first_rate_hz);
-        let extractor = FeatureExtractor::with_planners(&rt.spec, rate, &mut self.planners)
+        // The physics-only frame's window: about 0.68 s (8192 samples at 12 kHz), a power of two.
+        let physics_only_spec;
+        let spec = if rt.bundle.is_none() {
+            physics_only_spec = physics_only_spec_for(&rt.spec, rate);
+            &physics_only_spec
+        } else {
+            &rt.spec
+        };
+        let extractor = FeatureExtractor::with_planners(spec, rate, &mut self.planners)
             .map_err(|e| setup(e.into()))?;
+        let physics = match sc.physics {
+            None => None,
+            Some(p) => {
+                if rt.physics_sets.iter().all(Option::is_none) {
+                    return Err(setup(SensorSetupError::PhysicsNeedsTaxonomy));
+                }
+                let plan = PhysicsPlan::with_planners(
+                    physics_options(),
+                    extractor.window_len(),
+                    rate,
+                    &mut self.planners,
+                )
+                .map_err(|e| setup(SensorSetupError::Physics(e)))?;
+                Some(PhysicsWork {
+                    scratch: plan.make_scratch(),
+                    result: plan.make_result(),
+                    plan,
+                    geometry: p.geometry,
+                    fr_hz: p.rpm / 60.0,
+                    calibration: Calibration::white_noise_default(),
+                    options: EvidenceOptions::default(),
+                })
+            }
+        };
+        if rt.bundle.is_none() && physics.is_none() {
+            return Err(setup(SensorSetupError::PhysicsNeedsTaxonomy));
+        }
         let n_pipeline_channels = extractor.channels().len();
         if n_pipeline_channels > MAX_PIPELINE_CHANNELS {
             return Err(setup(SensorSetupError::TooManyChannels {
@@ -627,18 +703,19 @@ impl Engine {
             // Placeholder: the first block's channel names decide (see `push`).
             channels: (0..n_pipeline_channels).collect(),
             resample_auto: self.config.resample_auto,
-            lowpass_hz: rt.spec.lowpass_hz,
+            lowpass_hz: spec.lowpass_hz,
         })
         .map_err(|e| setup(e.into()))?;
-        let n_models = rt.bundle.n_models();
-        let k = rt.bundle.n_classes();
+        let n_models = rt.bundle.as_ref().map_or(0, Bundle::n_models);
+        let k = rt.classes.len();
         let width = rt.plan.width();
         let members_max = if rt.across_group {
             MAX_GROUP_MEMBERS
         } else {
             1
         };
-        let per_window = rt.use_model.iter().filter(|&&u| u).count();
+        let per_window =
+            rt.use_model.iter().filter(|&&u| u).count() + usize::from(physics.is_some());
         let history_cap = rt.temporal_window * per_window;
         let batch_cap = history_cap + (members_max - 1) * per_window;
         let history = rt.plan.history(history_cap).map_err(|e| setup(e.into()))?;
@@ -648,7 +725,7 @@ impl Engine {
             features: vec![0.0; extractor.n_features()],
             context: WindowContext::default(),
             extractor,
-            scratch: vec![0.0; rt.bundle.predict_scratch_len()],
+            scratch: vec![0.0; rt.bundle.as_ref().map_or(0, Bundle::predict_scratch_len)],
             per_model: vec![0.0; n_models * k],
             voted: vec![0.0; k],
             row: vec![0.0; width],
@@ -656,8 +733,15 @@ impl Engine {
             batch,
             ws: rt.plan.workspace(batch_cap),
             fused: vec![0.0; width],
-            baseline_scratch: vec![0.0; rt.bundle.baseline().map_or(0, |b| b.scratch_len())],
+            baseline_scratch: vec![
+                0.0;
+                rt.bundle
+                    .as_ref()
+                    .and_then(Bundle::baseline)
+                    .map_or(0, |b| b.scratch_len())
+            ],
             class_counts: vec![0; k],
+            physics,
         };
         let idx = self.sensors.len();
         let group = match sc.group.as_deref() {
@@ -718,16 +802,21 @@ impl SensorWork {
     ) -> Result<Verdict, WindowError> {
         let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
         let channels = w.channels_into(&mut refs);
-        self.extractor
-            .process_window(channels, &self.context, &mut self.features)?;
-        rt.bundle.predict_models_into(
-            &self.features,
-            &mut self.scratch,
-            &mut self.per_model,
-            &mut self.voted,
-        )?;
-        let k = rt.bundle.n_classes();
-        let reliabilities = rt.bundle.reliabilities();
+        let k = rt.classes.len();
+        let reliabilities: &[f64] = match &rt.bundle {
+            Some(bundle) => {
+                self.extractor
+                    .process_window(channels, &self.context, &mut self.features)?;
+                bundle.predict_models_into(
+                    &self.features,
+                    &mut self.scratch,
+                    &mut self.per_model,
+                    &mut self.voted,
+                )?;
+                bundle.reliabilities()
+            }
+            None => &[],
+        };
         if w.index == 0 {
             // The first window of a (re)started stream: nothing older belongs with it.
             self.history.clear();
@@ -742,6 +831,31 @@ impl SensorWork {
             rt.plan
                 .evidence_from_probabilities(probs, reliabilities[m], &mut self.row)?;
             // The ring holds whole windows: W × models rows, the oldest window overwritten first.
+            self.history.push(&self.row)?;
+            mine.push(&self.row)?;
+        }
+        // The physics evidence: mass on each damaged component's classes, on normal, on Θ.
+        if let Some(p) = &mut self.physics {
+            p.plan.process(
+                channels[0],
+                p.fr_hz,
+                &p.geometry,
+                &mut p.scratch,
+                &mut p.result,
+            )?;
+            let m = masses_from_exceedances(
+                p.calibration.exceedances(&p.result),
+                p.result.band.kurtosis,
+                &p.options,
+            );
+            self.row.fill(0.0);
+            for (c, set) in rt.physics_sets.iter().enumerate() {
+                match set {
+                    Some(i) => self.row[*i] += m[c],
+                    None => self.row[rt.theta_index] += m[c],
+                }
+            }
+            self.row[rt.theta_index] += m[5];
             self.history.push(&self.row)?;
             mine.push(&self.row)?;
         }
@@ -781,7 +895,8 @@ impl SensorWork {
         let decision = rt.plan.decide(&self.fused, &rt.decision);
         // The healthy baseline: "healthy" only for features near the healthy training windows.
         let mut novel = false;
-        if let (Decision::Class { class, .. }, Some(b)) = (decision, rt.bundle.baseline())
+        if let (Decision::Class { class, .. }, Some(b)) =
+            (decision, rt.bundle.as_ref().and_then(Bundle::baseline))
             && rt.healthy_baseline
             && class == b.class()
         {
@@ -813,6 +928,15 @@ impl SensorWork {
         v.belief = v.masses[best];
         v.plausibility = v.masses[best] + theta;
         v.uncertainty = theta;
+        if let Some(p) = &self.physics {
+            v.physics = true;
+            v.physics_db = p.calibration.exceedances(&p.result);
+            let half = p.result.band.bandwidth_hz / 2.0;
+            v.physics_band_hz = [
+                p.result.band.centre_hz - half,
+                p.result.band.centre_hz + half,
+            ];
+        }
         rt.components.apply(
             rt.plan.sets(),
             &rt.decision,
@@ -948,12 +1072,137 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
             classes: k,
         });
     }
+    let physics_used = config
+        .default_sensor
+        .iter()
+        .chain(config.sensors.iter().map(|(_, s)| s))
+        .any(|s| s.physics.is_some() && s.bundle.as_deref() == Some(dir));
+    let classes = bundle.classes().to_vec();
+    let components = ComponentLevel::new(bundle.taxonomy(), k);
+    let names: Vec<String> = bundle.models().iter().map(|m| m.name.clone()).collect();
+    let fs = bundle.fusion().clone();
+    build_runtime(
+        Some(dir.to_owned()),
+        Some(bundle),
+        classes,
+        components,
+        spec,
+        &fs,
+        &names,
+        config,
+        physics_used,
+    )
+}
+
+/// The frame of a sensor with physics evidence and no bundle: the components the stage tells apart,
+/// fused over consecutive windows with the improved rule (the config's `[fusion]` may override).
+fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineError> {
+    let classes: Vec<String> = PHYSICS_ONLY_CLASSES
+        .iter()
+        .map(|c| (*c).to_owned())
+        .collect();
+    let components = ComponentLevel {
+        components: classes
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.clone(), robodiag_fusion::FocalSet::singleton(i)))
+            .collect(),
+        class_component: (0..classes.len()).collect(),
+    };
+    let spec =
+        PipelineSpec::from_toml_str(PHYSICS_ONLY_SPEC).map_err(|e| EngineError::Pipeline {
+            dir: PathBuf::from("<physics>"),
+            name: "physics".to_owned(),
+            source: Box::new(e.into()),
+        })?;
+    let fs = robodiag_models::FusionSettings {
+        rule: RuleChoice::Fixed(Rule::Improved),
+        conflict_threshold: 0.95,
+        temporal_window: 3,
+        min_belief: 0.5,
+        max_uncertainty: 0.5,
+        min_margin: 0.1,
+    };
+    build_runtime(
+        None,
+        None,
+        classes,
+        components,
+        spec,
+        &fs,
+        &[],
+        config,
+        true,
+    )
+}
+
+/// The physics stage's options in the engine: the crate's defaults, with demodulation bands from 1 kHz
+/// up (bearing resonances lie in the kHz range; a band lower down holds shaft and gear harmonics,
+/// whose beating mimics defect lines — seen on simulated healthy bearings at 25.6 kHz).
+fn physics_options() -> PhysicsOptions {
+    let mut o = PhysicsOptions::default();
+    o.kurtogram.band_lo_hz = 1000.0;
+    o
+}
+
+/// The classes of the physics-only frame: the components the physics stage tells apart (the cage's
+/// evidence goes to Θ: its lines sit too near DC to be told apart reliably).
+pub const PHYSICS_ONLY_CLASSES: [&str; 4] = ["normal", "inner_race", "outer_race", "ball"];
+
+/// The physics-only frame's pipeline template; its window is set per sensor from the rate
+/// ([`physics_only_spec_for`]). The features are not used (there are no models).
+const PHYSICS_ONLY_SPEC: &str = r#"
+name = "physics"
+window = 8192
+hop = 4096
+channels = ["vibration"]
+
+[[blocks]]
+kind = "statistics"
+channel = "vibration"
+"#;
+
+/// The physics-only pipeline at `rate`: a window of about 0.68 s (8192 samples at 12 kHz), a power of
+/// two in 1024..=65536, hop half of it.
+fn physics_only_spec_for(template: &PipelineSpec, rate: f64) -> PipelineSpec {
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let n = ((rate * 8192.0 / 12_000.0).round().max(1.0) as usize)
+        .next_power_of_two()
+        .clamp(1024, 65_536);
+    PipelineSpec {
+        window: n,
+        hop: n / 2,
+        sample_rate_hz: Some(rate),
+        ..template.clone()
+    }
+}
+
+/// A bundle's (or the physics-only frame's) fusion runtime.
+#[allow(clippy::too_many_arguments)]
+fn build_runtime(
+    dir: Option<PathBuf>,
+    bundle: Option<Bundle>,
+    classes: Vec<String>,
+    components: ComponentLevel,
+    spec: PipelineSpec,
+    fs: &robodiag_models::FusionSettings,
+    model_names: &[String],
+    config: &EngineConfig,
+    physics_used: bool,
+) -> Result<BundleRuntime, EngineError> {
+    let k = classes.len();
+    let shown = dir.clone().unwrap_or_else(|| PathBuf::from("<physics>"));
     let fusion_err = |source: FusionSetupError| EngineError::Fusion {
-        dir: dir.to_owned(),
+        dir: shown.clone(),
         source,
     };
-    let plan = FusionPlan::singletons_and_theta(k).map_err(|e| fusion_err(e.into()))?;
-    let fs = bundle.fusion();
+    // With physics evidence, each component's set of classes is a focal set of its own.
+    let mut focal: Vec<robodiag_fusion::FocalSet> =
+        (0..k).map(robodiag_fusion::FocalSet::singleton).collect();
+    if physics_used {
+        focal.extend(components.components.iter().map(|(_, set)| *set));
+    }
+    let plan = FusionPlan::new(k, &focal).map_err(|e| fusion_err(e.into()))?;
     let o = &config.fusion;
     let threshold = o.conflict_threshold.unwrap_or(fs.conflict_threshold);
     let rule = match o.rule.unwrap_or(fs.rule) {
@@ -978,7 +1227,7 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         })
         .collect::<Result<_, _>>()
         .map_err(fusion_err)?;
-    let names: Vec<&str> = bundle.models().iter().map(|m| m.name.as_str()).collect();
+    let names: Vec<&str> = model_names.iter().map(String::as_str).collect();
     let use_model = match &o.models {
         None => vec![true; names.len()],
         Some(wanted) => {
@@ -1003,11 +1252,24 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
             }));
         }
     }
-    let components = ComponentLevel::new(bundle.taxonomy(), k);
+    // Where each physics component's mass goes: the plan set of that component's classes.
+    let mut physics_sets = [None; 5];
+    if physics_used {
+        for (c, slot) in physics_sets.iter_mut().enumerate() {
+            let name = robodiag_physics::evidence::Component::ALL[c].name();
+            *slot = components
+                .components
+                .iter()
+                .find(|(n, _)| n == name)
+                .and_then(|(_, set)| plan.sets().iter().position(|s| s == set));
+        }
+    }
     Ok(BundleRuntime {
         components,
+        classes,
+        physics_sets,
         use_model,
-        dir: dir.to_owned(),
+        dir,
         theta_index: plan.theta_index(),
         singleton_index,
         temporal_window,

@@ -54,6 +54,13 @@ pub struct Verdict {
     pub component_belief: f64,
     /// Plausibility of that set.
     pub component_plausibility: f64,
+    /// The physics evidence took part (the sensor's bearing is configured).
+    pub physics: bool,
+    /// The physics stage's detection statistics over their thresholds, dB, for the inner race, the outer
+    /// race, the ball and the cage (positive: detected); meaningful when `physics`.
+    pub physics_db: [f64; 4],
+    /// The demodulation band the physics stage chose, `[low, high]` Hz.
+    pub physics_band_hz: [f64; 2],
 }
 
 impl Verdict {
@@ -77,6 +84,9 @@ impl Verdict {
         component_name: [0; COMPONENT_NAME_LEN],
         component_belief: 0.0,
         component_plausibility: 0.0,
+        physics: false,
+        physics_db: [0.0; 4],
+        physics_band_hz: [0.0; 2],
     };
 
     /// The masses over the classes and Θ (Θ last).
@@ -112,7 +122,9 @@ impl Verdict {
     /// Appends this verdict as one JSON line (no newline) to `out`, in DESIGN.md's field order:
     /// `sensor, window, t_end_ns, class, class_id, belief, plausibility, uncertainty, conflict, rule, evidences`,
     /// then `masses` (an object by class name, `"*"` for Θ), `component`, `component_belief` and
-    /// `component_plausibility` when the bundle has a taxonomy, `decimation` when it is not 1, `novel` when
+    /// `component_plausibility` when the bundle has a taxonomy, `physics` (each defect's detection
+    /// statistic over its threshold in dB, and the demodulation band) when the physics evidence took
+    /// part, `decimation` when it is not 1, `novel` when
     /// true, `latency_us` when given and `label` when given.
     pub fn write_json(
         &self,
@@ -166,6 +178,16 @@ impl Verdict {
                 json_str(self.component().unwrap_or("undecided")),
                 json_f64(self.component_belief),
                 json_f64(self.component_plausibility)
+            );
+        }
+        if self.physics {
+            let [i, o, b, c] = self
+                .physics_db
+                .map(|x| json_f64((x * 100.0).round() / 100.0));
+            let [lo, hi] = self.physics_band_hz.map(|x| json_f64(x.round()));
+            let _ = write!(
+                out,
+                ",\"physics\":{{\"inner_race_db\":{i},\"outer_race_db\":{o},\"ball_db\":{b},\"cage_db\":{c},\"band_hz\":[{lo},{hi}]}}"
             );
         }
         if self.decimation != 1 {

@@ -140,7 +140,8 @@ fn group_members_fuse_each_others_latest_evidence() {
     let bundle = test_bundle!("group");
     let mut config = EngineConfig::builtin_default(bundle.clone());
     config.default_sensor = Some(SensorConfig {
-        bundle,
+        bundle: Some(bundle),
+        physics: None,
         channel: None,
         channels: Default::default(),
         group: Some("{prefix}".into()),

@@ -643,6 +643,9 @@ impl WireVerdict {
             component_name: self.component_name,
             component_belief: self.component_belief,
             component_plausibility: self.component_plausibility,
+            physics: false,
+            physics_db: [0.0; 4],
+            physics_band_hz: [0.0; 2],
         }
     }
 

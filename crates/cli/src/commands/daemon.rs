@@ -71,7 +71,7 @@ fn configure(args: &DaemonArgs) -> anyhow::Result<(DaemonOptions, Option<EngineC
             let (o, mut e) = daemon::load_config(path)?;
             if let Some(b) = &args.bundle {
                 match e.default_sensor.as_mut() {
-                    Some(d) => d.bundle = b.clone(),
+                    Some(d) => d.bundle = Some(b.clone()),
                     None => bail!(
                         "--bundle given, but {} has no [default_sensor] to apply it to",
                         path.display()

@@ -326,7 +326,7 @@ pub fn engine_config(config: Option<&Path>, model: Option<&Path>) -> anyhow::Res
         Some(path) => {
             let mut c = EngineConfig::from_toml_file(path)?;
             if let (Some(m), Some(d)) = (model, c.default_sensor.as_mut()) {
-                d.bundle = m.to_owned();
+                d.bundle = Some(m.to_owned());
             }
             Ok(c)
         }

@@ -83,7 +83,7 @@ fn prefix_and_names_compose() {
     assert_eq!(opts.services.samples, "x/robodiag/samples");
     assert_eq!(opts.services.verdicts, "x/v");
     assert_eq!(
-        engine.default_sensor.unwrap().bundle,
+        engine.default_sensor.unwrap().bundle.unwrap(),
         p.parent().unwrap().join("b")
     );
 }

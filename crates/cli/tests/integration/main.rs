@@ -12,5 +12,6 @@ mod fuse_cli;
 mod import_cwru;
 mod import_manifest;
 mod own_robot;
+mod physics_cli;
 mod replay_cli;
 mod simulate_signals;

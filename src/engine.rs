@@ -1080,7 +1080,7 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
     let classes = bundle.classes().to_vec();
     let components = ComponentLevel::new(bundle.taxonomy(), k);
     let names: Vec<String> = bundle.models().iter().map(|m| m.name.clone()).collect();
-    let fs = bundle.fusion().clone();
+    let fs = *bundle.fusion();
     build_runtime(
         Some(dir.to_owned()),
         Some(bundle),

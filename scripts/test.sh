@@ -31,9 +31,6 @@ stage "Rust tests, profile ci (release code with debug assertions and overflow c
 cargo build --workspace --profile ci --bins --locked
 cargo test --workspace --profile ci --locked
 
-stage "the release binary (Python tests, demo, aarch64 comparison)"
-cargo build --release --locked -p robodiag-cli
-
 stage "loom models of the SPSC ring (its own target dir: --cfg loom changes every crate)"
 RUSTFLAGS="--cfg loom" LOOM_MAX_PREEMPTIONS=2 CARGO_TARGET_DIR="$target_dir/loom" \
     cargo test --locked --release -p robodiag-ring --test loom_ring
@@ -42,11 +39,12 @@ stage "MSRV: the workspace builds with Rust $msrv"
 CARGO_TARGET_DIR="$target_dir/msrv" cargo "+$msrv" check --workspace --all-targets --locked
 
 stage "Python tests"
-export ROBODIAG_BIN="$target_dir/release/robodiag"
+# The profile-ci binary: release code generation (same floats as release), with the checks on.
+export ROBODIAG_BIN="$target_dir/ci/robodiag"
 .venv/bin/python -m pytest -q python/tests
 
 stage "the README's \"Your own robot\" journey on ROS 2 bags it makes (scripts/own-robot/journey.sh)"
-ROBODIAG_BIN="$target_dir/release/robodiag" bash scripts/own-robot/journey.sh "$target_dir/own-robot-journey"
+bash scripts/own-robot/journey.sh "$target_dir/own-robot-journey"
 
 stage "docs"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet --locked

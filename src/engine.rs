@@ -372,6 +372,8 @@ pub struct Engine {
     health: EngineHealth,
     /// The FFT plans of every sensor's extractor: each transform length is planned once.
     planners: FftPlanners,
+    /// Shaft speeds given with [`Engine::set_rpm`] for sensors not registered yet.
+    rpm_hints: HashMap<String, f64>,
 }
 
 impl Engine {
@@ -390,6 +392,7 @@ impl Engine {
             groups: Vec::new(),
             health: EngineHealth::default(),
             planners: FftPlanners::new(),
+            rpm_hints: HashMap::new(),
         };
         let dirs: Vec<Option<PathBuf>> = config
             .default_sensor
@@ -414,6 +417,27 @@ impl Engine {
         };
         self.bundles.push(rt);
         Ok(self.bundles.len() - 1)
+    }
+
+    /// Sets the shaft speed (rpm) the physics evidence of `sensor` uses from now on, instead of the
+    /// config's — for a replay whose labels know each recording's speed, or a driver that measures it.
+    /// A sensor not registered yet takes it when it first publishes. Returns `false` (and keeps
+    /// nothing) for a speed that is not positive and finite. Allocates only for an unregistered sensor.
+    pub fn set_rpm(&mut self, sensor: &str, rpm: f64) -> bool {
+        if !(rpm.is_finite() && rpm > 0.0) {
+            return false;
+        }
+        match self.by_name.get(sensor) {
+            Some(&i) => {
+                if let Some(p) = &mut self.sensors[i].work.physics {
+                    p.fr_hz = rpm / 60.0;
+                }
+            }
+            None => {
+                self.rpm_hints.insert(sensor.to_owned(), rpm);
+            }
+        }
+        true
     }
 
     /// The counters.
@@ -681,7 +705,7 @@ impl Engine {
                     result: plan.make_result(),
                     plan,
                     geometry: p.geometry,
-                    fr_hz: p.rpm / 60.0,
+                    fr_hz: self.rpm_hints.get(name).copied().unwrap_or(p.rpm) / 60.0,
                     calibration: Calibration::white_noise_default(),
                     options: EvidenceOptions::default(),
                 })

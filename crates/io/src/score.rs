@@ -26,6 +26,23 @@ use std::fmt::Write as _;
 /// The class name counted for an undecided verdict.
 pub const UNDECIDED: &str = "undecided";
 
+/// The component a label's `fault` names: `normal`/`healthy` → `normal`, `inner` → `inner_race`,
+/// `outer` → `outer_race`, `ball`/`roller` → `ball`, `cage` → `cage`, anything else itself (the same
+/// table as `robodiag_train.taxonomy`).
+pub fn component_of_fault(fault: &str) -> &str {
+    match fault {
+        "normal" | "healthy" => "normal",
+        "inner" => "inner_race",
+        "outer" => "outer_race",
+        "ball" | "roller" => "ball",
+        "cage" => "cage",
+        other => other,
+    }
+}
+
+/// The component name of healthy windows.
+pub const HEALTHY_COMPONENT: &str = "normal";
+
 /// The fault type of a class name: the part before the first `_`.
 pub fn fault_type(class: &str) -> &str {
     class.split('_').next().unwrap_or(class)
@@ -45,6 +62,12 @@ pub struct ReplayTally {
     /// (label, verdict) → count.
     confusion: BTreeMap<(String, String), u64>,
     errors: BTreeMap<String, u64>,
+    /// Component level: windows with a label component, right ones, faults called normal, normals
+    /// called faulty.
+    component_labelled: u64,
+    component_correct: u64,
+    faults_called_normal: u64,
+    normals_called_faulty: u64,
 }
 
 /// The counters of the engine at the end of a run, as the summary reports them.
@@ -121,6 +144,39 @@ impl ReplayTally {
                 .entry((label.to_owned(), name.to_owned()))
                 .or_default() += 1;
         }
+    }
+
+    /// Counts one verdict at the component level: its decided component (`None`: undecided) against the
+    /// window's label component. A fault window whose class or component is `normal` is a fault called
+    /// normal; a healthy window given a faulty component is a normal called faulty.
+    pub fn add_component(&mut self, component: Option<&str>, label_component: &str) {
+        self.component_labelled += 1;
+        if component == Some(label_component) {
+            self.component_correct += 1;
+        }
+        let healthy_label = label_component == HEALTHY_COMPONENT;
+        match component {
+            Some(c) if c == HEALTHY_COMPONENT && !healthy_label => self.faults_called_normal += 1,
+            Some(c) if c != HEALTHY_COMPONENT && healthy_label => self.normals_called_faulty += 1,
+            _ => {}
+        }
+    }
+
+    /// Share of windows with a label component whose decided component is it (undecided counts as
+    /// wrong); `None` when no verdict was counted at the component level.
+    pub fn component_accuracy(&self) -> Option<f64> {
+        (self.component_labelled > 0)
+            .then(|| self.component_correct as f64 / self.component_labelled as f64)
+    }
+
+    /// Fault windows decided `normal` at the component level.
+    pub fn faults_called_normal(&self) -> u64 {
+        self.faults_called_normal
+    }
+
+    /// Healthy windows given a faulty component.
+    pub fn normals_called_faulty(&self) -> u64 {
+        self.normals_called_faulty
     }
 
     /// Counts one failed push, by its message.
@@ -253,6 +309,16 @@ impl ReplayTally {
         } else {
             let _ = writeln!(t, "accuracy: not scored (the log carries no labels)");
         }
+        if let Some(a) = self.component_accuracy() {
+            let _ = writeln!(
+                t,
+                "component: {:.2} % of {} labelled windows (undecided counted wrong); faults called normal: {}; normals called faulty: {}",
+                100.0 * a,
+                self.component_labelled,
+                self.faults_called_normal,
+                self.normals_called_faulty
+            );
+        }
         let h = run.engine;
         let _ = write!(
             t,
@@ -283,6 +349,10 @@ impl ReplayTally {
             "labelled": self.labelled,
             "accuracy": accuracy,
             "fault_type_accuracy": type_accuracy,
+            "component_accuracy": self.component_accuracy(),
+            "component_labelled": self.component_labelled,
+            "faults_called_normal": self.faults_called_normal,
+            "normals_called_faulty": self.normals_called_faulty,
             "confusion": confusion,
             "elapsed_s": elapsed_s,
             "signal_s": run.signal_s,
@@ -442,5 +512,18 @@ mod tests {
         assert!(confusion.contains(
             &serde_json::json!({"label": "inner_0.007", "verdict": "undecided", "count": 1})
         ));
+    }
+
+    #[test]
+    fn component_level_counts() {
+        let mut t = ReplayTally::default();
+        t.add_component(Some("outer_race"), "outer_race");
+        t.add_component(Some("normal"), "inner_race");
+        t.add_component(None, "ball");
+        t.add_component(Some("ball"), "normal");
+        assert_eq!(t.component_accuracy(), Some(0.25));
+        assert_eq!((t.faults_called_normal(), t.normals_called_faulty()), (1, 1));
+        assert_eq!(component_of_fault("inner"), "inner_race");
+        assert_eq!(component_of_fault("gearbox"), "gearbox");
     }
 }

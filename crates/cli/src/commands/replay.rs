@@ -21,7 +21,7 @@ use robodiag::{Engine, EngineConfig, Verdict};
 use crate::defaults::{NO_DEFAULT_BUNDLE, default_bundle_dir};
 use robodiag_io::log::LogReader;
 use robodiag_io::recording::RecordingHashes;
-use robodiag_io::score::{EngineCounters, ReplayTally, RunFacts};
+use robodiag_io::score::{EngineCounters, ReplayTally, RunFacts, component_of_fault};
 use robodiag_io::sink::VerdictSink;
 
 /// Arguments of `robodiag replay`.
@@ -68,6 +68,29 @@ struct Pending {
     class: Option<u16>,
     novel: bool,
     label: Option<usize>,
+    /// The decided component (index into `component_names`), and the label's component.
+    component: Option<usize>,
+    label_component: Option<usize>,
+}
+
+/// The component a window's label names: its `extra.component`, else its fault's
+/// ([`robodiag_io::score::component_of_fault`]).
+fn label_component(label: &robodiag_io::log::RecordingLabel) -> &str {
+    label
+        .extra
+        .get("component")
+        .map_or_else(|| component_of_fault(&label.fault), String::as_str)
+}
+
+/// The index of `name` in `names`, added if new.
+fn intern(names: &mut Vec<String>, name: &str) -> usize {
+    match names.iter().position(|n| n == name) {
+        Some(i) => i,
+        None => {
+            names.push(name.to_owned());
+            names.len() - 1
+        }
+    }
 }
 
 /// Runs `robodiag replay`.
@@ -137,6 +160,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let defer = engine.any_trained_on();
     let mut hashes = RecordingHashes::default();
     let mut pending: Vec<Pending> = Vec::new();
+    let mut component_names: Vec<String> = Vec::new();
+    // The shaft speed the labels give each sensor, handed to the physics evidence.
+    let mut speeds: BTreeMap<String, f64> = BTreeMap::new();
     let label_names: Vec<String> = reader
         .labels()
         .values()
@@ -173,6 +199,14 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         if !names.contains_key(block.sensor.as_str()) {
             names.insert(block.sensor.clone(), block.channels.join(","));
         }
+        if let Some(rpm) = reader
+            .label_at(&block.sensor, block.t_first_ns, block.t_first_ns.saturating_add(1))
+            .and_then(|w| w.label.rpm)
+            && speeds.get(block.sensor.as_str()) != Some(&rpm)
+        {
+            engine.set_rpm(&block.sensor, rpm);
+            speeds.insert(block.sensor.clone(), rpm);
+        }
         let view = SampleBlockRef {
             sensor: &block.sensor,
             n_channels: block.channels.len(),
@@ -191,9 +225,16 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         }
         for v in &verdicts {
             let span = engine.window_span_ns(v.sensor);
-            let label = reader
+            let window_label = reader
                 .label_at(&block.sensor, v.t_end_ns.saturating_sub(span), v.t_end_ns)
-                .map(|w| w.label.class.as_str());
+                .map(|w| w.label);
+            let label = window_label.map(|l| l.class.as_str());
+            let components = (v.n_components > 0).then(|| {
+                (
+                    v.component().map(|c| intern(&mut component_names, c)),
+                    window_label.map(|l| intern(&mut component_names, label_component(l))),
+                )
+            });
             let classes = engine.class_names(v.sensor);
             if defer {
                 pending.push(Pending {
@@ -202,12 +243,20 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                     class: v.class_id,
                     novel: v.novel,
                     label: label.and_then(|l| label_names.iter().position(|n| n == l)),
+                    component: components.and_then(|c| c.0),
+                    label_component: components.and_then(|c| c.1),
                 });
             } else {
                 let class = v
                     .class_id
                     .map(|id| classes.get(usize::from(id)).map_or("?", String::as_str));
                 tally.add(class, v.novel, label);
+                if let Some((c, Some(lc))) = components {
+                    tally.add_component(
+                        c.map(|i| component_names[i].as_str()),
+                        &component_names[lc],
+                    );
+                }
             }
             if !out.is_open() && !args.print {
                 continue; // nobody reads the line: do not format it
@@ -253,6 +302,12 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             let label = p.label.map(|i| label_names[i].as_str());
             let t = if fitted { &mut seen } else { &mut tally };
             t.add(class, p.novel, label);
+            if let Some(lc) = p.label_component {
+                t.add_component(
+                    p.component.map(|i| component_names[i].as_str()),
+                    &component_names[lc],
+                );
+            }
         }
     }
     let signal_s = signal_ns.values().sum::<f64>() / 1e9;

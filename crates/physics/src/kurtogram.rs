@@ -111,7 +111,7 @@ pub(crate) fn band_kurtosis(
     kurtosis_complex(buf)
 }
 
-/// `mean |c|⁴ / (mean |c|²)² − 2`, 0 for a zero signal.
+/// `mean |c|⁴ / (mean |c|²)² − 2`, 0 for a zero signal (or one so large that the sums overflow).
 pub(crate) fn kurtosis_complex(c: &[Complex<f64>]) -> f64 {
     let (mut s2, mut s4) = (0.0, 0.0);
     for v in c {
@@ -124,7 +124,8 @@ pub(crate) fn kurtosis_complex(c: &[Complex<f64>]) -> f64 {
         return 0.0;
     }
     let m2 = s2 / m;
-    (s4 / m) / (m2 * m2) - 2.0
+    let k = (s4 / m) / (m2 * m2) - 2.0;
+    if k.is_finite() { k } else { 0.0 }
 }
 
 #[cfg(test)]

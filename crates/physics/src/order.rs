@@ -8,8 +8,11 @@
 //! reaches it (linear between the two samples around it), then a cubic (Catmull–Rom) interpolation of the
 //! input at that position. As many output samples are written as the angle covered allows.
 //!
-//! A spectrum of `m` resampled values has bins `k · samples_per_rev / m` orders wide; the physics stage
-//! runs on it with a "sample rate" of `samples_per_rev` and a shaft rate of 1 (see [`OrderResampler`]).
+//! A spectrum of `m` resampled values has bins `samples_per_rev / m` orders wide. To run the physics stage
+//! in orders, plan it for a fixed length `M` with a "sample rate" of `samples_per_rev` (frequencies are then
+//! orders: set [`crate::KurtogramOptions::band_lo_hz`] in orders too, e.g. 20 for 256 samples per
+//! revolution), process the first `M` resampled values with a shaft rate of 1, and skip windows for which
+//! [`OrderResampler::process`] wrote fewer than `M` (they covered too few revolutions).
 //! The test `order_tracking_turns_a_chirp_into_one_line` in this module states the error on an analytic
 //! chirp.
 
@@ -258,7 +261,7 @@ mod tests {
     use super::*;
 
     /// A tone at order 5.5 under a linear ramp 20 → 30 Hz, resampled at 64 samples per revolution, is the
-    /// same sinusoid in angle: max error 2e-4 of the amplitude (cubic interpolation of a 165 Hz tone at
+    /// same sinusoid in angle: max error 1.0e-5 of the amplitude measured, 5e-5 asserted (cubic interpolation of a 165 Hz tone at
     /// 12 kHz, and the trapezoidal angle of a linear ramp is exact), and its order spectrum has one line
     /// at order 5.5 holding all but 1e-6 of the energy.
     #[test]
@@ -287,7 +290,8 @@ mod tests {
             let want = (std::f64::consts::TAU * order * j as f64 / spr as f64).sin();
             err = err.max((v - want).abs());
         }
-        assert!(err < 2e-4, "max error {err}");
+        eprintln!("order tracking: max abs error {err:.2e} (amplitude 1)");
+        assert!(err < 5e-5, "max error {err}");
         // Order spectrum of 3200 samples (50 revolutions): order 5.5 is bin 275; the DFT there holds
         // the whole sinusoid.
         let m = 3200;

@@ -111,6 +111,17 @@ pub enum Prewhitening {
     /// own weighting of the bins, which holds more of the impacts' energy than the flat whitened band when
     /// the impacts dominate the band.
     SelectionOnly,
+    /// The residual of an autoregressive (linear-prediction) model of the window, `order` coefficients
+    /// (`1 ..= 256`, at most `n / 4`): `W = X · A`, `A` the spectrum of the prediction-error filter `1, a₁, …,
+    /// a_p` from the Levinson–Durbin recursion on the window's (circular, biased) autocorrelation
+    /// `r = IFFT(|X|²) / n`. The filter is applied in the frequency domain, i.e. circularly. It removes
+    /// what the window's recent past predicts — the discrete components and the resonances' colouring —
+    /// and keeps the unpredictable impacts (Randall & Antoni 2011, §3.1; Sawalhi & Randall's AR-based
+    /// pre-whitening). Used for the band selection and the SES.
+    Ar {
+        /// Model order `p`.
+        order: usize,
+    },
     /// None: the raw spectrum (DC dropped).
     None,
 }
@@ -287,8 +298,11 @@ impl PhysicsResult {
 pub struct PhysicsScratch {
     /// `n / 2 + 1` bins: the window's spectrum, whitened; then the SES's transform.
     spec: Vec<Complex<f64>>,
-    /// `n / 2 + 1` bins: the raw spectrum ([`Prewhitening::SelectionOnly`]).
+    /// `n / 2 + 1` bins: the raw spectrum ([`Prewhitening::SelectionOnly`]) or the prediction-error
+    /// filter's ([`Prewhitening::Ar`]).
     raw: Vec<Complex<f64>>,
+    /// `2 (p + 1)` reals: autocorrelation and Levinson–Durbin work ([`Prewhitening::Ar`]).
+    ar: Vec<f64>,
     /// `n` values: band envelopes, then the analytic signal.
     buf: Vec<Complex<f64>>,
     /// `n` reals.
@@ -409,6 +423,20 @@ impl PhysicsPlan {
                 ">= 0",
             ));
         }
+        if let Prewhitening::Ar { order } = options.prewhiten
+            && !(1..=256).contains(&order)
+        {
+            return Err(option("prewhiten.ar.order", order as f64, "1..=256"));
+        }
+        if let Prewhitening::Ar { order } = options.prewhiten
+            && 4 * order > n
+        {
+            return Err(option(
+                "prewhiten.ar.order",
+                order as f64,
+                "at most a quarter of the window",
+            ));
+        }
         if d.harmonics == 0 || d.harmonics > MAX_HARMONICS {
             return Err(option("detection.harmonics", d.harmonics as f64, "1..=5"));
         }
@@ -514,6 +542,7 @@ impl PhysicsPlan {
         PhysicsScratch {
             spec: vec![zero; self.ses_len()],
             raw: vec![zero; self.ses_len()],
+            ar: vec![0.0; self.ar_scratch_len()],
             buf: vec![zero; self.n],
             real: vec![0.0; self.n],
             fft: vec![zero; self.fft_scratch],
@@ -538,6 +567,7 @@ impl PhysicsPlan {
         for (what, expected, got) in [
             ("scratch spectrum", self.ses_len(), s.spec.len()),
             ("scratch raw spectrum", self.ses_len(), s.raw.len()),
+            ("scratch ar", self.ar_scratch_len(), s.ar.len()),
             ("scratch buffer", self.n, s.buf.len()),
             ("scratch reals", self.n, s.real.len()),
             ("scratch fft", self.fft_scratch, s.fft.len()),
@@ -578,18 +608,59 @@ impl PhysicsPlan {
             .process_with_scratch(&mut s.real, &mut s.spec, &mut s.fft);
         debug_assert!(done.is_ok(), "{done:?}");
         s.spec[0] = Complex::new(0.0, 0.0);
-        if self.opts.prewhiten == Prewhitening::SelectionOnly {
-            s.raw.copy_from_slice(&s.spec);
-        }
-        if self.opts.prewhiten != Prewhitening::None {
-            for c in s.spec.iter_mut() {
-                let m = c.norm();
-                *c = if m > 0.0 && m.is_finite() {
-                    *c / m
-                } else {
-                    Complex::new(0.0, 0.0)
-                };
+        match self.opts.prewhiten {
+            Prewhitening::None => {}
+            Prewhitening::Ar { order } => self.ar_residual_spectrum(order, s),
+            Prewhitening::SelectionOnly => {
+                s.raw.copy_from_slice(&s.spec);
+                Self::unit_modulus(&mut s.spec);
             }
+            Prewhitening::Cepstral => Self::unit_modulus(&mut s.spec),
+        }
+    }
+
+    /// `c / |c|` on every bin (0 where `|c|` is 0).
+    fn unit_modulus(spec: &mut [Complex<f64>]) {
+        for c in spec.iter_mut() {
+            let m = c.norm();
+            *c = if m > 0.0 && m.is_finite() {
+                *c / m
+            } else {
+                Complex::new(0.0, 0.0)
+            };
+        }
+    }
+
+    /// Reals of scratch the AR pre-whitening needs (`2 (p + 1)`, 0 without it).
+    fn ar_scratch_len(&self) -> usize {
+        match self.opts.prewhiten {
+            Prewhitening::Ar { order } => 2 * (order + 1),
+            _ => 0,
+        }
+    }
+
+    /// `s.spec *= A`, the spectrum of the order-`p` prediction-error filter (see [`Prewhitening::Ar`]).
+    fn ar_residual_spectrum(&self, p: usize, s: &mut PhysicsScratch) {
+        let n = self.n;
+        // Autocorrelation: the inverse FFT of the (Hermitian) power spectrum.
+        for (k, b) in s.buf.iter_mut().enumerate() {
+            let c = s.spec[k.min(n - k)];
+            *b = Complex::new(c.norm_sqr(), 0.0);
+        }
+        self.inverse.process_with_scratch(&mut s.buf, &mut s.fft);
+        let (r, a) = s.ar.split_at_mut(p + 1);
+        for (j, v) in r.iter_mut().enumerate() {
+            *v = s.buf[j].re / n as f64;
+        }
+        levinson_durbin(r, a, &mut s.real[..p + 1]);
+        s.real.fill(0.0);
+        s.real[..=p].copy_from_slice(a);
+        let done = self
+            .forward
+            .process_with_scratch(&mut s.real, &mut s.raw, &mut s.fft);
+        debug_assert!(done.is_ok(), "{done:?}");
+        for (x, f) in s.spec.iter_mut().zip(&s.raw) {
+            *x *= f;
         }
     }
 
@@ -814,5 +885,51 @@ impl PhysicsPlan {
         out.frequencies = freqs;
         out.ses_bin_hz = df;
         Ok(())
+    }
+}
+
+/// The Levinson–Durbin recursion: the prediction-error filter `a` (`a[0] = 1`, length `p + 1`) of the
+/// autocorrelation `r` (length `p + 1`), with `tmp` (length `p + 1`) as work. Stops early (the remaining
+/// coefficients 0) when the prediction error vanishes; a zero `r[0]` gives `a = [1, 0, …]`.
+pub(crate) fn levinson_durbin(r: &[f64], a: &mut [f64], tmp: &mut [f64]) {
+    let p = r.len() - 1;
+    a.fill(0.0);
+    a[0] = 1.0;
+    let mut err = r[0];
+    for i in 1..=p {
+        if !(err > 0.0 && err.is_finite()) {
+            break;
+        }
+        let mut acc = r[i];
+        for j in 1..i {
+            acc += a[j] * r[i - j];
+        }
+        let k = -acc / err;
+        tmp[..i].copy_from_slice(&a[..i]);
+        for j in 1..i {
+            a[j] = tmp[j] + k * tmp[i - j];
+        }
+        a[i] = k;
+        err *= 1.0 - k * k;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn levinson_durbin_recovers_an_ar2_model() {
+        // x[t] = 1.2 x[t-1] - 0.5 x[t-2] + e: r from the Yule–Walker equations with r[0] = 1:
+        // r1 = 1.2 / 1.5 = 0.8, r2 = 1.2 r1 - 0.5 = 0.46, r3 = 1.2 r2 - 0.5 r1 = 0.152.
+        let r = [1.0, 0.8, 0.46, 0.152];
+        let mut a = [0.0; 4];
+        let mut tmp = [0.0; 4];
+        levinson_durbin(&r, &mut a, &mut tmp);
+        for (got, want) in a.iter().zip([1.0, -1.2, 0.5, 0.0]) {
+            assert!((got - want).abs() < 1e-12, "{a:?}");
+        }
+        levinson_durbin(&[0.0, 0.0], &mut a[..2], &mut tmp[..2]);
+        assert_eq!(&a[..2], &[1.0, 0.0]);
     }
 }

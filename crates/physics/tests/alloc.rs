@@ -2,7 +2,7 @@
 
 use robodiag_features::bearing::BearingGeometry;
 use robodiag_physics::order::OrderResampler;
-use robodiag_physics::{PhysicsOptions, PhysicsPlan};
+use robodiag_physics::{PhysicsOptions, PhysicsPlan, Prewhitening};
 use robodiag_testkit::{CountingAllocator, count};
 
 #[global_allocator]
@@ -11,8 +11,22 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 #[test]
 fn processing_a_window_allocates_nothing() {
     let g = BearingGeometry::SKF_6205;
-    for (n, fs) in [(8192usize, 12_000.0), (2048, 12_000.0), (3000, 48_000.0)] {
-        let plan = PhysicsPlan::new(PhysicsOptions::default(), n, fs).unwrap();
+    let ar = PhysicsOptions {
+        prewhiten: Prewhitening::Ar { order: 32 },
+        ..PhysicsOptions::default()
+    };
+    let selection = PhysicsOptions {
+        prewhiten: Prewhitening::SelectionOnly,
+        ..PhysicsOptions::default()
+    };
+    for (n, fs, opts) in [
+        (8192usize, 12_000.0, PhysicsOptions::default()),
+        (2048, 12_000.0, PhysicsOptions::default()),
+        (3000, 48_000.0, PhysicsOptions::default()),
+        (4096, 12_000.0, ar),
+        (4096, 12_000.0, selection),
+    ] {
+        let plan = PhysicsPlan::new(opts, n, fs).unwrap();
         let mut scratch = plan.make_scratch();
         let mut result = plan.make_result();
         let mut kurt = vec![0.0; plan.kurtogram_len()];

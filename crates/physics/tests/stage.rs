@@ -111,6 +111,46 @@ fn dft(x: &[Complex<f64>], sign: f64) -> Vec<Complex<f64>> {
         .collect()
 }
 
+/// Sample `t` of the window with its mean removed (`raw` is its spectrum with DC zeroed; only its length
+/// is used, the mean comes from `x`).
+fn x_c(raw: &[Complex<f64>], x: &[f64], t: usize) -> f64 {
+    debug_assert_eq!(raw.len(), x.len());
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    x[t] - mean
+}
+
+/// The Yule–Walker coefficients `φ` of `r[0..=p]` (`Σ_j φ_j r[|i − j|] = r[i]`, `i = 1..=p`), by Gaussian
+/// elimination with partial pivoting.
+fn solve_toeplitz(r: &[f64]) -> Vec<f64> {
+    let p = r.len() - 1;
+    let mut m: Vec<Vec<f64>> = (1..=p)
+        .map(|i| {
+            let mut row: Vec<f64> = (1..=p).map(|j| r[i.abs_diff(j)]).collect();
+            row.push(r[i]);
+            row
+        })
+        .collect();
+    for c in 0..p {
+        let piv = (c..p)
+            .max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))
+            .unwrap();
+        m.swap(c, piv);
+        let pivot = m[c].clone();
+        for row in m.iter_mut().skip(c + 1) {
+            let f = row[c] / pivot[c];
+            for (v, pv) in row[c..].iter_mut().zip(&pivot[c..]) {
+                *v -= f * pv;
+            }
+        }
+    }
+    let mut phi = vec![0.0; p];
+    for c in (0..p).rev() {
+        let s: f64 = (c + 1..p).map(|k| m[c][k] * phi[k]).sum();
+        phi[c] = (m[c][p] - s) / m[c][c];
+    }
+    phi
+}
+
 #[test]
 fn the_stage_matches_a_slow_reference() {
     let mut rng = Gauss(5);
@@ -121,6 +161,7 @@ fn the_stage_matches_a_slow_reference() {
             Prewhitening::Cepstral,
             Prewhitening::None,
             Prewhitening::SelectionOnly,
+            Prewhitening::Ar { order: 12 },
         ] {
             let opts = PhysicsOptions {
                 prewhiten,
@@ -143,7 +184,27 @@ fn the_stage_matches_a_slow_reference() {
             let mut w = dft(&xc, -1.0);
             w[0] = Complex::new(0.0, 0.0);
             let raw = w.clone();
-            if prewhiten != Prewhitening::None {
+            if let Prewhitening::Ar { order } = prewhiten {
+                // Circular autocorrelation by its definition, Yule–Walker by Gaussian elimination.
+                let r: Vec<f64> = (0..=order)
+                    .map(|lag| {
+                        (0..n)
+                            .map(|t| x_c(&raw, &x, t) * x_c(&raw, &x, (t + lag) % n))
+                            .sum::<f64>()
+                            / n as f64
+                    })
+                    .collect();
+                let phi = solve_toeplitz(&r);
+                let mut a = vec![Complex::new(0.0, 0.0); n];
+                a[0] = Complex::new(1.0, 0.0);
+                for (j, v) in phi.iter().enumerate() {
+                    a[j + 1] = Complex::new(-v, 0.0);
+                }
+                let fa = dft(&a, -1.0);
+                for (c, f) in w.iter_mut().zip(&fa) {
+                    *c *= f;
+                }
+            } else if prewhiten != Prewhitening::None {
                 for c in w.iter_mut() {
                     let m = c.norm();
                     *c = if m > 0.0 { *c / m } else { *c };

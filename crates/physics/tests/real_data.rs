@@ -45,6 +45,11 @@ fn cwru_drive_end_faults_real_data() {
         selection,
         "pre-whitening for the band selection only",
     );
+    let ar = PhysicsOptions {
+        prewhiten: Prewhitening::Ar { order: 32 },
+        ..PhysicsOptions::default()
+    };
+    let _ = run(&root, &manifest, ar, "AR(32) residual");
     // Envelope analysis should find the inner-race faults of most recordings and the outer-race faults of
     // the 0.007 and 0.021 in recordings. The 0.014 in outer-race recordings (197–200) and the ball faults
     // are reported, not asserted: the CWRU benchmark study of Smith & Randall (MSSP 64–65, 2015) found

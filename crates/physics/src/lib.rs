@@ -7,7 +7,11 @@
 //! 1. **Pre-whitening** ([`Prewhitening::Cepstral`]): `x_cpw = IFFT(X / |X|)` (Borghesani et al., MSSP 36
 //!    (2013); Randall, "cepstral pre-whitening"). Every bin gets unit magnitude, so the discrete shaft, gear
 //!    and electrical lines lose the dominance they have in the raw spectrum, while the phase — which is
-//!    what makes a train of impacts impulsive — is kept. DC is dropped.
+//!    what makes a train of impacts impulsive — is kept. DC is dropped. Alternatives:
+//!    [`Prewhitening::Ar`] (the residual of a linear-prediction model), [`Prewhitening::SelectionOnly`]
+//!    (cepstral pre-whitening for the band selection, the SES of the raw band) and [`Prewhitening::None`].
+//!    A strictly periodic impact train is itself a set of discrete lines and would be whitened away; real
+//!    bearing impacts jitter (slip) and survive.
 //! 2. **Band selection by spectral kurtosis**: Antoni's fast kurtogram on the 1/3-binary tree, with ideal
 //!    FFT-grid bands ([`kurtogram`], [`KurtogramOptions`]): the band with the largest kurtosis of
 //!    its complex envelope, among the bands inside `[band_lo_hz, band_hi_hz]` that are at least as wide as

@@ -928,14 +928,21 @@ mod tests {
         b.version = WIRE_VERSION;
         // Channel names: one per channel, no commas, within the array; all NUL is unnamed.
         assert_eq!(b.channel_names(), Ok(""));
-        b.set_channel_names(&["x", "linear_acceleration.z"]).unwrap();
+        b.set_channel_names(&["x", "linear_acceleration.z"])
+            .unwrap();
         assert_eq!(b.channel_names(), Ok("x,linear_acceleration.z"));
         b.validate().unwrap();
         assert!(b.set_channel_names(&["x"]).is_err());
         assert!(b.set_channel_names(&["x", "a,b"]).is_err());
-        assert!(b.set_channel_names(&["x", &"y".repeat(CHANNEL_NAMES_LEN)]).is_err());
+        assert!(
+            b.set_channel_names(&["x", &"y".repeat(CHANNEL_NAMES_LEN)])
+                .is_err()
+        );
         b.channel_names[0] = b',';
-        assert!(matches!(b.validate(), Err(WireBlockError::ChannelNames { .. })));
+        assert!(matches!(
+            b.validate(),
+            Err(WireBlockError::ChannelNames { .. })
+        ));
         b.set_header("s", 2, 100.0, 0, 0).unwrap();
         assert_eq!(b.channel_names(), Ok(""), "set_header clears the names");
         b.samples_mut(10).unwrap().fill(1.0);

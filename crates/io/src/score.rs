@@ -522,7 +522,10 @@ mod tests {
         t.add_component(None, "ball");
         t.add_component(Some("ball"), "normal");
         assert_eq!(t.component_accuracy(), Some(0.25));
-        assert_eq!((t.faults_called_normal(), t.normals_called_faulty()), (1, 1));
+        assert_eq!(
+            (t.faults_called_normal(), t.normals_called_faulty()),
+            (1, 1)
+        );
         assert_eq!(component_of_fault("inner"), "inner_race");
         assert_eq!(component_of_fault("gearbox"), "gearbox");
     }

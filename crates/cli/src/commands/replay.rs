@@ -200,7 +200,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             names.insert(block.sensor.clone(), block.channels.join(","));
         }
         if let Some(rpm) = reader
-            .label_at(&block.sensor, block.t_first_ns, block.t_first_ns.saturating_add(1))
+            .label_at(
+                &block.sensor,
+                block.t_first_ns,
+                block.t_first_ns.saturating_add(1),
+            )
             .and_then(|w| w.label.rpm)
             && speeds.get(block.sensor.as_str()) != Some(&rpm)
         {

@@ -145,6 +145,17 @@ pub enum DenoiseSpec {
         /// Soft (true) or hard thresholding.
         #[serde(default = "yes")]
         soft: bool,
+        /// Which basis is thresholded (default the full level-`level` packet; absent from the serialized
+        /// form, and so from the hash, when it is the default).
+        #[serde(default, skip_serializing_if = "is_default")]
+        basis: DenoiseBasisName,
+        /// How the threshold is chosen (default universal; absent from the serialized form when default).
+        #[serde(default, skip_serializing_if = "is_default")]
+        rule: ThresholdRuleName,
+        /// Where σ comes from: one σ from the finest detail (default) or each node's own (level-dependent
+        /// thresholds); absent from the serialized form when default.
+        #[serde(default, skip_serializing_if = "is_default")]
+        noise: NoiseEstimateName,
     },
     /// Sliding-window Kalman filter (the second paper), each window filtered on its own.
     Kalman {
@@ -162,6 +173,49 @@ pub enum DenoiseSpec {
         #[serde(default = "one")]
         q_scale: f64,
     },
+}
+
+/// The basis a wavelet denoiser thresholds (robodiag-dsp's [`DenoiseBasis`](robodiag_dsp::denoise::DenoiseBasis)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DenoiseBasisName {
+    /// The ordinary DWT.
+    Dwt,
+    /// All level-L packet nodes.
+    #[default]
+    Level,
+    /// The best basis for the Shannon entropy cost (the first paper's §3.1 step 2).
+    BestShannon,
+    /// The best basis for the log-energy cost.
+    BestLogEnergy,
+}
+
+/// The threshold rule of a wavelet denoiser (robodiag-dsp's [`ThresholdRule`](robodiag_dsp::denoise::ThresholdRule)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThresholdRuleName {
+    /// VisuShrink `σ √(2 ln n)`.
+    #[default]
+    Universal,
+    /// The SURE-minimising threshold per node.
+    Sure,
+    /// Minimax.
+    Minimax,
+}
+
+/// The noise estimate of a wavelet denoiser (robodiag-dsp's [`NoiseEstimate`](robodiag_dsp::denoise::NoiseEstimate)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NoiseEstimateName {
+    /// One σ for all nodes, from the level-1 detail.
+    #[default]
+    Finest,
+    /// Each node's own σ (level-dependent thresholds).
+    PerNode,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 fn one() -> f64 {
@@ -1283,12 +1337,18 @@ pub fn kalman_options(d: &DenoiseSpec) -> Result<robodiag_dsp::kalman::KalmanOpt
 pub fn wavelet_denoise_options(
     d: &DenoiseSpec,
 ) -> Result<robodiag_dsp::denoise::DenoiseOptions, SpecProblem> {
-    use robodiag_dsp::denoise::{DenoiseOptions, Thresholding};
+    use robodiag_dsp::basis::Cost;
+    use robodiag_dsp::denoise::{
+        DenoiseBasis, DenoiseOptions, NoiseEstimate, ThresholdRule, Thresholding,
+    };
     let DenoiseSpec::Wavelet {
         wavelet,
         level,
         mode,
         soft,
+        basis,
+        rule,
+        noise,
     } = d
     else {
         return Err(SpecProblem::Unsupported {
@@ -1304,7 +1364,21 @@ pub fn wavelet_denoise_options(
         } else {
             Thresholding::Hard
         },
-        ..DenoiseOptions::default()
+        basis: match basis {
+            DenoiseBasisName::Dwt => DenoiseBasis::Dwt,
+            DenoiseBasisName::Level => DenoiseBasis::FullLevel,
+            DenoiseBasisName::BestShannon => DenoiseBasis::Best(Cost::Shannon),
+            DenoiseBasisName::BestLogEnergy => DenoiseBasis::Best(Cost::LogEnergy),
+        },
+        rule: match rule {
+            ThresholdRuleName::Universal => ThresholdRule::Universal,
+            ThresholdRuleName::Sure => ThresholdRule::Sure,
+            ThresholdRuleName::Minimax => ThresholdRule::Minimax,
+        },
+        noise: match noise {
+            NoiseEstimateName::Finest => NoiseEstimate::FinestDetail,
+            NoiseEstimateName::PerNode => NoiseEstimate::PerNode,
+        },
     })
 }
 

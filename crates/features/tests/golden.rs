@@ -177,6 +177,13 @@ fn spec_forms() -> String {
         env!("CARGO_MANIFEST_DIR")
     );
     specs.push(PipelineSpec::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap());
+    // Added after the blessing above: the wavelet denoiser's basis, rule and noise fields (absent from the
+    // other specs' forms when they are the defaults).
+    let path = format!(
+        "{}/tests/data/specs/denoise-fields.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    specs.push(PipelineSpec::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap());
     let mut out = String::new();
     for s in &specs {
         let toml = s.to_toml_string().unwrap();

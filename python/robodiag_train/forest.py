@@ -1,5 +1,6 @@
 """Random forest and extra trees with Bayesian optimization of the second paper's four hyper-parameters
-(§3.5, §4.2): a Gaussian-process surrogate (scikit-optimize ``gp_minimize``) over Nest [10, 100], depth
+(§3.5, §4.2): a Gaussian-process surrogate (``bayesian-optimization`` 3.x, the GP of scikit-learn; it replaced
+the archived scikit-optimize) over Nest [10, 100], depth
 [10, 200], min samples split [2, 50], min samples leaf [1, 20], minimising the 5-fold cross-validation error
 on time-blocked, purged folds (no fold mixes overlapping windows of one recording)."""
 
@@ -33,26 +34,28 @@ def cv_accuracy(kind, params, X, y, folds, seed):
 
 
 def optimize(kind: str, X, y, folds, trials: int, seed: int):
-    """Bayesian optimization with ``gp_minimize``; returns (best params, history list)."""
-    from skopt import gp_minimize
-    from skopt.space import Integer
+    """Bayesian optimization (``bayes_opt.BayesianOptimization``, a Gaussian-process surrogate with its default
+    acquisition) maximising the cross-validation accuracy; ``trials`` evaluations in all, the first
+    ``min(10, trials)`` random. Returns (best params, history list: every evaluation in order)."""
+    from bayes_opt import BayesianOptimization
 
-    dims = [Integer(lo, hi, name=name) for name, lo, hi in SPACE]
     history = []
 
-    def objective(values):
-        params = {name: int(v) for (name, _, _), v in zip(SPACE, values)}
+    def objective(**values):
+        params = {name: int(values[name]) for name, _, _ in SPACE}
         acc = cv_accuracy(kind, params, X, y, folds, seed)
         history.append({"params": params, "cv_accuracy": acc, "cv_error": 1.0 - acc})
-        return 1.0 - acc
+        return acc
 
     trials = max(int(trials), 1)
     n_initial = min(10, trials)
+    bounds = {name: (lo, hi, int) for name, lo, hi in SPACE}
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # skopt warns when it re-evaluates a point on an integer grid
-        res = gp_minimize(objective, dims, n_calls=trials, n_initial_points=n_initial, random_state=seed)
-    best = {name: int(v) for (name, _, _), v in zip(SPACE, res.x)}
-    return best, history
+        warnings.simplefilter("ignore")  # bayes_opt calls integer parameters experimental; GP fit warnings
+        opt = BayesianOptimization(objective, bounds, random_state=seed, verbose=0, allow_duplicate_points=True)
+        opt.maximize(init_points=n_initial, n_iter=trials - n_initial)
+    best = max(history, key=lambda h: h["cv_accuracy"])["params"]
+    return dict(best), history
 
 
 def export_forest(model, kind: str, n_classes: int) -> dict:

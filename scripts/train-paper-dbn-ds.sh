@@ -36,6 +36,8 @@ if [ "${1:-}" = "--evaluate" ]; then
     "$BIN" import cwru "$DATA" --out "$OUT/cwru7-all-test.mcap" --labels normal,inner,outer --channels DE --start 0.7
     ROBODIAG_BIN=$BIN .venv/bin/robodiag-train evaluate --features "$OUT/features-all.npy" \
         --test-log "$OUT/cwru7-all-test.mcap" --seeds 1 --trials 4 --cross-load --out "$OUT/cross-load"
+    # The paper's own protocol: random 7:3 splits of the windows, ten seeds, DBN alone.
+    .venv/bin/python scripts/paper-dbn-ds-random-split.py "$OUT/features.npy" --seeds 10
     # The default bundle on the same held-out recordings (its own 2048-sample windows and 10-class frame).
     "$BIN" replay "$OUT/cwru7-test.mcap" --model models/default --summary-json "$OUT/default-replay.json" --quiet
 fi

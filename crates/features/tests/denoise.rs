@@ -97,7 +97,8 @@ fn spec_denoiser_matches_pywavelets_for_every_basis_rule_and_noise() {
 fn extractor_applies_the_spec_denoiser_before_the_block() {
     let n = 1050;
     let x = signal(n);
-    let table = r#"{ method = "wavelet", basis = "best-shannon", noise = "per-node", rule = "sure" }"#;
+    let table =
+        r#"{ method = "wavelet", basis = "best-shannon", noise = "per-node", rule = "sure" }"#;
     let with = spec_with(table, n, "statistics");
     let without = spec_with("", n, "statistics");
     let y = denoised(&with, &x);
@@ -200,17 +201,24 @@ fn resonance_entropy(denoise: &str, x: &[f64]) -> f64 {
 fn universal_threshold_flattens_an_early_fault_and_the_papers_setting_keeps_it() {
     let universal = r#"{ method = "wavelet" }"#;
     let paper = r#"{ method = "wavelet", basis = "best-shannon", rule = "sure" }"#;
-    let mut contrast = |d: &str| -> f64 {
+    let contrast = |d: &str| -> f64 {
         (1..=4)
-            .map(|s| resonance_entropy(d, &faulty(100 + s, 0.3)) - resonance_entropy(d, &healthy(s)))
+            .map(|s| {
+                resonance_entropy(d, &faulty(100 + s, 0.3)) - resonance_entropy(d, &healthy(s))
+            })
             .sum::<f64>()
             / 4.0
     };
     let (none, uni, pap) = (contrast(""), contrast(universal), contrast(paper));
-    eprintln!("resonance-band entropy contrast: none {none:.4}, universal {uni:.4}, paper {pap:.4}");
+    eprintln!(
+        "resonance-band entropy contrast: none {none:.4}, universal {uni:.4}, paper {pap:.4}"
+    );
     assert!(none > 0.3, "the fault must show without denoising: {none}");
     assert!(uni < 0.02 * none, "universal keeps {uni} of {none}");
-    assert!(pap > 0.25 * none, "the paper's setting keeps only {pap} of {none}");
+    assert!(
+        pap > 0.25 * none,
+        "the paper's setting keeps only {pap} of {none}"
+    );
     assert!(pap > 20.0 * uni, "paper {pap} vs universal {uni}");
     // And the band itself: universal leaves the faulty window's resonance band (nearly) empty.
     let e_uni = resonance_entropy(universal, &faulty(101, 0.3));

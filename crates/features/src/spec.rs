@@ -40,7 +40,37 @@
 //! [`PipelineSpec::hash`] is the lowercase hex SHA-256 of [`PipelineSpec::canonical_json`]: the spec with
 //! every default filled in, serialized as compact JSON in field-declaration order (so the same pipeline
 //! written in TOML with or without its defaults, in any key order, hashes the same). The `description`
-//! is not part of the hash.
+//! is not part of the hash. Fields added after a spec format was pinned are left out while they hold their
+//! default (the wavelet denoiser's `basis`, `rule` and `noise`), so older specs keep their hashes.
+//!
+//! # Denoising
+//!
+//! A block's optional `denoise` runs before its features: `method = "kalman"` (the second paper's
+//! sliding-window Kalman filter) or `method = "wavelet"`, wavelet (packet) threshold denoising with every
+//! option of `robodiag dsp denoise`: `wavelet`, `level`, `mode`, `basis` (`level`: all level-L packet nodes,
+//! the default; `dwt`; `best-shannon` / `best-log-energy`: the best basis for that cost), `rule`
+//! (`universal`, the default; `sure`; `minimax`), `noise` (`finest`: one σ from the level-1 detail, the
+//! default; `per-node`: level-dependent thresholds) and `soft` (false: hard).
+//!
+//! ```
+//! use robodiag_features::spec::{PipelineSpec, wavelet_denoise_options};
+//! use robodiag_dsp::denoise::{DenoiseBasis, ThresholdRule};
+//! let spec = PipelineSpec::from_toml_str(r#"
+//! name = "p"
+//! window = 1050
+//! hop = 1050
+//! channels = ["x"]
+//! [[blocks]]
+//! kind = "wpt-energy-entropy"
+//! channel = "x"
+//! denoise = { method = "wavelet", basis = "best-shannon", rule = "sure" }
+//! "#)?;
+//! let o = wavelet_denoise_options(spec.blocks[0].denoise().unwrap())?;
+//! assert_eq!(o.rule, ThresholdRule::Sure);
+//! assert!(matches!(o.basis, DenoiseBasis::Best(_)));
+//! assert!(spec.canonical_json().contains(r#""rule":"sure""#));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 //!
 //! ```
 //! use robodiag_features::spec::PipelineSpec;

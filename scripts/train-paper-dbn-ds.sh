@@ -14,6 +14,7 @@ bash scripts/setup-python.sh
 cargo build --release --quiet -p robodiag-cli
 BIN=$PWD/target/release/robodiag
 OUT=out/paper-dbn-ds
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}  # numpy with one BLAS thread: much faster on busy cores
 mkdir -p "$OUT"
 set -x
 "$BIN" import cwru "$DATA" --out "$OUT/cwru7.mcap" --labels normal,inner,outer --loads 0 --channels DE

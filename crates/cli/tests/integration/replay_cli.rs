@@ -237,3 +237,61 @@ fn bad_input_gives_one_clear_line() {
     );
     assert!(out.contains("1 sensors"), "{out}");
 }
+
+/// The first paper's bundle (`models/paper-dbn-ds`) loads, runs its own pipeline (`models/paper-dbn-ds.toml`,
+/// the same hash) and scores the held-out last 30 % of the paper's 7 CWRU classes at least at the paper's
+/// 97.96 % through replay (DBN + improved D-S over 3 windows; `reports/papers.md`).
+#[test]
+fn paper_dbn_ds_bundle_replays_the_held_out_windows_real_data() {
+    let Some(data) =
+        robodiag_testkit::shared_data("cwru").filter(|d| d.join("manifest.json").is_file())
+    else {
+        eprintln!("SKIP paper_dbn_ds_bundle_replays_the_held_out_windows_real_data: no CWRU data");
+        return;
+    };
+    let spec = robodiag_features::spec::PipelineSpec::from_toml_str(
+        &std::fs::read_to_string(repo().join("models/paper-dbn-ds.toml")).unwrap(),
+    )
+    .unwrap();
+    let bundle: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(repo().join("models/paper-dbn-ds/bundle.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(bundle["pipeline"]["hash"].as_str().unwrap(), spec.hash());
+    assert_eq!(bundle["classes"].as_array().unwrap().len(), 7);
+    let dir = tmp("paper");
+    let (log, summary) = (dir.join("test.mcap"), dir.join("s.json"));
+    let o = Command::new(bin())
+        .args(["import", "cwru"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&log)
+        .args([
+            "--labels",
+            "normal,inner,outer",
+            "--loads",
+            "0",
+            "--channels",
+            "DE",
+            "--start",
+            "0.7",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = replay(&[
+        log.to_str().unwrap(),
+        "--model",
+        repo().join("models/paper-dbn-ds").to_str().unwrap(),
+        "--summary-json",
+        summary.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["windows"].as_u64().unwrap(), 221);
+    let acc = s["accuracy"].as_f64().unwrap();
+    assert!(acc >= 0.9796, "paper bundle replay accuracy {acc}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -247,24 +247,6 @@ fn expand_inputs(values: &[String]) -> anyhow::Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// The label of the window `[t_start, t_end)` of `sensor` and its segment index: a labelled segment of
-/// the log that holds the whole window, else (for a sensor with no segments) its recording label or
-/// the fallback.
-fn window_label<'a>(
-    reader: Option<&'a LogReader>,
-    fallback: Option<&'a RecordingLabel>,
-    sensor: &str,
-    t_start_ns: u64,
-    t_end_ns: u64,
-) -> Option<(&'a RecordingLabel, Option<usize>)> {
-    match reader {
-        Some(r) if r.segments().iter().any(|s| s.sensor == sensor) => r
-            .label_at(sensor, t_start_ns, t_end_ns)
-            .map(|w| (w.label, w.segment)),
-        _ => fallback.map(|l| (l, None)),
-    }
-}
-
 /// Runs `robodiag features`.
 ///
 /// # Errors
@@ -432,6 +414,12 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         let first_row = sidecar.rows.len();
         let mut hashes = RecordingHashes::default();
         let joined = s.channels.join(",");
+        // A sensor with labelled segments takes each window's label from the segment that holds it
+        // (none when the window straddles one); otherwise its recording label, or `--label`.
+        let segmented = input
+            .reader
+            .as_ref()
+            .filter(|r| r.segments().iter().any(|g| g.sensor == s.name));
         // The sensor's blocks, in log-time order: streamed from the log, one at a time.
         let blocks: Box<dyn Iterator<Item = Result<LogBlock, LogError>>> =
             match (&input.reader, s.block.take()) {
@@ -464,13 +452,12 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
                         return;
                     }
                     let t_start_ns = w.t_end_ns.saturating_sub(window_ns);
-                    let label = window_label(
-                        input.reader.as_ref(),
-                        s.label.as_ref(),
-                        &s.name,
-                        t_start_ns,
-                        w.t_end_ns,
-                    );
+                    let label = match segmented {
+                        Some(r) => r
+                            .label_at(&s.name, t_start_ns, w.t_end_ns)
+                            .map(|l| (l.label, l.segment)),
+                        None => s.label.as_ref().map(|l| (l, None)),
+                    };
                     let ctx = WindowContext {
                         rpm: label.and_then(|(l, _)| l.rpm).or(args.rpm),
                     };

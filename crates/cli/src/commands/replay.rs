@@ -60,7 +60,7 @@ pub struct ReplayArgs {
 }
 
 /// A verdict kept until the end of the run, when the recordings' content ids say whether the models
-/// were fitted on its window.
+/// were fitted on its window (about 40 bytes a window).
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     sensor: u32,
@@ -155,8 +155,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let mut verdicts: Vec<Verdict> = Vec::with_capacity(64);
     let mut replayed = 0usize;
     let mut names: BTreeMap<String, String> = BTreeMap::new();
-    // When a bundle says what it was fitted on, verdicts wait for the end of the run: only then are
-    // the recordings' content ids known, and windows the models have seen are scored apart.
+    // Verdicts are scored at the end of the run: only then are the recordings' content ids known, so
+    // that, when a bundle says what it was fitted on, windows the models have seen are scored apart.
     let defer = engine.any_trained_on();
     let mut hashes = RecordingHashes::default();
     let mut pending: Vec<Pending> = Vec::new();
@@ -240,28 +240,15 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 )
             });
             let classes = engine.class_names(v.sensor);
-            if defer {
-                pending.push(Pending {
-                    sensor: v.sensor,
-                    t_end_ns: v.t_end_ns,
-                    class: v.class_id,
-                    novel: v.novel,
-                    label: label.and_then(|l| label_names.iter().position(|n| n == l)),
-                    component: components.and_then(|c| c.0),
-                    label_component: components.and_then(|c| c.1),
-                });
-            } else {
-                let class = v
-                    .class_id
-                    .map(|id| classes.get(usize::from(id)).map_or("?", String::as_str));
-                tally.add(class, v.novel, label);
-                if let Some((c, Some(lc))) = components {
-                    tally.add_component(
-                        c.map(|i| component_names[i].as_str()),
-                        &component_names[lc],
-                    );
-                }
-            }
+            pending.push(Pending {
+                sensor: v.sensor,
+                t_end_ns: v.t_end_ns,
+                class: v.class_id,
+                novel: v.novel,
+                label: label.and_then(|l| label_names.iter().position(|n| n == l)),
+                component: components.and_then(|c| c.0),
+                label_component: components.and_then(|c| c.1),
+            });
             if !out.is_open() && !args.print {
                 continue; // nobody reads the line: do not format it
             }
@@ -284,12 +271,12 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let elapsed = start.elapsed().as_secs_f64();
     out.finish()?;
     let mut seen = ReplayTally::default();
-    if defer {
-        let hashes = hashes.finish();
-        for p in &pending {
-            let name = engine.sensor_name(p.sensor);
-            let span = engine.window_span_ns(p.sensor);
-            let fitted = engine
+    let hashes = hashes.finish();
+    for p in &pending {
+        let name = engine.sensor_name(p.sensor);
+        let span = engine.window_span_ns(p.sensor);
+        let fitted = defer
+            && engine
                 .trained_on(p.sensor)
                 .zip(hashes.get(name))
                 .and_then(|(t, h)| t.by_sha256(h))
@@ -299,19 +286,18 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                         p.t_end_ns.saturating_add(1),
                     )
                 });
-            let classes = engine.class_names(p.sensor);
-            let class = p
-                .class
-                .map(|id| classes.get(usize::from(id)).map_or("?", String::as_str));
-            let label = p.label.map(|i| label_names[i].as_str());
-            let t = if fitted { &mut seen } else { &mut tally };
-            t.add(class, p.novel, label);
-            if let Some(lc) = p.label_component {
-                t.add_component(
-                    p.component.map(|i| component_names[i].as_str()),
-                    &component_names[lc],
-                );
-            }
+        let classes = engine.class_names(p.sensor);
+        let class = p
+            .class
+            .map(|id| classes.get(usize::from(id)).map_or("?", String::as_str));
+        let label = p.label.map(|i| label_names[i].as_str());
+        let t = if fitted { &mut seen } else { &mut tally };
+        t.add(class, p.novel, label);
+        if let Some(lc) = p.label_component {
+            t.add_component(
+                p.component.map(|i| component_names[i].as_str()),
+                &component_names[lc],
+            );
         }
     }
     let signal_s = signal_ns.values().sum::<f64>() / 1e9;

@@ -70,7 +70,8 @@ test_machine=$("$py" -c "import json,sys; t=json.load(open(sys.argv[1]))['split'
     "$work/bundle/report.json" 2>/dev/null || echo machine3)
 m=${test_machine#machine}
 "$robodiag" replay "$work/bags/m$m-outer.mcap" --model "$work/bundle" \
-    --channel-map vibration=linear_acceleration.z -q | head -n 4
+    --channel-map vibration=linear_acceleration.z -q >"$work/raw-bag.txt"
+head -n 4 "$work/raw-bag.txt"
 
 "$py" - "$work/summary.json" <<'PY'
 import json, sys

@@ -129,6 +129,10 @@ pub struct SensorSection {
     pub rpm: Option<f64>,
     /// Use the physics evidence (default: whenever `bearing` is given).
     pub physics: Option<bool>,
+    /// The physics stage's detection thresholds (dB; inner race, outer race, ball, cage) fitted on this
+    /// machine's healthy windows, as `robodiag replay LOG --config … --calibrate-physics` prints them;
+    /// absent: the white-noise default ([`robodiag_physics::calibration::Calibration::white_noise_default`]).
+    pub physics_thresholds_db: Option<[f64; 4]>,
 }
 
 /// `[fusion]`.
@@ -209,6 +213,8 @@ pub struct PhysicsSetup {
     pub geometry: BearingGeometry,
     /// Shaft speed, rpm.
     pub rpm: f64,
+    /// Detection thresholds fitted on healthy windows (`None`: the white-noise default).
+    pub thresholds_db: Option<[f64; 4]>,
 }
 
 /// A checked engine configuration.
@@ -525,7 +531,22 @@ fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup
             ));
         }
     };
-    Ok(Some(PhysicsSetup { geometry, rpm }))
+    let thresholds_db = match s.physics_thresholds_db {
+        Some(t) if t.iter().all(|v| v.is_finite() && (0.0..=100.0).contains(v)) => Some(t),
+        Some(t) => {
+            return Err(invalid(
+                &format!("{section}.physics_thresholds_db"),
+                "four thresholds in [0, 100] dB (inner race, outer race, ball, cage)",
+                format!("{t:?}"),
+            ));
+        }
+        None => None,
+    };
+    Ok(Some(PhysicsSetup {
+        geometry,
+        rpm,
+        thresholds_db,
+    }))
 }
 
 /// The `channels` table of a sensor section, checked; `channel` and `channels` exclude each other.

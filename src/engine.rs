@@ -25,7 +25,7 @@ use robodiag_fusion::{
     EvidenceHistory, FusionPlan, FusionWorkspace, HistoryError, PlanError, Rule, RuleChoice,
 };
 use robodiag_models::Bundle;
-use robodiag_physics::calibration::Calibration;
+use robodiag_physics::calibration::{Calibration, CalibrationSource};
 use robodiag_physics::evidence::{EvidenceOptions, masses_from_exceedances};
 use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 
@@ -355,6 +355,40 @@ struct PhysicsWork {
     fr_hz: f64,
     calibration: Calibration,
     options: EvidenceOptions,
+    /// With a bundle: the stage's own stream front (its own window of about 0.68 s, no overlap), so
+    /// the envelope analysis gets the frequency resolution and the impacts it needs and runs at its own
+    /// cadence; the latest evidence is fused with each model window. `None` in the physics-only frame,
+    /// where the stage runs on the sensor's windows.
+    front: Option<StreamFront>,
+    /// The latest evidence of the own front (`masses_from_exceedances` order); `None` until the first
+    /// physics window and after a reset.
+    latest: Option<[f64; 6]>,
+}
+
+impl PhysicsWork {
+    /// Runs the stage on `x` and returns its masses.
+    fn evidence(&mut self, x: &[f64]) -> Result<[f64; 6], robodiag_physics::PhysicsError> {
+        self.plan.process(
+            x,
+            self.fr_hz,
+            &self.geometry,
+            &mut self.scratch,
+            &mut self.result,
+        )?;
+        Ok(masses_from_exceedances(
+            self.calibration.exceedances(&self.result),
+            self.result.band.kurtosis,
+            &self.options,
+        ))
+    }
+
+    /// Forgets the own front's stream and evidence.
+    fn reset(&mut self) {
+        if let Some(f) = &mut self.front {
+            f.reset();
+        }
+        self.latest = None;
+    }
 }
 
 /// The streaming worker. See the module docs.
@@ -499,6 +533,16 @@ impl Engine {
         })
     }
 
+    /// The physics stage's detection thresholds (dB, [`robodiag_physics::detect::Defect::ALL`] order) of
+    /// sensor `index`: a verdict's `physics_db` plus these are the window's statistics. `None` for an
+    /// unknown index or a sensor without the physics evidence.
+    pub fn physics_thresholds(&self, index: u32) -> Option<[f64; 4]> {
+        self.sensors
+            .get(index as usize)
+            .and_then(|s| s.work.physics.as_ref())
+            .map(|p| p.calibration.thresholds_db)
+    }
+
     /// Verdict counts per class of sensor `index` (empty for an unknown index).
     pub fn class_counts(&self, index: u32) -> &[u64] {
         self.sensors
@@ -570,14 +614,17 @@ impl Engine {
                 health.refused_blocks += 1;
                 health.resets += 1;
                 front.reset();
-                work.history.clear();
+                work.reset_evidence();
                 latest[idx].clear();
                 return Err(e.into());
+            }
+            if let Some(pf) = work.physics.as_mut().and_then(|p| p.front.as_mut()) {
+                pf.set_channels(&map[..1]);
             }
             if front.set_channels(&map[..pipeline.len()]) && layout.is_some() {
                 // A new layout mid-stream: the front reset itself; so does the evidence.
                 health.resets += 1;
-                work.history.clear();
+                work.reset_evidence();
                 latest[idx].clear();
             }
             *layout = Some(block.n_channels);
@@ -586,6 +633,44 @@ impl Engine {
         }
         let mut failure: Option<EnginePushError> = None;
         let sensor_id = u32::try_from(idx).unwrap_or(u32::MAX);
+        // The physics stage's own front first, so this block's model windows fuse its newest evidence.
+        // Its gaps, resets and bad samples are the model front's too (the same block), and counted there.
+        if let Some(p) = work.physics.as_mut()
+            && let Some(mut pf) = p.front.take()
+        {
+            let mut physics_failure = None;
+            let pushed = pf.push(block, &mut |w: WindowRef<'_>| {
+                if physics_failure.is_some() {
+                    return;
+                }
+                let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
+                let x = w.channels_into(&mut refs);
+                match p.evidence(x[0]) {
+                    Ok(m) => p.latest = Some(m),
+                    Err(e) => physics_failure = Some(e),
+                }
+            });
+            if pushed.as_ref().is_ok_and(|r| r.reset) {
+                p.latest = None;
+            }
+            if pushed.is_err() {
+                pf.reset();
+                p.latest = None;
+            }
+            p.front = Some(pf);
+            if let Some(e) = physics_failure {
+                health.failed_windows += 1;
+                health.resets += 1;
+                front.reset();
+                work.reset_evidence();
+                latest[idx].clear();
+                return Err(EnginePushError::Window {
+                    sensor: block.sensor.to_owned(),
+                    window: 0,
+                    source: e.into(),
+                });
+            }
+        }
         let pushed = front.push(block, &mut |w: WindowRef<'_>| {
             if failure.is_some() {
                 return;
@@ -614,7 +699,7 @@ impl Engine {
             Err(e) => {
                 health.refused_blocks += 1;
                 health.resets += 1;
-                work.history.clear();
+                work.reset_evidence();
                 latest[idx].clear();
                 return Err(e.into());
             }
@@ -633,7 +718,7 @@ impl Engine {
             health.resets += 1;
             if report.windows == 0 {
                 // No window restarted the stream yet: forget its evidence now, for the group's sake.
-                work.history.clear();
+                work.reset_evidence();
                 latest[idx].clear();
             }
         }
@@ -641,7 +726,7 @@ impl Engine {
             health.failed_windows += 1;
             health.resets += 1;
             front.reset();
-            work.history.clear();
+            work.reset_evidence();
             latest[idx].clear();
             return Err(err);
         }
@@ -693,21 +778,43 @@ impl Engine {
                 if rt.physics_sets.iter().all(Option::is_none) {
                     return Err(setup(SensorSetupError::PhysicsNeedsTaxonomy));
                 }
-                let plan = PhysicsPlan::with_planners(
-                    physics_options(),
-                    extractor.window_len(),
-                    rate,
-                    &mut self.planners,
-                )
-                .map_err(|e| setup(SensorSetupError::Physics(e)))?;
+                // With a bundle the stage has a front of its own: the physics-only window, no overlap.
+                let (window, front) = if rt.bundle.is_some() {
+                    let n = physics_window_len(rate);
+                    let front = StreamFront::new(StreamOptions {
+                        window_len: n,
+                        hop: n,
+                        pipeline_rate_hz: rate,
+                        channels: vec![0],
+                        resample_auto: self.config.resample_auto,
+                        lowpass_hz: None,
+                    })
+                    .map_err(|e| setup(e.into()))?;
+                    (n, Some(front))
+                } else {
+                    (extractor.window_len(), None)
+                };
+                let plan =
+                    PhysicsPlan::with_planners(physics_options(), window, rate, &mut self.planners)
+                        .map_err(|e| setup(SensorSetupError::Physics(e)))?;
                 Some(PhysicsWork {
                     scratch: plan.make_scratch(),
                     result: plan.make_result(),
                     plan,
                     geometry: p.geometry,
                     fr_hz: self.rpm_hints.get(name).copied().unwrap_or(p.rpm) / 60.0,
-                    calibration: Calibration::white_noise_default(),
+                    calibration: match p.thresholds_db {
+                        Some(thresholds_db) => Calibration {
+                            thresholds_db,
+                            n_windows: 0,
+                            source: CalibrationSource::Healthy,
+                            alpha: robodiag_physics::calibration::DEFAULT_ALPHA,
+                        },
+                        None => Calibration::white_noise_default(),
+                    },
                     options: EvidenceOptions::default(),
+                    front,
+                    latest: None,
                 })
             }
         };
@@ -814,6 +921,14 @@ fn group_name(template: &str, sensor: &str) -> String {
 }
 
 impl SensorWork {
+    /// Forgets the evidence of past windows (the models' history and the physics stage's stream).
+    fn reset_evidence(&mut self) {
+        self.history.clear();
+        if let Some(p) = &mut self.physics {
+            p.reset();
+        }
+    }
+
     /// Features, inference, evidence, fusion and decision for one window.
     fn process(
         &mut self,
@@ -858,34 +973,39 @@ impl SensorWork {
             self.history.push(&self.row)?;
             mine.push(&self.row)?;
         }
-        // The physics evidence: mass on each damaged component's classes, on normal, on Θ.
+        // The physics evidence: mass on each damaged component's classes, on normal, on Θ. In the
+        // physics-only frame the stage runs on this window and its row joins the history; with a bundle
+        // its own front's latest evidence is fused once with this window's (not kept in the history,
+        // where the same evidence would count again in every model window until the next).
+        let mut own_physics = None;
         if let Some(p) = &mut self.physics {
-            p.plan.process(
-                channels[0],
-                p.fr_hz,
-                &p.geometry,
-                &mut p.scratch,
-                &mut p.result,
-            )?;
-            let m = masses_from_exceedances(
-                p.calibration.exceedances(&p.result),
-                p.result.band.kurtosis,
-                &p.options,
-            );
-            self.row.fill(0.0);
-            for (c, set) in rt.physics_sets.iter().enumerate() {
-                match set {
-                    Some(i) => self.row[*i] += m[c],
-                    None => self.row[rt.theta_index] += m[c],
+            let m = match p.front {
+                None => Some(p.evidence(channels[0])?),
+                Some(_) => p.latest,
+            };
+            if let Some(m) = m {
+                self.row.fill(0.0);
+                for (c, set) in rt.physics_sets.iter().enumerate() {
+                    match set {
+                        Some(i) => self.row[*i] += m[c],
+                        None => self.row[rt.theta_index] += m[c],
+                    }
                 }
+                self.row[rt.theta_index] += m[5];
+                if p.front.is_none() {
+                    self.history.push(&self.row)?;
+                } else {
+                    own_physics = Some(());
+                }
+                mine.push(&self.row)?;
             }
-            self.row[rt.theta_index] += m[5];
-            self.history.push(&self.row)?;
-            mine.push(&self.row)?;
         }
         self.batch.clear();
         for row in self.history.iter_oldest_first() {
             self.batch.push(row)?;
+        }
+        if own_physics.is_some() {
+            self.batch.push(&self.row)?;
         }
         for &g in members {
             if g == me {
@@ -952,7 +1072,9 @@ impl SensorWork {
         v.belief = v.masses[best];
         v.plausibility = v.masses[best] + theta;
         v.uncertainty = theta;
-        if let Some(p) = &self.physics {
+        if let Some(p) = &self.physics
+            && (p.front.is_none() || p.latest.is_some())
+        {
             v.physics = true;
             v.physics_db = p.calibration.exceedances(&p.result);
             let half = p.result.band.bandwidth_hz / 2.0;
@@ -1186,13 +1308,20 @@ kind = "statistics"
 channel = "vibration"
 "#;
 
-/// The physics-only pipeline at `rate`: a window of about 0.68 s (8192 samples at 12 kHz), a power of
-/// two in 1024..=65536, hop half of it.
-fn physics_only_spec_for(template: &PipelineSpec, rate: f64) -> PipelineSpec {
+/// The physics stage's window at `rate`: about 0.68 s (8192 samples at 12 kHz, some 20 shaft turns at
+/// 1800 rpm and a 1.5 Hz SES resolution), a power of two in 1024..=65536.
+fn physics_window_len(rate: f64) -> usize {
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let n = ((rate * 8192.0 / 12_000.0).round().max(1.0) as usize)
         .next_power_of_two()
         .clamp(1024, 65_536);
+    n
+}
+
+/// The physics-only pipeline at `rate`: a window of about 0.68 s (8192 samples at 12 kHz), a power of
+/// two in 1024..=65536, hop half of it.
+fn physics_only_spec_for(template: &PipelineSpec, rate: f64) -> PipelineSpec {
+    let n = physics_window_len(rate);
     PipelineSpec {
         window: n,
         hop: n / 2,

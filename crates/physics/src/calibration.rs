@@ -18,10 +18,12 @@
 //!
 //! | window | median (in, out, ball, cage) dB | 99 % quantile dB |
 //! |---|---|---|
-//! | 8192 | 0.77, 0.82, 0.85, 0.99 | 2.00, 3.35, 2.21, 4.57 |
-//! | 2048 | 1.06, 0.96, 1.10, 0.97 | 2.73, 4.24, 2.96, 4.32 |
+//! | 8192 | 1.00, 1.30, 1.09, 1.60 | 2.15, 3.68, 2.36, 4.89 |
+//! | 2048 | 1.40, 1.60, 1.48, 1.55 | 2.93, 4.60, 3.21, 4.87 |
 //!
-//! so [`WHITE_NOISE_Q99_DB`] = 3.0, 4.5, 3.0, 5.0 dB. The outer race's and the cage's nulls are the widest because their
+//! so [`WHITE_NOISE_Q99_DB`] = 3.0, 5.0, 3.5, 5.0 dB (with the whole range's SES searched beside the
+//! kurtogram band, [`crate::KurtogramOptions::broadband`], the default; without it the quantiles were
+//! 0.1–0.4 dB lower). The outer race's and the cage's nulls are the widest because their
 //! families have 3 lines to average against the inner race's and the ball's 9 (and the cage's lines sit
 //! within a few bins of DC, where the floor has few bins). Real healthy machines are not
 //! white noise (their SES holds shaft-rate and electrical lines that the whitening does not fully remove),
@@ -40,7 +42,7 @@ pub const DEFAULT_ALPHA: f64 = 0.01;
 pub const DEFAULT_GUARD_DB: f64 = 1.0;
 /// The 99 % quantiles of the statistics on white noise (dB), [`Defect::ALL`] order, before the guard
 /// (module docs).
-pub const WHITE_NOISE_Q99_DB: [f64; 4] = [3.0, 4.5, 3.0, 5.0];
+pub const WHITE_NOISE_Q99_DB: [f64; 4] = [3.0, 5.0, 3.5, 5.0];
 
 /// Where a calibration's thresholds came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -151,11 +151,19 @@ pub struct KurtogramOptions {
     /// A band is a candidate only if its width is at least this factor times the highest defect line
     /// searched (inner, outer and ball families), and at least half its bins lie in the range.
     pub min_bandwidth_factor: f64,
+    /// Also take the SES of the whole range (Smith & Randall's "benchmark method": the envelope of the
+    /// pre-whitened signal without band selection) and keep, per defect, the larger of its statistic and
+    /// the kurtogram band's. The kurtogram picks the most impulsive band, which is the defect's only when
+    /// the defect's impacts are the most impulsive thing in the window: a knock, a glitch or electrical
+    /// noise in another band steals it, and the defect's lines then stand out only in the broad band. The
+    /// null distribution of the maximum of two statistics is a little wider, which the calibration
+    /// (fitted or the white-noise default) accounts for.
+    pub broadband: bool,
 }
 
 impl Default for KurtogramOptions {
     /// Levels 0 to 6 (down to 1/64 of Nyquist), bands of at least 8 bins, range 500 Hz to 0.85 Nyquist,
-    /// bandwidth at least the highest line.
+    /// bandwidth at least the highest line, the broad band searched too.
     fn default() -> Self {
         Self {
             max_level: 6,
@@ -164,6 +172,7 @@ impl Default for KurtogramOptions {
             band_hi_hz: None,
             band_hi_nyquist_fraction: 0.85,
             min_bandwidth_factor: 1.0,
+            broadband: true,
         }
     }
 }
@@ -268,6 +277,9 @@ pub struct PhysicsResult {
     pub band: SelectedBand,
     /// Per defect, in [`Defect::ALL`] order.
     pub detections: [DefectDetection; 4],
+    /// Per defect, whether its detection came from the whole range's SES
+    /// ([`KurtogramOptions::broadband`]) rather than the kurtogram band's.
+    pub from_broadband: [bool; 4],
     /// SES bin width (Hz).
     pub ses_bin_hz: f64,
     ses: Vec<f64>,
@@ -285,7 +297,8 @@ impl PhysicsResult {
         self.detections.map(|d| d.statistic_db)
     }
 
-    /// The squared envelope spectrum (crate docs), `n / 2 + 1` bins of [`Self::ses_bin_hz`].
+    /// The squared envelope spectrum (crate docs) of the kurtogram's band, `n / 2 + 1` bins of
+    /// [`Self::ses_bin_hz`] (the detections marked in [`Self::from_broadband`] come from the whole range's).
     pub fn ses(&self) -> &[f64] {
         &self.ses
     }
@@ -315,6 +328,8 @@ pub struct PhysicsScratch {
     fft: Vec<Complex<f64>>,
     /// Median buffer.
     floor: Vec<f64>,
+    /// `n / 2 + 1` reals: the whole range's SES ([`KurtogramOptions::broadband`]).
+    ses_alt: Vec<f64>,
 }
 
 /// The planned stage for windows of one length and sample rate (see the crate docs).
@@ -551,6 +566,7 @@ impl PhysicsPlan {
             real: vec![0.0; self.n],
             fft: vec![zero; self.fft_scratch],
             floor: vec![0.0; self.ses_len()],
+            ses_alt: vec![0.0; self.ses_len()],
         }
     }
 
@@ -561,6 +577,7 @@ impl PhysicsPlan {
             frequencies: BearingGeometry::SKF_6205.fault_frequencies(0.0),
             band: SelectedBand::default(),
             detections: Defect::ALL.map(DefectDetection::empty),
+            from_broadband: [false; 4],
             ses_bin_hz: self.ses_bin_hz(),
             ses: vec![0.0; self.ses_len()],
             kurtogram: vec![f64::NAN; self.n_bands_total],
@@ -576,6 +593,7 @@ impl PhysicsPlan {
             ("scratch reals", self.n, s.real.len()),
             ("scratch fft", self.fft_scratch, s.fft.len()),
             ("scratch floor", self.ses_len(), s.floor.len()),
+            ("scratch broadband SES", self.ses_len(), s.ses_alt.len()),
         ] {
             if expected != got {
                 return Err(PhysicsError::Length {
@@ -830,12 +848,72 @@ impl PhysicsPlan {
             candidate,
         };
 
-        // Squared envelope spectrum of the band.
+        // Squared envelope spectrum of the band, and its defect families.
         let start = level.start(j, self.n / 2);
-        let (blo, bhi) = (
+        let band_bins = (
             start.max(self.keep.0),
             (start + level.bins - 1).min(self.keep.1),
         );
+        let df = self.ses_bin_hz();
+        let mut ses = std::mem::take(&mut out.ses);
+        self.squared_envelope_spectrum(s, band_bins, &mut ses);
+        for (slot, defect) in out.detections.iter_mut().zip(Defect::ALL) {
+            detect::detect(
+                defect,
+                &freqs,
+                &ses,
+                df,
+                &self.opts.detection,
+                &mut s.floor,
+                slot,
+            );
+        }
+        out.ses = ses;
+        out.from_broadband = [false; 4];
+
+        // The whole range's SES, where the band is narrower.
+        if self.opts.kurtogram.broadband && band_bins != self.keep {
+            let mut alt = std::mem::take(&mut s.ses_alt);
+            self.squared_envelope_spectrum(s, self.keep, &mut alt);
+            for ((slot, from), defect) in out
+                .detections
+                .iter_mut()
+                .zip(out.from_broadband.iter_mut())
+                .zip(Defect::ALL)
+            {
+                let mut d = DefectDetection::empty(defect);
+                detect::detect(
+                    defect,
+                    &freqs,
+                    &alt,
+                    df,
+                    &self.opts.detection,
+                    &mut s.floor,
+                    &mut d,
+                );
+                if d.statistic_db > slot.statistic_db {
+                    *slot = d;
+                    *from = true;
+                }
+            }
+            s.ses_alt = alt;
+        }
+        out.fr_hz = fr_hz;
+        out.frequencies = freqs;
+        out.ses_bin_hz = df;
+        Ok(())
+    }
+
+    /// The SES (crate docs) of the bins `bins.0 ..= bins.1` of `s.spec` (or `s.raw` with
+    /// [`Prewhitening::SelectionOnly`]) into `ses`; uses `s.buf`, `s.real` and `s.fft`, and leaves the
+    /// spectrum in `s.spec`/`s.raw` as it was.
+    fn squared_envelope_spectrum(
+        &self,
+        s: &mut PhysicsScratch,
+        bins: (usize, usize),
+        ses: &mut [f64],
+    ) {
+        let (blo, bhi) = bins;
         let zero = Complex::new(0.0, 0.0);
         s.buf.fill(zero);
         let source = if self.opts.prewhiten == Prewhitening::SelectionOnly {
@@ -859,36 +937,21 @@ impl PhysicsPlan {
         for r in s.real.iter_mut() {
             *r -= mean;
         }
+        // The transform goes through `s.buf` (as complex scratch output of n/2+1 bins) so that the
+        // window's spectrum in `s.spec` survives for a second band.
+        let out_bins = &mut s.buf[..self.n / 2 + 1];
         let done = self
             .forward
-            .process_with_scratch(&mut s.real, &mut s.spec, &mut s.fft);
+            .process_with_scratch(&mut s.real, out_bins, &mut s.fft);
         debug_assert!(done.is_ok(), "{done:?}");
         let scale = 2.0 * inv_n;
-        for (o, c) in out.ses.iter_mut().zip(&s.spec) {
+        for (o, c) in ses.iter_mut().zip(out_bins.iter()) {
             *o = c.norm() * scale;
         }
-        out.ses[0] = 0.0;
+        ses[0] = 0.0;
         if self.n.is_multiple_of(2) {
-            out.ses[self.n / 2] *= 0.5;
+            ses[self.n / 2] *= 0.5;
         }
-
-        // Defect families.
-        let df = self.ses_bin_hz();
-        for (slot, defect) in out.detections.iter_mut().zip(Defect::ALL) {
-            detect::detect(
-                defect,
-                &freqs,
-                &out.ses,
-                df,
-                &self.opts.detection,
-                &mut s.floor,
-                slot,
-            );
-        }
-        out.fr_hz = fr_hz;
-        out.frequencies = freqs;
-        out.ses_bin_hz = df;
-        Ok(())
     }
 }
 

@@ -54,7 +54,7 @@ fn cwru_drive_end_faults_real_data() {
     // the 0.007 and 0.021 in recordings. The 0.014 in outer-race recordings (197–200) and the ball faults
     // are reported, not asserted: the CWRU benchmark study of Smith & Randall (MSSP 64–65, 2015) found
     // most of them without a clear envelope signature at the drive end.
-    for (table, inner_min) in [(&default, 9), (&raw, 11)] {
+    for (table, inner_min) in [(&default, 11), (&raw, 11)] {
         let inner = [
             "105", "106", "107", "108", "169", "170", "171", "172", "209", "210", "211", "212",
         ];

@@ -60,7 +60,15 @@ fn kurtogram_ses_and_statistics_match_numpy() {
         let fr = case["fr"].as_f64().unwrap();
         let gv = floats(&case["geometry"]);
         let geom = BearingGeometry::new(gv[0] as u32, gv[1], gv[2], gv[3]).unwrap();
-        let plan = PhysicsPlan::new(PhysicsOptions::default(), x.len(), fs).unwrap();
+        // The kurtogram band alone (`broadband` off), then with the whole range's SES searched too.
+        let band_only = PhysicsOptions {
+            kurtogram: KurtogramOptions {
+                broadband: false,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let plan = PhysicsPlan::new(band_only, x.len(), fs).unwrap();
         let mut scratch = plan.make_scratch();
         let mut kurt = vec![0.0; plan.kurtogram_len()];
         plan.kurtogram_into(&x, &mut scratch, &mut kurt).unwrap();
@@ -90,6 +98,22 @@ fn kurtogram_ses_and_statistics_match_numpy() {
         let stats = floats(&case["statistics"]);
         for (d, (a, b)) in r.statistics().iter().zip(&stats).enumerate() {
             assert!((a - b).abs() < 1e-6, "{name} statistic {d}: {a} vs {b}");
+        }
+        let plan = PhysicsPlan::new(PhysicsOptions::default(), x.len(), fs).unwrap();
+        let mut scratch = plan.make_scratch();
+        plan.process(&x, fr, &geom, &mut scratch, &mut r).unwrap();
+        let stats = floats(&case["statistics_with_broadband"]);
+        for (d, (a, b)) in r.statistics().iter().zip(&stats).enumerate() {
+            assert!(
+                (a - b).abs() < 1e-6,
+                "{name} statistic {d} with the broad band: {a} vs {b}"
+            );
+        }
+        for (d, (a, b)) in r.ses().iter().zip(&ses).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-10 * top,
+                "{name} ses[{d}] with the broad band"
+            );
         }
     }
 }
@@ -172,6 +196,7 @@ fn the_stage_matches_a_slow_reference() {
                     band_hi_hz: Some(5500.0),
                     band_hi_nyquist_fraction: 1.0,
                     min_bandwidth_factor: 0.0,
+                    broadband: false,
                 },
                 ..Default::default()
             };

@@ -54,6 +54,15 @@ pub struct ReplayArgs {
     /// `vibration=linear_acceleration.z`). Channels are matched by name otherwise.
     #[arg(long = "channel-map", value_name = "PIPELINE=SENSOR")]
     pub channel_map: Vec<String>,
+    /// Fit the physics stage's detection thresholds on this machine's healthy windows (those labelled
+    /// `--healthy-class`) instead of scoring: the bundles are not run, the physics evidence of every
+    /// sensor with a bearing is, and the thresholds (the 99 % quantile of the healthy statistics plus a 1
+    /// dB guard) are printed as the config line `physics_thresholds_db = [...]`.
+    #[arg(long)]
+    pub calibrate_physics: bool,
+    /// The healthy class of `--calibrate-physics`.
+    #[arg(long, default_value = "normal")]
+    pub healthy_class: String,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -105,6 +114,24 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     }
     let mut config = engine_config(args.config.as_deref(), args.model.as_deref())?;
     config.apply_channel_map(&super::channel_map(&args.channel_map)?);
+    if args.calibrate_physics {
+        // The physics evidence alone: one verdict per physics window, no models.
+        let sections = config
+            .default_sensor
+            .iter_mut()
+            .chain(config.sensors.iter_mut().map(|(_, s)| s));
+        let mut any = false;
+        for s in sections {
+            s.bundle = None;
+            any |= s.physics.is_some();
+        }
+        if !any {
+            bail!(
+                "--calibrate-physics needs a config whose sensors have a bearing and rpm (--config); none has"
+            );
+        }
+    }
+    let mut healthy_stats: Vec<[f64; 4]> = Vec::new();
     let reader = LogReader::open(&args.log)?;
     // Offline, every sensor of the log gets a stream: the daemon's cap is about one core's budget.
     config.max_sensors = config.max_sensors.max(reader.sensors().len());
@@ -233,6 +260,17 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 .label_at(&block.sensor, v.t_end_ns.saturating_sub(span), v.t_end_ns)
                 .map(|w| w.label);
             let label = window_label.map(|l| l.class.as_str());
+            if args.calibrate_physics
+                && v.physics
+                && label == Some(args.healthy_class.as_str())
+                && let Some(t) = engine.physics_thresholds(v.sensor)
+            {
+                let mut stats = v.physics_db;
+                for (s, t) in stats.iter_mut().zip(t) {
+                    *s += t;
+                }
+                healthy_stats.push(stats);
+            }
             let components = (v.n_components > 0).then(|| {
                 (
                     v.component().map(|c| intern(&mut component_names, c)),
@@ -340,6 +378,33 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         });
     }
     writeln!(stdout, "{}", summary.text)?;
+    if args.calibrate_physics {
+        use robodiag_physics::calibration::{Calibration, DEFAULT_ALPHA, DEFAULT_GUARD_DB};
+        if healthy_stats.is_empty() {
+            bail!(
+                "{}: no window labelled {:?} got a physics verdict: nothing to calibrate on",
+                args.log.display(),
+                args.healthy_class
+            );
+        }
+        let cal = Calibration::fit(&healthy_stats, DEFAULT_ALPHA, DEFAULT_GUARD_DB)?;
+        let t = cal.thresholds_db;
+        writeln!(
+            stdout,
+            "# the physics stage's thresholds fitted on {} healthy windows ({:?}; 99 % quantile + {DEFAULT_GUARD_DB} dB{}); put this line in the sensor's config section:\nphysics_thresholds_db = [{:.2}, {:.2}, {:.2}, {:.2}]",
+            cal.n_windows,
+            args.healthy_class,
+            if cal.n_windows < 100 {
+                "; fewer than 100 windows: the false-alarm rate is not known to be as low as 1 %"
+            } else {
+                ""
+            },
+            t[0],
+            t[1],
+            t[2],
+            t[3]
+        )?;
+    }
     if let Some(path) = &args.summary_json {
         std::fs::write(path, serde_json::to_string_pretty(&summary.json)?)
             .with_context(|| format!("{}: cannot write the summary", path.display()))?;

@@ -107,13 +107,35 @@ def stage(x, fs, fr, geom, max_level=6, min_bins=8, band_lo=500.0, band_hi_fract
     banded[lo : hi + 1] = W[lo : hi + 1]
     zs = scipy.signal.hilbert(scipy.fft.irfft(banded, n))
     assert np.allclose(zs, z, rtol=0, atol=1e-12 * np.abs(z).max())
+    ses = squared_envelope_spectrum(z)
+    stats = statistics(ses, fam, df, half, harmonics)
+    # The whole range's SES (KurtogramOptions::broadband): per defect the larger statistic is kept.
+    full = np.zeros(n, complex)
+    full[keep[0] : keep[1] + 1] = 2 * W[keep[0] : keep[1] + 1]
+    broad = statistics(squared_envelope_spectrum(np.fft.ifft(full)), fam, df, half, harmonics)
+    return dict(
+        kurtogram=[None if math.isnan(v) else v for v in kurt],
+        band=dict(level=level, index=j, kurtosis=k),
+        ses=ses.tolist(),
+        statistics=[stats[d] for d in ("inner_race", "outer_race", "ball", "cage")],
+        statistics_with_broadband=[max(stats[d], broad[d]) for d in ("inner_race", "outer_race", "ball", "cage")],
+    )
+
+
+def squared_envelope_spectrum(z):
+    """The single-sided SES of the analytic signal `z` (the crate docs)."""
+    n = len(z)
     e2 = np.abs(z) ** 2
     E = np.fft.rfft(e2 - e2.mean())
     ses = 2 * np.abs(E) / n
     ses[0] = 0
     if n % 2 == 0:
         ses[-1] *= 0.5
-    # The defect statistics (src/detect.rs).
+    return ses
+
+
+def statistics(ses, fam, df, half, harmonics):
+    """The defect statistics (src/detect.rs)."""
     stats = {}
     for name, (fd, sb) in fam.items():
         total, count = 0.0, 0
@@ -138,12 +160,8 @@ def stage(x, fs, fr, geom, max_level=6, min_bins=8, band_lo=500.0, band_hi_fract
                 total += max(0.0, level_db - null)
                 count += 1
         stats[name] = total / count if count else 0.0
-    return dict(
-        kurtogram=[None if math.isnan(v) else v for v in kurt],
-        band=dict(level=level, index=j, kurtosis=k),
-        ses=ses.tolist(),
-        statistics=[stats[d] for d in ("inner_race", "outer_race", "ball", "cage")],
-    )
+    return stats
+
 
 
 def impacts(n, fs, rate, resonance, rng, fr, modulation):

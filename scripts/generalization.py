@@ -1,0 +1,242 @@
+#!/usr/bin/env python3
+"""Leave-one-condition-out evaluation on the shared CWRU data: writes reports/generalization.md.
+
+Each row trains its own bundle (the default pipeline, models/cwru-bearing.toml, and the default trainer)
+on every condition but one and scores the left-out condition's windows through `robodiag replay`, three
+ways: the bundle alone, the bundle with the physics evidence (the bearing's geometry and the recording's
+rpm in the config), and the physics evidence alone (no training at all). Rows:
+
+- each fault size left out (0.007, 0.014, 0.021 in): its recordings at every load;
+- each motor load left out (0-3 hp): its recordings;
+- a sensor position never trained: train on the drive end (DE), score the fan end (FE) and the base (BA).
+
+The healthy class has one recording (097, 0 hp): every row trains on its first 70 % and scores its last
+30 %, so "normals called faulty" is measured on held-out healthy windows. Then the physics evidence alone
+per recording (DE), beside what Smith & Randall (MSSP 64-65, 2015) report for the same records.
+
+Usage: scripts/generalization.py [--trials N] [--rows size,load,position,physics] [--keep]
+(run from the repository root; needs the release binary and the venv: `scripts/generalization.sh`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(os.environ.get("ROBODIAG_BIN", ROOT / "target/release/robodiag"))
+TRAIN = ROOT / ".venv/bin/robodiag-train"
+DATA = Path(os.environ.get("CWRU_DIR", ROOT.parent / "shared/data/cwru"))
+OUT = ROOT / "out/generalization"
+PIPELINE = ROOT / "models/cwru-bearing.toml"
+# SKF 6205-2RS JEM, the CWRU drive-end bearing (the data's README); the fan end's 6203 is not the damaged one.
+BEARING = "{ balls = 9, ball_diameter = 0.3126, pitch_diameter = 1.537, contact_angle_deg = 0.0 }"
+
+
+def run(*args: object) -> None:
+    cmd = [str(a) for a in args]
+    print("+", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+
+
+def manifest() -> list[dict]:
+    return json.loads((DATA / "manifest.json").read_text())["recordings"]
+
+
+def import_ids(ids: list[str], out: Path, channels: str, start: float = 0.0, duration: float | None = None) -> None:
+    args = [BIN, "import", "cwru", DATA, "--out", out, "--ids", ",".join(ids), "--channels", channels]
+    args += ["--start", start] + (["--duration", duration] if duration is not None else [])
+    args += ["--normal-12k"]
+    run(*args)
+
+
+def replay(log: Path, summary: Path, model: Path | None, physics: bool, sensors: str | None = None) -> dict:
+    args: list[object] = [BIN, "replay", log, "-q", "--summary-json", summary]
+    if physics:
+        cfg = summary.with_suffix(".toml")
+        cfg.write_text(f"[default_sensor]\nbearing = {BEARING}\nrpm = 1772\n")
+        args += ["--config", cfg]
+    if model is not None:
+        args += ["--model", model]
+    if sensors:
+        args += ["--sensors", sensors]
+    run(*args)
+    return json.loads(summary.read_text())
+
+
+def figures(s: dict) -> dict:
+    """Component accuracy, class accuracy, faults called normal, normals called faulty (summary JSON)."""
+    return dict(
+        windows=s.get("component_labelled") or s.get("labelled") or 0,
+        component=s.get("component_accuracy"),
+        accuracy=s.get("accuracy"),
+        faults_normal=s.get("faults_called_normal"),
+        normals_faulty=s.get("normals_called_faulty"),
+    )
+
+
+def train(name: str, train_ids: list[str], channels: str, trials: int) -> Path:
+    d = OUT / name
+    d.mkdir(parents=True, exist_ok=True)
+    faults = [i for i in train_ids if i != "097"]
+    import_ids(faults, d / "train.mcap", channels)
+    import_ids(["097"], d / "train-normal.mcap", channels, 0.0, 3.5)
+    run(BIN, "features", "--pipeline", PIPELINE, "--input", d / "train.mcap", "--input", d / "train-normal.mcap",
+        "--out", d / "features.npy")
+    bundle = d / "bundle"
+    run(TRAIN, "bundle", "--features", d / "features.npy", "--out", bundle, "--trials", trials, "--seed", "0",
+        "--split", "time")
+    return bundle
+
+
+def row(name: str, what: str, train_ids: list[str], test_ids: list[str], trials: int, train_channels: str = "DE,FE",
+        test_channels: str = "DE,FE") -> dict:
+    t0 = time.time()
+    bundle = train(name, train_ids, train_channels, trials)
+    d = OUT / name
+    import_ids(test_ids, d / "test.mcap", test_channels)
+    import_ids(["097"], d / "test-normal.mcap", test_channels, 0.7)
+    result = dict(name=name, what=what, train=len(train_ids), test=len(test_ids))
+    for log in ("test", "test-normal"):
+        for mode, model, physics in (("bundle", bundle, False), ("bundle+physics", bundle, True),
+                                     ("physics", None, True)):
+            if mode == "physics":
+                s = replay(d / f"{log}.mcap", d / f"{log}-{mode}.json", None, True)
+            else:
+                s = replay(d / f"{log}.mcap", d / f"{log}-{mode}.json", model, physics)
+            result.setdefault(mode, {})[log] = figures(s)
+    result["seconds"] = round(time.time() - t0)
+    print(json.dumps(result), flush=True)
+    return result
+
+
+def physics_per_recording(recs: list[dict]) -> list[dict]:
+    """Physics alone on every DE recording (the last 30 %): the share of windows with the right component."""
+    d = OUT / "physics"
+    d.mkdir(parents=True, exist_ok=True)
+    ids = [r["id"] for r in recs]
+    import_ids(ids, d / "all.mcap", "DE", 0.7)
+    cfg = d / "physics.toml"
+    cfg.write_text(f"[default_sensor]\nbearing = {BEARING}\nrpm = 1772\n")
+    out = d / "verdicts.jsonl"
+    run(BIN, "replay", d / "all.mcap", "-q", "--config", cfg, "--out", out)
+    want = {"inner": "inner_race", "outer": "outer_race", "ball": "ball", "normal": "normal"}
+    per: dict[str, list[int]] = {}
+    for line in out.read_text().splitlines():
+        v = json.loads(line)
+        rec = v["sensor_name"].split("_")[0] if "sensor_name" in v else str(v["sensor"]).split("_")[0]
+        label = next(r["label"] for r in recs if r["id"] == rec)
+        hit = per.setdefault(rec, [0, 0, 0])
+        hit[0] += 1
+        hit[1] += int(v.get("component") == want[label])
+        hit[2] += int(label != "normal" and v.get("component") == "normal")
+    rows = []
+    for r in recs:
+        n, right, normal = per.get(r["id"], [0, 0, 0])
+        rows.append(dict(id=r["id"], label=r["label"], size=r["fault_diameter_in"], load=r["load_hp"], windows=n,
+                         right=right, called_normal=normal))
+    return rows
+
+
+def pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.1f} %"
+
+
+def write_report(rows: list[dict], per: list[dict], trials: int) -> None:
+    lines = [
+        "# Generalization: leave one condition out (CWRU)",
+        "",
+        "Regenerated by `scripts/generalization.sh` (see `scripts/generalization.py` for what each row does; "
+        f"this run: `--trials {trials}`). Each row trains its own bundle with the default pipeline "
+        "(`models/cwru-bearing.toml`) and trainer on every condition but the row's, then replays the left-out "
+        "windows three ways: the bundle alone, the bundle fused with the physics evidence (SKF 6205 geometry and "
+        "the recording's rpm, no training), and the physics evidence alone. Healthy windows: the last 30 % of "
+        "097 (the only healthy recording; its first 70 % trains every row). `component` counts undecided "
+        "windows as wrong.",
+        "",
+        "| row | left out | mode | fault windows | component | class | faults called normal | healthy windows | normals called faulty |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        for mode in ("bundle", "bundle+physics", "physics"):
+            f = r[mode]["test"]
+            h = r[mode]["test-normal"]
+            cls = pct(f["accuracy"]) if mode != "physics" else "–"
+            lines.append(
+                f"| {r['name']} | {r['what']} | {mode} | {f['windows']} | {pct(f['component'])} | {cls} | "
+                f"{f['faults_normal']} | {h['windows']} | {h['normals_faulty']} |")
+    lines += ["", "Class accuracy is that of a class the bundle never saw when a size is left out (0 by construction); "
+              "the component is what carries.", ""]
+    if per:
+        lines += [
+            "## The physics evidence alone, per recording (drive end, last 30 %)",
+            "",
+            "No training: the SKF 6205's defect frequencies at the recording's rpm, the white-noise calibration. "
+            "Smith & Randall (\"Rolling element bearing diagnostics using the Case Western Reserve University data: "
+            "a benchmark study\", MSSP 64-65, 2015) classify each CWRU record by whether envelope analysis "
+            "diagnoses it; their table was not available offline here, so the comparison is with their stated "
+            "conclusions: the inner-race records and most outer-race records at the drive end are diagnosable; "
+            "most ball-fault records are not (ball faults rarely show a clear 2×BSF family), and some "
+            "records of each kind show no bearing signature at all.",
+            "",
+            "| record | label | size (in) | load (hp) | windows | right component | called normal |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for p in per:
+            lines.append(f"| {p['id']} | {p['label']} | {p['size']} | {p['load']} | {p['windows']} | "
+                         f"{p['right']} | {p['called_normal']} |")
+        by = {}
+        for p in per:
+            b = by.setdefault(p["label"], [0, 0, 0])
+            b[0] += 1
+            b[1] += int(p["windows"] > 0 and 2 * p["right"] > p["windows"])
+            b[2] += p["called_normal"]
+        lines += ["", "Records with the right component on most windows: " + ", ".join(
+            f"{k} {v[1]} of {v[0]}" for k, v in sorted(by.items())) + "."]
+    (ROOT / "reports/generalization.md").write_text("\n".join(lines) + "\n")
+    (ROOT / "reports/generalization.json").write_text(json.dumps(dict(rows=rows, physics=per), indent=1) + "\n")
+    print("wrote reports/generalization.md")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--trials", type=int, default=20)
+    ap.add_argument("--rows", default="size,load,position,physics")
+    ap.add_argument("--keep", action="store_true", help="keep out/generalization")
+    a = ap.parse_args()
+    if not (DATA / "manifest.json").exists():
+        print(f"generalization: no CWRU data at {DATA} (set CWRU_DIR)", file=sys.stderr)
+        return 2
+    recs = manifest()
+    faults = [r for r in recs if r["label"] != "normal"]
+    want = a.rows.split(",")
+    rows = []
+    if "size" in want:
+        for size in (0.007, 0.014, 0.021):
+            test = [r["id"] for r in faults if r["fault_diameter_in"] == size]
+            train_ids = [r["id"] for r in faults if r["fault_diameter_in"] != size] + ["097"]
+            rows.append(row(f"size-{size}", f"fault size {size} in", train_ids, test, a.trials))
+    if "load" in want:
+        for load in (0, 1, 2, 3):
+            test = [r["id"] for r in faults if r["load_hp"] == load]
+            train_ids = [r["id"] for r in faults if r["load_hp"] != load] + ["097"]
+            rows.append(row(f"load-{load}", f"motor load {load} hp", train_ids, test, a.trials))
+    if "position" in want:
+        ids = [r["id"] for r in faults]
+        rows.append(row("position", "sensor position (train DE, score FE and BA)", ids + ["097"], ids, a.trials,
+                        train_channels="DE", test_channels="FE,BA"))
+    per = physics_per_recording(recs) if "physics" in want else []
+    write_report(rows, per, a.trials)
+    if not a.keep:
+        shutil.rmtree(OUT, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

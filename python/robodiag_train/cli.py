@@ -19,6 +19,9 @@ from .dbn import DbnOptions
 from .split import SPLIT_METHODS
 from .train import HEALTHY_CLASS, TrainError, train_bundle
 
+# The rules a bundle may name (crates/fusion/src/combine.rs, Rule::NAMES and `auto`).
+FUSION_RULES = ["dempster", "yager", "murphy", "deng", "improved", "pcr5", "voting", "auto"]
+
 MODELS = {
     "dbn": ["dbn"],
     "forest": ["random_forest"],
@@ -53,7 +56,15 @@ def build_parser():
         p.add_argument("--scaler", choices=["none", "min-max", "z-score"], default=None,
                        help="default: min-max when a DBN is trained, else none")
         p.add_argument("--pca", type=int, default=None, help="PCA components (forest / extra trees only)")
-        p.add_argument("--with-extra-trees", action="store_true", help="bundle: add an extra-trees model")
+        p.add_argument("--pca-per-modality", type=int, default=None, metavar="N",
+                       help="PCA per modality (the feature blocks: mpe, cloud, ...), N components each, "
+                            "outputs joined (forest / extra trees only; excludes --pca)")
+        p.add_argument("--with-extra-trees", action="store_true",
+                       help="bundle, forest: add an extra-trees model (a heterogeneous tree ensemble)")
+        p.add_argument("--fusion-rule", default=None, choices=FUSION_RULES,
+                       help="the bundle's fusion rule (default improved; voting: the confidence-weighted vote)")
+        p.add_argument("--temporal-window", type=int, default=None, metavar="W",
+                       help="consecutive windows fused per verdict (default 3)")
         p.add_argument("--hidden", default="100,36", help="DBN hidden widths (default 100,36)")
         p.add_argument("--learning-rate", type=float, default=0.05)
         p.add_argument("--momentum", type=float, default=0.6)
@@ -82,8 +93,13 @@ def main(argv=None):
         from .evaluate import run as evaluate
         return evaluate(args)
     models = list(MODELS[args.command])
-    if args.command == "bundle" and args.with_extra_trees:
+    if args.command in ("bundle", "forest") and args.with_extra_trees:
         models.append("extra_trees")
+    fusion = {}
+    if args.fusion_rule is not None:
+        fusion["rule"] = args.fusion_rule
+    if args.temporal_window is not None:
+        fusion["temporal_window"] = args.temporal_window
     try:
         hidden = tuple(int(h) for h in args.hidden.split(",") if h.strip())
         opts = DbnOptions(hidden=hidden, learning_rate=args.learning_rate, momentum=args.momentum,
@@ -92,7 +108,8 @@ def main(argv=None):
         train_bundle(args.features, args.out, models, trials=args.trials, seed=args.seed, scaler=args.scaler,
                      pca=args.pca, cv_folds=args.cv_folds, train_fraction=args.train_fraction,
                      val_fraction=args.val_fraction, dbn_options=opts, split=args.split,
-                     healthy_class=args.healthy_class, log=lambda m: print(m, file=sys.stderr))
+                     healthy_class=args.healthy_class, pca_per_modality=args.pca_per_modality,
+                     fusion=fusion, log=lambda m: print(m, file=sys.stderr))
     except (FeatureFileError, TrainError, ValueError) as e:
         print(f"robodiag-train: error: {e}", file=sys.stderr)
         return 2

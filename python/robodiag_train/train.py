@@ -97,7 +97,61 @@ def baseline_distance(baseline, X):
     return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", Z, P, Z), 0.0))
 
 
-def _fit_preprocessing(X, scaler: str, pca: int | None):
+def modality_groups(feature_names, n_features):
+    """The modalities of a feature row: features grouped by their block prefix (the name up to the first
+    ``_``: ``mpe_imf1_s1`` -> ``mpe``, ``cloud_ex`` -> ``cloud``), in order of first appearance. One block
+    reads one channel, so for the second paper's pipeline the groups are its two sensors (force: ``mpe``,
+    inductance: ``cloud``). Without names, one group ``all``. Returns ``[(name, [indices])]``."""
+    if not feature_names or len(feature_names) != n_features:
+        return [("all", list(range(n_features)))]
+    groups = {}
+    for i, name in enumerate(feature_names):
+        groups.setdefault(name.split("_", 1)[0], []).append(i)
+    return list(groups.items())
+
+
+class GroupedPCA:
+    """PCA per feature group ("PCA alignment per modality", the second paper §4.2): each group's columns
+    are reduced by their own scikit-learn ``PCA`` to ``min(n_components, group size)`` components and the
+    groups' outputs are concatenated in group order. ``groups`` is ``[(name, [feature indices])]`` and must
+    take every feature exactly once. ``to_spec()`` is the bundle's ``preprocessing.pca_groups``
+    (``crates/models/src/preprocess.rs``)."""
+
+    def __init__(self, groups, n_components: int):
+        if int(n_components) < 1:
+            raise TrainError(f"--pca-per-modality {n_components}: expected at least 1 component per modality")
+        seen = sorted(i for _, idx in groups for i in idx)
+        if seen != list(range(len(seen))):
+            raise TrainError("PCA groups must take every feature exactly once")
+        self.groups = [(name, list(idx)) for name, idx in groups]
+        self.n_components = int(n_components)
+        self.pcas = []
+
+    def fit(self, X):
+        X = np.asarray(X, dtype=np.float64)
+        self.pcas = [PCA(n_components=min(self.n_components, len(idx), len(X))).fit(X[:, idx])
+                     for _, idx in self.groups]
+        return self
+
+    def transform(self, X):
+        X = np.asarray(X, dtype=np.float64)
+        return np.hstack([p.transform(X[:, idx]) for p, (_, idx) in zip(self.pcas, self.groups)])
+
+    def output_names(self):
+        return [f"{name}_pc{c}" for p, (name, _) in zip(self.pcas, self.groups) for c in range(p.n_components_)]
+
+    def to_spec(self):
+        return [{"name": name, "features": [int(i) for i in idx], "mean": p.mean_.tolist(),
+                 "components": p.components_.tolist(), "whiten": False,
+                 "explained_variance": p.explained_variance_.tolist()}
+                for p, (name, idx) in zip(self.pcas, self.groups)]
+
+
+def _fit_preprocessing(X, scaler: str, pca: int | None, pca_groups=None, pca_per_group: int | None = None):
+    """Fits the scaler, then PCA over all features (``pca`` components) or per group (``pca_groups``, each
+    to ``pca_per_group`` components); not both. Returns (steps, the bundle's ``preprocessing``)."""
+    if pca and pca_per_group:
+        raise TrainError("--pca and --pca-per-modality exclude each other")
     steps, spec = [], {}
     if scaler == "min-max":
         s = MinMaxScaler().fit(X)
@@ -117,6 +171,13 @@ def _fit_preprocessing(X, scaler: str, pca: int | None):
         steps.append(p)
         spec["pca"] = {"mean": p.mean_.tolist(), "components": p.components_.tolist(), "whiten": False,
                        "explained_variance": p.explained_variance_.tolist()}
+    if pca_per_group:
+        Z = X
+        for s in steps:
+            Z = s.transform(Z)
+        g = GroupedPCA(pca_groups, pca_per_group).fit(Z)
+        steps.append(g)
+        spec["pca_groups"] = g.to_spec()
     return steps, spec
 
 
@@ -129,7 +190,8 @@ def _apply(steps, X):
 def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=None, pca=None, cv_folds=5,
                  train_fraction=0.7, val_fraction=0.2, dbn_options: DbnOptions | None = None, log=print,
                  forest_params: dict | None = None, healthy_baseline: bool = True, split: str = "auto",
-                 healthy_class: str | None = None):
+                 healthy_class: str | None = None, pca_per_modality: int | None = None,
+                 fusion: dict | None = None):
     """Trains ``models`` (a list of "dbn", "random_forest", "extra_trees") on a features file and writes
     a bundle to ``out_dir`` with ``report.json``, ``TRAINED_WITH.md`` (its split section) and
     confusion-matrix PNGs. Returns a dict: ``bundle`` (what bundle.json holds), ``models`` (name -> fitted
@@ -142,7 +204,9 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
     kinds and uses them as given (the evaluation reuses one search across seeds). ``healthy_baseline`` adds
     the ``baseline`` entry (see ``fit_baseline``) for the class named ``healthy_class``: None means
     ``HEALTHY_CLASS`` ("normal") when present; a name given must be one of the classes (else
-    ``TrainError``)."""
+    ``TrainError``). ``pca_per_modality`` reduces each modality (``modality_groups``) by its own PCA to that
+    many components (``preprocessing.pca_groups``). ``fusion`` overrides entries of the bundle's fusion
+    settings (``DEFAULT_FUSION``), e.g. ``{"rule": "voting", "temporal_window": 1}``."""
     t_start = time.time()
     feats = load_features(features_path)
     rows = feats.rows
@@ -173,11 +237,15 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
         f"test {len(test_idx)} windows, {len(sp.purged)} purged")
     if scaler is None:
         scaler = "min-max" if "dbn" in models else "none"
-    if "dbn" in models and (scaler != "min-max" or pca):
+    if "dbn" in models and (scaler != "min-max" or pca or pca_per_modality):
         raise TrainError("the DBN needs inputs in [0, 1]: use --scaler min-max and no --pca")
 
     X_all = feats.X
-    steps, pre_spec = _fit_preprocessing(X_all[train_idx], scaler, pca)
+    groups = modality_groups(feats.feature_names, X_all.shape[1]) if pca_per_modality else None
+    steps, pre_spec = _fit_preprocessing(X_all[train_idx], scaler, pca, groups, pca_per_modality)
+    if pca_per_modality:
+        log(f"[pca] per modality, up to {pca_per_modality} components each: "
+            + ", ".join(f"{g['name']} {len(g['features'])} -> {len(g['components'])}" for g in pre_spec["pca_groups"]))
     Z_all = _apply(steps, X_all)
     n_model_in = Z_all.shape[1]
     out_dir = Path(out_dir)
@@ -243,7 +311,12 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
         rep["validation_accuracy"] = reliability
         if kind != "dbn":
             imp = file["feature_importances"]
-            names = feats.feature_names if not pca and len(feats.feature_names) == n_model_in else [f"pc{i}" for i in range(n_model_in)]
+            if pca_per_modality:
+                names = steps[-1].output_names()
+            elif not pca and len(feats.feature_names) == n_model_in:
+                names = feats.feature_names
+            else:
+                names = [f"pc{i}" for i in range(n_model_in)]
             order = np.argsort(imp)[::-1]
             rep["feature_importances"] = [{"feature": names[i] if i < len(names) else str(i), "importance": float(imp[i])} for i in order]
         if rep.get("n"):
@@ -267,7 +340,7 @@ def train_bundle(features_path, out_dir, models, *, trials=30, seed=0, scaler=No
         "n_features": int(X_all.shape[1]),
         "preprocessing": pre_spec,
         "models": entries,
-        "fusion": dict(DEFAULT_FUSION),
+        "fusion": {**DEFAULT_FUSION, **(fusion or {})},
         "training": {
             "created_by": f"robodiag-train {__version__}",
             "features": os.fspath(feats.path),

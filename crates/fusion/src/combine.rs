@@ -9,6 +9,7 @@
 //! | [`Rule::Deng`] | Deng et al. 2004: pairwise Jousselme distances, similarity 1 − d, support Σ_{j≠i} Sim_ij, credibility, weighted average, n − 1 self-combinations | credibility |
 //! | [`Rule::Improved`] | the first paper's eq. 5–7: Jousselme distance of each evidence to the mean, support 1 − d, credibility, weighted average, n − 1 self-combinations | credibility |
 //! | [`Rule::Pcr5`] | proportional conflict redistribution no. 5, exactly two sources | none |
+//! | [`Rule::Voting`] | the second paper's dynamic confidence-weighted voting (see below): a weighted average of the evidences' committed parts, no Dempster step | `r_i · c_i`, normalised |
 //!
 //! **Conflict.** For every rule, [`Fusion::conflict`] is the *evidence conflict* of the inputs: the largest
 //! pairwise Dempster conflict `K_ij = Σ_{A∩B=∅} m_i(A) m_j(B)` over all pairs of sources (0 for one
@@ -23,6 +24,20 @@
 //! the other evidences, as in Deng). That reading reproduces the issue's numbers (weights .2332, .1112,
 //! .2191, .2191, .2175 and A = .9841 at n = 5); summing similarities over the others (Deng-style) or
 //! using 1 − d² does not. The fused average is then combined with itself n − 1 times by Dempster's rule.
+//!
+//! **Voting.** The second paper (Duan et al. 2025, abstract and §2) combines its models by "a dynamic
+//! weighted voting mechanism based on confidence levels" and gives no formula; robodiag's
+//! (`robodiag_models::voting`) is, for a model `i` with class probabilities `p_i` over `K` classes and
+//! reliability `r_i`: confidence `c_i = (K · max_k p_i[k] − 1) / (K − 1)`, weight `w_i = r_i · c_i`,
+//! `p = Σ w_i p_i / Σ w_i`. On mass functions the rule reads both from the evidence: `r_i = 1 − m_i(Θ)`
+//! (the mass the source commits; a classifier's evidence Shafer-discounted by its reliability has exactly
+//! that) and the committed part `m̃_i(A) = m_i(A) / r_i` for `A ≠ Θ` (the classifier's probabilities
+//! again), whose pignistic maximum gives `c_i`. The fused mass is `Σ w_i m̃_i / Σ w_i` — over the evidences'
+//! own focal sets, with no mass on Θ unless every evidence is vacuous. When every `w_i` is 0 the weights
+//! fall back to `r_i`, then (all evidences vacuous) to equal weights, which gives the vacuous mass. So a
+//! classifier's discounted evidence fused by `Voting` gives exactly the probabilities
+//! `robodiag_models::voting::Voting` computes from the undiscounted ones, and the engine needs no other
+//! path for it. [`vote_probabilities`] is the same rule on probability rows.
 //!
 //! **Degenerate weights.** When all supports are 0 (for example Deng with one source, or two sources
 //! at distance 1), the credibility weights are uniform (1/n).
@@ -69,17 +84,20 @@ pub enum Rule {
     Improved,
     /// PCR5, two sources.
     Pcr5,
+    /// The second paper's dynamic confidence-weighted voting (see the module docs).
+    Voting,
 }
 
 impl Rule {
     /// All rules, in the order of the CLI's `--rule` list.
-    pub const ALL: [Rule; 6] = [
+    pub const ALL: [Rule; 7] = [
         Rule::Dempster,
         Rule::Yager,
         Rule::Murphy,
         Rule::Deng,
         Rule::Improved,
         Rule::Pcr5,
+        Rule::Voting,
     ];
 
     /// The rule's name as the CLI and bundles spell it (`"dempster"`, …, `"pcr5"`).
@@ -92,13 +110,18 @@ impl Rule {
             Rule::Deng => "deng",
             Rule::Improved => "improved",
             Rule::Pcr5 => "pcr5",
+            Rule::Voting => "voting",
         }
     }
 
-    /// Whether the rule reports credibility weights (Murphy's are uniform).
+    /// Whether the rule reports credibility weights (Murphy's are uniform; Voting's are the normalised
+    /// `r_i · c_i`).
     #[must_use]
     pub const fn has_weights(self) -> bool {
-        matches!(self, Rule::Murphy | Rule::Deng | Rule::Improved)
+        matches!(
+            self,
+            Rule::Murphy | Rule::Deng | Rule::Improved | Rule::Voting
+        )
     }
 }
 
@@ -134,10 +157,10 @@ impl FromStr for Rule {
 
 impl Rule {
     /// The accepted names, comma-separated, for error messages.
-    pub const NAMES: &'static str = "dempster, yager, murphy, deng, improved, pcr5";
+    pub const NAMES: &'static str = "dempster, yager, murphy, deng, improved, pcr5, voting";
 
     /// The rule's one-byte code in a wire verdict (`robodiag/verdicts`): dempster 0, improved 1, murphy 2,
-    /// deng 3, yager 4, pcr5 5. The codes are part of the wire format and never change; a new rule gets
+    /// deng 3, yager 4, pcr5 5, voting 6. The codes are part of the wire format and never change; a new rule gets
     /// the next free code.
     #[must_use]
     pub const fn code(self) -> u8 {
@@ -148,6 +171,7 @@ impl Rule {
             Rule::Deng => 3,
             Rule::Yager => 4,
             Rule::Pcr5 => 5,
+            Rule::Voting => 6,
         }
     }
 
@@ -180,7 +204,7 @@ pub enum RuleChoice {
 
 impl RuleChoice {
     /// The accepted names, comma-separated, for error messages.
-    pub const NAMES: &'static str = "dempster, yager, murphy, deng, improved, pcr5, auto";
+    pub const NAMES: &'static str = "dempster, yager, murphy, deng, improved, pcr5, voting, auto";
 
     /// The choice's name (`"auto"` or the rule's).
     #[must_use]
@@ -515,6 +539,163 @@ fn pcr5(m1: &MassFunction, m2: &MassFunction) -> MassFunction {
     MassFunction::from_parts(m1.frame_len(), acc.into_iter().collect())
 }
 
+/// The confidence `c = (K · max_k p[k] − 1) / (K − 1)` of a probability row over `K = p.len()` classes,
+/// clamped to [0, 1] (1 for a single class).
+#[must_use]
+pub fn voting_confidence(p: &[f64]) -> f64 {
+    let max = p.iter().copied().fold(0.0, f64::max);
+    confidence_of_max(max, p.len())
+}
+
+pub(crate) fn confidence_of_max(max: f64, k: usize) -> f64 {
+    if k < 2 {
+        return 1.0;
+    }
+    let k = k as f64;
+    ((k * max - 1.0) / (k - 1.0)).clamp(0.0, 1.0)
+}
+
+/// Which weights the voting rule falls back to: `r_i c_i` (0), `r_i` (1), equal (2), from the totals.
+pub(crate) fn voting_mode(total_rc: f64, total_r: f64) -> u8 {
+    if total_rc > 0.0 {
+        0
+    } else if total_r > 0.0 {
+        1
+    } else {
+        2
+    }
+}
+
+/// Confidence-weighted voting on probability rows: `per_model` is `n × K` (one row of class probabilities
+/// per model), `reliabilities` the `n` models' reliabilities in [0, 1], `out` the `K` fused
+/// probabilities `Σ w_i p_i / Σ w_i` with `w_i = r_i · c_i` (then `r_i`, then equal weights when all are
+/// 0; see the module docs). Allocates nothing; rows are not checked to sum to 1.
+///
+/// ```
+/// use robodiag_fusion::vote_probabilities;
+/// let mut fused = [0.0; 2];
+/// vote_probabilities(&[0.0, 1.0, 0.7, 0.3], &[0.9, 0.5], &mut fused)?;
+/// // c = [1, 0.4], w = [0.9, 0.2]
+/// assert!((fused[1] - (0.9 * 1.0 + 0.2 * 0.3) / 1.1).abs() < 1e-12);
+/// # Ok::<(), robodiag_fusion::CombineError>(())
+/// ```
+///
+/// # Errors
+///
+/// [`CombineError::NoEvidence`] without models or classes, [`CombineError::BadEvidenceLength`] when
+/// `per_model` is not `reliabilities.len() × out.len()`, [`CombineError::InvalidEvidence`] for a
+/// reliability outside [0, 1] (or NaN) or a negative or non-finite probability.
+pub fn vote_probabilities(
+    per_model: &[f64],
+    reliabilities: &[f64],
+    out: &mut [f64],
+) -> Result<(), CombineError> {
+    let k = out.len();
+    let n = reliabilities.len();
+    if n == 0 || k == 0 {
+        return Err(CombineError::NoEvidence);
+    }
+    if per_model.len() != n * k {
+        return Err(CombineError::BadEvidenceLength {
+            width: k,
+            got: per_model.len(),
+        });
+    }
+    for (index, (row, &r)) in per_model.chunks_exact(k).zip(reliabilities).enumerate() {
+        if let Err(source) = crate::mass::check_reliability(r) {
+            return Err(CombineError::InvalidEvidence { index, source });
+        }
+        if let Some((class, &value)) = row
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite() || **v < 0.0)
+        {
+            return Err(CombineError::InvalidEvidence {
+                index,
+                source: MassError::BadProbability {
+                    index: class,
+                    value,
+                },
+            });
+        }
+    }
+    let (mut total_rc, mut total_r) = (0.0, 0.0);
+    for (row, &r) in per_model.chunks_exact(k).zip(reliabilities) {
+        total_rc += r * voting_confidence(row);
+        total_r += r;
+    }
+    let mode = voting_mode(total_rc, total_r);
+    out.fill(0.0);
+    let mut total = 0.0;
+    for (row, &r) in per_model.chunks_exact(k).zip(reliabilities) {
+        let w = match mode {
+            0 => r * voting_confidence(row),
+            1 => r,
+            _ => 1.0,
+        };
+        total += w;
+        for (o, &p) in out.iter_mut().zip(row) {
+            *o += w * p;
+        }
+    }
+    for o in out.iter_mut() {
+        *o /= total;
+    }
+    Ok(())
+}
+
+/// The voting rule on mass functions (see the module docs): the fused mass and the normalised weights.
+fn vote(evidences: &[MassFunction]) -> (MassFunction, Vec<f64>) {
+    let k = evidences[0].frame_len();
+    let theta = evidences[0].theta();
+    let committed: Vec<f64> = evidences.iter().map(|m| 1.0 - m.mass(theta)).collect();
+    // Confidence from the pignistic maximum of the committed part: BetP of m̃ is BetP of m without Θ's
+    // share, divided by r.
+    let conf: Vec<f64> = evidences
+        .iter()
+        .zip(&committed)
+        .map(|(m, &r)| {
+            if r <= 0.0 {
+                return 0.0;
+            }
+            let theta_share = m.mass(theta) / k as f64;
+            let max = (0..k)
+                .map(|i| (m.pignistic(i) - theta_share) / r)
+                .fold(0.0, f64::max);
+            confidence_of_max(max, k)
+        })
+        .collect();
+    let total_rc: f64 = committed.iter().zip(&conf).map(|(r, c)| r * c).sum();
+    let total_r: f64 = committed.iter().sum();
+    let mode = voting_mode(total_rc, total_r);
+    let raw: Vec<f64> = committed
+        .iter()
+        .zip(&conf)
+        .map(|(&r, &c)| match mode {
+            0 => r * c,
+            1 => r,
+            _ => 1.0,
+        })
+        .collect();
+    let weights = normalise_supports(raw);
+    let mut acc = Acc::new();
+    for ((m, &w), &r) in evidences.iter().zip(&weights).zip(&committed) {
+        if w == 0.0 {
+            continue;
+        }
+        for &(s, x) in m.focal_elements() {
+            if r > 0.0 {
+                if s != theta {
+                    *acc.entry(s).or_insert(0.0) += w * x / r;
+                }
+            } else {
+                *acc.entry(s).or_insert(0.0) += w * x;
+            }
+        }
+    }
+    (MassFunction::from_parts(k, acc.into_iter().collect()), weights)
+}
+
 /// Combines `evidences` with `rule` (allocates). See the module docs for each rule and the conflict.
 ///
 /// # Errors
@@ -550,6 +731,10 @@ pub fn combine(rule: Rule, evidences: &[MassFunction]) -> Result<Fusion, Combine
             };
             let avg = weighted_average(evidences, &weights);
             (self_combine(&avg, n - 1)?, Some(weights))
+        }
+        Rule::Voting => {
+            let (mass, weights) = vote(evidences);
+            (mass, Some(weights))
         }
     };
     Ok(Fusion {
@@ -614,5 +799,66 @@ impl AutoCombiner {
             }
             other => other,
         }
+    }
+}
+
+#[cfg(test)]
+mod voting_tests {
+    use super::*;
+
+    /// Classifier evidence discounted by its reliability, fused by the voting rule, gives the voting
+    /// formula on the undiscounted probabilities.
+    #[test]
+    fn voting_on_discounted_evidence_is_the_probability_vote() {
+        let probs = [[0.7, 0.2, 0.1], [0.1, 0.8, 0.1], [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0]];
+        let rel = [0.9, 0.6, 0.8];
+        let evs: Vec<MassFunction> = probs
+            .iter()
+            .zip(rel)
+            .map(|(p, r)| MassFunction::from_probabilities(p, r).unwrap())
+            .collect();
+        let f = combine(Rule::Voting, &evs).unwrap();
+        let flat: Vec<f64> = probs.iter().flatten().copied().collect();
+        let mut want = [0.0; 3];
+        vote_probabilities(&flat, &rel, &mut want).unwrap();
+        // By hand: c = [(3·0.7 − 1)/2, (3·0.8 − 1)/2, 0] = [0.55, 0.7, 0]; w = [0.495, 0.42, 0].
+        let w = [0.9 * 0.55, 0.6 * 0.7];
+        let by_hand = (w[0] * 0.7 + w[1] * 0.1) / (w[0] + w[1]);
+        assert!((want[0] - by_hand).abs() < 1e-12, "{} vs {by_hand}", want[0]);
+        for (c, &p) in want.iter().enumerate() {
+            let got = f.mass.mass(FocalSet::singleton(c));
+            assert!((got - p).abs() < 1e-12, "class {c}: {got} vs {p}");
+        }
+        assert_eq!(f.mass.mass(evs[0].theta()), 0.0);
+        let weights = f.weights.unwrap();
+        assert!((weights[0] - w[0] / (w[0] + w[1])).abs() < 1e-12);
+        assert_eq!(weights[2], 0.0);
+    }
+
+    #[test]
+    fn voting_falls_back_to_reliabilities_then_to_the_vacuous_mass() {
+        let uniform = [0.5, 0.5];
+        let evs = [
+            MassFunction::from_probabilities(&uniform, 0.8).unwrap(),
+            MassFunction::from_probabilities(&uniform, 0.2).unwrap(),
+        ];
+        let f = combine(Rule::Voting, &evs).unwrap();
+        let w = f.weights.unwrap();
+        assert!((w[0] - 0.8).abs() < 1e-12 && (w[1] - 0.2).abs() < 1e-12, "{w:?}");
+        assert!((f.mass.mass(FocalSet::singleton(0)) - 0.5).abs() < 1e-12);
+        let vacuous = MassFunction::from_probabilities(&[1.0, 0.0], 0.0).unwrap();
+        let f = combine(Rule::Voting, &[vacuous.clone(), vacuous]).unwrap();
+        assert_eq!(f.mass.mass(FocalSet::theta(2)), 1.0);
+        let mut out = [0.0; 2];
+        assert!(matches!(
+            vote_probabilities(&[0.5, 0.5], &[1.5], &mut out),
+            Err(CombineError::InvalidEvidence { index: 0, .. })
+        ));
+        assert!(matches!(
+            vote_probabilities(&[0.5, 0.5, 0.5], &[1.0], &mut out),
+            Err(CombineError::BadEvidenceLength { .. })
+        ));
+        assert_eq!("voting".parse::<Rule>(), Ok(Rule::Voting));
+        assert_eq!(Rule::from_code(6), Some(Rule::Voting));
     }
 }

@@ -8,7 +8,8 @@
 //!   [`MassFunction::plausibility`], [`MassFunction::pignistic`], Shafer [`MassFunction::discount`] and
 //!   [`MassFunction::from_probabilities`] (classifier output → evidence); [`jousselme_distance`].
 //! - [`combine()`] with a [`Rule`] — Dempster, Yager, Murphy, Deng et al. 2004, the first paper's improved
-//!   rule, PCR5 — returns a [`Fusion`] (fused mass, conflict, credibility weights, rule).
+//!   rule, PCR5, the second paper's confidence-weighted voting — returns a [`Fusion`] (fused mass, conflict, credibility weights, rule).
+//!   [`vote_probabilities`] is the voting rule on classifier probability rows.
 //!   [`AutoCombiner`] picks Dempster below a conflict threshold and the improved rule above it.
 //!   The [`combine`](mod@combine) module documents each rule and its conflict.
 //! - [`decide`] turns a fused mass function into a [`Decision`]: a class, or `Undecided` when the belief,
@@ -51,6 +52,7 @@ pub mod plan;
 pub use combine::{
     AutoCombiner, CombineError, Fusion, ParseRuleError, Rule, RuleChoice, TOTAL_CONFLICT_EPS,
     combine, dempster, deng_weights, evidence_conflict, improved_weights, pairwise_conflict,
+    vote_probabilities, voting_confidence,
 };
 pub use decision::{
     Decision, DecisionCriterion, DecisionOptions, DecisionOptionsError, UndecidedReason, decide,

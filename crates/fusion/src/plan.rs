@@ -32,7 +32,9 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::combine::{AutoCombiner, CombineError, Rule, TOTAL_CONFLICT_EPS};
+use crate::combine::{
+    AutoCombiner, CombineError, Rule, TOTAL_CONFLICT_EPS, confidence_of_max, voting_mode,
+};
 use crate::decision::{ClassStats, Decision, DecisionOptions, decide_with};
 use crate::frame::{FocalSet, MAX_HYPOTHESES};
 use crate::mass::{
@@ -643,6 +645,22 @@ impl FusionPlan {
         (0.5 * q).max(0.0).sqrt().min(1.0)
     }
 
+    /// `max_c Σ_{A ∋ c, A ≠ Θ} m(A) / |A|`: the largest pignistic probability of the row's committed part
+    /// (not yet divided by `1 − m(Θ)`).
+    fn committed_pignistic_max(&self, row: &[f64]) -> f64 {
+        let mut max: f64 = 0.0;
+        for c in 0..self.frame_len {
+            let mut p = 0.0;
+            for (j, (&x, set)) in row.iter().zip(&self.sets).enumerate() {
+                if j != self.theta && x != 0.0 && set.contains(c) {
+                    p += x * self.inv_card[j];
+                }
+            }
+            max = max.max(p);
+        }
+        max
+    }
+
     fn evidence_conflict(&self, evidences: &[f64]) -> f64 {
         let w = self.width();
         let n = evidences.len() / w;
@@ -808,6 +826,49 @@ impl FusionPlan {
                 out.copy_from_slice(avg);
                 for t in 1..n {
                     self.dempster_into(out, avg, tmp, t)?;
+                }
+            }
+            Rule::Voting => {
+                // support[i] = r_i = 1 − m_i(Θ); weights first hold r_i · c_i (see combine's docs).
+                let weights = &mut ws.weights[..n];
+                let (mut total_rc, mut total_r) = (0.0, 0.0);
+                for i in 0..n {
+                    let r = (1.0 - row(i)[self.theta]).max(0.0);
+                    support[i] = r;
+                    let c = if r > 0.0 {
+                        confidence_of_max(self.committed_pignistic_max(row(i)) / r, self.frame_len)
+                    } else {
+                        0.0
+                    };
+                    weights[i] = r * c;
+                    total_rc += r * c;
+                    total_r += r;
+                }
+                match voting_mode(total_rc, total_r) {
+                    0 => {}
+                    1 => weights.copy_from_slice(support),
+                    _ => weights.fill(1.0),
+                }
+                let total: f64 = weights.iter().sum();
+                for wt in weights.iter_mut() {
+                    *wt /= total;
+                }
+                ws.n_weights = n;
+                out.fill(0.0);
+                for (i, &wt) in weights.iter().enumerate() {
+                    if wt == 0.0 {
+                        continue;
+                    }
+                    let r = support[i];
+                    for (j, (o, &x)) in out.iter_mut().zip(row(i)).enumerate() {
+                        if r > 0.0 {
+                            if j != self.theta {
+                                *o += wt * x / r;
+                            }
+                        } else {
+                            *o += wt * x;
+                        }
+                    }
                 }
             }
         }

@@ -151,6 +151,34 @@ pub enum BundleProblem {
     /// PCA whitening needs `explained_variance`.
     #[error("is missing, but `whiten` is true")]
     Missing,
+    /// Two fields that exclude each other are both given.
+    #[error("is given together with `{other}`; give one of them")]
+    Conflicting {
+        /// The other field.
+        other: &'static str,
+    },
+    /// An index past the end of what it indexes.
+    #[error("is {index}, expected an index in 0..{len}")]
+    Index {
+        /// The index in the file.
+        index: usize,
+        /// The length it indexes.
+        len: usize,
+    },
+    /// A PCA group takes a feature an earlier group already took.
+    #[error("takes feature {feature}, which group {group} already takes; each feature belongs to one group")]
+    FeatureTaken {
+        /// The feature index.
+        feature: usize,
+        /// The earlier group.
+        group: usize,
+    },
+    /// No PCA group takes this feature.
+    #[error("leave feature {feature} out; the groups must take every feature exactly once")]
+    FeatureUngrouped {
+        /// The feature index.
+        feature: usize,
+    },
     /// A taxonomy that leaves a class without a component.
     #[error("has no entry for class {class:?} (a taxonomy names every class's component)")]
     Untaxed {

@@ -1,5 +1,8 @@
 //! Feature preprocessing before the models: a scaler (min-max or z-score, as scikit-learn's `MinMaxScaler`
-//! and `StandardScaler` store them) and then an optional PCA projection (scikit-learn's `PCA`).
+//! and `StandardScaler` store them) and then an optional PCA projection (scikit-learn's `PCA`): one over
+//! all features (`pca`), or one per modality (`pca_groups`: each group of feature indices reduced by its
+//! own PCA, the groups' outputs concatenated in group order — the second paper's "PCA alignment" of the
+//! force and inductance features before they are joined).
 //!
 //! The arithmetic follows scikit-learn's `transform` operation by operation, so a bundle gives the same
 //! numbers as the Python pipeline that trained it: min-max is `x * scale + min`, z-score `(x - mean) /
@@ -9,12 +12,37 @@
 //! use robodiag_models::preprocess::{Preprocessing, PreprocessingFile, ScalerFile};
 //! let file = PreprocessingFile {
 //!     scaler: Some(ScalerFile::MinMax { scale: vec![0.5, 1.0], min: vec![0.0, -1.0] }),
-//!     pca: None,
+//!     ..PreprocessingFile::default()
 //! };
 //! let pre = Preprocessing::from_file(file, 2).unwrap();
 //! let mut out = [0.0; 2];
 //! pre.process_into(&[2.0, 3.0], &mut out).unwrap();
 //! assert_eq!(out, [1.0, 2.0]);
+//! ```
+//!
+//! Per modality: features 0–1 (one sensor) to one component, feature 2 (another) kept as its own.
+//!
+//! ```
+//! use robodiag_models::preprocess::{PcaGroupFile, Preprocessing, PreprocessingFile};
+//! let group = |name: &str, features: Vec<usize>, components: Vec<Vec<f64>>| PcaGroupFile {
+//!     name: name.into(),
+//!     features,
+//!     mean: vec![0.0; components[0].len()],
+//!     components,
+//!     whiten: false,
+//!     explained_variance: None,
+//! };
+//! let file = PreprocessingFile {
+//!     pca_groups: Some(vec![
+//!         group("force", vec![0, 1], vec![vec![0.6, 0.8]]),
+//!         group("inductance", vec![2], vec![vec![1.0]]),
+//!     ]),
+//!     ..PreprocessingFile::default()
+//! };
+//! let pre = Preprocessing::from_file(file, 3).unwrap();
+//! let mut out = [0.0; 2];
+//! pre.process_into(&[1.0, 2.0, 5.0], &mut out).unwrap();
+//! assert!((out[0] - 2.2).abs() < 1e-12 && out[1] == 5.0);
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -57,7 +85,28 @@ pub struct PcaFile {
     pub explained_variance: Option<Vec<f64>>,
 }
 
-/// `preprocessing` in `bundle.json`: the scaler, then PCA, both optional.
+/// One group of `preprocessing.pca_groups`: a PCA of some of the features (one modality).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PcaGroupFile {
+    /// The group's name (the modality, e.g. the feature block `mpe` or `cloud`); unique, non-empty.
+    pub name: String,
+    /// The input feature indices the group reads, in the order of `mean` and the component columns.
+    pub features: Vec<usize>,
+    /// `mean_`, one per feature of the group.
+    pub mean: Vec<f64>,
+    /// `components_`: one row of weights (one per feature of the group) per output component.
+    pub components: Vec<Vec<f64>>,
+    /// Whether the outputs are divided by `sqrt(explained_variance)`.
+    #[serde(default)]
+    pub whiten: bool,
+    /// `explained_variance_`, one per component; required when `whiten` is true.
+    #[serde(default)]
+    pub explained_variance: Option<Vec<f64>>,
+}
+
+/// `preprocessing` in `bundle.json`: the scaler, then PCA (over all features, or per group), all
+/// optional.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PreprocessingFile {
@@ -67,6 +116,10 @@ pub struct PreprocessingFile {
     /// The PCA projection, applied after the scaler.
     #[serde(default)]
     pub pca: Option<PcaFile>,
+    /// PCA per feature group, applied after the scaler instead of `pca` (not both): the groups must
+    /// take every feature exactly once; the outputs are the groups' components in group order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pca_groups: Option<Vec<PcaGroupFile>>,
 }
 
 /// A validated scaler.
@@ -106,6 +159,36 @@ impl Pca {
     pub fn n_components(&self) -> usize {
         self.n_out
     }
+
+    /// Input dimension.
+    pub fn n_inputs(&self) -> usize {
+        self.n_in
+    }
+}
+
+/// A validated PCA of one feature group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PcaGroup {
+    name: String,
+    features: Vec<usize>,
+    pca: Pca,
+}
+
+impl PcaGroup {
+    /// The group's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The input feature indices it reads.
+    pub fn features(&self) -> &[usize] {
+        &self.features
+    }
+
+    /// Its projection (over the group's features).
+    pub fn pca(&self) -> &Pca {
+        &self.pca
+    }
 }
 
 /// Validated preprocessing: maps `n_in` features to [`Preprocessing::n_out`] model inputs.
@@ -114,6 +197,8 @@ pub struct Preprocessing {
     n_in: usize,
     scaler: Option<Scaler>,
     pca: Option<Pca>,
+    groups: Vec<PcaGroup>,
+    n_out: usize,
 }
 
 impl Preprocessing {
@@ -123,6 +208,8 @@ impl Preprocessing {
             n_in,
             scaler: None,
             pca: None,
+            groups: Vec::new(),
+            n_out: n_in,
         }
     }
 
@@ -131,7 +218,9 @@ impl Preprocessing {
     /// # Errors
     ///
     /// [`InvalidField`] naming the field (relative to `preprocessing`): wrong lengths, non-finite values,
-    /// a zero z-score scale, PCA without components, whitening without (positive) variances.
+    /// a zero z-score scale, PCA without components, whitening without (positive) variances; `pca` and
+    /// `pca_groups` both given, an empty or unnamed group list, or groups that do not take every feature
+    /// exactly once.
     pub fn from_file(file: PreprocessingFile, n_in: usize) -> Result<Self, InvalidField> {
         let scaler = match file.scaler {
             None => None,
@@ -162,22 +251,117 @@ impl Preprocessing {
         };
         let pca = match file.pca {
             None => None,
-            Some(p) => Some(Self::pca_from_file(p, n_in)?),
+            Some(p) => Some(Self::pca_from_file(p, n_in, "pca")?),
         };
-        Ok(Self { n_in, scaler, pca })
+        let groups = match file.pca_groups {
+            None => Vec::new(),
+            Some(_) if pca.is_some() => {
+                return Err(InvalidField::new(
+                    "pca_groups",
+                    BundleProblem::Conflicting { other: "pca" },
+                ));
+            }
+            Some(g) => Self::groups_from_file(g, n_in)?,
+        };
+        let n_out = match (&pca, groups.is_empty()) {
+            (Some(p), _) => p.n_out,
+            (None, false) => groups.iter().map(|g| g.pca.n_out).sum(),
+            (None, true) => n_in,
+        };
+        Ok(Self {
+            n_in,
+            scaler,
+            pca,
+            groups,
+            n_out,
+        })
     }
 
-    fn pca_from_file(p: PcaFile, n_in: usize) -> Result<Pca, InvalidField> {
-        check_len("pca.mean", p.mean.len(), n_in)?;
-        check_finite("pca.mean", &p.mean)?;
+    fn groups_from_file(
+        file: Vec<PcaGroupFile>,
+        n_in: usize,
+    ) -> Result<Vec<PcaGroup>, InvalidField> {
+        if file.is_empty() {
+            return Err(InvalidField::new("pca_groups", BundleProblem::Empty));
+        }
+        let mut owner: Vec<Option<usize>> = vec![None; n_in];
+        let mut groups: Vec<PcaGroup> = Vec::with_capacity(file.len());
+        for (g, gf) in file.into_iter().enumerate() {
+            let at = |f: &str| format!("pca_groups[{g}].{f}");
+            if gf.name.is_empty() {
+                return Err(InvalidField::new(at("name"), BundleProblem::EmptyString));
+            }
+            if groups.iter().any(|o| o.name == gf.name) {
+                return Err(InvalidField::new(
+                    at("name"),
+                    BundleProblem::Duplicate { name: gf.name },
+                ));
+            }
+            if gf.features.is_empty() {
+                return Err(InvalidField::new(at("features"), BundleProblem::Empty));
+            }
+            for (j, &f) in gf.features.iter().enumerate() {
+                let field = format!("pca_groups[{g}].features[{j}]");
+                let Some(slot) = owner.get_mut(f) else {
+                    return Err(InvalidField::new(
+                        field,
+                        BundleProblem::Index {
+                            index: f,
+                            len: n_in,
+                        },
+                    ));
+                };
+                if let Some(first) = *slot {
+                    return Err(InvalidField::new(
+                        field,
+                        BundleProblem::FeatureTaken {
+                            feature: f,
+                            group: first,
+                        },
+                    ));
+                }
+                *slot = Some(g);
+            }
+            let n = gf.features.len();
+            let pca = Self::pca_from_file(
+                PcaFile {
+                    mean: gf.mean,
+                    components: gf.components,
+                    whiten: gf.whiten,
+                    explained_variance: gf.explained_variance,
+                },
+                n,
+                &format!("pca_groups[{g}]"),
+            )?;
+            groups.push(PcaGroup {
+                name: gf.name,
+                features: gf.features,
+                pca,
+            });
+        }
+        if let Some(f) = owner.iter().position(Option::is_none) {
+            return Err(InvalidField::new(
+                "pca_groups",
+                BundleProblem::FeatureUngrouped { feature: f },
+            ));
+        }
+        Ok(groups)
+    }
+
+    fn pca_from_file(p: PcaFile, n_in: usize, at: &str) -> Result<Pca, InvalidField> {
+        check_len(&format!("{at}.mean"), p.mean.len(), n_in)?;
+        check_finite(&format!("{at}.mean"), &p.mean)?;
         if p.components.is_empty() {
-            return Err(InvalidField::new("pca.components", BundleProblem::Empty));
+            return Err(InvalidField::new(
+                format!("{at}.components"),
+                BundleProblem::Empty,
+            ));
         }
         let n_out = p.components.len();
         let mut components = Vec::with_capacity(n_out * n_in);
         for (c, row) in p.components.iter().enumerate() {
-            check_len(&format!("pca.components[{c}]"), row.len(), n_in)?;
-            check_finite(&format!("pca.components[{c}]"), row)?;
+            check_len(&format!("{at}.components[{c}]"), row.len(), n_in)?;
+            check_finite(&format!("{at}.components[{c}]"), row)?;
             components.extend_from_slice(row);
         }
         let mean_projected = (0..n_out)
@@ -185,13 +369,16 @@ impl Preprocessing {
             .collect();
         let whiten_sd = if p.whiten {
             let var = p.explained_variance.ok_or_else(|| {
-                InvalidField::new("pca.explained_variance", BundleProblem::Missing)
+                InvalidField::new(
+                    format!("{at}.explained_variance"),
+                    BundleProblem::Missing,
+                )
             })?;
-            check_len("pca.explained_variance", var.len(), n_out)?;
-            check_finite("pca.explained_variance", &var)?;
+            check_len(&format!("{at}.explained_variance"), var.len(), n_out)?;
+            check_finite(&format!("{at}.explained_variance"), &var)?;
             if let Some(i) = var.iter().position(|&v| v <= 0.0) {
                 return Err(InvalidField::new(
-                    format!("pca.explained_variance[{i}]"),
+                    format!("{at}.explained_variance[{i}]"),
                     BundleProblem::OutOfRange {
                         value: var[i],
                         min: f64::MIN_POSITIVE,
@@ -219,7 +406,7 @@ impl Preprocessing {
 
     /// Output count: the models' input feature count.
     pub fn n_out(&self) -> usize {
-        self.pca.as_ref().map_or(self.n_in, |p| p.n_out)
+        self.n_out
     }
 
     /// The scaler, if any.
@@ -227,19 +414,29 @@ impl Preprocessing {
         self.scaler.as_ref()
     }
 
-    /// The PCA projection, if any.
+    /// The PCA projection over all features, if any.
     pub fn pca(&self) -> Option<&Pca> {
         self.pca.as_ref()
     }
 
-    /// Whether this is the identity (no scaler, no PCA).
-    pub fn is_identity(&self) -> bool {
-        self.scaler.is_none() && self.pca.is_none()
+    /// The per-group PCAs (empty without `pca_groups`).
+    pub fn pca_groups(&self) -> &[PcaGroup] {
+        &self.groups
     }
 
-    /// Scratch [`Preprocessing::process_into`] needs: `n_in` when both a scaler and PCA are present.
+    /// Whether this is the identity (no scaler, no PCA).
+    pub fn is_identity(&self) -> bool {
+        self.scaler.is_none() && !self.projects()
+    }
+
+    fn projects(&self) -> bool {
+        self.pca.is_some() || !self.groups.is_empty()
+    }
+
+    /// Scratch [`Preprocessing::process_with_scratch`] uses: `n_in` when a scaler and a projection are
+    /// both present.
     pub fn process_scratch_len(&self) -> usize {
-        if self.scaler.is_some() && self.pca.is_some() {
+        if self.scaler.is_some() && self.projects() {
             self.n_in
         } else {
             0
@@ -255,6 +452,11 @@ impl Preprocessing {
     /// [`PredictError`] on wrong lengths; features are not checked for finiteness here.
     pub fn process_into(&self, features: &[f64], out: &mut [f64]) -> Result<(), PredictError> {
         check_io(features.len(), self.n_in, out.len(), self.n_out())?;
+        if !self.groups.is_empty() {
+            let scaler = self.scaler.as_ref();
+            project_groups_into(&self.groups, |i| scale_opt(scaler, i, features[i]), out);
+            return Ok(());
+        }
         match (&self.scaler, &self.pca) {
             (None, None) => out.copy_from_slice(features),
             (Some(s), None) => scale_into(s, features, out),
@@ -289,21 +491,28 @@ impl Preprocessing {
         out: &mut [f64],
     ) -> Result<(), PredictError> {
         check_io(features.len(), self.n_in, out.len(), self.n_out())?;
-        match (&self.scaler, &self.pca) {
-            (Some(s), Some(p)) => {
-                let need = self.process_scratch_len();
-                let Some(scaled) = scratch.get_mut(..need) else {
-                    return Err(PredictError::ScratchLen {
-                        expected: need,
-                        found: scratch.len(),
-                    });
-                };
-                scale_into(s, features, scaled);
-                project_into(p, scaled, out);
-                Ok(())
-            }
-            _ => self.process_into(features, out),
+        let Some(s) = &self.scaler else {
+            return self.process_into(features, out);
+        };
+        if !self.projects() {
+            return self.process_into(features, out);
         }
+        let need = self.process_scratch_len();
+        let Some(scaled) = scratch.get_mut(..need) else {
+            return Err(PredictError::ScratchLen {
+                expected: need,
+                found: scratch.len(),
+            });
+        };
+        scale_into(s, features, scaled);
+        match &self.pca {
+            Some(p) => project_into(p, scaled, out),
+            None => {
+                let scaled = &*scaled;
+                project_groups_into(&self.groups, |i| scaled[i], out);
+            }
+        }
+        Ok(())
     }
 }
 
@@ -312,6 +521,35 @@ fn scale_one(s: &Scaler, i: usize, x: f64) -> f64 {
     match s {
         Scaler::MinMax { scale, min } => x * scale[i] + min[i],
         Scaler::ZScore { mean, scale } => (x - mean[i]) / scale[i],
+    }
+}
+
+#[inline]
+fn scale_opt(s: Option<&Scaler>, i: usize, x: f64) -> f64 {
+    match s {
+        Some(s) => scale_one(s, i, x),
+        None => x,
+    }
+}
+
+/// Each group's projection of `value(feature)` into its slice of `out`, in group order; the same
+/// operations in the same order as scikit-learn's `PCA.transform` of the group's columns
+/// (`x · Cᵀ − mean · Cᵀ`, then whitening).
+fn project_groups_into(groups: &[PcaGroup], value: impl Fn(usize) -> f64, out: &mut [f64]) {
+    let mut at = 0;
+    for g in groups {
+        let p = &g.pca;
+        let o = &mut out[at..at + p.n_out];
+        for (c, oc) in o.iter_mut().enumerate() {
+            let row = &p.components[c * p.n_in..(c + 1) * p.n_in];
+            *oc = g
+                .features
+                .iter()
+                .zip(row)
+                .fold(0.0, |acc, (&f, &w)| acc + value(f) * w);
+        }
+        finish_projection(p, o);
+        at += p.n_out;
     }
 }
 
@@ -362,6 +600,7 @@ mod tests {
                 whiten: true,
                 explained_variance: Some(vec![4.0, 0.25]),
             }),
+            pca_groups: None,
         };
         let pre = Preprocessing::from_file(file, 3).unwrap();
         assert_eq!(pre.n_out(), 2);
@@ -392,6 +631,7 @@ mod tests {
                 min: vec![0.0, 0.0],
             }),
             pca: None,
+            pca_groups: None,
         };
         let e = Preprocessing::from_file(bad, 2).unwrap_err();
         assert_eq!(e.field, "scaler.scale[1]");
@@ -401,6 +641,7 @@ mod tests {
                 min: vec![0.0],
             }),
             pca: None,
+            pca_groups: None,
         };
         let e = Preprocessing::from_file(short, 2).unwrap_err();
         assert_eq!(

@@ -693,7 +693,10 @@ fn vote(evidences: &[MassFunction]) -> (MassFunction, Vec<f64>) {
             }
         }
     }
-    (MassFunction::from_parts(k, acc.into_iter().collect()), weights)
+    (
+        MassFunction::from_parts(k, acc.into_iter().collect()),
+        weights,
+    )
 }
 
 /// Combines `evidences` with `rule` (allocates). See the module docs for each rule and the conflict.
@@ -810,7 +813,11 @@ mod voting_tests {
     /// formula on the undiscounted probabilities.
     #[test]
     fn voting_on_discounted_evidence_is_the_probability_vote() {
-        let probs = [[0.7, 0.2, 0.1], [0.1, 0.8, 0.1], [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0]];
+        let probs = [
+            [0.7, 0.2, 0.1],
+            [0.1, 0.8, 0.1],
+            [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
+        ];
         let rel = [0.9, 0.6, 0.8];
         let evs: Vec<MassFunction> = probs
             .iter()
@@ -824,7 +831,11 @@ mod voting_tests {
         // By hand: c = [(3·0.7 − 1)/2, (3·0.8 − 1)/2, 0] = [0.55, 0.7, 0]; w = [0.495, 0.42, 0].
         let w = [0.9 * 0.55, 0.6 * 0.7];
         let by_hand = (w[0] * 0.7 + w[1] * 0.1) / (w[0] + w[1]);
-        assert!((want[0] - by_hand).abs() < 1e-12, "{} vs {by_hand}", want[0]);
+        assert!(
+            (want[0] - by_hand).abs() < 1e-12,
+            "{} vs {by_hand}",
+            want[0]
+        );
         for (c, &p) in want.iter().enumerate() {
             let got = f.mass.mass(FocalSet::singleton(c));
             assert!((got - p).abs() < 1e-12, "class {c}: {got} vs {p}");
@@ -844,7 +855,10 @@ mod voting_tests {
         ];
         let f = combine(Rule::Voting, &evs).unwrap();
         let w = f.weights.unwrap();
-        assert!((w[0] - 0.8).abs() < 1e-12 && (w[1] - 0.2).abs() < 1e-12, "{w:?}");
+        assert!(
+            (w[0] - 0.8).abs() < 1e-12 && (w[1] - 0.2).abs() < 1e-12,
+            "{w:?}"
+        );
         assert!((f.mass.mass(FocalSet::singleton(0)) - 0.5).abs() < 1e-12);
         let vacuous = MassFunction::from_probabilities(&[1.0, 0.0], 0.0).unwrap();
         let f = combine(Rule::Voting, &[vacuous.clone(), vacuous]).unwrap();

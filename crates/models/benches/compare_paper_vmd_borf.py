@@ -12,6 +12,11 @@ run with ROBODIAG_BENCH_COMPARE: it writes the 4 input windows (one per simulate
 2500 samples), times features + models + voting for about 3 s and prints its features. `--rust-bench`
 runs a bench binary built elsewhere (its profile is then the builder's, say which).
 
+`--robodiag-bin BIN` times a robodiag binary instead of the bench: BIN simulates one 60 s log per condition
+(seed 3), `BIN features --pipeline models/paper-vmd-borf.toml` makes their features (the child's CPU time
+per window: MCAP decoding + features; the models' share is microseconds, see the bench), and the Python
+chain runs on the same windows, decoded from the logs (robodiag.samples.v1, crates/io/src/log/mod.rs).
+
 The Python chain does the same work per window: the same sliding-window Kalman filter on both channels
 (crates/dsp/src/kalman.rs's constant-level filter and noise estimate, ported to a Python loop), vmdpy's
 VMD (alpha 2000, K 8, tau 0, DC 0, init 1, tol 1e-7) of the force, antropy's permutation entropy (order 3,
@@ -97,8 +102,13 @@ def main():
     ap.add_argument("--bundle", default=str(ROOT / "models/paper-vmd-borf"))
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--rust-bench", default=None)
+    ap.add_argument("--robodiag-bin", default=None)
+    ap.add_argument("--py-windows", type=int, default=8,
+                    help="--robodiag-bin: windows the Python chain runs (evenly spaced; vmdpy is slow)")
     args = ap.parse_args()
     bundle = json.loads((Path(args.bundle) / "bundle.json").read_text())
+    if args.robodiag_bin:
+        return via_binary(args, bundle)
 
     exe = args.rust_bench
     if exe is None:
@@ -119,7 +129,13 @@ def main():
     rust_rows = np.array([[float(v) for v in l.split()[1:]] for l in rust.splitlines()
                           if l.startswith("PAPER_VMD_BORF_RUST_FEATURES")])
 
-    # The Python models: scikit-learn forests with the bundle's hyper-parameters on the training features.
+    chain = python_chain(args, bundle)
+    report(args, chain, wins, rust_rows, rust_cpu, f"bench {Path(exe).name}",
+           f"{1e3 * rust_wall:.3f} ms wall; features {1e3 * rust_feat:.3f} ms, models + voting {1e3 * rust_models:.4f} ms")
+
+
+def python_chain(args, bundle):
+    """The Python chain of one window (features, PCA, forests, vote), models fitted as the docs say."""
     feats = load_features(args.features)
     labelled = np.array([c is not None for c in feats.labels])
     X = np.asarray(feats.X, dtype=np.float64)[labelled]
@@ -143,9 +159,14 @@ def main():
         P = np.vstack([mdl.predict_proba(z)[0] for mdl in models])
         return row, vote(P, rel)
 
+    return chain
+
+
+def report(args, chain, wins, rust_rows, rust_cpu, rust_name, rust_more):
     py_rows = np.array([chain(w)[0] for w in wins])
     diff = np.abs(py_rows - rust_rows)
-    print(f"features, Python vs Rust: max |diff| MPE {diff[:, :15].max():.3e}, cloud {diff[:, 15:].max():.3e}")
+    print(f"features, Python vs Rust on {len(wins)} windows: max |diff| MPE {diff[:, :15].max():.3e}, "
+          f"cloud {diff[:, 15:].max():.3e}")
     walls, cpus = [], []
     for _ in range(args.reps):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -153,17 +174,70 @@ def main():
             chain(w)
         walls.append((time.perf_counter() - t0) / len(wins))
         cpus.append((time.process_time() - c0) / len(wins))
-    # Python's features alone, for the split.
     t0 = time.process_time()
     for w in wins:
         features(w)
     py_feat = (time.process_time() - t0) / len(wins)
     py_cpu, py_wall = float(np.median(cpus)), float(min(walls))
-    print(f"Rust  (bench {Path(exe).name}): {1e3 * rust_cpu:.3f} ms CPU per window ({1e3 * rust_wall:.3f} ms wall; "
-          f"features {1e3 * rust_feat:.3f} ms, models + voting {1e3 * rust_models:.4f} ms)")
+    print(f"Rust ({rust_name}): {1e3 * rust_cpu:.3f} ms CPU per window ({rust_more})")
     print(f"Python (numpy Kalman + vmdpy + antropy + scikit-learn, 1 thread): {1e3 * py_cpu:.3f} ms CPU per window "
-          f"(median of {args.reps}; fastest wall {1e3 * py_wall:.3f} ms; features {1e3 * py_feat:.3f} ms)")
+          f"(median of {args.reps}; fastest wall {1e3 * py_wall:.3f} ms; features alone {1e3 * py_feat:.3f} ms)")
     print(f"ratio Python / Rust, CPU time per window: {py_cpu / rust_cpu:.1f}x")
+
+
+def read_log(path):
+    """The (force, inductance) samples of a one-sensor robodiag log, float64, shape (2, n)."""
+    import struct
+
+    from mcap.reader import make_reader
+
+    chunks = []
+    with open(path, "rb") as f:
+        for _, channel, msg in make_reader(f).iter_messages():
+            if channel.message_encoding != "robodiag.samples.v1":
+                continue
+            b = msg.data
+            frames, nch, slen = struct.unpack_from("<IHH", b, 32)
+            off = 40 + slen
+            for _ in range(nch):
+                (ln,) = struct.unpack_from("<H", b, off)
+                off += 2 + ln
+            off += (-off) % 4
+            chunks.append((struct.unpack_from("<Q", b, 24)[0],
+                           np.frombuffer(b, dtype="<f4", count=frames * nch, offset=off).reshape(frames, nch)))
+    chunks.sort(key=lambda c: c[0])
+    return np.vstack([c[1] for c in chunks]).astype(np.float64).T
+
+
+def via_binary(args, bundle):
+    import resource
+
+    bin_ = args.robodiag_bin
+    toml = str(ROOT / "models/paper-vmd-borf.toml")
+    wins, rust_rows, cpu, n = [], [], 0.0, 0
+    with tempfile.TemporaryDirectory() as d:
+        for fault in ("F0", "F1", "F2", "F3"):
+            log = f"{d}/{fault}.mcap"
+            subprocess.run([bin_, "simulate", "--kind", "soft-actuator", "--fault", fault, "--seconds", "60",
+                            "--seed", "3", "--out", log], check=True, capture_output=True)
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            subprocess.run([bin_, "features", "--pipeline", toml, "--input", log, "--out", f"{d}/{fault}.npy"],
+                           check=True, capture_output=True)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            F = np.load(f"{d}/{fault}.npy")
+            side = json.loads(Path(f"{d}/{fault}.json").read_text())
+            x = read_log(log)
+            for row, r in zip(F, side["rows"]):
+                start = r["window"] * 410
+                wins.append(x[:, start:start + N])
+                rust_rows.append(row)
+            n += len(F)
+    rust_cpu = cpu / n
+    pick = np.linspace(0, n - 1, min(args.py_windows, n)).round().astype(int)
+    chain = python_chain(args, bundle)
+    report(args, chain, np.array(wins)[pick], np.array(rust_rows)[pick], rust_cpu, f"{Path(bin_).name} features, {n} windows",
+           "MCAP decoding + features; process start-up included")
 
 
 if __name__ == "__main__":

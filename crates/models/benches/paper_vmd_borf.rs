@@ -25,7 +25,9 @@ use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::spec::PipelineSpec;
 use robodiag_fusion::{FusionPlan, FusionWorkspace, Rule};
 use robodiag_models::Bundle;
-use robodiag_sim::soft_actuator::{SoftActuatorFault, SoftActuatorSimOptions, simulate_soft_actuator};
+use robodiag_sim::soft_actuator::{
+    SoftActuatorFault, SoftActuatorSimOptions, simulate_soft_actuator,
+};
 
 const FAULTS: [SoftActuatorFault; 4] = [
     SoftActuatorFault::Normal,
@@ -81,7 +83,12 @@ impl Chain {
 
     fn models_and_fusion(&mut self) -> usize {
         self.bundle
-            .predict_models_into(&self.row, &mut self.scratch, &mut self.per_model, &mut self.fused)
+            .predict_models_into(
+                &self.row,
+                &mut self.scratch,
+                &mut self.per_model,
+                &mut self.fused,
+            )
             .unwrap();
         let k = self.bundle.n_classes();
         let w = self.plan.width();

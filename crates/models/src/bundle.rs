@@ -22,6 +22,11 @@
 //!     "pca": null                           optional, applied after the scaler; or
 //!          | {"mean": [n_features], "components": [[n_features] × n_components],
 //!             "whiten": false, "explained_variance": [n_components] (required when whiten)}
+//!     "pca_groups": absent                  optional, instead of `pca` (not both): PCA per modality, or
+//!          | [{"name": "mpe", "features": [feature indices], "mean": [len(features)],
+//!              "components": [[len(features)] × n_components], "whiten", "explained_variance"}, …]
+//!                                           each feature in exactly one group; the outputs are the
+//!                                           groups' components, concatenated in group order
 //!   },
 //!   "models": [                             ≥ 1
 //!     {"name": "dbn",                       unique, non-empty
@@ -31,7 +36,9 @@
 //!      "params": { … }}                     optional, any JSON (hyper-parameters, for reports)
 //!   ],
 //!   "fusion": {                             required; see FusionSettings
-//!     "rule": "improved" | "dempster" | "yager" | "murphy" | "deng" | "pcr5" | "auto",
+//!     "rule": "improved" | "dempster" | "yager" | "murphy" | "deng" | "pcr5" | "voting" | "auto",
+//!                                           ("voting": the confidence-weighted vote of the models,
+//!                                           robodiag_fusion::Rule::Voting on their discounted evidence)
 //!     "conflict_threshold": 0.95, "temporal_window": 3,
 //!     "min_belief": 0.5, "max_uncertainty": 0.3, "min_margin": 0.1
 //!   },

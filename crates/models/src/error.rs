@@ -166,7 +166,9 @@ pub enum BundleProblem {
         len: usize,
     },
     /// A PCA group takes a feature an earlier group already took.
-    #[error("takes feature {feature}, which group {group} already takes; each feature belongs to one group")]
+    #[error(
+        "takes feature {feature}, which group {group} already takes; each feature belongs to one group"
+    )]
     FeatureTaken {
         /// The feature index.
         feature: usize,

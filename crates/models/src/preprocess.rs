@@ -369,10 +369,7 @@ impl Preprocessing {
             .collect();
         let whiten_sd = if p.whiten {
             let var = p.explained_variance.ok_or_else(|| {
-                InvalidField::new(
-                    format!("{at}.explained_variance"),
-                    BundleProblem::Missing,
-                )
+                InvalidField::new(format!("{at}.explained_variance"), BundleProblem::Missing)
             })?;
             check_len(&format!("{at}.explained_variance"), var.len(), n_out)?;
             check_finite(&format!("{at}.explained_variance"), &var)?;

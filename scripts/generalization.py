@@ -84,12 +84,14 @@ def figures(s: dict) -> dict:
 def train(name: str, train_ids: list[str], channels: str, trials: int) -> Path:
     d = OUT / name
     d.mkdir(parents=True, exist_ok=True)
+    bundle = d / "bundle"
+    if (bundle / "bundle.json").exists() and os.environ.get("GENERALIZATION_REUSE") == "1":
+        return bundle  # a rerun of the scoring only (the bundles of a kept earlier run)
     faults = [i for i in train_ids if i != "097"]
     import_ids(faults, d / "train.mcap", channels)
     import_ids(["097"], d / "train-normal.mcap", channels, 0.0, 3.5)
     run(BIN, "features", "--pipeline", PIPELINE, "--input", d / "train.mcap", "--input", d / "train-normal.mcap",
         "--out", d / "features.npy")
-    bundle = d / "bundle"
     run(TRAIN, "bundle", "--features", d / "features.npy", "--out", bundle, "--trials", trials, "--seed", "0",
         "--split", "time")
     return bundle

@@ -22,9 +22,11 @@
 //! # becomes evidence fused with the bundle's models (which need a taxonomy), or alone without a bundle.
 //! bearing = { balls = 9, ball_diameter = 7.94, pitch_diameter = 39.04, contact_angle_deg = 0.0 }
 //! rpm = 1797
+//! physics_thresholds_db = [3.1, 4.2, 3.3, 4.0]  # fitted on healthy windows (replay --calibrate-physics)
+//! physics_decides_component = true             # a detected defect decides the component (default)
 //!
 //! [fusion]                  # every field optional: the bundle's settings apply otherwise
-//! rule = "improved"         # dempster | improved | murphy | deng | yager | auto
+//! rule = "improved"         # dempster | improved | murphy | deng | yager | voting | auto
 //! conflict_threshold = 0.7  # for rule = "auto": Dempster below it, improved above
 //! temporal_window = 3       # windows of one sensor fused together
 //! min_belief = 0.5
@@ -133,6 +135,11 @@ pub struct SensorSection {
     /// machine's healthy windows, as `robodiag replay LOG --config … --calibrate-physics` prints them;
     /// absent: the white-noise default ([`robodiag_physics::calibration::Calibration::white_noise_default`]).
     pub physics_thresholds_db: Option<[f64; 4]>,
+    /// With a bundle: a defect the physics stage detects decides the verdict's component (the models'
+    /// class then stands only if it is of that component, else the class is left undecided and the
+    /// component answers); without a detection the fused evidence decides as usual (default true).
+    /// `false`: the physics evidence is only fused with the models' by the configured rule.
+    pub physics_decides_component: Option<bool>,
 }
 
 /// `[fusion]`.
@@ -215,6 +222,8 @@ pub struct PhysicsSetup {
     pub rpm: f64,
     /// Detection thresholds fitted on healthy windows (`None`: the white-noise default).
     pub thresholds_db: Option<[f64; 4]>,
+    /// A detected defect decides the component (see [`SensorSection::physics_decides_component`]).
+    pub decides_component: bool,
 }
 
 /// A checked engine configuration.
@@ -546,6 +555,7 @@ fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup
         geometry,
         rpm,
         thresholds_db,
+        decides_component: s.physics_decides_component.unwrap_or(true),
     }))
 }
 

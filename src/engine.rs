@@ -363,6 +363,8 @@ struct PhysicsWork {
     /// The latest evidence of the own front (`masses_from_exceedances` order); `None` until the first
     /// physics window and after a reset.
     latest: Option<[f64; 6]>,
+    /// A detected defect decides the component ([`crate::config::PhysicsSetup::decides_component`]).
+    decides_component: bool,
 }
 
 impl PhysicsWork {
@@ -815,6 +817,7 @@ impl Engine {
                     options: EvidenceOptions::default(),
                     front,
                     latest: None,
+                    decides_component: p.decides_component,
                 })
             }
         };
@@ -1090,6 +1093,35 @@ impl SensorWork {
             (class, best, novel),
             &mut v,
         );
+        // A defect the physics stage detects decides the component (with a bundle): envelope analysis
+        // at the bearing's own defect frequencies carries across the positions, sizes, speeds and
+        // machines the models never saw, while a model trained on one rig can be confidently wrong on
+        // another. The models' class stands only if it is of that component.
+        if let Some(p) = &self.physics
+            && p.decides_component
+            && p.front.is_some()
+            && let Some(m) = p.latest
+            && let Some(c) = rt.components.physics_component(&m)
+        {
+            let name = rt.components.components[c].0.as_str();
+            if v.component() != Some(name) {
+                if let Some(id) = v.class_id
+                    && rt.components.class_component[usize::from(id)] != c
+                {
+                    v.class_id = None;
+                    self.class_counts[usize::from(id)] -= 1;
+                }
+                v.set_component(Some(name));
+                // The physics evidence's belief and plausibility of the component.
+                let fault = 1 + robodiag_physics::evidence::Component::ALL[1..5]
+                    .iter()
+                    .position(|x| x.name() == name)
+                    .unwrap_or(0);
+                v.component_belief = m[fault];
+                v.component_plausibility =
+                    1.0 - (0..5).filter(|&i| i != fault).map(|i| m[i]).sum::<f64>();
+            }
+        }
         match summary {
             Some(s) => {
                 v.conflict = s.conflict;
@@ -1129,6 +1161,19 @@ impl ComponentLevel {
             components,
             class_component,
         }
+    }
+
+    /// The component of the defect the physics evidence `m` (`masses_from_exceedances` order) detects:
+    /// the fault component with the largest mass, if any is positive and the taxonomy has it.
+    fn physics_component(&self, m: &[f64; 6]) -> Option<usize> {
+        let (best, mass) = (1..5)
+            .map(|i| (i, m[i]))
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
+        if mass <= 0.0 {
+            return None;
+        }
+        let name = robodiag_physics::evidence::Component::ALL[best].name();
+        self.components.iter().position(|(n, _)| n == name)
     }
 
     /// Fills the component fields of `v` from the fused masses over `sets`: the belief and

@@ -25,7 +25,7 @@ use serde_json::{Map, Value};
 /// Arguments of `robodiag fuse`.
 #[derive(Debug, Args)]
 pub struct FuseArgs {
-    /// The combination rule: dempster, yager, murphy, deng, improved or pcr5 (two evidences).
+    /// The combination rule: dempster, yager, murphy, deng, improved, pcr5 (two evidences) or voting.
     #[arg(long, default_value = "dempster", conflicts_with = "auto")]
     pub rule: Rule,
     /// Pick the rule by conflict instead: Dempster below THRESHOLD, improved at or above it.

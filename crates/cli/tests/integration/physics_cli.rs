@@ -115,3 +115,148 @@ fn a_bearing_without_rpm_or_a_bundle_without_taxonomy_is_a_clear_error() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("default_sensor.rpm"), "{err}");
 }
+
+const BEARING_6205: &str = "bearing = { balls = 9, ball_diameter = 0.3126, pitch_diameter = 1.537, contact_angle_deg = 0.0 }";
+
+#[test]
+fn the_default_bundle_fuses_the_physics_stage_of_its_own_front() {
+    // The demo log: one second of each CWRU class at 12 kHz. The physics stage has its own 8192-sample
+    // window (0.68 s), so a recording's first model windows come before any physics evidence.
+    let dir = tmp("bundle");
+    let config = dir.join("both.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[default_sensor]\nbundle = {:?}\n{BEARING_6205}\nrpm = 1797\n",
+            repo_root().join("models/default")
+        ),
+    )
+    .unwrap();
+    let v = replay(
+        &repo_root().join("demo/demo.mcap"),
+        &["--config", config.to_str().unwrap()],
+        &dir.join("both.jsonl"),
+    );
+    let with = v.iter().filter(|v| v["physics"].is_object()).count();
+    assert!(
+        with > 0 && with < v.len(),
+        "{with} of {} with physics",
+        v.len()
+    );
+    // A verdict with physics evidence fuses one more evidence than the models give alone.
+    let n = |v: &serde_json::Value| v["evidences"].as_u64().unwrap();
+    let first = v.iter().position(|v| v["physics"].is_object()).unwrap();
+    assert!(
+        first > 0,
+        "physics evidence before the first physics window"
+    );
+    assert!(
+        n(&v[first]) > n(&v[first - 1]),
+        "{} / {}",
+        v[first - 1],
+        v[first]
+    );
+    // The bundle's component stays right on its own classes.
+    let right = v
+        .iter()
+        .filter(|v| {
+            let label = v["label"].as_str().unwrap();
+            let want = match label.split('_').next().unwrap() {
+                "inner" => "inner_race",
+                "outer" => "outer_race",
+                other => other,
+            };
+            v["component"] == want
+        })
+        .count();
+    assert!(right * 100 >= v.len() * 95, "{right} of {} right", v.len());
+}
+
+#[test]
+fn calibrate_physics_fits_thresholds_on_healthy_windows_that_the_config_takes() {
+    let dir = tmp("calibrate");
+    let healthy = dir.join("normal.mcap");
+    simulate(&healthy, "normal", "25600", "1300");
+    let config = dir.join("physics.toml");
+    std::fs::write(
+        &config,
+        format!("[default_sensor]\n{BEARING_6205}\nrpm = 1300\n"),
+    )
+    .unwrap();
+    let o = Command::new(robodiag_bin())
+        .arg("replay")
+        .arg(&healthy)
+        .args([
+            "--config",
+            config.to_str().unwrap(),
+            "--calibrate-physics",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("physics_thresholds_db = ["))
+        .unwrap_or_else(|| panic!("no thresholds line in {out}"));
+    let t: Vec<f64> =
+        serde_json::from_str(line.trim_start_matches("physics_thresholds_db = ")).unwrap();
+    assert_eq!(t.len(), 4);
+    assert!(t.iter().all(|v| v.is_finite() && *v >= 1.0), "{t:?}");
+    // The fitted thresholds go into the config; the faults are still found.
+    let calibrated = dir.join("calibrated.toml");
+    std::fs::write(
+        &calibrated,
+        format!("[default_sensor]\n{BEARING_6205}\nrpm = 1300\n{line}\n"),
+    )
+    .unwrap();
+    let inner = dir.join("inner.mcap");
+    simulate(&inner, "inner", "25600", "1300");
+    let v = replay(
+        &inner,
+        &["--config", calibrated.to_str().unwrap()],
+        &dir.join("inner.jsonl"),
+    );
+    let right = v[2..]
+        .iter()
+        .filter(|v| v["component"] == "inner_race")
+        .count();
+    assert!(
+        right * 10 >= (v.len() - 2) * 9,
+        "{right} of {}",
+        v.len() - 2
+    );
+    // A log with no healthy window has nothing to calibrate on: an error, not thresholds.
+    let o = Command::new(robodiag_bin())
+        .arg("replay")
+        .arg(&inner)
+        .args([
+            "--config",
+            config.to_str().unwrap(),
+            "--calibrate-physics",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("nothing to calibrate on"), "{err}");
+    // Thresholds out of range are refused, naming the field.
+    std::fs::write(
+        &calibrated,
+        format!(
+            "[default_sensor]\n{BEARING_6205}\nrpm = 1300\nphysics_thresholds_db = [1, 2, -3, 4]\n"
+        ),
+    )
+    .unwrap();
+    let o = Command::new(robodiag_bin())
+        .arg("replay")
+        .arg(&inner)
+        .args(["--config", calibrated.to_str().unwrap(), "-q"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("physics_thresholds_db"), "{err}");
+}

@@ -28,6 +28,16 @@
 //! whose search window leaves the spectrum (`f` above Nyquist, or fewer than 4 floor bins) is *out of
 //! range* and takes no part.
 //!
+//! # Shared lines
+//!
+//! Families of one bearing can meet: on the SKF 6205 the third BPFO harmonic (10.75 orders) lies 0.7 %
+//! from the second BPFI (10.83). A line whose search window overlaps that of another defect's carrier
+//! (`|f − g| ≤ w(f) + w(g)`, `w` the search half-width, for the carriers `g = k · f_d'` of the inner race,
+//! outer race and ball families, `k = 1 ..= H`) is **shared**: a peak there is evidence for either
+//! defect, and counting it for both makes an inner-race fault raise the outer race's statistic too. Shared
+//! lines are reported but left out of the statistic, unless every line of the family is shared (then all
+//! count). The cage's lines are never shared.
+//!
 //! # The statistic
 //!
 //! The largest of `m` noise bins stands over their median even without a line, the more so the wider the
@@ -147,6 +157,10 @@ pub struct LineDetection {
     pub floor: f64,
     /// Whether the line was inside the spectrum.
     pub in_range: bool,
+    /// Whether another defect's carrier lies within the two lines' search windows (module docs, "Shared
+    /// lines"): such a line says nothing about which of the two defects it is, and takes no part in the
+    /// statistic unless every line of the family is shared.
+    pub shared: bool,
 }
 
 /// One defect's detection in one window.
@@ -271,24 +285,47 @@ pub(crate) fn detect(
     out.defect = defect;
     out.fundamental_hz = fd;
     out.n_lines = 0;
+    let half_width = |f: f64| (opts.tolerance * f).max(opts.min_tolerance_bins * df);
     let (mut sum, mut count) = (0.0, 0usize);
+    let (mut shared_sum, mut shared_count) = (0.0, 0usize);
     for h in 1..=opts.harmonics {
         let centre = h as f64 * fd;
         let sides: &[i8] = if fs > 0.0 { &[-1, 0, 1] } else { &[0] };
         for &s in sides {
-            let mut line = search_line(ses, df, centre + f64::from(s) * fs, opts, floor_buf);
+            let f = centre + f64::from(s) * fs;
+            let mut line = search_line(ses, df, f, opts, floor_buf);
             line.harmonic = h as u8;
             line.sideband = s;
+            line.shared = defect != Defect::Cage
+                && SHARING.iter().any(|&other| {
+                    other != defect
+                        && (1..=opts.harmonics).any(|k| {
+                            let g = k as f64 * other.family(freqs).0;
+                            (f - g).abs() <= half_width(f) + half_width(g)
+                        })
+                });
             if line.in_range {
-                sum += line.excess_db.max(0.0);
-                count += 1;
+                if line.shared {
+                    shared_sum += line.excess_db.max(0.0);
+                    shared_count += 1;
+                } else {
+                    sum += line.excess_db.max(0.0);
+                    count += 1;
+                }
             }
             out.lines[out.n_lines] = line;
             out.n_lines += 1;
         }
     }
+    if count == 0 {
+        (sum, count) = (shared_sum, shared_count);
+    }
     out.statistic_db = if count == 0 { 0.0 } else { sum / count as f64 };
 }
+
+/// The defects whose carriers make another family's lines shared (the cage's sit too near DC and too
+/// densely to tell anything apart, and its own lines are never called shared).
+const SHARING: [Defect; 3] = [Defect::InnerRace, Defect::OuterRace, Defect::Ball];
 
 #[cfg(test)]
 mod tests {
@@ -326,9 +363,9 @@ mod tests {
         let f = FaultFrequencies {
             shaft: 30.0,
             ftf: 12.0,
-            bpfo: 90.0,
+            bpfo: 100.0,
             bpfi: 144.0,
-            bsf: 72.0,
+            bsf: 95.0,
         };
         let mut ses = vec![1.0; 2000];
         for h in 1..=3 {
@@ -364,5 +401,38 @@ mod tests {
         );
         assert_eq!(o.lines().len(), 3);
         assert!(o.statistic_db < 1e-9);
+    }
+
+    #[test]
+    fn a_line_two_families_share_counts_for_neither() {
+        // The SKF 6205's third BPFO harmonic (10.75 orders) and second BPFI (10.83): a peak there alone
+        // is no evidence for the outer race.
+        let fr = 30.0;
+        let f = FaultFrequencies {
+            shaft: fr,
+            ftf: 0.3983 * fr,
+            bpfo: 3.5848 * fr,
+            bpfi: 5.4152 * fr,
+            bsf: 2.3573 * fr,
+        };
+        let df = 0.5;
+        let mut ses = vec![1.0; 4000];
+        // The inner race's carriers only.
+        for h in 1..=3 {
+            ses[(h as f64 * f.bpfi / df).round() as usize] = 100.0;
+        }
+        let mut buf = vec![0.0; 4000];
+        let opts = DetectionOptions::default();
+        let mut o = DefectDetection::empty(Defect::OuterRace);
+        detect(Defect::OuterRace, &f, &ses, df, &opts, &mut buf, &mut o);
+        let third = o.lines()[2];
+        assert!(third.shared && third.level_db > 30.0, "{third:?}");
+        assert!(o.lines()[..2].iter().all(|l| !l.shared));
+        assert!(o.statistic_db < 1e-9, "{o:?}");
+        let mut i = DefectDetection::empty(Defect::InnerRace);
+        detect(Defect::InnerRace, &f, &ses, df, &opts, &mut buf, &mut i);
+        // Its second carrier is shared with the outer race's third harmonic; the others carry it.
+        assert!(i.lines().iter().filter(|l| l.shared).count() >= 1);
+        assert!(i.statistic_db > 5.0, "{i:?}");
     }
 }

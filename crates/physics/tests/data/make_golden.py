@@ -137,11 +137,20 @@ def squared_envelope_spectrum(z):
 def statistics(ses, fam, df, half, harmonics):
     """The defect statistics (src/detect.rs)."""
     stats = {}
+    width = lambda f: max(0.02 * f, 1.0 * df)
     for name, (fd, sb) in fam.items():
         total, count = 0.0, 0
+        shared_total, shared_count = 0.0, 0
         for h in range(1, harmonics + 1):
             for s in ((-1, 0, 1) if sb > 0 else (0,)):
                 fl = h * fd + s * sb
+                # Shared lines (src/detect.rs): within the search windows of another defect's carrier.
+                shared = name != "cage" and any(
+                    abs(fl - k * fam[o][0]) <= width(fl) + width(k * fam[o][0])
+                    for o in ("inner_race", "outer_race", "ball")
+                    if o != name
+                    for k in range(1, harmonics + 1)
+                )
                 tw = max(0.02 * fl, 1.0 * df)
                 fw = max(0.10 * fl, 8.0 * df)
                 a, b = max(math.ceil((fl - tw) / df), 1), math.floor((fl + tw) / df)
@@ -157,8 +166,14 @@ def statistics(ses, fam, df, half, harmonics):
                 level_db = min(max(20 * math.log10((peak + 1e-300) / (floor + 1e-300)), -100), 100)
                 mm = b - a + 1
                 null = 10 * math.log10(-math.log2(1 - 2 ** (-1 / mm)))
-                total += max(0.0, level_db - null)
-                count += 1
+                if shared:
+                    shared_total += max(0.0, level_db - null)
+                    shared_count += 1
+                else:
+                    total += max(0.0, level_db - null)
+                    count += 1
+        if count == 0:
+            total, count = shared_total, shared_count
         stats[name] = total / count if count else 0.0
     return stats
 

@@ -565,6 +565,108 @@ fn default_bearing() -> BearingGeometry {
     BearingGeometry::SKF_6205
 }
 
+/// Default of [`SpecLimits::max_window`]: 2^20 samples (8 MiB of `f64` per channel and window; 22 s at
+/// 48 kHz). The largest built-in window is 8192.
+pub const DEFAULT_MAX_WINDOW: usize = 1 << 20;
+/// Default of [`SpecLimits::max_hop`]: the default window limit.
+pub const DEFAULT_MAX_HOP: usize = DEFAULT_MAX_WINDOW;
+/// Default of [`SpecLimits::max_level`]: a wavelet (packet) level of 12 (4096 nodes).
+pub const DEFAULT_MAX_LEVEL: usize = 12;
+/// Default of [`SpecLimits::max_bands`]: 4096 spectral bands per block.
+pub const DEFAULT_MAX_BANDS: usize = 4096;
+/// Default of [`SpecLimits::max_scales`]: 1024 MPE scales (a scale also needs a window long enough for
+/// its coarse-grained series, checked after the limits).
+pub const DEFAULT_MAX_SCALES: usize = 1024;
+/// Default of [`SpecLimits::max_vmd_modes`]: 64 VMD modes `K` (the papers use 8).
+pub const DEFAULT_MAX_VMD_MODES: usize = 64;
+/// Default of [`SpecLimits::max_vmd_work`]: VMD modes × window at most 2^24 (each mode keeps a complex
+/// spectrum of the mirrored window: about 512 MiB of state at the limit).
+pub const DEFAULT_MAX_VMD_WORK: u64 = 1 << 24;
+/// Default of [`SpecLimits::max_vmd_iterations`]: 10,000 VMD sweeps (vmdpy's default is 500).
+pub const DEFAULT_MAX_VMD_ITERATIONS: usize = 10_000;
+/// Default of [`SpecLimits::max_harmonics`]: 64 fault-band harmonics (and sidebands).
+pub const DEFAULT_MAX_HARMONICS: usize = 64;
+/// Default of [`SpecLimits::max_channels`]: 64 channels per spec.
+pub const DEFAULT_MAX_CHANNELS: usize = 64;
+/// Default of [`SpecLimits::max_blocks`]: 256 feature blocks per spec.
+pub const DEFAULT_MAX_BLOCKS: usize = 256;
+/// Default of [`SpecLimits::max_features`]: 16,384 features per window (the frame the models read).
+pub const DEFAULT_MAX_FEATURES: usize = 16_384;
+
+/// The largest values a spec may hold, checked by [`PipelineSpec::validate_with`] before any plan is built
+/// (so a spec with `window = 2^62` is refused without allocating). [`PipelineSpec::validate`] and the
+/// parsers use [`SpecLimits::default`], the `DEFAULT_MAX_*` constants; a caller that needs more passes its
+/// own.
+///
+/// ```
+/// use robodiag_features::spec::{PipelineSpec, SpecLimits, SpecError, SpecProblem};
+/// let mut spec = PipelineSpec::builtin("bearing-physics").unwrap();
+/// spec.window = 1 << 31;
+/// let err = spec.validate().unwrap_err();
+/// assert!(matches!(err, SpecError::Invalid { problem: SpecProblem::TooLarge { .. }, .. }));
+/// assert!(err.to_string().contains("`window`: must be at most 1048576"), "{err}");
+/// spec.window = 1 << 21;
+/// let roomy = SpecLimits { max_window: 1 << 22, ..SpecLimits::default() };
+/// spec.validate_with(&roomy).unwrap();
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SpecLimits {
+    /// The largest `window` ([`DEFAULT_MAX_WINDOW`]).
+    pub max_window: usize,
+    /// The largest `hop` ([`DEFAULT_MAX_HOP`]).
+    pub max_hop: usize,
+    /// The largest WPT or denoiser `level` ([`DEFAULT_MAX_LEVEL`]).
+    pub max_level: usize,
+    /// The largest `bands` of a spectral-bands block ([`DEFAULT_MAX_BANDS`]).
+    pub max_bands: usize,
+    /// The largest MPE `scales` ([`DEFAULT_MAX_SCALES`]).
+    pub max_scales: usize,
+    /// The largest VMD `modes` ([`DEFAULT_MAX_VMD_MODES`]).
+    pub max_vmd_modes: usize,
+    /// The largest VMD `modes × window` ([`DEFAULT_MAX_VMD_WORK`]).
+    pub max_vmd_work: u64,
+    /// The largest VMD `max_iterations` ([`DEFAULT_MAX_VMD_ITERATIONS`]).
+    pub max_vmd_iterations: usize,
+    /// The largest fault-band `harmonics` and `bpfi_sidebands` ([`DEFAULT_MAX_HARMONICS`]).
+    pub max_harmonics: usize,
+    /// The most `channels` ([`DEFAULT_MAX_CHANNELS`]).
+    pub max_channels: usize,
+    /// The most `blocks` ([`DEFAULT_MAX_BLOCKS`]).
+    pub max_blocks: usize,
+    /// The most features per window, all blocks together ([`DEFAULT_MAX_FEATURES`]).
+    pub max_features: usize,
+}
+
+impl Default for SpecLimits {
+    fn default() -> Self {
+        Self {
+            max_window: DEFAULT_MAX_WINDOW,
+            max_hop: DEFAULT_MAX_HOP,
+            max_level: DEFAULT_MAX_LEVEL,
+            max_bands: DEFAULT_MAX_BANDS,
+            max_scales: DEFAULT_MAX_SCALES,
+            max_vmd_modes: DEFAULT_MAX_VMD_MODES,
+            max_vmd_work: DEFAULT_MAX_VMD_WORK,
+            max_vmd_iterations: DEFAULT_MAX_VMD_ITERATIONS,
+            max_harmonics: DEFAULT_MAX_HARMONICS,
+            max_channels: DEFAULT_MAX_CHANNELS,
+            max_blocks: DEFAULT_MAX_BLOCKS,
+            max_features: DEFAULT_MAX_FEATURES,
+        }
+    }
+}
+
+/// `Err(TooLarge)` when `got > max`.
+fn at_most(got: impl TryInto<u64>, max: impl TryInto<u64>) -> Result<(), SpecProblem> {
+    let got = got.try_into().unwrap_or(u64::MAX);
+    let max = max.try_into().unwrap_or(u64::MAX);
+    if got > max {
+        Err(SpecProblem::TooLarge { max, got })
+    } else {
+        Ok(())
+    }
+}
+
 /// What is wrong with one field.
 #[derive(Debug, thiserror::Error)]
 pub enum SpecProblem {
@@ -578,6 +680,14 @@ pub enum SpecProblem {
         min: usize,
         /// Given.
         got: usize,
+    },
+    /// Above a limit of [`SpecLimits`] (raise it with [`PipelineSpec::validate_with`]).
+    #[error("must be at most {max}, got {got}")]
+    TooLarge {
+        /// The limit.
+        max: u64,
+        /// Given.
+        got: u64,
     },
     /// Not a positive finite number.
     #[error("must be a positive finite number, got {got}")]
@@ -1073,8 +1183,20 @@ impl PipelineSpec {
     ///
     /// # Errors
     ///
-    /// [`SpecError::Invalid`] naming the field, e.g. `blocks[0].level`.
+    /// [`SpecError::Invalid`] naming the field, e.g. `blocks[0].level`; a value above the default
+    /// [`SpecLimits`] is [`SpecProblem::TooLarge`].
     pub fn validate(&self) -> Result<(), SpecError> {
+        self.validate_with(&SpecLimits::default())
+    }
+
+    /// [`Self::validate`] with these limits: the sizes are checked against `limits` first, before any
+    /// plan is built, so no value makes the check itself allocate beyond the limits.
+    ///
+    /// # Errors
+    ///
+    /// As [`Self::validate`]; [`SpecProblem::TooLarge`] names the field, its value and the limit.
+    pub fn validate_with(&self, limits: &SpecLimits) -> Result<(), SpecError> {
+        self.check_limits(limits)?;
         if self.name.trim().is_empty() {
             return Err(self.invalid("name", SpecProblem::Empty));
         }
@@ -1142,6 +1264,82 @@ impl PipelineSpec {
             ));
         }
         Ok(())
+    }
+
+    /// The sizes against `limits`, before anything is planned or counted.
+    fn check_limits(&self, limits: &SpecLimits) -> Result<(), SpecError> {
+        let check = |field: String, got: u64, max: u64| {
+            at_most(got, max).map_err(|p| self.invalid(field, p))
+        };
+        let n = |v: usize| v as u64;
+        check("window".into(), n(self.window), n(limits.max_window))?;
+        check("hop".into(), n(self.hop), n(limits.max_hop))?;
+        check(
+            "channels".into(),
+            n(self.channels.len()),
+            n(limits.max_channels),
+        )?;
+        check("blocks".into(), n(self.blocks.len()), n(limits.max_blocks))?;
+        let mut features: u64 = 0;
+        for (i, block) in self.blocks.iter().enumerate() {
+            let at = |f: &str| format!("blocks[{i}].{f}");
+            if let Some(DenoiseSpec::Wavelet { level, .. }) = block.denoise() {
+                check(at("denoise.level"), n(*level), n(limits.max_level))?;
+            }
+            let count: u64 = match block {
+                BlockSpec::WptEnergyEntropy(b) => {
+                    check(at("level"), n(b.level), n(limits.max_level))?;
+                    1u64 << b.level
+                }
+                BlockSpec::Mpe(b) => {
+                    check(at("scales"), n(b.scales), n(limits.max_scales))?;
+                    match &b.vmd {
+                        None => n(b.scales),
+                        Some(v) => {
+                            check(at("vmd.modes"), n(v.modes), n(limits.max_vmd_modes))?;
+                            check(
+                                at("vmd.modes × window"),
+                                n(v.modes).saturating_mul(n(self.window)),
+                                limits.max_vmd_work,
+                            )?;
+                            check(
+                                at("vmd.max_iterations"),
+                                n(v.max_iterations),
+                                n(limits.max_vmd_iterations),
+                            )?;
+                            // More modes selected than computed is refused later, naming the index.
+                            let imfs = n(v.imfs.count()).min(n(v.modes));
+                            imfs.saturating_mul(n(b.scales))
+                        }
+                    }
+                }
+                BlockSpec::Cloud(_) => 3,
+                BlockSpec::Statistics(_) => n(crate::stats::TIME_STAT_NAMES.len()),
+                BlockSpec::FaultBands(b) => {
+                    check(
+                        at("bands.harmonics"),
+                        n(b.bands.harmonics),
+                        n(limits.max_harmonics),
+                    )?;
+                    check(
+                        at("bands.bpfi_sidebands"),
+                        n(b.bands.bpfi_sidebands),
+                        n(limits.max_harmonics),
+                    )?;
+                    5 * (n(b.bands.harmonics) + 1) + 2
+                }
+                BlockSpec::SpectralBands(b) => {
+                    check(at("bands"), n(b.bands), n(limits.max_bands))?;
+                    n(b.bands)
+                }
+            };
+            features = features.saturating_add(count);
+        }
+        check(
+            "blocks (features per window)".into(),
+            features,
+            n(limits.max_features),
+        )
     }
 
     /// The checks of the fields every kind has: the channel is one of the spec's, the denoising fits the
@@ -1548,5 +1746,117 @@ mod tests {
             "{HEAD}kind = \"statistics\"\nchannel = \"DE\"\n[[blocks]]\nkind = \"statistics\"\nchannel = \"DE\"\n"
         ));
         assert!(e.contains("appears twice"), "{e}");
+    }
+
+    /// The issue #20 cases: one number asking for gigabytes is refused by the limits before any plan is
+    /// built (so the check itself is bounded), naming the field, the value and the limit.
+    #[test]
+    fn sizes_above_the_limits_are_refused_before_planning() {
+        fn too_large(spec: &PipelineSpec) -> (String, u64, u64) {
+            match spec.validate() {
+                Err(SpecError::Invalid {
+                    field,
+                    problem: SpecProblem::TooLarge { max, got },
+                    ..
+                }) => (field, got, max),
+                other => panic!("expected TooLarge, got {other:?}"),
+            }
+        }
+        let base = PipelineSpec::builtin("generic-vibration").unwrap();
+        for window in [1usize << 31, 1 << 62] {
+            let mut s = base.clone();
+            s.window = window;
+            assert_eq!(
+                too_large(&s),
+                ("window".into(), window as u64, DEFAULT_MAX_WINDOW as u64)
+            );
+        }
+        let mut s = base.clone();
+        s.hop = usize::MAX;
+        assert_eq!(too_large(&s).0, "hop");
+        let mut s = base.clone();
+        let BlockSpec::SpectralBands(b) = &mut s.blocks[1] else {
+            unreachable!()
+        };
+        b.bands = 1 << 31;
+        assert_eq!(
+            too_large(&s),
+            ("blocks[1].bands".into(), 1 << 31, DEFAULT_MAX_BANDS as u64)
+        );
+        let mut s = PipelineSpec::builtin("vmd-mpe-cloud").unwrap();
+        let BlockSpec::Mpe(m) = &mut s.blocks[0] else {
+            unreachable!()
+        };
+        m.vmd.as_mut().unwrap().modes = 1 << 31;
+        assert_eq!(too_large(&s).0, "blocks[0].vmd.modes");
+        let BlockSpec::Mpe(m) = &mut s.blocks[0] else {
+            unreachable!()
+        };
+        m.vmd.as_mut().unwrap().modes = 64;
+        s.window = 1 << 20;
+        assert_eq!(too_large(&s).0, "blocks[0].vmd.modes × window");
+        s.window = 2500;
+        let BlockSpec::Mpe(m) = &mut s.blocks[0] else {
+            unreachable!()
+        };
+        m.vmd.as_mut().unwrap().modes = 8;
+        m.vmd.as_mut().unwrap().max_iterations = 1_000_000_000;
+        assert_eq!(too_large(&s).0, "blocks[0].vmd.max_iterations");
+        let BlockSpec::Mpe(m) = &mut s.blocks[0] else {
+            unreachable!()
+        };
+        m.vmd.as_mut().unwrap().max_iterations = 499;
+        m.scales = 1 << 40;
+        assert_eq!(too_large(&s).0, "blocks[0].scales");
+        let mut s = PipelineSpec::builtin("wpt-energy-entropy").unwrap();
+        let BlockSpec::WptEnergyEntropy(w) = &mut s.blocks[0] else {
+            unreachable!()
+        };
+        w.level = 63;
+        assert_eq!(
+            too_large(&s),
+            ("blocks[0].level".into(), 63, DEFAULT_MAX_LEVEL as u64)
+        );
+        let mut s = PipelineSpec::builtin("bearing-physics").unwrap();
+        let BlockSpec::FaultBands(f) = &mut s.blocks[1] else {
+            unreachable!()
+        };
+        f.bands.harmonics = usize::MAX;
+        assert_eq!(too_large(&s).0, "blocks[1].bands.harmonics");
+        let mut s = base.clone();
+        s.channels = (0..100).map(|i| format!("c{i}")).collect();
+        assert_eq!(too_large(&s).0, "channels");
+        // Many blocks each within the limits, too many features together.
+        let mut s = base.clone();
+        let BlockSpec::SpectralBands(b) = &mut s.blocks[1] else {
+            unreachable!()
+        };
+        b.bands = DEFAULT_MAX_BANDS;
+        let more = s.blocks[1].clone();
+        for i in 0..4 {
+            let mut m = more.clone();
+            m.common_mut().prefix = Some(format!("b{i}"));
+            s.blocks.push(m);
+        }
+        assert_eq!(too_large(&s).0, "blocks (features per window)");
+        // The message names the field, the value and the limit; from a TOML file too.
+        let text = format!("{HEAD}kind = \"statistics\"\nchannel = \"DE\"\n")
+            .replace("window = 1050", "window = 4611686018427387904");
+        let e = err(&text);
+        assert!(
+            e.contains("`window`: must be at most 1048576, got 4611686018427387904"),
+            "{e}"
+        );
+        // Raised limits let a large spec through.
+        let mut s = base.clone();
+        s.window = 1 << 21;
+        s.hop = 1 << 21;
+        assert!(s.validate().is_err());
+        let roomy = SpecLimits {
+            max_window: 1 << 21,
+            max_hop: 1 << 21,
+            ..SpecLimits::default()
+        };
+        s.validate_with(&roomy).unwrap();
     }
 }

@@ -54,6 +54,119 @@ use crate::mass::{MassError, MassFunction, jousselme_distance};
 /// When `1 − K` is at most this, Dempster's rule reports total conflict instead of dividing by ~0.
 pub const TOTAL_CONFLICT_EPS: f64 = 1e-12;
 
+/// Default of [`CombineLimits::max_evidences`]: 10,000 evidences per call.
+pub const DEFAULT_MAX_EVIDENCES: usize = 10_000;
+/// Default of [`CombineLimits::max_focal_elements`]: 1024 focal elements per evidence.
+pub const DEFAULT_MAX_FOCAL_ELEMENTS: usize = 1024;
+/// Default of [`CombineLimits::max_cost`]: 2^24 elementary operations per call (a fraction of a second).
+pub const DEFAULT_MAX_COMBINE_COST: u64 = 1 << 24;
+
+/// Bounds on one [`combine_with`] call, so that no input makes a combination run for long or hold much
+/// memory: the evidence count and the focal elements per evidence are checked first; then each part of the
+/// work is charged against `max_cost` **before** it is done, in the rule's own unit:
+///
+/// - the evidence conflict (every rule): `Σ_{i<j} f_i f_j` pair products, `f_i` the focal count of
+///   evidence `i`;
+/// - Dempster, Yager and each self-combination of Murphy, Deng and Improved: `|acc| × f` pair
+///   intersections per step, where `acc` is the combination so far (it can grow with every step, up to
+///   every subset of the frame: this is what makes the averaging rules on a large frame explode);
+/// - PCR5: `2 f_1 f_2` (the conjunctive part and the redistribution);
+/// - Deng: `(f_i + f_j)²` for each pair's Jousselme distance; Improved: `(f_i + f_mean)²` for each
+///   evidence's distance to the mean.
+///
+/// So the work of a call is at most `max_cost` such operations, and a call that would exceed it ends with
+/// [`CombineError::CostExceeded`] before the step that would cross it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CombineLimits {
+    /// The most evidences ([`DEFAULT_MAX_EVIDENCES`]).
+    pub max_evidences: usize,
+    /// The most focal elements of one evidence ([`DEFAULT_MAX_FOCAL_ELEMENTS`]).
+    pub max_focal_elements: usize,
+    /// The most elementary operations ([`DEFAULT_MAX_COMBINE_COST`]).
+    pub max_cost: u64,
+}
+
+impl Default for CombineLimits {
+    fn default() -> Self {
+        Self {
+            max_evidences: DEFAULT_MAX_EVIDENCES,
+            max_focal_elements: DEFAULT_MAX_FOCAL_ELEMENTS,
+            max_cost: DEFAULT_MAX_COMBINE_COST,
+        }
+    }
+}
+
+impl CombineLimits {
+    /// Checks the evidence count and each evidence's focal count against the limits.
+    ///
+    /// # Errors
+    ///
+    /// [`CombineError::EvidenceLimit`], [`CombineError::FocalLimit`].
+    pub fn check_sizes(&self, evidences: &[MassFunction]) -> Result<(), CombineError> {
+        if evidences.len() > self.max_evidences {
+            return Err(CombineError::EvidenceLimit {
+                max: self.max_evidences,
+                got: evidences.len(),
+            });
+        }
+        for (index, m) in evidences.iter().enumerate() {
+            let got = m.focal_elements().len();
+            if got > self.max_focal_elements {
+                return Err(CombineError::FocalLimit {
+                    index,
+                    max: self.max_focal_elements,
+                    got,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What is left of a call's [`CombineLimits::max_cost`].
+struct Budget {
+    left: u64,
+    limit: u64,
+    rule: Rule,
+}
+
+impl Budget {
+    fn new(limits: &CombineLimits, rule: Rule) -> Self {
+        Self {
+            left: limits.max_cost,
+            limit: limits.max_cost,
+            rule,
+        }
+    }
+
+    /// Takes `ops` from the budget, or refuses before they are spent.
+    fn charge(&mut self, ops: u128, step: &'static str) -> Result<(), CombineError> {
+        match u64::try_from(ops) {
+            Ok(ops) if ops <= self.left => {
+                self.left -= ops;
+                Ok(())
+            }
+            _ => Err(CombineError::CostExceeded {
+                rule: self.rule,
+                step,
+                needed: u64::try_from(ops)
+                    .unwrap_or(u64::MAX)
+                    .saturating_add(self.limit - self.left),
+                max: self.limit,
+            }),
+        }
+    }
+}
+
+/// `Σ_{i<j} f_i f_j` from the focal counts, in O(n).
+fn pair_products(evidences: &[MassFunction]) -> u128 {
+    let (sum, squares) = evidences.iter().fold((0u128, 0u128), |(s, q), m| {
+        let f = m.focal_elements().len() as u128;
+        (s + f, q + f * f)
+    });
+    (sum * sum - squares) / 2
+}
+
 /// A combination rule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Rule {
@@ -286,6 +399,44 @@ pub enum CombineError {
         /// The value.
         threshold: f64,
     },
+    /// More evidences than [`CombineLimits::max_evidences`].
+    #[error(
+        "{got} evidences; at most {max} are combined in one call (CombineLimits::max_evidences)"
+    )]
+    EvidenceLimit {
+        /// The limit.
+        max: usize,
+        /// Count given.
+        got: usize,
+    },
+    /// An evidence with more focal elements than [`CombineLimits::max_focal_elements`].
+    #[error(
+        "evidence {index} has {got} focal elements; at most {max} are accepted (CombineLimits::max_focal_elements)"
+    )]
+    FocalLimit {
+        /// Which evidence.
+        index: usize,
+        /// The limit.
+        max: usize,
+        /// Its focal count.
+        got: usize,
+    },
+    /// The combination would take more than [`CombineLimits::max_cost`] operations; refused before the
+    /// step that would cross it.
+    #[error(
+        "combining with {rule} needs more than {max} operations (at least {needed} by the {step}); \
+         refused before doing it (CombineLimits::max_cost)"
+    )]
+    CostExceeded {
+        /// The rule.
+        rule: Rule,
+        /// The part of the work that would cross the limit.
+        step: &'static str,
+        /// The operations counted up to and with that step.
+        needed: u64,
+        /// The limit.
+        max: u64,
+    },
     /// More evidences than the workspace was sized for.
     #[error("{got} evidences, but the workspace holds at most {max}")]
     TooManyEvidences {
@@ -393,6 +544,29 @@ fn dempster_step(
     m2: &MassFunction,
     index: usize,
 ) -> Result<(MassFunction, f64), CombineError> {
+    let mut budget = Budget {
+        left: u64::MAX,
+        limit: u64::MAX,
+        rule: Rule::Dempster,
+    };
+    dempster_step_within(m1, m2, index, &mut budget)
+}
+
+/// The product of two focal counts, the cost of one conjunctive step.
+fn step_cost(a: usize, b: usize) -> u128 {
+    a as u128 * b as u128
+}
+
+fn dempster_step_within(
+    m1: &MassFunction,
+    m2: &MassFunction,
+    index: usize,
+    budget: &mut Budget,
+) -> Result<(MassFunction, f64), CombineError> {
+    budget.charge(
+        step_cost(m1.focal_elements().len(), m2.focal_elements().len()),
+        "combination steps",
+    )?;
     let (acc, k) = conjunctive_acc(m1.focal_elements(), m2.focal_elements());
     let norm: f64 = acc.values().sum();
     if norm <= TOTAL_CONFLICT_EPS {
@@ -462,27 +636,44 @@ pub fn deng_weights(evidences: &[MassFunction]) -> Vec<f64> {
 /// mean evidence, `Sup_i = 1 − d_i`, `Crd_i = Sup_i / Σ Sup` (allocates). Frames are not checked here.
 #[must_use]
 pub fn improved_weights(evidences: &[MassFunction]) -> Vec<f64> {
+    improved_weights_to(evidences, &mean_evidence(evidences))
+}
+
+/// The mean of `evidences` (equal weights).
+fn mean_evidence(evidences: &[MassFunction]) -> MassFunction {
     let n = evidences.len();
-    let mean = weighted_average(evidences, &vec![1.0 / n as f64; n]);
+    weighted_average(evidences, &vec![1.0 / n as f64; n])
+}
+
+/// [`improved_weights`] given the mean evidence.
+fn improved_weights_to(evidences: &[MassFunction], mean: &MassFunction) -> Vec<f64> {
     let support = evidences
         .iter()
-        .map(|m| 1.0 - jousselme_distance(m, &mean))
+        .map(|m| 1.0 - jousselme_distance(m, mean))
         .collect();
     normalise_supports(support)
 }
 
-fn self_combine(m: &MassFunction, times: usize) -> Result<MassFunction, CombineError> {
+fn self_combine(
+    m: &MassFunction,
+    times: usize,
+    budget: &mut Budget,
+) -> Result<MassFunction, CombineError> {
     let mut acc = m.clone();
     for step in 0..times {
-        acc = dempster_step(&acc, m, step + 1)?.0;
+        acc = dempster_step_within(&acc, m, step + 1, budget)?.0;
     }
     Ok(acc)
 }
 
-fn yager(evidences: &[MassFunction]) -> MassFunction {
+fn yager(evidences: &[MassFunction], budget: &mut Budget) -> Result<MassFunction, CombineError> {
     let mut focal: Vec<(FocalSet, f64)> = evidences[0].focal_elements().to_vec();
     let mut empty = 0.0;
     for m in &evidences[1..] {
+        budget.charge(
+            step_cost(focal.len(), m.focal_elements().len()),
+            "combination steps",
+        )?;
         // Unnormalised conjunctive combination, carrying the mass of ∅ along.
         // ∅ ∩ anything = ∅: the mass already on ∅ stays there (times m's total mass, 1); `k` is the new
         // conflict of the non-empty part.
@@ -495,7 +686,7 @@ fn yager(evidences: &[MassFunction]) -> MassFunction {
         Some(entry) => entry.1 += empty,
         None => focal.push((theta, empty)),
     }
-    MassFunction::from_parts(evidences[0].frame_len(), focal)
+    Ok(MassFunction::from_parts(evidences[0].frame_len(), focal))
 }
 
 fn pcr5(m1: &MassFunction, m2: &MassFunction) -> MassFunction {
@@ -515,41 +706,105 @@ fn pcr5(m1: &MassFunction, m2: &MassFunction) -> MassFunction {
     MassFunction::from_parts(m1.frame_len(), acc.into_iter().collect())
 }
 
-/// Combines `evidences` with `rule` (allocates). See the module docs for each rule and the conflict.
+/// Combines `evidences` with `rule` (allocates) within the default [`CombineLimits`]. See the module
+/// docs for each rule and the conflict.
 ///
 /// # Errors
 ///
-/// [`CombineError::NoEvidence`], [`CombineError::FrameMismatch`], [`CombineError::Pcr5Sources`], and
+/// [`CombineError::NoEvidence`], [`CombineError::FrameMismatch`], [`CombineError::Pcr5Sources`],
 /// [`CombineError::TotalConflict`] (Dempster only in practice: the averaging rules combine a mass function
-/// with itself, which cannot be in total conflict).
+/// with itself, which cannot be in total conflict), and the limits' errors (see [`combine_with`]).
 pub fn combine(rule: Rule, evidences: &[MassFunction]) -> Result<Fusion, CombineError> {
+    combine_with(rule, evidences, &CombineLimits::default())
+}
+
+/// [`combine`] within `limits`: the sizes are checked first and every part of the work is charged
+/// against [`CombineLimits::max_cost`] before it is done, so a call ends promptly whatever its input.
+///
+/// ```
+/// use robodiag_fusion::{combine_with, CombineError, CombineLimits, FocalSet, MassFunction, Rule};
+/// let m = MassFunction::new(3, [(FocalSet::singleton(0), 0.6), (FocalSet::theta(3), 0.4)])?;
+/// let tight = CombineLimits { max_evidences: 2, ..CombineLimits::default() };
+/// let err = combine_with(Rule::Dempster, &[m.clone(), m.clone(), m], &tight).unwrap_err();
+/// assert_eq!(err, CombineError::EvidenceLimit { max: 2, got: 3 });
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
+/// # Errors
+///
+/// As [`combine`]; [`CombineError::EvidenceLimit`], [`CombineError::FocalLimit`] and
+/// [`CombineError::CostExceeded`] for the limits.
+pub fn combine_with(
+    rule: Rule,
+    evidences: &[MassFunction],
+    limits: &CombineLimits,
+) -> Result<Fusion, CombineError> {
+    limits.check_sizes(evidences)?;
     let refs: Vec<&MassFunction> = evidences.iter().collect();
     check_frames(&refs)?;
     let n = evidences.len();
+    let mut budget = Budget::new(limits, rule);
+    budget.charge(pair_products(evidences), "evidence conflict")?;
     let conflict = evidence_conflict(evidences);
     let (mass, weights) = match rule {
         Rule::Dempster => {
             let mut acc = evidences[0].clone();
             for (index, m) in evidences.iter().enumerate().skip(1) {
-                acc = dempster_step(&acc, m, index)?.0;
+                acc = dempster_step_within(&acc, m, index, &mut budget)?.0;
             }
             (acc, None)
         }
-        Rule::Yager => (yager(evidences), None),
+        Rule::Yager => (yager(evidences, &mut budget)?, None),
         Rule::Pcr5 => {
             if n != 2 {
                 return Err(CombineError::Pcr5Sources { got: n });
             }
+            budget.charge(
+                2 * step_cost(
+                    evidences[0].focal_elements().len(),
+                    evidences[1].focal_elements().len(),
+                ),
+                "PCR5 redistribution",
+            )?;
             (pcr5(&evidences[0], &evidences[1]), None)
         }
         Rule::Murphy | Rule::Deng | Rule::Improved => {
             let weights = match rule {
                 Rule::Murphy => vec![1.0 / n as f64; n],
-                Rule::Deng => deng_weights(evidences),
-                _ => improved_weights(evidences),
+                Rule::Deng => {
+                    let mut cost: u128 = 0;
+                    for (i, a) in evidences.iter().enumerate() {
+                        for b in &evidences[i + 1..] {
+                            let u = (a.focal_elements().len() + b.focal_elements().len()) as u128;
+                            cost = cost.saturating_add(u * u);
+                        }
+                    }
+                    budget.charge(cost, "Jousselme distances")?;
+                    deng_weights(evidences)
+                }
+                _ => {
+                    // The mean costs one pass over every focal element; its own focal count then
+                    // bounds each distance.
+                    let total: u128 = evidences
+                        .iter()
+                        .map(|m| m.focal_elements().len() as u128)
+                        .sum();
+                    budget.charge(total, "mean evidence")?;
+                    let mean = mean_evidence(evidences);
+                    let f_mean = mean.focal_elements().len() as u128;
+                    let cost = evidences
+                        .iter()
+                        .map(|m| {
+                            let u = m.focal_elements().len() as u128 + f_mean;
+                            u * u
+                        })
+                        .fold(0u128, u128::saturating_add);
+                    budget.charge(cost, "Jousselme distances")?;
+                    improved_weights_to(evidences, &mean)
+                }
             };
             let avg = weighted_average(evidences, &weights);
-            (self_combine(&avg, n - 1)?, Some(weights))
+            (self_combine(&avg, n - 1, &mut budget)?, Some(weights))
         }
     };
     Ok(Fusion {
@@ -605,12 +860,28 @@ impl AutoCombiner {
     ///
     /// [`CombineError::NoEvidence`], [`CombineError::FrameMismatch`].
     pub fn combine(&self, evidences: &[MassFunction]) -> Result<Fusion, CombineError> {
+        self.combine_with(evidences, &CombineLimits::default())
+    }
+
+    /// [`AutoCombiner::combine`] within `limits` (see [`combine_with`]).
+    ///
+    /// # Errors
+    ///
+    /// [`CombineError::NoEvidence`], [`CombineError::FrameMismatch`], and the limits' errors.
+    pub fn combine_with(
+        &self,
+        evidences: &[MassFunction],
+        limits: &CombineLimits,
+    ) -> Result<Fusion, CombineError> {
+        limits.check_sizes(evidences)?;
         let refs: Vec<&MassFunction> = evidences.iter().collect();
         check_frames(&refs)?;
+        Budget::new(limits, Rule::Dempster)
+            .charge(pair_products(evidences), "evidence conflict")?;
         let rule = self.pick(evidence_conflict(evidences));
-        match combine(rule, evidences) {
+        match combine_with(rule, evidences, limits) {
             Err(CombineError::TotalConflict { .. }) if rule == Rule::Dempster => {
-                combine(Rule::Improved, evidences)
+                combine_with(Rule::Improved, evidences, limits)
             }
             other => other,
         }

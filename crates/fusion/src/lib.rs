@@ -49,8 +49,10 @@ pub mod mass;
 pub mod plan;
 
 pub use combine::{
-    AutoCombiner, CombineError, Fusion, ParseRuleError, Rule, RuleChoice, TOTAL_CONFLICT_EPS,
-    combine, dempster, deng_weights, evidence_conflict, improved_weights, pairwise_conflict,
+    AutoCombiner, CombineError, CombineLimits, DEFAULT_MAX_COMBINE_COST, DEFAULT_MAX_EVIDENCES,
+    DEFAULT_MAX_FOCAL_ELEMENTS, Fusion, ParseRuleError, Rule, RuleChoice, TOTAL_CONFLICT_EPS,
+    combine, combine_with, dempster, deng_weights, evidence_conflict, improved_weights,
+    pairwise_conflict,
 };
 pub use decision::{
     Decision, DecisionCriterion, DecisionOptions, DecisionOptionsError, UndecidedReason, decide,

@@ -167,10 +167,12 @@ impl MassFunction {
                 }
                 continue;
             }
-            if focal.iter().any(|&(s, _)| s == set) {
-                return Err(MassError::Duplicate { set });
-            }
             focal.push((set, mass));
+        }
+        // Duplicates by sorting (O(f log f), so a long list cannot make this quadratic).
+        focal.sort_by_key(|&(s, _)| s);
+        if let Some(w) = focal.windows(2).find(|w| w[0].0 == w[1].0) {
+            return Err(MassError::Duplicate { set: w[0].0 });
         }
         let sum: f64 = focal.iter().map(|&(_, m)| m).sum();
         if (sum - 1.0).abs() > tolerance || sum <= 0.0 {

@@ -509,11 +509,109 @@ fn parse_json<T: DeserializeOwned>(path: &Path, bytes: &[u8]) -> Result<T, Bundl
     Ok(value)
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, BundleError> {
-    std::fs::read(path).map_err(|error| BundleError::Io {
+/// Default of [`BundleLimits::max_file_bytes`]: 256 MiB per file (the shipped bundles' largest file is
+/// 2.2 MB).
+pub const DEFAULT_MAX_BUNDLE_FILE_BYTES: u64 = 256 << 20;
+/// Default of [`BundleLimits::max_classes`]: 64 classes, the widest frame the fusion takes
+/// ([`robodiag_fusion::MAX_HYPOTHESES`]).
+pub const DEFAULT_MAX_CLASSES: usize = robodiag_fusion::MAX_HYPOTHESES;
+/// Default of [`BundleLimits::max_features`]: 16,384 features (the pipeline spec's default limit).
+pub const DEFAULT_MAX_BUNDLE_FEATURES: usize = 16_384;
+/// Default of [`BundleLimits::max_temporal_window`]: 1024 windows fused per verdict.
+pub const DEFAULT_MAX_TEMPORAL_WINDOW: usize = 1024;
+/// Default of [`BundleLimits::max_models`]: 64 models.
+pub const DEFAULT_MAX_MODELS: usize = 64;
+/// Default of [`BundleLimits::max_layer_width`]: 16,384 inputs or outputs of a DBN layer.
+pub const DEFAULT_MAX_LAYER_WIDTH: usize = 16_384;
+/// Default of [`BundleLimits::max_layers`]: 64 DBN layers.
+pub const DEFAULT_MAX_LAYERS: usize = 64;
+/// Default of [`BundleLimits::max_trees`]: 10,000 trees per forest.
+pub const DEFAULT_MAX_TREES: usize = 10_000;
+/// Default of [`BundleLimits::max_tree_nodes`]: 2^22 nodes per tree.
+pub const DEFAULT_MAX_TREE_NODES: usize = 1 << 22;
+
+/// The largest sizes [`Bundle::load_with`] accepts, checked as each file is read and parsed, before any
+/// model is built from its numbers ([`Bundle::load`] uses the defaults, the `DEFAULT_MAX_*` constants).
+/// A file is read through a bound of `max_file_bytes + 1` bytes, so an endless input (`/dev/zero`) ends
+/// with [`BundleError::FileTooLarge`]; the numbers that size the engine's state (`fusion.temporal_window`,
+/// the class and feature counts) are refused with [`BundleProblem::TooLarge`] naming the field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BundleLimits {
+    /// Bytes of `bundle.json` and of each model file ([`DEFAULT_MAX_BUNDLE_FILE_BYTES`]).
+    pub max_file_bytes: u64,
+    /// Classes ([`DEFAULT_MAX_CLASSES`]).
+    pub max_classes: usize,
+    /// `n_features` ([`DEFAULT_MAX_BUNDLE_FEATURES`]).
+    pub max_features: usize,
+    /// `fusion.temporal_window` ([`DEFAULT_MAX_TEMPORAL_WINDOW`]).
+    pub max_temporal_window: usize,
+    /// Models ([`DEFAULT_MAX_MODELS`]).
+    pub max_models: usize,
+    /// `n_in` and `n_out` of a DBN layer ([`DEFAULT_MAX_LAYER_WIDTH`]).
+    pub max_layer_width: usize,
+    /// Layers of a DBN ([`DEFAULT_MAX_LAYERS`]).
+    pub max_layers: usize,
+    /// Trees of a forest ([`DEFAULT_MAX_TREES`]).
+    pub max_trees: usize,
+    /// Nodes of one tree ([`DEFAULT_MAX_TREE_NODES`]).
+    pub max_tree_nodes: usize,
+}
+
+impl Default for BundleLimits {
+    fn default() -> Self {
+        Self {
+            max_file_bytes: DEFAULT_MAX_BUNDLE_FILE_BYTES,
+            max_classes: DEFAULT_MAX_CLASSES,
+            max_features: DEFAULT_MAX_BUNDLE_FEATURES,
+            max_temporal_window: DEFAULT_MAX_TEMPORAL_WINDOW,
+            max_models: DEFAULT_MAX_MODELS,
+            max_layer_width: DEFAULT_MAX_LAYER_WIDTH,
+            max_layers: DEFAULT_MAX_LAYERS,
+            max_trees: DEFAULT_MAX_TREES,
+            max_tree_nodes: DEFAULT_MAX_TREE_NODES,
+        }
+    }
+}
+
+/// `Err(TooLarge)` naming `field` when `value > max`.
+fn at_most(field: impl Into<String>, value: usize, max: usize) -> Result<(), InvalidField> {
+    if value > max {
+        Err(InvalidField::new(
+            field,
+            BundleProblem::TooLarge {
+                value: value as u64,
+                max: max as u64,
+            },
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// Reads `path` whole, but never more than `max` bytes (plus one, to tell a longer file).
+fn read(path: &Path, max: u64) -> Result<Vec<u8>, BundleError> {
+    use std::io::Read as _;
+    let io = |error| BundleError::Io {
         path: path.to_path_buf(),
         error,
-    })
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let hint = file
+        .metadata()
+        .ok()
+        .filter(std::fs::Metadata::is_file)
+        .map_or(0, |m| m.len().min(max));
+    let mut bytes = Vec::with_capacity(usize::try_from(hint).unwrap_or(0));
+    file.take(max.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > max {
+        return Err(BundleError::FileTooLarge {
+            path: path.to_path_buf(),
+            max,
+        });
+    }
+    Ok(bytes)
 }
 
 impl Bundle {
@@ -527,13 +625,32 @@ impl Bundle {
     /// values, tree arrays that are not a tree, a model whose kind, feature count or class count does not
     /// match the bundle, fusion settings out of range.
     pub fn load(dir: impl AsRef<Path>) -> Result<Self, BundleError> {
+        Self::load_with(dir, &BundleLimits::default())
+    }
+
+    /// [`Bundle::load`] within `limits`.
+    ///
+    /// # Errors
+    ///
+    /// As [`Bundle::load`]; [`BundleError::FileTooLarge`] for a file over the byte limit and
+    /// [`BundleProblem::TooLarge`] (in [`BundleError::Invalid`]) naming a field over its limit.
+    pub fn load_with(dir: impl AsRef<Path>, limits: &BundleLimits) -> Result<Self, BundleError> {
         let dir = dir.as_ref();
         let path = dir.join(BUNDLE_FILE);
-        let file: BundleFile = parse_json(&path, &read(&path)?)?;
+        let file: BundleFile = parse_json(&path, &read(&path, limits.max_file_bytes)?)?;
         let invalid = |invalid: InvalidField| BundleError::Invalid {
             path: path.clone(),
             invalid,
         };
+        at_most("classes", file.classes.len(), limits.max_classes).map_err(invalid)?;
+        at_most("n_features", file.n_features, limits.max_features).map_err(invalid)?;
+        at_most(
+            "fusion.temporal_window",
+            file.fusion.temporal_window,
+            limits.max_temporal_window,
+        )
+        .map_err(invalid)?;
+        at_most("models", file.models.len(), limits.max_models).map_err(invalid)?;
         if file.format != BUNDLE_FORMAT {
             return Err(invalid(InvalidField::new(
                 "format",
@@ -637,7 +754,7 @@ impl Bundle {
                 )));
             }
             let model_path = dir.join(&entry.file);
-            let bytes = read(&model_path)?;
+            let bytes = read(&model_path, limits.max_file_bytes)?;
             let file_bytes = bytes.len() as u64;
             let model_invalid = |invalid: InvalidField| BundleError::Invalid {
                 path: model_path.clone(),
@@ -646,10 +763,41 @@ impl Bundle {
             let model = match entry.kind {
                 ModelKind::Dbn => {
                     let f: DbnFile = parse_json(&model_path, &bytes)?;
+                    at_most("n_features", f.n_features, limits.max_features)
+                        .and_then(|()| at_most("n_classes", f.n_classes, limits.max_classes))
+                        .and_then(|()| at_most("layers", f.layers.len(), limits.max_layers))
+                        .map_err(model_invalid)?;
+                    for (j, layer) in f.layers.iter().enumerate() {
+                        at_most(
+                            format!("layers[{j}].n_in"),
+                            layer.n_in,
+                            limits.max_layer_width,
+                        )
+                        .and_then(|()| {
+                            at_most(
+                                format!("layers[{j}].n_out"),
+                                layer.n_out,
+                                limits.max_layer_width,
+                            )
+                        })
+                        .map_err(model_invalid)?;
+                    }
                     Model::Dbn(Dbn::from_file(f).map_err(model_invalid)?)
                 }
                 ModelKind::RandomForest | ModelKind::ExtraTrees => {
                     let f: ForestFile = parse_json(&model_path, &bytes)?;
+                    at_most("n_features", f.n_features, limits.max_features)
+                        .and_then(|()| at_most("n_classes", f.n_classes, limits.max_classes))
+                        .and_then(|()| at_most("trees", f.trees.len(), limits.max_trees))
+                        .map_err(model_invalid)?;
+                    for (j, tree) in f.trees.iter().enumerate() {
+                        at_most(
+                            format!("trees[{j}].children_left"),
+                            tree.children_left.len(),
+                            limits.max_tree_nodes,
+                        )
+                        .map_err(model_invalid)?;
+                    }
                     let want = if entry.kind == ModelKind::RandomForest {
                         ForestKind::RandomForest
                     } else {

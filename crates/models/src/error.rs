@@ -19,6 +19,15 @@ pub enum BundleProblem {
         /// The value in the file.
         value: f64,
     },
+    /// A size above a limit of [`BundleLimits`](crate::bundle::BundleLimits) (raise it with
+    /// [`Bundle::load_with`](crate::bundle::Bundle::load_with)).
+    #[error("is {value}, more than the limit of {max}")]
+    TooLarge {
+        /// The value in the file.
+        value: u64,
+        /// The limit.
+        max: u64,
+    },
     /// A number lies outside its allowed range.
     #[error("is {value}, expected a value in [{min}, {max}]")]
     OutOfRange {
@@ -239,6 +248,15 @@ pub enum BundleError {
         /// The I/O error (part of the message, so not also reported as a source).
         error: std::io::Error,
     },
+    /// The file is longer than [`BundleLimits::max_file_bytes`](crate::bundle::BundleLimits::max_file_bytes)
+    /// (or is endless, like `/dev/zero`): refused after reading at most the limit and one byte.
+    #[error("{}: longer than the limit of {max} bytes for a bundle file", path.display())]
+    FileTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The limit.
+        max: u64,
+    },
     /// The file is not valid JSON, is truncated, or a field has the wrong type or is missing.
     #[error("{}: invalid JSON at `{field}`: {error}", path.display())]
     Json {
@@ -263,14 +281,17 @@ impl BundleError {
     /// The file this error is about.
     pub fn path(&self) -> &std::path::Path {
         match self {
-            Self::Io { path, .. } | Self::Json { path, .. } | Self::Invalid { path, .. } => path,
+            Self::Io { path, .. }
+            | Self::FileTooLarge { path, .. }
+            | Self::Json { path, .. }
+            | Self::Invalid { path, .. } => path,
         }
     }
 
     /// The field this error is about, if it is about one.
     pub fn field(&self) -> Option<&str> {
         match self {
-            Self::Io { .. } => None,
+            Self::Io { .. } | Self::FileTooLarge { .. } => None,
             Self::Json { field, .. } => Some(field),
             Self::Invalid { invalid, .. } => Some(&invalid.field),
         }

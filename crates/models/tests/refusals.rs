@@ -226,3 +226,76 @@ fn out_of_range_children() {
     });
     refused(&dir, "extra_trees.json", "trees[0].feature[0]");
 }
+
+/// Issue #20: a number that sizes the engine's state is refused by the loader's limits (so `model
+/// inspect` refuses too), naming the field, the value and the limit.
+#[test]
+fn sizes_above_the_limits_are_refused() {
+    use robodiag_models::bundle::{DEFAULT_MAX_TEMPORAL_WINDOW, DEFAULT_MAX_TREES};
+    let dir = common::bundle_copy("limit-temporal");
+    edit(&dir, "bundle.json", |v| {
+        v["fusion"]["temporal_window"] = serde_json::json!(1u64 << 31);
+    });
+    let err = refused(&dir, "bundle.json", "fusion.temporal_window");
+    assert!(
+        matches!(
+            err,
+            BundleError::Invalid {
+                invalid: robodiag_models::InvalidField {
+                    problem: BundleProblem::TooLarge { value: 2147483648, max },
+                    ..
+                },
+                ..
+            } if max == DEFAULT_MAX_TEMPORAL_WINDOW as u64
+        ),
+        "{err}"
+    );
+    assert!(
+        err.to_string()
+            .contains("is 2147483648, more than the limit of 1024"),
+        "{err}"
+    );
+
+    let dir = common::bundle_copy("limit-features");
+    edit(&dir, "bundle.json", |v| {
+        v["n_features"] = serde_json::json!(1u64 << 40)
+    });
+    refused(&dir, "bundle.json", "n_features");
+
+    let dir = common::bundle_copy("limit-layer");
+    edit(&dir, "dbn.json", |v| {
+        v["layers"][0]["n_out"] = serde_json::json!(1u64 << 31);
+    });
+    refused(&dir, "dbn.json", "layers[0].n_out");
+
+    // The limits are options: a smaller tree limit refuses the fixture's forest.
+    let dir = common::bundle_copy("limit-trees");
+    let tight = robodiag_models::bundle::BundleLimits {
+        max_trees: 1,
+        ..Default::default()
+    };
+    let err = Bundle::load_with(&dir, &tight).unwrap_err();
+    assert_eq!(err.field(), Some("trees"), "{err}");
+    assert!(DEFAULT_MAX_TREES > 1);
+}
+
+/// Issue #20: an endless file (`/dev/zero`) as a model file ends with an error after reading at most the
+/// byte limit plus one, and never allocates more.
+#[cfg(unix)]
+#[test]
+fn an_endless_model_file_is_refused_at_the_byte_limit() {
+    let dir = common::bundle_copy("limit-endless");
+    std::fs::remove_file(dir.join("dbn.json")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", dir.join("dbn.json")).unwrap();
+    let small = robodiag_models::bundle::BundleLimits {
+        max_file_bytes: 1 << 20,
+        ..Default::default()
+    };
+    match Bundle::load_with(&dir, &small) {
+        Err(BundleError::FileTooLarge { path, max }) => {
+            assert_eq!(max, 1 << 20);
+            assert_eq!(path.file_name().unwrap(), "dbn.json");
+        }
+        other => panic!("expected FileTooLarge, got {other:?}"),
+    }
+}

@@ -4,6 +4,8 @@
 //!   [`log::LogReader`] learns a log in one pass and streams its blocks in log-time order, in bounded
 //!   memory, together with ROS 2 messages of any type (CDR with a `ros2msg` schema, every numeric
 //!   field a channel, see [`log::ros2`]) and JSON sample channels recorded by other tools.
+//! - [`limits`]: files read whole through a bound (JSON inputs, configs), and where every reader's
+//!   limit is.
 //! - [`rate`]: sample rates from timestamps — runs split at gaps and real rate changes, each with a
 //!   least-squares rate that integer-ns stamps and drift do not move.
 //! - [`npy`]: NumPy `.npy` arrays (f32/f64, any rank; 1-D or 2-D for signals), the format of training
@@ -25,6 +27,7 @@
 //! assert!(summary.text.contains("accuracy: 100.00 % of 1 labelled windows"));
 //! ```
 
+pub mod limits;
 pub mod log;
 pub mod npy;
 pub mod rate;

@@ -36,6 +36,21 @@ pub enum NpyError {
         #[source]
         source: std::io::Error,
     },
+    /// The shape asks for more data than the limit ([`DEFAULT_MAX_NPY_BYTES`] or the one given to
+    /// [`NpyArray::read_with_limit`]); refused before any data is read.
+    #[error(
+        "{path}: the shape {shape:?} needs {bytes} bytes, more than the limit of {max} for a .npy file"
+    )]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The shape in the header.
+        shape: Vec<usize>,
+        /// The data bytes it needs.
+        bytes: u64,
+        /// The limit.
+        max: u64,
+    },
     /// The file does not start with the `.npy` magic string.
     #[error("{path}: not a .npy file (no \\x93NUMPY magic)")]
     NotNpy {
@@ -171,6 +186,9 @@ const MAGIC: &[u8; 6] = b"\x93NUMPY";
 /// 10000 by default).
 pub const MAX_HEADER_LEN: usize = 1 << 16;
 
+/// Default limit on the data of a `.npy` file read by [`NpyArray::read`]: 4 GiB (half a billion `f64`).
+pub const DEFAULT_MAX_NPY_BYTES: u64 = 4 << 30;
+
 /// Deepest bracket nesting accepted in a header (plain dtypes need 2).
 const MAX_HEADER_NESTING: usize = 16;
 
@@ -282,6 +300,16 @@ impl NpyArray {
     /// [`NpyError`] naming the file: unreadable, not `.npy`, a dtype other than `<f4`/`<f8`, Fortran
     /// order, or data that does not match the shape.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, NpyError> {
+        Self::read_with_limit(path, DEFAULT_MAX_NPY_BYTES)
+    }
+
+    /// [`NpyArray::read`] with a limit of `max_bytes` on the data (the shape is checked against it
+    /// before any data is read).
+    ///
+    /// # Errors
+    ///
+    /// As [`NpyArray::read`], and [`NpyError::TooLarge`].
+    pub fn read_with_limit(path: impl AsRef<Path>, max_bytes: u64) -> Result<Self, NpyError> {
         let path = path.as_ref();
         let io = |source| NpyError::Io {
             path: path.to_owned(),
@@ -293,7 +321,7 @@ impl NpyArray {
             .ok()
             .filter(std::fs::Metadata::is_file)
             .map(|m| m.len());
-        Self::from_reader(std::io::BufReader::new(file), len, path)
+        Self::from_reader(std::io::BufReader::new(file), len, path, max_bytes)
     }
 
     /// Parses the bytes of a `.npy` file; `path` is used in error messages only.
@@ -302,11 +330,16 @@ impl NpyArray {
     ///
     /// As [`NpyArray::read`].
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, NpyError> {
-        Self::from_reader(bytes, Some(bytes.len() as u64), path)
+        Self::from_reader(bytes, Some(bytes.len() as u64), path, DEFAULT_MAX_NPY_BYTES)
     }
 
     /// Reads a `.npy` array from `r`, whose total length is `len` if known.
-    fn from_reader(mut r: impl Read, len: Option<u64>, path: &Path) -> Result<Self, NpyError> {
+    fn from_reader(
+        mut r: impl Read,
+        len: Option<u64>,
+        path: &Path,
+        max_bytes: u64,
+    ) -> Result<Self, NpyError> {
         let p = || path.to_owned();
         let io = |source| NpyError::Io { path: p(), source };
         let mut pre = [0u8; 12];
@@ -397,6 +430,14 @@ impl NpyArray {
                     found,
                 });
             }
+        }
+        if expected as u64 > max_bytes {
+            return Err(NpyError::TooLarge {
+                path: p(),
+                shape,
+                bytes: expected as u64,
+                max: max_bytes,
+            });
         }
         // The data, at most one byte more than the shape needs (to tell a longer stream).
         let mut payload = Vec::new();
@@ -646,12 +687,14 @@ mod tests {
                 ),
                 "{shape}: {err}"
             );
-            // The same from an input of unknown length: only the bytes present are read.
-            let err = NpyArray::from_reader(&bytes[..], None, p).unwrap_err();
+            // The same from an input of unknown length: refused by the size limit before any data is
+            // read.
+            let err =
+                NpyArray::from_reader(&bytes[..], None, p, DEFAULT_MAX_NPY_BYTES).unwrap_err();
             assert!(
                 matches!(
                     err,
-                    NpyError::Length { found: 64, .. }
+                    NpyError::TooLarge { .. }
                         | NpyError::Header {
                             what: "shape overflows",
                             ..
@@ -674,13 +717,18 @@ mod tests {
     fn endless_inputs_are_not_read_forever() {
         let p = Path::new("endless.npy");
         // Not a .npy at all: the magic is checked after 10 bytes.
-        let err = NpyArray::from_reader(std::io::repeat(0), None, p).unwrap_err();
+        let err =
+            NpyArray::from_reader(std::io::repeat(0), None, p, DEFAULT_MAX_NPY_BYTES).unwrap_err();
         assert!(matches!(err, NpyError::NotNpy { .. }), "{err}");
         // A valid header, then more data than the shape: read one byte past it, then stop.
         let head = prefix("{'descr': '<f8', 'fortran_order': False, 'shape': (4,), }");
-        let err =
-            NpyArray::from_reader(std::io::Read::chain(&head[..], std::io::repeat(0)), None, p)
-                .unwrap_err();
+        let err = NpyArray::from_reader(
+            std::io::Read::chain(&head[..], std::io::repeat(0)),
+            None,
+            p,
+            DEFAULT_MAX_NPY_BYTES,
+        )
+        .unwrap_err();
         assert!(
             matches!(
                 err,
@@ -690,6 +738,31 @@ mod tests {
                     ..
                 }
             ),
+            "{err}"
+        );
+        // A valid header with a huge shape on an endless stream: refused by the limit before any data
+        // is read (so `/dev/zero` behind a valid header cannot fill memory).
+        let head = prefix("{'descr': '<f8', 'fortran_order': False, 'shape': (1000000000000,), }");
+        let err = NpyArray::from_reader(
+            std::io::Read::chain(&head[..], std::io::repeat(0)),
+            None,
+            p,
+            1 << 20,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                NpyError::TooLarge {
+                    bytes: 8_000_000_000_000,
+                    max: 1048576,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert!(
+            err.to_string().contains("more than the limit of 1048576"),
             "{err}"
         );
         #[cfg(unix)]
@@ -719,7 +792,7 @@ mod tests {
         v2.extend_from_slice(&[b' '; 100]);
         let err = NpyArray::from_bytes(&v2, p).unwrap_err();
         assert!(matches!(err, NpyError::Header { .. }), "{err}");
-        let err = NpyArray::from_reader(&v2[..], None, p).unwrap_err();
+        let err = NpyArray::from_reader(&v2[..], None, p, DEFAULT_MAX_NPY_BYTES).unwrap_err();
         assert!(matches!(err, NpyError::Header { .. }), "{err}");
         for dict in [
             "[1, 2, 3]",

@@ -114,8 +114,9 @@ pub use cdr_imu::{CdrError, Imu};
 pub use json_samples::JsonSamplesError;
 pub use labels::{SEGMENT_METADATA_NAME, SegmentLabel, SegmentProblem, WindowLabel};
 pub use reader::{
-    DEFAULT_MAX_HELD_BYTES, DEFAULT_RECORD_LENGTH_LIMIT, LogBlocks, LogReader, LogReaderOptions,
-    SEGMENT_BYTES, SensorEncoding, SensorInfo, SkipReason, SkippedChannel,
+    DEFAULT_MAX_HELD_BYTES, DEFAULT_MAX_LOG_CHANNELS, DEFAULT_MAX_LOG_SENSORS,
+    DEFAULT_RECORD_LENGTH_LIMIT, LogBlocks, LogReader, LogReaderOptions, SEGMENT_BYTES,
+    SensorEncoding, SensorInfo, SkipReason, SkippedChannel,
 };
 pub use sample_msg::SampleMessageError;
 pub use writer::{LogCompression, LogWriter, LogWriterOptions, frame_offset_ns};
@@ -234,6 +235,19 @@ pub enum LogError {
         len: u64,
         /// The limit.
         limit: usize,
+    },
+    /// More sensors or channels than [`LogReaderOptions`](reader::LogReaderOptions) allows.
+    #[error(
+        "{}: more than {max} {what} in the log (LogReaderOptions::max_{what})",
+        path.display()
+    )]
+    TooMany {
+        /// The file.
+        path: PathBuf,
+        /// `sensors` or `channels`.
+        what: &'static str,
+        /// The limit.
+        max: usize,
     },
     /// A robodiag sample message could not be decoded.
     #[error("{path}: topic {topic}, message {index}: bad robodiag sample message: {problem}")]

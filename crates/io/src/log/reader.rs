@@ -28,6 +28,10 @@ pub use stream::LogBlocks;
 pub const DEFAULT_RECORD_LENGTH_LIMIT: usize = 64 << 20;
 /// Default [`LogReaderOptions::max_held_bytes`]: 16 MiB.
 pub const DEFAULT_MAX_HELD_BYTES: usize = 16 << 20;
+/// Default [`LogReaderOptions::max_sensors`]: 1024 sensors in one log.
+pub const DEFAULT_MAX_LOG_SENSORS: usize = 1024;
+/// Default [`LogReaderOptions::max_channels`]: 4096 MCAP channels in one log.
+pub const DEFAULT_MAX_LOG_CHANNELS: usize = 4096;
 /// Default [`LogReaderOptions::segment_bytes`]: 1 MiB.
 pub const SEGMENT_BYTES: usize = 1 << 20;
 
@@ -180,6 +184,11 @@ pub struct LogReaderOptions {
     /// records, at least one). Smaller segments let an out-of-order pass skip more of the file and
     /// cost more index memory (about 40 bytes and 8 per usable channel a segment).
     pub segment_bytes: usize,
+    /// Most sensors a log may hold ([`DEFAULT_MAX_LOG_SENSORS`]): each sensor costs its consumers state
+    /// (the engine's rings and plans), so a log of thousands is refused with [`LogError::TooMany`].
+    pub max_sensors: usize,
+    /// Most MCAP channels (Channel records) a log may define ([`DEFAULT_MAX_LOG_CHANNELS`]).
+    pub max_channels: usize,
 }
 
 impl Default for LogReaderOptions {
@@ -188,6 +197,8 @@ impl Default for LogReaderOptions {
             record_length_limit: DEFAULT_RECORD_LENGTH_LIMIT,
             max_held_bytes: DEFAULT_MAX_HELD_BYTES,
             segment_bytes: SEGMENT_BYTES,
+            max_sensors: DEFAULT_MAX_LOG_SENSORS,
+            max_channels: DEFAULT_MAX_LOG_CHANNELS,
         }
     }
 }
@@ -487,10 +498,30 @@ impl LogReader {
                             problem,
                         })?;
                     scan.record(&path, at, record)?;
+                    let too_many = |what, max| LogError::TooMany {
+                        path: path.clone(),
+                        what,
+                        max,
+                    };
+                    if scan.channels.len() > options.max_channels {
+                        return Err(too_many("channels", options.max_channels));
+                    }
+                    if scan.sensors.len() > options.max_sensors {
+                        return Err(too_many("sensors", options.max_sensors));
+                    }
                 }
             }
         }
-        scan.finish(source, path, options)
+        let (max, at) = (options.max_sensors, path.clone());
+        let log = scan.finish(source, path, options)?;
+        if log.sensors().len() > max {
+            return Err(LogError::TooMany {
+                path: at,
+                what: "sensors",
+                max,
+            });
+        }
+        Ok(log)
     }
 
     /// The file this log was read from.
@@ -806,8 +837,9 @@ impl Scan {
                             t_first_ns: b.t_first_ns,
                         }
                     }
-                    Err(_) if !ch.json_ok && index == 0 => {
+                    Err(problem) if !ch.json_ok && index == 0 => {
                         ch.kind = Kind::Skip(SkipReason::NotJsonSamples);
+                        ch.detail = format!("message 0: {problem}");
                         return Ok(());
                     }
                     Err(problem) => {

@@ -392,6 +392,17 @@ fn json_samples_round_trip_and_shapes() {
     assert_eq!(skipped.len(), 1);
     assert_eq!(skipped[0].topic, "/foreign");
     assert_eq!(skipped[0].reason, SkipReason::NotJsonSamples);
+    // The reason the first message was refused is kept (issue #20: it was dropped).
+    assert!(
+        skipped[0].detail.starts_with("message 0: "),
+        "{:?}",
+        skipped[0].detail
+    );
+    assert!(
+        skipped[0].to_string().contains("message 0: "),
+        "{}",
+        skipped[0]
+    );
     assert_eq!(
         r.sensors()
             .iter()
@@ -458,4 +469,55 @@ fn a_bad_json_message_after_a_good_one_is_an_error() {
         text.contains("json-bad.mcap") && text.contains("/j") && text.contains("frame 0"),
         "{text}"
     );
+}
+
+/// Issue #20: a log with more sensors than `max_sensors` is refused naming the limit (replay no longer
+/// sizes its engine to whatever count a log holds).
+#[test]
+fn a_log_with_too_many_sensors_is_refused() {
+    use robodiag_io::log::{LogError, LogReaderOptions, LogWriterOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("many.mcap");
+    let mut w = LogWriter::create(&path, LogWriterOptions::default()).unwrap();
+    for i in 0..5 {
+        w.write_recording(&format!("s{i}"), &["x".into()], 100.0, 0, &[0.5; 10], 10)
+            .unwrap();
+    }
+    w.finish().unwrap();
+    let options = LogReaderOptions {
+        max_sensors: 4,
+        ..LogReaderOptions::default()
+    };
+    let err = LogReader::open_with_options(&path, options).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            LogError::TooMany {
+                what: "sensors",
+                max: 4,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(
+        err.to_string().contains("more than 4 sensors in the log"),
+        "{err}"
+    );
+    let options = LogReaderOptions {
+        max_channels: 2,
+        ..LogReaderOptions::default()
+    };
+    let err = LogReader::open_with_options(&path, options).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            LogError::TooMany {
+                what: "channels",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(LogReader::open(&path).unwrap().sensors().len(), 5);
 }

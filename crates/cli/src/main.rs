@@ -26,6 +26,8 @@ fn main() -> ExitCode {
         .and_then(|()| robodiag_cli::cli::dispatch(cli.command));
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of standard output went away: end quietly (see `robodiag_cli::output`).
+        Err(err) if robodiag_cli::output::is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("robodiag: error: {}", error_line(&err));
             ExitCode::FAILURE

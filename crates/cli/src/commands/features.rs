@@ -58,7 +58,7 @@ pub struct FeaturesArgs {
     /// The output feature file (.npy); the sidecar is written beside it with the extension .json.
     #[arg(long)]
     pub out: PathBuf,
-    /// Only these sensors (comma-separated; `*` matches any run of characters, e.g. `*_DE`).
+    /// Only these sensors (comma-separated; `*` matches any run of characters, e.g. `*_DE`; `?` one).
     #[arg(long, value_delimiter = ',')]
     pub sensors: Vec<String>,
     /// Sample rate of a .npy input, Hz.
@@ -123,22 +123,17 @@ pub fn load_pipeline(arg: &str) -> anyhow::Result<PipelineSpec> {
             robodiag_features::spec::BUILTIN_NAMES.join(", ")
         );
     }
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading pipeline spec {}", path.display()))?;
+    let text = crate::output::read_text(path, robodiag_io::limits::DEFAULT_MAX_CONFIG_BYTES)
+        .context("reading the pipeline spec")?;
     PipelineSpec::from_toml_str(&text).with_context(|| format!("{}", path.display()))
 }
 
+/// Whether `name` matches a `--sensors` pattern (`*` any run of characters, `?` one character). Through
+/// the `wildmatch` crate, whose matcher keeps one backtrack point: at most pattern × name steps, so 80
+/// `*` in a row cost no more than one (the hand-written recursive matcher this replaced backtracked
+/// exponentially).
 fn glob_match(pattern: &str, name: &str) -> bool {
-    let Some((head, tail)) = pattern.split_once('*') else {
-        return pattern == name;
-    };
-    let Some(rest) = name.strip_prefix(head) else {
-        return false;
-    };
-    tail.is_empty()
-        || (0..=rest.len())
-            .filter(|&i| rest.is_char_boundary(i))
-            .any(|i| glob_match(tail, &rest[i..]))
+    wildmatch::WildMatch::new(pattern).matches(name)
 }
 
 fn read_npy(
@@ -269,11 +264,11 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
     };
     let channel_map = super::channel_map(&args.channel_map)?;
     let paths = expand_inputs(&args.input)?;
-    if paths
-        .iter()
-        .any(|p| *p == args.out || *p == args.out.with_extension("json"))
     {
-        bail!("--out {} would overwrite an input", args.out.display());
+        let inputs: Vec<&Path> = paths.iter().map(PathBuf::as_path).collect();
+        crate::output::check_output(&args.out, &inputs)?;
+        crate::output::check_output(&args.out.with_extension("json"), &inputs)?;
+        crate::output::check_not_in_bundle(&args.out)?;
     }
     let mut inputs = Vec::with_capacity(paths.len());
     let mut provenance_inputs = Vec::with_capacity(paths.len());
@@ -391,6 +386,8 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         .expect("valid template"),
     );
     let mut row = vec![0.0; n_features];
+    // Why each sensor that gave no window gave none (for the error when none did).
+    let mut no_window: Vec<String> = Vec::new();
     let window_ns = ((spec.window - 1) as f64 * 1e9 / rate).round() as u64;
     for (input_index, mut s, map) in jobs {
         let input = &inputs[input_index];
@@ -411,6 +408,7 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         bar.set_message(s.name.clone());
         let mut failure: Option<anyhow::Error> = None;
         let mut resets = 0u64;
+        let mut dropped_blocks = 0u64;
         let first_row = sidecar.rows.len();
         let mut hashes = RecordingHashes::default();
         let joined = s.channels.join(",");
@@ -510,6 +508,7 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
                 resets += 1;
             }
             if report.bad_samples > 0 {
+                dropped_blocks += 1;
                 tracing::warn!(
                     "sensor {:?} block {}: {} non-finite samples, block dropped",
                     s.name,
@@ -521,6 +520,31 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
                 return Err(e);
             }
             bar.inc(block.frames() as u64);
+        }
+        if sidecar.rows.len() == first_row {
+            let at_rate = (s.frames as f64 * rate / s.fs).floor();
+            let mut why = format!(
+                "{}: sensor {:?} has {} frames at {} Hz (about {at_rate} at the pipeline's {rate} Hz)",
+                input.path.display(),
+                s.name,
+                s.frames,
+                s.fs
+            );
+            if at_rate < spec.window as f64 {
+                why.push_str(&format!(", fewer than one window of {}", spec.window));
+            }
+            if resets > 0 {
+                why.push_str(&format!(
+                    ", the stream was reset {resets} times (gaps, NaN or rate changes) so no run \
+                     was a window long"
+                ));
+            }
+            if dropped_blocks > 0 {
+                why.push_str(&format!(
+                    ", {dropped_blocks} blocks dropped for non-finite samples"
+                ));
+            }
+            no_window.push(why);
         }
         let sha = hashes.finish().remove(&s.name);
         for r in &mut sidecar.rows[first_row..] {
@@ -546,10 +570,11 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
     let rows = sidecar.rows.len();
     if rows == 0 {
         bail!(
-            "{}: no sensor gave a window for pipeline {:?} (window {} frames at {rate} Hz)",
+            "{}: no sensor gave a window for pipeline {:?} (window {} frames at {rate} Hz): {}",
             input_names.join(", "),
             spec.name,
-            spec.window
+            spec.window,
+            no_window.join("; ")
         );
     }
     NpyArray {
@@ -581,5 +606,17 @@ mod tests {
         assert!(glob_match("105_DE", "105_DE"));
         assert!(glob_match("1*5_*E", "105_DE"));
         assert!(!glob_match("105", "105_DE"));
+    }
+
+    /// Issue #20: 40 `*` took 5.9 s and 80 more than 30 s with the recursive matcher; the matcher now
+    /// does at most pattern × name steps, so this is a few thousand steps by construction.
+    #[test]
+    fn many_stars_do_not_backtrack() {
+        let name = "a".repeat(60);
+        for stars in [40, 80, 400] {
+            let pattern = format!("{}b", "*a".repeat(stars));
+            assert!(!glob_match(&pattern, &name), "{stars}");
+            assert!(glob_match(&"*".repeat(stars), &name));
+        }
     }
 }

@@ -17,8 +17,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::Args;
 use robodiag_fusion::{
-    AutoCombiner, Decision, DecisionCriterion, DecisionOptions, Frame, MassFunction, Rule, combine,
-    decide,
+    AutoCombiner, CombineError, CombineLimits, Decision, DecisionCriterion, DecisionOptions, Frame,
+    MassFunction, Rule, combine, decide,
 };
 use serde_json::{Map, Value};
 
@@ -80,6 +80,15 @@ fn parse_input(path: &Path, text: &str) -> anyhow::Result<FuseInput> {
     if evidences.is_empty() {
         bail!("{shown}: \"evidences\" is empty; expected at least one");
     }
+    // The limits of the combination, checked before any evidence is built.
+    let limits = CombineLimits::default();
+    if evidences.len() > limits.max_evidences {
+        return Err(CombineError::EvidenceLimit {
+            max: limits.max_evidences,
+            got: evidences.len(),
+        })
+        .with_context(|| format!("{shown}: cannot combine"));
+    }
     let mut out = Vec::with_capacity(evidences.len());
     for (i, ev) in evidences.iter().enumerate() {
         let Value::Object(entries) = ev else {
@@ -87,6 +96,14 @@ fn parse_input(path: &Path, text: &str) -> anyhow::Result<FuseInput> {
                 "{shown}: evidences[{i}] must be an object mapping focal sets to masses, got {ev}"
             );
         };
+        if entries.len() > limits.max_focal_elements {
+            return Err(CombineError::FocalLimit {
+                index: i,
+                max: limits.max_focal_elements,
+                got: entries.len(),
+            })
+            .with_context(|| format!("{shown}: cannot combine"));
+        }
         let mut focal = Vec::with_capacity(entries.len());
         for (key, mass) in entries {
             let set = frame
@@ -130,8 +147,7 @@ pub fn run(args: FuseArgs) -> anyhow::Result<()> {
         min_margin: args.min_margin,
     };
     opts.validate().context("decision options")?;
-    let text = std::fs::read_to_string(&args.file)
-        .with_context(|| format!("cannot read {}", args.file.display()))?;
+    let text = crate::output::read_text(&args.file, robodiag_io::limits::DEFAULT_MAX_JSON_BYTES)?;
     let input = parse_input(&args.file, &text)?;
     let fused = match args.auto {
         Some(threshold) => AutoCombiner::new(threshold)
@@ -161,6 +177,6 @@ pub fn run(args: FuseArgs) -> anyhow::Result<()> {
     out.insert("weights".into(), weights);
     out.insert("evidences".into(), Value::from(input.evidences.len()));
     out.insert("decision".into(), decision);
-    println!("{}", Value::Object(out));
+    crate::outln!("{}", Value::Object(out))?;
     Ok(())
 }

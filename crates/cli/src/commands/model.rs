@@ -67,7 +67,7 @@ pub fn run(cmd: ModelCommand) -> anyhow::Result<()> {
 
 fn inspect(args: &InspectArgs) -> anyhow::Result<()> {
     let bundle = Bundle::load(&args.dir)?;
-    print!("{}", describe(&bundle));
+    crate::out!("{}", describe(&bundle))?;
     Ok(())
 }
 
@@ -163,12 +163,13 @@ fn sidecar_of(features: &Path) -> PathBuf {
 
 /// Reads `pipeline.hash` from a features sidecar.
 fn sidecar_hash(path: &Path) -> anyhow::Result<String> {
-    let text = std::fs::read_to_string(path).with_context(|| {
-        format!(
-            "{}: cannot read the features sidecar (needed to check the pipeline)",
-            path.display()
-        )
-    })?;
+    let text = crate::output::read_text(path, robodiag_io::limits::DEFAULT_MAX_JSON_BYTES)
+        .with_context(|| {
+            format!(
+                "{}: cannot read the features sidecar (needed to check the pipeline)",
+                path.display()
+            )
+        })?;
     let value: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", path.display()))?;
     match value.pointer("/pipeline/hash") {
@@ -179,8 +180,20 @@ fn sidecar_hash(path: &Path) -> anyhow::Result<String> {
 }
 
 fn predict(args: &PredictArgs) -> anyhow::Result<()> {
-    let bundle = Bundle::load(&args.dir)?;
     let side = sidecar_of(&args.features);
+    let bundle_json = args.dir.join("bundle.json");
+    let inputs = [
+        args.features.as_path(),
+        side.as_path(),
+        bundle_json.as_path(),
+    ];
+    crate::output::check_output(&args.out, &inputs)?;
+    crate::output::check_output(&args.out.with_extension("json"), &inputs)?;
+    if args.per_model {
+        crate::output::check_output(&per_model_path(&args.out), &inputs)?;
+    }
+    crate::output::check_not_in_bundle(&args.out)?;
+    let bundle = Bundle::load(&args.dir)?;
     let hash = sidecar_hash(&side)?;
     if bundle.check_pipeline(&hash).is_err() {
         bail!(
@@ -190,7 +203,7 @@ fn predict(args: &PredictArgs) -> anyhow::Result<()> {
             bundle.pipeline().hash
         );
     }
-    let x = NpyArray::read(&args.features)?;
+    let x = NpyArray::read_1d_or_2d(&args.features)?;
     let (rows, cols) = x.rows_cols()?;
     if cols != bundle.n_features() {
         bail!(

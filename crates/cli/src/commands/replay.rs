@@ -142,6 +142,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             }
         );
     }
+    if let Some(out) = &args.out {
+        crate::output::check_output(out, &[&args.log])?;
+    }
     let mut out = VerdictSink::open(args.out.as_deref())?;
     let total_frames: u64 = chosen.iter().map(|s| s.frames).sum();
     let progress = progress_bar(args.quiet, total_frames);
@@ -262,7 +265,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             );
             out.write(&line, v.t_end_ns)?;
             if args.print {
-                writeln!(stdout, "{line}")?;
+                writeln!(stdout, "{line}").context("writing to standard output")?;
             }
         }
         progress.inc(block.frames() as u64);
@@ -339,7 +342,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             "per_class": seen.per_class(),
         });
     }
-    writeln!(stdout, "{}", summary.text)?;
+    writeln!(stdout, "{}", summary.text).context("writing to standard output")?;
     if let Some(path) = &args.summary_json {
         std::fs::write(path, serde_json::to_string_pretty(&summary.json)?)
             .with_context(|| format!("{}: cannot write the summary", path.display()))?;

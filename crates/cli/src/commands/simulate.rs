@@ -155,6 +155,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             )
         }
     };
+    crate::output::check_output(&args.out, &[])?;
     let mut w = LogWriter::create(
         &args.out,
         LogWriterOptions {

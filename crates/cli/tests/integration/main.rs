@@ -9,6 +9,7 @@ mod daemon_faults;
 mod dsp_cli;
 mod dsp_vmd_cli;
 mod fuse_cli;
+mod hostile_input;
 mod import_cwru;
 mod import_manifest;
 mod own_robot;

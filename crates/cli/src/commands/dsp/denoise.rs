@@ -88,6 +88,10 @@ fn options(a: &DenoiseArgs) -> anyhow::Result<DenoiseOptions> {
 ///
 /// Unreadable or bad input, invalid options, a failing write.
 pub fn run(args: DenoiseArgs) -> anyhow::Result<()> {
+    super::check_level("--level", args.level)?;
+    let mut inputs = vec![args.input.as_path()];
+    inputs.extend(args.clean.as_deref());
+    crate::output::check_output(&args.out, &inputs)?;
     let opts = options(&args)?;
     let data = read_signal(&args.input)?;
     let input = args.input.display().to_string();
@@ -107,18 +111,18 @@ pub fn run(args: DenoiseArgs) -> anyhow::Result<()> {
                 c.len()
             );
         }
-        println!(
+        crate::outln!(
             "input:    SNR {:.3} dB, RMSE {:.6}",
             snr_db(&c, &x64)?,
             rmse(&c, &x64)?
-        );
-        println!(
+        )?;
+        crate::outln!(
             "denoised: SNR {:.3} dB, RMSE {:.6}",
             snr_db(&c, &out)?,
             rmse(&c, &out)?
-        );
+        )?;
     }
-    println!("sigma (finest detail): {:.6}", plan.last_sigma());
+    crate::outln!("sigma (finest detail): {:.6}", plan.last_sigma())?;
     let data = if data.is_f64() {
         NpyData::F64(out)
     } else {

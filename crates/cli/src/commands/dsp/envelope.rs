@@ -34,6 +34,7 @@ pub struct EnvelopeArgs {
 ///
 /// Unreadable or bad input, invalid options, a failing write.
 pub fn run(args: EnvelopeArgs) -> anyhow::Result<()> {
+    crate::output::check_output(&args.out, &[&args.input])?;
     let x = read_signal(&args.input)?.to_f64();
     let input = args.input.display().to_string();
     let mut plan = EnvelopePlan::new(x.len()).with_context(|| input.clone())?;
@@ -57,10 +58,10 @@ pub fn run(args: EnvelopeArgs) -> anyhow::Result<()> {
             let mut s = vec![0.0; plan.spectrum_len()];
             plan.envelope_spectrum(&x, &mut s, &mut scratch)
                 .with_context(|| input.clone())?;
-            println!(
+            crate::outln!(
                 "bin spacing: {} Hz",
                 plan.bin_frequency(1, args.sample_rate)
-            );
+            )?;
             s
         }
         "envelope" => {

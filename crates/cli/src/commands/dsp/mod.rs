@@ -22,6 +22,35 @@ pub enum DspCommand {
     Vmd(vmd::VmdArgs),
 }
 
+/// Refuses `value` above `max` (the pipeline spec's limits, `robodiag_features::spec::DEFAULT_MAX_*`, so
+/// that a `dsp` command and a pipeline accept the same sizes), before anything is planned.
+///
+/// # Errors
+///
+/// `{flag} {value}: at most {max} {unit} …`.
+pub fn at_most(flag: &str, value: u64, max: u64, unit: &str) -> anyhow::Result<()> {
+    if value > max {
+        anyhow::bail!(
+            "{flag} {value}: at most {max} {unit} are accepted (the pipeline spec's limit; see RELIABILITY.md)"
+        );
+    }
+    Ok(())
+}
+
+/// Refuses a wavelet level above the spec's limit ([`robodiag_features::spec::DEFAULT_MAX_LEVEL`]).
+///
+/// # Errors
+///
+/// As [`at_most`].
+pub fn check_level(flag: &str, level: usize) -> anyhow::Result<()> {
+    at_most(
+        flag,
+        level as u64,
+        robodiag_features::spec::DEFAULT_MAX_LEVEL as u64,
+        "levels",
+    )
+}
+
 /// Runs one DSP stage.
 ///
 /// # Errors

@@ -12,6 +12,9 @@ use anyhow::{Context, bail};
 use robodiag_dsp::vmd::{VmdFloat, VmdInit, VmdOptions, VmdOutput, VmdPlan, VmdVariant};
 use serde_json::json;
 
+use robodiag_features::spec::{
+    DEFAULT_MAX_VMD_ITERATIONS, DEFAULT_MAX_VMD_MODES, DEFAULT_MAX_VMD_WORK,
+};
 use robodiag_io::npy::{NpyArray, NpyData};
 
 /// Arguments of `robodiag dsp vmd`.
@@ -150,6 +153,18 @@ fn sidecar<T: VmdFloat>(
 /// Unreadable, non-1-D, too short or non-finite input, invalid options, a failing write.
 pub fn run(args: VmdArgs) -> anyhow::Result<()> {
     check_fs(args.fs)?;
+    let side = args.out.with_extension("json");
+    crate::output::check_output(&args.out, &[&args.input])?;
+    crate::output::check_output(&side, &[&args.input, &args.out])?;
+    super::at_most("--k", args.k as u64, DEFAULT_MAX_VMD_MODES as u64, "modes")?;
+    if let Some(n) = args.max_iter {
+        super::at_most(
+            "--max-iter",
+            n as u64,
+            DEFAULT_MAX_VMD_ITERATIONS as u64,
+            "sweeps",
+        )?;
+    }
     let base = if args.paper {
         VmdOptions::paper(args.k, args.alpha)
     } else {
@@ -164,6 +179,16 @@ pub fn run(args: VmdArgs) -> anyhow::Result<()> {
         ..base
     };
     let data = read_1d(&args.input)?;
+    let n = match &data {
+        NpyData::F64(x) => x.len(),
+        NpyData::F32(x) => x.len(),
+    };
+    super::at_most(
+        "--k × signal length",
+        (args.k as u64).saturating_mul(n as u64),
+        DEFAULT_MAX_VMD_WORK,
+        "mode samples",
+    )?;
     let input = args.input.display().to_string();
     let (shape, json, data) = match data {
         NpyData::F64(x) => {
@@ -186,7 +211,6 @@ pub fn run(args: VmdArgs) -> anyhow::Result<()> {
         }
     };
     NpyArray { shape, data }.write(&args.out)?;
-    let side = args.out.with_extension("json");
     let text = serde_json::to_string_pretty(&json).context("sidecar JSON")?;
     std::fs::write(&side, text + "\n").with_context(|| format!("writing {}", side.display()))?;
     Ok(())

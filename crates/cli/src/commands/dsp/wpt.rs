@@ -83,6 +83,8 @@ fn transform<T: Real>(
 ///
 /// Unreadable or bad input, invalid options, a failing write.
 pub fn run(args: WptArgs) -> anyhow::Result<()> {
+    super::check_level("--level", args.level)?;
+    crate::output::check_output(&args.out, &[&args.input])?;
     let data = read_signal(&args.input)?;
     let wavelet = Wavelet::from_name(&args.wavelet).context("--wavelet")?;
     let mode: Mode = args.mode.parse().context("--mode")?;

@@ -29,7 +29,7 @@ pub enum BundleProblem {
         max: u64,
     },
     /// A number lies outside its allowed range.
-    #[error("is {value}, expected a value in [{min}, {max}]")]
+    #[error("is {}, expected {}", compact(*value), range_text(*min, *max))]
     OutOfRange {
         /// The value in the file.
         value: f64,
@@ -391,4 +391,51 @@ pub(crate) fn check_row_finite(
 /// Checks that every feature is finite.
 pub(crate) fn check_features_finite(features: &[f64]) -> Result<(), PredictError> {
     check_row_finite(features, Finite::F64, 0)
+}
+
+/// A number as messages print it: plainly at ordinary sizes, else in scientific notation with 6
+/// significant digits (so `f64::MAX` is `1.797693e308`, not 309 digits).
+pub(crate) fn compact(x: f64) -> String {
+    let a = x.abs();
+    if x.is_finite() && (a == 0.0 || (1e-4..1e15).contains(&a)) {
+        format!("{x}")
+    } else {
+        format!("{x:.6e}")
+    }
+}
+
+/// `a value in [min, max]`, or `at least min` when there is no upper bound (`max` is `f64::MAX`).
+fn range_text(min: f64, max: f64) -> String {
+    if max >= f64::MAX {
+        format!("at least {}", compact(min))
+    } else {
+        format!("a value in [{}, {}]", compact(min), compact(max))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn huge_bounds_are_printed_compactly() {
+        let p = BundleProblem::OutOfRange {
+            value: 0.0,
+            min: 1.0,
+            max: f64::MAX,
+        };
+        assert_eq!(p.to_string(), "is 0, expected at least 1");
+        let p = BundleProblem::OutOfRange {
+            value: 1e300,
+            min: 0.0,
+            max: 1.0,
+        };
+        assert_eq!(p.to_string(), "is 1.000000e300, expected a value in [0, 1]");
+        let p = BundleProblem::OutOfRange {
+            value: 3.0,
+            min: 1.0,
+            max: 1.8446744073709552e19,
+        };
+        assert_eq!(p.to_string(), "is 3, expected a value in [1, 1.844674e19]");
+    }
 }

@@ -244,6 +244,24 @@ fn a_full_disk_gives_one_clear_error() {
         "{line}"
     );
     assert_eq!(line.matches("os error 28").count(), 1, "{line}");
+    // An MCAP log written to a full disk says so (it said "not a readable MCAP file").
+    let o = robodiag(&[
+        "simulate",
+        "--kind",
+        "bearing",
+        "--fault",
+        "inner",
+        "--seconds",
+        "1",
+        "--out",
+        "/dev/full",
+    ]);
+    let line = error_line(&o);
+    assert!(
+        line.contains("/dev/full: No space left on device (os error 28)"),
+        "{line}"
+    );
+    assert!(!line.contains("readable"), "{line}");
 }
 
 #[test]

@@ -219,6 +219,14 @@ pub enum LogError {
         /// What the MCAP layer reported.
         problem: mcap::McapError,
     },
+    /// Writing the MCAP container failed (other than by an I/O error, which is [`LogError::Io`]).
+    #[error("{path}: cannot write the MCAP log: {problem}")]
+    McapWrite {
+        /// The file.
+        path: PathBuf,
+        /// What the MCAP layer reported.
+        problem: mcap::McapError,
+    },
     /// A record (or a chunk's header or buffered compressed data) is longer than
     /// [`LogReaderOptions::record_length_limit`].
     #[error(

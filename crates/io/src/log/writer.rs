@@ -117,7 +117,7 @@ impl LogWriter {
     ///
     /// # Errors
     ///
-    /// [`LogError::Io`] if the file cannot be created, [`LogError::Mcap`] if the header cannot be
+    /// [`LogError::Io`] if the file cannot be created, [`LogError::McapWrite`] if the header cannot be
     /// written, [`LogError::BadOptions`] for a zero chunk size.
     pub fn create(path: impl AsRef<Path>, options: LogWriterOptions) -> Result<Self, LogError> {
         let path = path.as_ref().to_path_buf();
@@ -143,10 +143,7 @@ impl LogWriter {
             .profile("")
             .library(concat!("robodiag ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
-            .map_err(|problem| LogError::Mcap {
-                path: path.clone(),
-                problem,
-            })?;
+            .map_err(|problem| write_error(path.clone(), problem))?;
         Ok(Self {
             path,
             inner,
@@ -161,10 +158,7 @@ impl LogWriter {
     }
 
     fn mcap_err(&self) -> impl Fn(mcap::McapError) -> LogError + '_ {
-        |problem| LogError::Mcap {
-            path: self.path.clone(),
-            problem,
-        }
+        |problem| write_error(self.path.clone(), problem)
     }
 
     /// Writes `label` for `sensor` as one metadata record (`robodiag.label`, keys `sensor` and `label`,
@@ -173,7 +167,7 @@ impl LogWriter {
     ///
     /// # Errors
     ///
-    /// [`LogError::Mcap`] if writing fails.
+    /// [`LogError::Io`] or [`LogError::McapWrite`] if writing fails.
     pub fn set_label(&mut self, sensor: &str, label: &RecordingLabel) -> Result<(), LogError> {
         let json = serde_json::to_string(label).unwrap_or_default();
         let metadata = Metadata {
@@ -186,7 +180,7 @@ impl LogWriter {
         let path = self.path.clone();
         self.inner
             .write_metadata(&metadata)
-            .map_err(|problem| LogError::Mcap { path, problem })
+            .map_err(|problem| write_error(path, problem))
     }
 
     /// Writes `segment` as one metadata record (`robodiag.segment`, see [`super::labels`]). The
@@ -195,7 +189,7 @@ impl LogWriter {
     /// # Errors
     ///
     /// [`LogError::BadSegment`] if the segment's end is not after its start or it overlaps a segment
-    /// of the same sensor written before; [`LogError::Mcap`] if writing fails.
+    /// of the same sensor written before; [`LogError::Io`] or [`LogError::McapWrite`] if writing fails.
     pub fn add_segment(&mut self, segment: &SegmentLabel) -> Result<(), LogError> {
         labels::check_range(segment)
             .and_then(|()| labels::check_overlap(&self.segments, segment))
@@ -207,7 +201,7 @@ impl LogWriter {
         let path = self.path.clone();
         self.inner
             .write_metadata(&labels::to_metadata(segment))
-            .map_err(|problem| LogError::Mcap { path, problem })?;
+            .map_err(|problem| write_error(path, problem))?;
         self.segments.push(segment.clone());
         Ok(())
     }
@@ -218,7 +212,7 @@ impl LogWriter {
     /// # Errors
     ///
     /// [`LogError::BadBlock`] if the block cannot be encoded, [`LogError::SensorMismatch`] if it does not
-    /// match the sensor's earlier blocks, [`LogError::Mcap`] if writing fails.
+    /// match the sensor's earlier blocks, [`LogError::Io`] or [`LogError::McapWrite`] if writing fails.
     pub fn write_block(&mut self, block: &LogBlock) -> Result<(), LogError> {
         if let Err(problem) = sample_msg::validate_block(block) {
             return Err(LogError::BadBlock {
@@ -297,7 +291,7 @@ impl LogWriter {
         let path = self.path.clone();
         self.inner
             .write_to_known_channel(&header, &self.buf)
-            .map_err(|problem| LogError::Mcap { path, problem })
+            .map_err(|problem| write_error(path, problem))
     }
 
     /// Writes a whole recording of one sensor as blocks of `block_frames` frames (the last may be
@@ -370,10 +364,7 @@ impl LogWriter {
                 let id = self
                     .inner
                     .add_schema(name, enc, text.as_bytes())
-                    .map_err(|problem| LogError::Mcap {
-                        path: self.path.clone(),
-                        problem,
-                    })?;
+                    .map_err(|problem| write_error(self.path.clone(), problem))?;
                 *slot = Some(id);
                 id
             }
@@ -390,7 +381,7 @@ impl LogWriter {
     ///
     /// # Errors
     ///
-    /// [`LogError::Mcap`] if writing fails.
+    /// [`LogError::Io`] or [`LogError::McapWrite`] if writing fails.
     pub fn write_imu(&mut self, topic: &str, imu: &Imu, log_time_ns: u64) -> Result<(), LogError> {
         let (id, seq) = self.other_channel(topic, OtherKind::Imu)?;
         cdr_imu::encode_imu(imu, &mut self.buf);
@@ -401,7 +392,7 @@ impl LogWriter {
     ///
     /// # Errors
     ///
-    /// [`LogError::Mcap`] if writing fails.
+    /// [`LogError::Io`] or [`LogError::McapWrite`] if writing fails.
     pub fn write_json_block(
         &mut self,
         topic: &str,
@@ -417,7 +408,7 @@ impl LogWriter {
     ///
     /// # Errors
     ///
-    /// [`LogError::Mcap`] if writing fails.
+    /// [`LogError::Io`] or [`LogError::McapWrite`] if writing fails.
     pub fn write_json_raw(
         &mut self,
         topic: &str,
@@ -449,20 +440,19 @@ impl LogWriter {
         let path = self.path.clone();
         self.inner
             .write_to_known_channel(&header, &self.buf)
-            .map_err(|problem| LogError::Mcap { path, problem })
+            .map_err(|problem| write_error(path, problem))
     }
 
     /// Writes the summary and footer and flushes the file.
     ///
     /// # Errors
     ///
-    /// [`LogError::Mcap`] or [`LogError::Io`] if writing fails.
+    /// [`LogError::Io`] or [`LogError::McapWrite`] if writing fails.
     pub fn finish(mut self) -> Result<(), LogError> {
         let path = self.path.clone();
-        self.inner.finish().map_err(|problem| LogError::Mcap {
-            path: path.clone(),
-            problem,
-        })?;
+        self.inner
+            .finish()
+            .map_err(|problem| write_error(path.clone(), problem))?;
         let buf = self.inner.into_inner();
         let file = buf.into_inner().map_err(|e| LogError::Io {
             path: path.clone(),
@@ -482,4 +472,13 @@ enum OtherKind {
 /// Nanoseconds from frame 0 to frame `frame` at `sample_rate_hz`, rounded to the nearest ns.
 pub fn frame_offset_ns(frame: usize, sample_rate_hz: f64) -> u64 {
     ((frame as f64) * 1e9 / sample_rate_hz).round() as u64
+}
+
+/// A failed write: an I/O error as itself (`/dev/full: No space left on device (os error 28)`; the
+/// `mcap` crate's own wrapper drops the OS error's text), anything else as [`LogError::McapWrite`].
+fn write_error(path: PathBuf, problem: mcap::McapError) -> LogError {
+    match problem {
+        mcap::McapError::Io(problem) => LogError::Io { path, problem },
+        problem => LogError::McapWrite { path, problem },
+    }
 }

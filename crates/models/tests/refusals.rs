@@ -276,7 +276,16 @@ fn sizes_above_the_limits_are_refused() {
     };
     let err = Bundle::load_with(&dir, &tight).unwrap_err();
     assert_eq!(err.field(), Some("trees"), "{err}");
-    assert!(DEFAULT_MAX_TREES > 1);
+    assert!(
+        err.to_string().contains("more than the limit of 1"),
+        "{err}"
+    );
+    // With the default limit the same forest loads.
+    let ok = robodiag_models::bundle::BundleLimits {
+        max_trees: DEFAULT_MAX_TREES,
+        ..Default::default()
+    };
+    Bundle::load_with(&dir, &ok).unwrap();
 }
 
 /// Issue #20: an endless file (`/dev/zero`) as a model file ends with an error after reading at most the

@@ -244,7 +244,7 @@ pub enum LogError {
         /// The limit.
         limit: usize,
     },
-    /// More sensors or channels than [`LogReaderOptions`](reader::LogReaderOptions) allows.
+    /// More sensors or channels than [`LogReaderOptions`] allows.
     #[error(
         "{}: more than {max} {what} in the log (LogReaderOptions::max_{what})",
         path.display()

@@ -656,6 +656,22 @@ impl Default for SpecLimits {
     }
 }
 
+/// A number as an error message prints it: plainly at ordinary sizes, else in scientific notation with 6
+/// significant digits (`1e308` is `1.000000e308`, not 309 digits).
+#[derive(Debug, Clone, Copy)]
+struct Compact(f64);
+
+impl std::fmt::Display for Compact {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (x, a) = (self.0, self.0.abs());
+        if x.is_finite() && (a == 0.0 || (1e-4..1e15).contains(&a)) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:.6e}")
+        }
+    }
+}
+
 /// `Err(TooLarge)` when `got > max`.
 fn at_most(got: impl TryInto<u64>, max: impl TryInto<u64>) -> Result<(), SpecProblem> {
     let got = got.try_into().unwrap_or(u64::MAX);
@@ -690,7 +706,7 @@ pub enum SpecProblem {
         got: u64,
     },
     /// Not a positive finite number.
-    #[error("must be a positive finite number, got {got}")]
+    #[error("must be a positive finite number, got {}", Compact(*got))]
     NotPositive {
         /// Given.
         got: f64,
@@ -734,7 +750,7 @@ pub enum SpecProblem {
         modes: usize,
     },
     /// The data's sample rate differs from the spec's.
-    #[error("the spec is for {spec} Hz, the data is at {data} Hz")]
+    #[error("the spec is for {} Hz, the data is at {} Hz", Compact(*spec), Compact(*data))]
     SampleRate {
         /// The spec's rate.
         spec: f64,
@@ -745,7 +761,7 @@ pub enum SpecProblem {
     #[error("speed = \"fixed\" needs `rpm`")]
     MissingRpm,
     /// A band `[lo, hi]` that is not `0 <= lo < hi`.
-    #[error("band [{lo}, {hi}] Hz must have 0 <= lo < hi")]
+    #[error("band [{}, {}] Hz must have 0 <= lo < hi", Compact(*lo), Compact(*hi))]
     Band {
         /// Low edge.
         lo: f64,
@@ -1847,6 +1863,11 @@ mod tests {
             e.contains("`window`: must be at most 1048576, got 4611686018427387904"),
             "{e}"
         );
+        // A huge rate is printed compactly, not as 309 digits.
+        let mut s = base.clone();
+        s.sample_rate_hz = Some(-1e308);
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.ends_with("got -1.000000e308"), "{e}");
         // Raised limits let a large spec through.
         let mut s = base.clone();
         s.window = 1 << 21;

@@ -394,7 +394,7 @@ pub enum CombineError {
         got: usize,
     },
     /// A conflict threshold outside [0, 1].
-    #[error("conflict threshold must be in [0, 1], got {threshold}")]
+    #[error("conflict threshold must be in [0, 1], got {}", crate::mass::Compact(*threshold))]
     BadThreshold {
         /// The value.
         threshold: f64,

@@ -55,7 +55,7 @@ impl Default for DecisionOptions {
 
 /// A threshold outside [0, 1] (or NaN).
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error("decision threshold {name} must be in [0, 1], got {value}")]
+#[error("decision threshold {name} must be in [0, 1], got {}", crate::mass::Compact(*value))]
 pub struct DecisionOptionsError {
     /// Which field.
     pub name: &'static str,

@@ -20,6 +20,22 @@ use crate::frame::{FocalSet, MAX_HYPOTHESES};
 /// How far the masses (or probabilities) may sum from 1 and still be accepted (then rescaled to 1).
 pub const DEFAULT_TOLERANCE: f64 = 1e-6;
 
+/// A number as an error message prints it: plainly at ordinary sizes, else in scientific notation with 6
+/// significant digits (`1e308` is `1.000000e308`, not 309 digits).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Compact(pub(crate) f64);
+
+impl std::fmt::Display for Compact {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (x, a) = (self.0, self.0.abs());
+        if x.is_finite() && (a == 0.0 || (1e-4..1e15).contains(&a)) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:.6e}")
+        }
+    }
+}
+
 /// Errors validating a mass function, a probability vector or a discount.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MassError {
@@ -32,7 +48,7 @@ pub enum MassError {
         got: usize,
     },
     /// Mass on the empty set.
-    #[error("mass {mass} on the empty set; a mass function puts nothing on ∅")]
+    #[error("mass {} on the empty set; a mass function puts nothing on ∅", Compact(*mass))]
     MassOnEmpty {
         /// The mass given to ∅.
         mass: f64,
@@ -52,7 +68,7 @@ pub enum MassError {
         set: FocalSet,
     },
     /// A mass is negative.
-    #[error("mass {mass} on focal set {set:?} is negative")]
+    #[error("mass {} on focal set {set:?} is negative", Compact(*mass))]
     Negative {
         /// The set.
         set: FocalSet,
@@ -68,7 +84,7 @@ pub enum MassError {
         mass: f64,
     },
     /// The masses do not sum to 1.
-    #[error("masses sum to {sum}, expected 1 (within {tolerance})")]
+    #[error("masses sum to {}, expected 1 (within {tolerance})", Compact(*sum))]
     BadSum {
         /// The sum.
         sum: f64,
@@ -76,7 +92,10 @@ pub enum MassError {
         tolerance: f64,
     },
     /// A class probability is negative or not finite.
-    #[error("class probability {index} is {value}; probabilities must be finite and non-negative")]
+    #[error(
+        "class probability {index} is {}; probabilities must be finite and non-negative",
+        Compact(*value)
+    )]
     BadProbability {
         /// Which class.
         index: usize,
@@ -84,7 +103,7 @@ pub enum MassError {
         value: f64,
     },
     /// The probabilities do not sum to 1.
-    #[error("class probabilities sum to {sum}, expected 1 (within {tolerance})")]
+    #[error("class probabilities sum to {}, expected 1 (within {tolerance})", Compact(*sum))]
     BadProbabilitySum {
         /// The sum.
         sum: f64,
@@ -92,7 +111,7 @@ pub enum MassError {
         tolerance: f64,
     },
     /// A discount reliability outside [0, 1] (or NaN).
-    #[error("reliability must be in [0, 1], got {reliability}")]
+    #[error("reliability must be in [0, 1], got {}", Compact(*reliability))]
     BadReliability {
         /// The value.
         reliability: f64,

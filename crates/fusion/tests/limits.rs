@@ -151,3 +151,17 @@ fn a_long_focal_list_is_validated_in_n_log_n() {
     let err = MassFunction::new(64, entries).unwrap_err();
     assert!(err.to_string().contains("twice"), "{err}");
 }
+
+#[test]
+fn huge_numbers_in_messages_are_compact() {
+    let err = MassFunction::new(3, [(FocalSet::singleton(0), 1e308)]).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "masses sum to 1.000000e308, expected 1 (within 0.000001)"
+    );
+    let err = AutoCombiner::new(1e300).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "conflict threshold must be in [0, 1], got 1.000000e300"
+    );
+}

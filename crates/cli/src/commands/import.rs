@@ -138,6 +138,7 @@ pub fn run(cmd: ImportCommand) -> anyhow::Result<()> {
     match cmd {
         ImportCommand::Cwru(args) => {
             let out = args.out.clone();
+            crate::output::check_output(&out, &[&args.dir])?;
             let summary = import_cwru(&args.into())?;
             tracing::info!(
                 "wrote {} sensors from {} recordings ({} frames) to {}",
@@ -150,6 +151,7 @@ pub fn run(cmd: ImportCommand) -> anyhow::Result<()> {
         }
         ImportCommand::Mcap(args) => {
             let out = args.out.clone();
+            crate::output::check_output(&out, &[&args.input])?;
             let (blocks, skipped) = import_mcap(&args.into())?;
             if !skipped.is_empty() {
                 tracing::warn!(
@@ -163,6 +165,7 @@ pub fn run(cmd: ImportCommand) -> anyhow::Result<()> {
         }
         ImportCommand::Manifest(args) => {
             let out = args.out.clone();
+            crate::output::check_output(&out, &[&args.manifest])?;
             let s = import_manifest(&args.into())?;
             tracing::info!(
                 "wrote {} sensors ({} frames from {} streams, {} recording labels, {} segment labels) to {}",

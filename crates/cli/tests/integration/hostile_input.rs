@@ -425,3 +425,38 @@ fn model_predict_on_a_3d_file_names_it() {
     ]));
     assert!(line.contains(features.to_str().unwrap()), "{line}");
 }
+
+#[test]
+fn no_window_says_why_per_sensor() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("short.mcap");
+    let l = log.to_str().unwrap();
+    let o = robodiag(&[
+        "simulate",
+        "--kind",
+        "bearing",
+        "--fault",
+        "inner",
+        "--seconds",
+        "0.1",
+        "--out",
+        l,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.path().join("f.npy");
+    let line = error_line(&robodiag(&[
+        "features",
+        "--pipeline",
+        "generic-vibration",
+        "--input",
+        l,
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert!(line.contains("no sensor gave a window"), "{line}");
+    assert!(
+        line.contains("sensor \"sim_DE\" has 1200 frames at 12000 Hz")
+            && line.contains("fewer than one window of 4096"),
+        "{line}"
+    );
+}

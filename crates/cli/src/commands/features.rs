@@ -296,13 +296,19 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<()> {
         });
     }
     for p in &args.sensors {
-        if !p.contains('*')
+        if !p.contains(['*', '?'])
             && !inputs
                 .iter()
                 .any(|i| i.sensors.iter().any(|s| s.name == *p))
         {
             bail!("--sensors: no input has a sensor {p:?}");
         }
+    }
+    if !args.sensors.is_empty() && inputs.iter().all(|i| i.sensors.is_empty()) {
+        bail!(
+            "--sensors {}: no sensor of the input(s) matches",
+            args.sensors.join(",")
+        );
     }
 
     // Plan: which sensors run, through which channels.

@@ -460,3 +460,22 @@ fn no_window_says_why_per_sensor() {
         "{line}"
     );
 }
+
+#[test]
+fn a_sensor_pattern_of_80_stars_ends_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f.npy");
+    let pattern = format!("{}X", "*".repeat(80));
+    let line = error_line(&robodiag(&[
+        "features",
+        "--pipeline",
+        "bearing-physics",
+        "--input",
+        repo().join("demo/demo.mcap").to_str().unwrap(),
+        "--sensors",
+        &pattern,
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert!(line.contains("no sensor of the input(s) matches"), "{line}");
+}

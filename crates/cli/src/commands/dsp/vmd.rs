@@ -86,7 +86,10 @@ fn check_fs(fs: Option<f64>) -> anyhow::Result<()> {
     if let Some(fs) = fs
         && !(fs.is_finite() && fs > 0.0)
     {
-        bail!("--fs: the sample rate must be finite and greater than 0 Hz, got {fs}");
+        bail!(
+            "--fs: the sample rate must be finite and greater than 0 Hz, got {}",
+            crate::output::compact(fs)
+        );
     }
     Ok(())
 }

@@ -67,6 +67,19 @@ pub fn run(cmd: ModelCommand) -> anyhow::Result<()> {
 
 fn inspect(args: &InspectArgs) -> anyhow::Result<()> {
     let bundle = Bundle::load(&args.dir)?;
+    // A pipeline spec the bundle carries is held to the spec's limits too (as the engine does when it
+    // loads the bundle), so one asking for gigabytes is refused here, not at the first sample. A
+    // `pipeline.spec` that is not a spec at all (test fixtures) is described as it is.
+    if let Ok(spec) = serde_json::from_value::<robodiag_features::spec::PipelineSpec>(
+        bundle.pipeline().spec.clone(),
+    ) {
+        spec.validate().with_context(|| {
+            format!(
+                "{}: `pipeline.spec`",
+                args.dir.join("bundle.json").display()
+            )
+        })?;
+    }
     crate::out!("{}", describe(&bundle))?;
     Ok(())
 }

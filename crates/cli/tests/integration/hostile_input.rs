@@ -392,6 +392,27 @@ fn a_spec_or_bundle_asking_for_gigabytes_is_refused() {
         line.contains("fusion.temporal_window") && line.contains("more than the limit of 1024"),
         "{line}"
     );
+
+    // …and one whose pipeline's window is 2^62 (the worker used to panic at the first sample); the
+    // engine (replay) refuses it when it loads the bundle.
+    v["fusion"]["temporal_window"] = serde_json::json!(3);
+    v["pipeline"]["spec"]["window"] = serde_json::json!(1u64 << 62);
+    std::fs::write(&path, v.to_string()).unwrap();
+    let b = bundle.to_str().unwrap();
+    let line = error_line(&robodiag(&["model", "inspect", b]));
+    assert!(
+        line.contains("`pipeline.spec`") && line.contains("`window`: must be at most 1048576"),
+        "{line}"
+    );
+    let demo = repo().join("demo/demo.mcap");
+    let line = error_line(&robodiag(&[
+        "replay",
+        demo.to_str().unwrap(),
+        "--model",
+        b,
+        "--quiet",
+    ]));
+    assert!(line.contains("`window`: must be at most 1048576"), "{line}");
 }
 
 #[test]

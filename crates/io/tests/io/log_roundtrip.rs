@@ -520,4 +520,20 @@ fn a_log_with_too_many_sensors_is_refused() {
         "{err}"
     );
     assert_eq!(LogReader::open(&path).unwrap().sensors().len(), 5);
+
+    // One more sensor than the default limit (the log had 5,000).
+    use robodiag_io::log::DEFAULT_MAX_LOG_SENSORS;
+    let path = dir.path().join("too-many.mcap");
+    let mut w = LogWriter::create(&path, LogWriterOptions::default()).unwrap();
+    for i in 0..=DEFAULT_MAX_LOG_SENSORS {
+        w.write_recording(&format!("s{i}"), &["x".into()], 100.0, 0, &[0.5; 2], 2)
+            .unwrap();
+    }
+    w.finish().unwrap();
+    let err = LogReader::open(&path).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("more than 1024 sensors in the log"),
+        "{err}"
+    );
 }

@@ -50,9 +50,10 @@ pub mod mass;
 pub mod plan;
 
 pub use combine::{
-    AutoCombiner, CombineError, Fusion, ParseRuleError, Rule, RuleChoice, TOTAL_CONFLICT_EPS,
-    combine, dempster, deng_weights, evidence_conflict, improved_weights, pairwise_conflict,
-    vote_probabilities, voting_confidence,
+    AutoCombiner, CombineError, CombineLimits, DEFAULT_MAX_COMBINE_COST, DEFAULT_MAX_EVIDENCES,
+    DEFAULT_MAX_FOCAL_ELEMENTS, Fusion, ParseRuleError, Rule, RuleChoice, TOTAL_CONFLICT_EPS,
+    combine, combine_with, dempster, deng_weights, evidence_conflict, improved_weights,
+    pairwise_conflict, vote_probabilities, voting_confidence,
 };
 pub use decision::{
     Decision, DecisionCriterion, DecisionOptions, DecisionOptionsError, UndecidedReason, decide,

@@ -169,6 +169,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             }
         );
     }
+    if let Some(out) = &args.out {
+        crate::output::check_output(out, &[&args.log])?;
+    }
     let mut out = VerdictSink::open(args.out.as_deref())?;
     let total_frames: u64 = chosen.iter().map(|s| s.frames).sum();
     let progress = progress_bar(args.quiet, total_frames);
@@ -300,7 +303,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             );
             out.write(&line, v.t_end_ns)?;
             if args.print {
-                writeln!(stdout, "{line}")?;
+                writeln!(stdout, "{line}").context("writing to standard output")?;
             }
         }
         progress.inc(block.frames() as u64);
@@ -377,7 +380,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             "per_class": seen.per_class(),
         });
     }
-    writeln!(stdout, "{}", summary.text)?;
+    writeln!(stdout, "{}", summary.text).context("writing to standard output")?;
     if args.calibrate_physics {
         use robodiag_physics::calibration::{Calibration, DEFAULT_ALPHA, DEFAULT_GUARD_DB};
         if healthy_stats.is_empty() {

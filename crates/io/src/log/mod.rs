@@ -114,8 +114,9 @@ pub use cdr_imu::{CdrError, Imu};
 pub use json_samples::JsonSamplesError;
 pub use labels::{SEGMENT_METADATA_NAME, SegmentLabel, SegmentProblem, WindowLabel};
 pub use reader::{
-    DEFAULT_MAX_HELD_BYTES, DEFAULT_RECORD_LENGTH_LIMIT, LogBlocks, LogReader, LogReaderOptions,
-    SEGMENT_BYTES, SensorEncoding, SensorInfo, SkipReason, SkippedChannel,
+    DEFAULT_MAX_HELD_BYTES, DEFAULT_MAX_LOG_CHANNELS, DEFAULT_MAX_LOG_SENSORS,
+    DEFAULT_RECORD_LENGTH_LIMIT, LogBlocks, LogReader, LogReaderOptions, SEGMENT_BYTES,
+    SensorEncoding, SensorInfo, SkipReason, SkippedChannel,
 };
 pub use sample_msg::SampleMessageError;
 pub use writer::{LogCompression, LogWriter, LogWriterOptions, frame_offset_ns};
@@ -218,6 +219,14 @@ pub enum LogError {
         /// What the MCAP layer reported.
         problem: mcap::McapError,
     },
+    /// Writing the MCAP container failed (other than by an I/O error, which is [`LogError::Io`]).
+    #[error("{path}: cannot write the MCAP log: {problem}")]
+    McapWrite {
+        /// The file.
+        path: PathBuf,
+        /// What the MCAP layer reported.
+        problem: mcap::McapError,
+    },
     /// A record (or a chunk's header or buffered compressed data) is longer than
     /// [`LogReaderOptions::record_length_limit`].
     #[error(
@@ -234,6 +243,19 @@ pub enum LogError {
         len: u64,
         /// The limit.
         limit: usize,
+    },
+    /// More sensors or channels than [`LogReaderOptions`] allows.
+    #[error(
+        "{}: more than {max} {what} in the log (LogReaderOptions::max_{what})",
+        path.display()
+    )]
+    TooMany {
+        /// The file.
+        path: PathBuf,
+        /// `sensors` or `channels`.
+        what: &'static str,
+        /// The limit.
+        max: usize,
     },
     /// A robodiag sample message could not be decoded.
     #[error("{path}: topic {topic}, message {index}: bad robodiag sample message: {problem}")]

@@ -69,6 +69,14 @@ pub enum ConfigError {
         /// The parser's message (names the key and line).
         message: String,
     },
+    /// The file is larger than [`MAX_CONFIG_BYTES`].
+    #[error("{path}: a config file is at most {max} bytes; this one is larger")]
+    TooLarge {
+        /// The config file.
+        path: PathBuf,
+        /// The limit.
+        max: u64,
+    },
     /// A field has a value outside its range.
     #[error("config field `{field}`: {expected}, got {got}")]
     Invalid {
@@ -80,6 +88,9 @@ pub enum ConfigError {
         got: String,
     },
 }
+
+/// The largest engine config file read (4 MiB; a config is a few kilobytes).
+pub const MAX_CONFIG_BYTES: u64 = 4 << 20;
 
 /// The TOML file as written (all fields optional where the engine has a default).
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -289,11 +300,25 @@ impl EngineConfig {
     ///
     /// [`ConfigError`] naming the file or the field.
     pub fn from_toml_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        use std::io::Read;
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let io = |source| ConfigError::Io {
             path: path.to_owned(),
             source,
-        })?;
+        };
+        // Read at most one byte more than the limit: `/dev/zero` or a runaway file ends here.
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(MAX_CONFIG_BYTES + 1)
+            .read_to_string(&mut text)
+            .map_err(io)?;
+        if text.len() as u64 > MAX_CONFIG_BYTES {
+            return Err(ConfigError::TooLarge {
+                path: path.to_owned(),
+                max: MAX_CONFIG_BYTES,
+            });
+        }
         let base = path.parent().unwrap_or(Path::new("."));
         Self::from_toml_str(&text, base).map_err(|e| match e {
             ConfigError::Toml { message, .. } => ConfigError::Toml {
@@ -591,6 +616,13 @@ fn invalid(field: &str, expected: &'static str, got: impl ToString) -> ConfigErr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_endless_config_file_ends_at_the_limit() {
+        let e = EngineConfig::from_toml_file("/dev/zero").unwrap_err();
+        assert!(matches!(e, ConfigError::TooLarge { .. }), "{e}");
+        assert!(e.to_string().contains("/dev/zero"), "{e}");
+    }
 
     #[test]
     fn channel_maps_from_the_file_and_the_command_line() {

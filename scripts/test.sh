@@ -35,8 +35,8 @@ stage "loom models of the SPSC ring (its own target dir: --cfg loom changes ever
 RUSTFLAGS="--cfg loom" LOOM_MAX_PREEMPTIONS=2 CARGO_TARGET_DIR="$target_dir/loom" \
     cargo test --locked --release -p robodiag-ring --test loom_ring
 
-stage "MSRV: the workspace builds with Rust $msrv"
-CARGO_TARGET_DIR="$target_dir/msrv" cargo "+$msrv" check --workspace --all-targets --locked
+stage "MSRV: the workspace's libraries and binaries build with Rust $msrv (tests and benches run on stable)"
+CARGO_TARGET_DIR="$target_dir/msrv" cargo "+$msrv" check --workspace --lib --bins --locked
 
 stage "Python tests"
 # The profile-ci binary: release code generation (same floats as release), with the checks on.

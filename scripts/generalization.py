@@ -12,9 +12,10 @@ rpm in the config), and the physics evidence alone (no training at all). Rows:
 
 The healthy class has one recording (097, 0 hp): every row trains on its first 70 % and scores its last
 30 %, so "normals called faulty" is measured on held-out healthy windows. Then the physics evidence alone
-per recording (DE), beside what Smith & Randall (MSSP 64-65, 2015) report for the same records.
+per recording (DE), beside what Smith & Randall (MSSP 64-65, 2015) report for the same records, and on
+the HIT-SM recordings of a second laboratory (51.2 kHz, other rigs and speeds).
 
-Usage: scripts/generalization.py [--trials N] [--rows size,load,position,physics] [--keep]
+Usage: scripts/generalization.py [--trials N] [--rows size,load,position,physics,hit-sm] [--keep]
 (run from the repository root; needs the release binary and the venv: `scripts/generalization.sh`).
 """
 
@@ -146,11 +147,40 @@ def physics_per_recording(recs: list[dict]) -> list[dict]:
     return rows
 
 
+def hit_sm() -> list[dict]:
+    """The physics evidence alone on the HIT-SM recordings (another laboratory, 51.2 kHz, 600-1200 rpm):
+    per rig, the 6205 geometry (stated for the SpectraQuest rig, assumed for the self-built one), each
+    recording's nominal rpm, the white-noise calibration."""
+    root = DATA.parent / "hit-sm"
+    if not (root / "manifest.json").exists():
+        return []
+    d = OUT / "hit-sm"
+    d.mkdir(parents=True, exist_ok=True)
+    recs = json.loads((root / "manifest.json").read_text())["recordings"]
+    rows = ["path,sensor,sample_rate_hz,class,group,rpm"]
+    for r in recs:
+        rows.append(f"{root / r['channels']['ACC']['file']},{r['rig']},{r['sample_rate_hz']},{r['label']},"
+                    f"{r['rig']},{r['rpm_nominal']}")
+    (d / "manifest.csv").write_text("\n".join(rows) + "\n")
+    run(BIN, "import", "manifest", d / "manifest.csv", "--out", d / "hit.mcap")
+    out = []
+    for rig in sorted({r["rig"] for r in recs}):
+        s = replay(d / "hit.mcap", d / f"{rig}.json", None, True, sensors=rig)
+        f = figures(s)
+        faults = sum(c["count"] for c in s["confusion"] if c["label"] != "normal")
+        right = sum(c["count"] for c in s["confusion"]
+                    if c["label"] != "normal" and c["verdict"] == f"{c['label']}_race")
+        f.update(rig=rig, fault_windows=faults, fault_component=right / faults if faults else None,
+                 confusion=s["confusion"])
+        out.append(f)
+    return out
+
+
 def pct(x: float | None) -> str:
     return "–" if x is None else f"{100 * x:.1f} %"
 
 
-def write_report(rows: list[dict], per: list[dict], trials: int) -> None:
+def write_report(rows: list[dict], per: list[dict], trials: int, hit: list[dict]) -> None:
     lines = [
         "# Generalization: leave one condition out (CWRU)",
         "",
@@ -201,15 +231,35 @@ def write_report(rows: list[dict], per: list[dict], trials: int) -> None:
             b[2] += p["called_normal"]
         lines += ["", "Records with the right component on most windows: " + ", ".join(
             f"{k} {v[1]} of {v[0]}" for k, v in sorted(by.items())) + "."]
+    if hit:
+        lines += [
+            "",
+            "## The physics evidence alone on another laboratory's machines (HIT-SM, 51.2 kHz)",
+            "",
+            "`../shared/data/hit-sm` (read its README): two rigs, normal / inner race / outer race at 600, 900 and "
+            "1200 rpm, sampled at 51.2 kHz; no training, the 6205 geometry (the SpectraQuest rig's bearing; the "
+            "self-built rig's is not stated, so the same geometry is assumed there), each recording's nominal rpm "
+            "and the white-noise calibration. The physics window is 32768 samples (0.64 s) at this rate.",
+            "",
+            "| rig | windows | component (all windows) | fault windows | fault component right | faults called normal | normals called faulty |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for h in hit:
+            lines.append(f"| {h['rig']} | {h['windows']} | {pct(h['component'])} | {h['fault_windows']} | "
+                         f"{pct(h['fault_component'])} | {h['faults_normal']} | {h['normals_faulty']} |")
+        lines += ["", "Healthy windows are mostly `undecided` (no lines, but a band with impulsive content, which the "
+                  "evidence does not take as proof of health); calibrating the thresholds on the rig's healthy "
+                  "recordings (`robodiag replay --calibrate-physics`) is the documented next step for a real machine."]
     (ROOT / "reports/generalization.md").write_text("\n".join(lines) + "\n")
-    (ROOT / "reports/generalization.json").write_text(json.dumps(dict(rows=rows, physics=per), indent=1) + "\n")
+    (ROOT / "reports/generalization.json").write_text(
+        json.dumps(dict(rows=rows, physics=per, hit_sm=hit), indent=1) + "\n")
     print("wrote reports/generalization.md")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=20)
-    ap.add_argument("--rows", default="size,load,position,physics")
+    ap.add_argument("--rows", default="size,load,position,physics,hit-sm")
     ap.add_argument("--keep", action="store_true", help="keep out/generalization")
     a = ap.parse_args()
     if not (DATA / "manifest.json").exists():
@@ -234,7 +284,8 @@ def main() -> int:
         rows.append(row("position", "sensor position (train DE, score FE and BA)", ids + ["097"], ids, a.trials,
                         train_channels="DE", test_channels="FE,BA"))
     per = physics_per_recording(recs) if "physics" in want else []
-    write_report(rows, per, a.trials)
+    hit = hit_sm() if "hit-sm" in want else []
+    write_report(rows, per, a.trials, hit)
     if not a.keep:
         shutil.rmtree(OUT, ignore_errors=True)
     return 0

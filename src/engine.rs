@@ -1354,12 +1354,12 @@ channel = "vibration"
 "#;
 
 /// The physics stage's window at `rate`: about 0.68 s (8192 samples at 12 kHz, some 20 shaft turns at
-/// 1800 rpm and a 1.5 Hz SES resolution), a power of two in 1024..=65536.
+/// 1800 rpm and a 1.5 Hz SES resolution), the nearest power of two in 1024..=65536 (0.45–0.9 s).
 fn physics_window_len(rate: f64) -> usize {
+    // The power of two nearest to 0.68 s in log terms (34953 samples at 51.2 kHz: 32768, not 65536).
+    let ideal = (rate * 8192.0 / 12_000.0).max(1.0);
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let n = ((rate * 8192.0 / 12_000.0).round().max(1.0) as usize)
-        .next_power_of_two()
-        .clamp(1024, 65_536);
+    let n = 1usize << (ideal.log2().round().clamp(10.0, 16.0) as u32);
     n
 }
 

@@ -17,9 +17,13 @@
 //!    its complex envelope, among the bands inside `[band_lo_hz, band_hi_hz]` that are at least as wide as
 //!    the highest defect line searched (an envelope only holds modulation frequencies up to its band's
 //!    width).
-//! 3. **The squared envelope spectrum** (SES) of the whitened window in that band (below).
+//! 3. **The squared envelope spectrum** (SES) of the whitened window in that band (below), and, with
+//!    [`KurtogramOptions::broadband`] (the default), of the whole range too (Smith & Randall's benchmark
+//!    method, MSSP 64–65 (2015)): each defect keeps the larger of its two statistics, so a knock or
+//!    electrical noise that wins the kurtogram elsewhere cannot hide a defect's lines.
 //! 4. **Defect families** ([`detect`]): each defect's harmonics and sidebands searched in the SES within
-//!    ±2 %, each measured against a local median floor, combined into one statistic in dB.
+//!    ±2 %, each measured against a local median floor, combined into one statistic in dB; a line another
+//!    defect's carrier also claims is left out ([`detect`], "Shared lines").
 //! 5. [`calibration::Calibration`] turns the statistics into exceedances over a threshold with a stated
 //!    false-alarm rate, and [`evidence::evidence_masses`] into a Dempster–Shafer mass assignment.
 //!

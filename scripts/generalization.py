@@ -203,8 +203,23 @@ def write_report(rows: list[dict], per: list[dict], trials: int, hit: list[dict]
             lines.append(
                 f"| {r['name']} | {r['what']} | {mode} | {f['windows']} | {pct(f['component'])} | {cls} | "
                 f"{f['faults_normal']} | {h['windows']} | {h['normals_faulty']} |")
-    lines += ["", "Class accuracy is that of a class the bundle never saw when a size is left out (0 by construction); "
-              "the component is what carries.", ""]
+    worst = {m: min((r[m]["test"]["component"] or 0.0) for r in rows) for m in ("bundle", "bundle+physics")}
+    called = {m: sum(r[m]["test"]["faults_normal"] or 0 for r in rows) for m in ("bundle", "bundle+physics")}
+    lines += [
+        "",
+        "Class accuracy is that of a class the bundle never saw when a size is left out (0 by construction); "
+        "the component is what carries.",
+        "",
+        f"Reading it: the worst row's component accuracy is {pct(worst['bundle'])} for the bundle alone and "
+        f"{pct(worst['bundle+physics'])} with the physics evidence; faults called normal over all rows: "
+        f"{called['bundle']} and {called['bundle+physics']}. A defect the physics stage detects decides the "
+        "component (README, \"A new machine, no training\"), so the faults whose defect family the envelope shows "
+        "(the inner race; the outer race at 0.007 and 0.021 in) carry to any size, load and position; the ball "
+        "faults and the 0.014 in outer-race records show no clear family at the drive end (as Smith & Randall "
+        "found, below), and for them the component is the models', which carry across loads but not across fault "
+        "sizes or sensor positions.",
+        "",
+    ]
     if per:
         lines += [
             "## The physics evidence alone, per recording (drive end, last 30 %)",

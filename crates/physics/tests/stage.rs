@@ -660,3 +660,68 @@ fn calibration_on_simulated_healthy_windows() {
     assert!(ex[1] > 6.0, "{ex:?}");
     assert!([0, 2, 3].iter().all(|&d| ex[1] > ex[d] + 6.0), "{ex:?}");
 }
+
+/// A simulated outer-race fault under a speed ramp (1200 → 1800 rpm in 1.5 s, `rpm_end` of the
+/// simulator): at the mean speed the defect's lines smear over ±20 % and the family is lost; resampled
+/// to constant shaft angle with the simulator's speed channel ([`OrderResampler`]), the stage run in
+/// orders (a "sample rate" of samples per revolution, a shaft rate of 1) finds it.
+#[test]
+fn order_tracking_recovers_a_defect_under_a_speed_ramp() {
+    use robodiag_physics::order::OrderResampler;
+    use robodiag_sim::bearing::simulate_speed_rpm;
+    let o = BearingSimOptions {
+        fault: BearingFault::Outer,
+        rpm: 1200.0,
+        rpm_end: Some(1800.0),
+        seconds: 1.5,
+        seed: 5,
+        ..BearingSimOptions::default()
+    };
+    let x = simulate_bearing(&o).unwrap();
+    let speed: Vec<f64> = simulate_speed_rpm(&o)
+        .unwrap()
+        .iter()
+        .map(|&r| f64::from(r) / 60.0)
+        .collect();
+    let n = x.len();
+    let g = BearingGeometry::SKF_6205;
+    // Without tracking: the window at its mean speed.
+    let n_raw = 16_384;
+    let plan = PhysicsPlan::new(PhysicsOptions::default(), n_raw, o.fs).unwrap();
+    let mut s = plan.make_scratch();
+    let mut r = plan.make_result();
+    let mean_fr = speed[..n_raw].iter().sum::<f64>() / n_raw as f64;
+    plan.process(&x[..n_raw], mean_fr, &g, &mut s, &mut r)
+        .unwrap();
+    let smeared = r.detection(Defect::OuterRace).statistic_db;
+    // Tracked: 256 samples per revolution (12 kHz at 2800 rpm), 8192 of them (32 revolutions).
+    let spr = 256;
+    let tracker = OrderResampler::new(n, o.fs, spr).unwrap();
+    let mut scratch = vec![0.0; tracker.scratch_len()];
+    let mut orders = vec![0.0; 16_384];
+    let m = tracker
+        .process(&x, &speed, &mut scratch, &mut orders)
+        .unwrap();
+    let m_plan = 8192;
+    assert!(m >= m_plan, "{m} resampled values");
+    let mut opts = PhysicsOptions::default();
+    // 500 Hz at 1500 rpm is 20 orders.
+    opts.kurtogram.band_lo_hz = 20.0;
+    let plan = PhysicsPlan::new(opts, m_plan, spr as f64).unwrap();
+    let mut s = plan.make_scratch();
+    let mut r = plan.make_result();
+    plan.process(&orders[..m_plan], 1.0, &g, &mut s, &mut r)
+        .unwrap();
+    let tracked = r.detection(Defect::OuterRace).statistic_db;
+    eprintln!("outer race: {tracked:.2} dB order-tracked, {smeared:.2} dB at the mean speed");
+    let cal = Calibration::white_noise_default();
+    assert!(
+        cal.detected(&r)[Defect::OuterRace.index()],
+        "tracked {tracked} dB"
+    );
+    assert!(
+        tracked > smeared + 5.0,
+        "tracked {tracked} dB vs {smeared} dB at the mean speed"
+    );
+    assert!(r.detection(Defect::InnerRace).statistic_db < tracked / 2.0);
+}

@@ -75,8 +75,12 @@ pub struct BearingSimOptions {
     pub fault: BearingFault,
     /// Defect diameter in inches (sets the impact amplitude; ignored for `Normal`).
     pub diameter_in: f64,
-    /// Shaft speed.
+    /// Shaft speed (at the start, with [`Self::rpm_end`]).
     pub rpm: f64,
+    /// A linear speed ramp from `rpm` at the start to this at the end (`None`: constant `rpm`). The
+    /// shaft angle is integrated, so the shaft harmonics and the impacts stay at constant orders (the
+    /// impacts at constant shaft angle, as a real defect's do) while their frequencies sweep.
+    pub rpm_end: Option<f64>,
     /// Sample rate.
     pub fs: f64,
     /// Length in seconds.
@@ -103,6 +107,7 @@ impl Default for BearingSimOptions {
             fault: BearingFault::Normal,
             diameter_in: 0.007,
             rpm: 1797.0,
+            rpm_end: None,
             fs: 12_000.0,
             seconds: 10.0,
             seed: 0,
@@ -158,6 +163,14 @@ impl BearingSimOptions {
             self.rpm > 0.0 && self.rpm <= 60_000.0,
             "in (0, 60000]",
         )?;
+        if let Some(end) = self.rpm_end {
+            check(
+                "rpm-end",
+                end,
+                end > 0.0 && end <= 60_000.0,
+                "in (0, 60000]",
+            )?;
+        }
         check(
             "resonance",
             self.resonance_hz,
@@ -199,6 +212,23 @@ impl BearingSimOptions {
     }
 }
 
+/// The shaft speed (rpm) at every sample of [`simulate_bearing`]'s output: `rpm`, or the linear ramp to
+/// `rpm_end` (a speed channel for the signal, as a tachometer or a joint's encoder velocity gives it).
+/// Allocates the output.
+///
+/// # Errors
+///
+/// [`BearingSimOptions::validate`]'s errors.
+pub fn simulate_speed_rpm(o: &BearingSimOptions) -> Result<Vec<f32>, SimulateError> {
+    o.validate()?;
+    let n = (o.seconds * o.fs).round() as usize;
+    let end = o.rpm_end.unwrap_or(o.rpm);
+    let span = (n.max(2) - 1) as f64;
+    Ok((0..n)
+        .map(|i| (o.rpm + (end - o.rpm) * i as f64 / span) as f32)
+        .collect())
+}
+
 /// Simulates the bearing signal. Allocates the output.
 ///
 /// # Errors
@@ -209,7 +239,20 @@ pub fn simulate_bearing(o: &BearingSimOptions) -> Result<Vec<f32>, SimulateError
     let n = (o.seconds * o.fs).round() as usize;
     let mut rng = SimRng::new(o.seed);
     let freqs = o.geometry.fault_frequencies(o.rpm);
-    let fr = freqs.shaft;
+    let fr0 = freqs.shaft;
+    let fr1 = o.rpm_end.map_or(fr0, |r| r / 60.0);
+    let duration = n as f64 / o.fs;
+    // Shaft angle in revolutions: θ(t) = fr0 t + (fr1 − fr0) t² / (2 T).
+    let slope = (fr1 - fr0) / duration.max(f64::MIN_POSITIVE);
+    let angle = move |t: f64| fr0 * t + 0.5 * slope * t * t;
+    // The time at which the shaft reaches angle `a` (the root of θ(t) = a with θ increasing).
+    let time_at = move |a: f64| {
+        if slope.abs() < 1e-12 {
+            a / fr0
+        } else {
+            (-fr0 + (fr0 * fr0 + 2.0 * slope * a).max(0.0).sqrt()) / slope
+        }
+    };
     let dt = 1.0 / o.fs;
     let tau = std::f64::consts::TAU;
     let phases: [f64; 3] = std::array::from_fn(|_| tau * rng.uniform());
@@ -217,9 +260,10 @@ pub fn simulate_bearing(o: &BearingSimOptions) -> Result<Vec<f32>, SimulateError
     let mut x: Vec<f64> = (0..n)
         .map(|i| {
             let t = i as f64 * dt;
+            let theta = angle(t);
             let mut v = 0.0;
             for k in 0..3 {
-                v += amps[k] * (tau * (k + 1) as f64 * fr * t + phases[k]).sin();
+                v += amps[k] * (tau * (k + 1) as f64 * theta + phases[k]).sin();
             }
             v + o.noise * rng.normal()
         })
@@ -233,22 +277,36 @@ pub fn simulate_bearing(o: &BearingSimOptions) -> Result<Vec<f32>, SimulateError
         let wd = wn * (1.0 - o.damping * o.damping).sqrt();
         // Ring until the envelope is below e^-10.
         let ring = ((10.0 / decay) * o.fs).ceil() as usize;
+        // Impacts per shaft revolution (the fault's order), and the cage's order for ball faults.
+        let order = rate / fr0;
+        let cage_order = freqs.ftf / fr0;
+        let total = angle(duration);
+        let offset = rng.uniform();
         let period = 1.0 / rate;
-        let offset = rng.uniform() * period;
         let mut k = 0u64;
         loop {
-            let t_i = offset + k as f64 * period + o.jitter * period * rng.normal();
+            // Impact k at shaft angle (k + offset + jitter) / order: slip jitters the angle, not the
+            // mean rate. At constant speed the same instant in time, computed as it always was.
+            let z = rng.normal();
+            let (a_k, t_i) = if o.rpm_end.is_none() {
+                let t = offset * period + k as f64 * period + o.jitter * period * z;
+                (t * fr0, t)
+            } else {
+                let a = (offset + k as f64 + o.jitter * z) / order;
+                (a, time_at(a.max(0.0)))
+            };
             k += 1;
-            if t_i >= n as f64 * dt {
+            if a_k >= total {
                 break;
             }
+            let t_i = t_i.max(0.0);
+            let theta = angle(t_i);
             let modulation = match o.fault {
-                BearingFault::Inner => 1.0 + o.modulation * (tau * fr * t_i).cos(),
-                BearingFault::Ball => 1.0 + o.modulation * (tau * freqs.ftf * t_i).cos(),
+                BearingFault::Inner => 1.0 + o.modulation * (tau * theta).cos(),
+                BearingFault::Ball => 1.0 + o.modulation * (tau * cage_order * theta).cos(),
                 BearingFault::Outer | BearingFault::Normal => 1.0,
             };
             let amp = a * modulation * (1.0 + 0.1 * (2.0 * rng.uniform() - 1.0));
-            let t_i = t_i.max(0.0);
             let first = (t_i * o.fs).ceil() as usize;
             for (j, v) in x.iter_mut().enumerate().skip(first).take(ring) {
                 let t = j as f64 * dt - t_i;

@@ -18,7 +18,9 @@ use clap::{Args, ValueEnum};
 use robodiag_io::log::{
     DEFAULT_BLOCK_FRAMES, LogCompression, LogWriter, LogWriterOptions, RecordingLabel,
 };
-use robodiag_sim::bearing::{BearingFault, BearingSimOptions, simulate_bearing};
+use robodiag_sim::bearing::{
+    BearingFault, BearingSimOptions, simulate_bearing, simulate_speed_rpm,
+};
 use robodiag_sim::soft_actuator::{
     SOFT_ACTUATOR_FS, SoftActuatorFault, SoftActuatorSimOptions, simulate_soft_actuator,
 };
@@ -50,9 +52,13 @@ pub struct SimulateArgs {
     /// The MCAP log to write.
     #[arg(long)]
     pub out: PathBuf,
-    /// Shaft speed (bearing only).
+    /// Shaft speed (bearing only; the start of the ramp with `--rpm-end`).
     #[arg(long)]
     pub rpm: Option<f64>,
+    /// Bearing: ramp the shaft speed linearly from `--rpm` to this over the recording, and write the
+    /// speed as a second channel `speed_rpm` (as a tachometer or a joint's encoder velocity would).
+    #[arg(long)]
+    pub rpm_end: Option<f64>,
     /// Sample rate (default 12000 for bearing, 512 for soft actuator).
     #[arg(long)]
     pub fs: Option<f64>,
@@ -90,6 +96,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                 fault,
                 diameter_in: args.severity.unwrap_or(d.diameter_in),
                 rpm: args.rpm.unwrap_or(d.rpm),
+                rpm_end: args.rpm_end,
                 fs: args.fs.unwrap_or(d.fs),
                 seconds: args.seconds,
                 seed: args.seed,
@@ -115,15 +122,31 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                         format!("{}", o.impact_rate_hz()),
                     ),
                     ("resonance_hz".to_owned(), format!("{}", o.resonance_hz)),
-                ]),
+                ])
+                .into_iter()
+                .chain(o.rpm_end.map(|e| ("rpm_end".to_owned(), format!("{e}"))))
+                .collect(),
                 group: None,
             };
-            ("sim_DE", vec!["DE".to_owned()], o.fs, samples, label)
+            match o.rpm_end {
+                None => ("sim_DE", vec!["DE".to_owned()], o.fs, samples, label),
+                Some(_) => {
+                    // Frames of (vibration, speed).
+                    let speed = simulate_speed_rpm(&o)?;
+                    let frames = samples
+                        .iter()
+                        .zip(&speed)
+                        .flat_map(|(&x, &s)| [x, s])
+                        .collect();
+                    let channels = vec!["DE".to_owned(), "speed_rpm".to_owned()];
+                    ("sim_DE", channels, o.fs, frames, label)
+                }
+            }
         }
         SimKind::SoftActuator => {
             let fault: SoftActuatorFault = args.fault.parse()?;
-            if args.rpm.is_some() {
-                anyhow::bail!("--rpm applies to --kind bearing only");
+            if args.rpm.is_some() || args.rpm_end.is_some() {
+                anyhow::bail!("--rpm and --rpm-end apply to --kind bearing only");
             }
             let o = SoftActuatorSimOptions {
                 fault,

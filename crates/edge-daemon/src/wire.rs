@@ -766,7 +766,11 @@ pub struct Health {
     /// 1 on the last report before the daemon exits.
     pub is_final: u8,
     /// Zero.
-    pub reserved: [u8; 7],
+    pub reserved: u8,
+    /// Reloads refused since start (SIGHUP with a bundle that did not load; the old one kept).
+    pub reload_failures: u16,
+    /// Reloads swapped in since start (SIGHUP).
+    pub reloads: u32,
     /// Class names the per-class counters refer to (of the first sensor that produced a verdict).
     pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
 }
@@ -794,7 +798,9 @@ impl Default for Health {
             version: WIRE_VERSION,
             n_classes: 0,
             is_final: 0,
-            reserved: [0; 7],
+            reserved: 0,
+            reload_failures: 0,
+            reloads: 0,
             class_names: [[0; CLASS_NAME_LEN]; MAX_CLASSES],
         }
     }
@@ -855,13 +861,15 @@ fn us(ns: u64) -> f64 {
 impl Health {
     /// Appends the report as one JSON line (no newline): `{"health":seq, "final":…, "uptime_s":…,
     /// "rss_bytes":…, "rss_start_bytes":…, "ring_capacity":…, "ring_max_fill":…, "n_sensors":…,
+    /// "reloads":…, "reload_failures":…,
     /// "total":{counters}, "last":{counters}}`; latencies in µs, `per_class` by class name.
     pub fn write_json(&self, out: &mut String) {
         let n = usize::from(self.n_classes).min(MAX_CLASSES);
         let _ = write!(
             out,
             "{{\"health\":{},\"final\":{},\"t_ns\":{},\"uptime_s\":{},\"interval_s\":{},\"rss_bytes\":{},\
-             \"rss_start_bytes\":{},\"ring_capacity\":{},\"ring_max_fill\":{},\"n_sensors\":{},\"total\":",
+             \"rss_start_bytes\":{},\"ring_capacity\":{},\"ring_max_fill\":{},\"n_sensors\":{},\"reloads\":{},\
+             \"reload_failures\":{},\"total\":",
             self.sequence,
             self.is_final != 0,
             self.t_ns,
@@ -872,6 +880,8 @@ impl Health {
             self.ring_capacity,
             self.ring_max_fill,
             self.n_sensors,
+            self.reloads,
+            self.reload_failures,
         );
         self.total.write_json(&self.class_names[..n], out);
         out.push_str(",\"last\":");

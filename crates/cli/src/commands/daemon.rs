@@ -8,9 +8,17 @@
 //! checkout) and `models/default` of the checkout the binary was built in (`target/<profile>/robodiag` →
 //! three levels up). `--bundle` with `--config` replaces the config's `[default_sensor]` bundle.
 //!
-//! At start it removes iceoryx2 resources left by crashed processes (each logged). On stop it drains
-//! what is queued, publishes a final health report, logs it (`robodiag daemon: final health {json}`, at
-//! `info` under [`daemon::REPORT_TARGET`], which the binary never filters out) and exits 0.
+//! At start it checks robodiag's runtime directory (this user's, not writable by others; see
+//! [`robodiag_edge_daemon::runtime`]), takes the one-daemon lock of its sample service (a second daemon
+//! on the same services refuses to start, naming the first one's pid) and removes iceoryx2 resources left
+//! by crashed processes (each logged). On SIGINT, SIGTERM, SIGQUIT or SIGUSR1 it drains what is queued,
+//! publishes a final health report, logs it (`robodiag daemon: final health {json}`, at `info` under
+//! [`daemon::REPORT_TARGET`], which the binary never filters out), removes its resources and exits 0.
+//! SIGHUP reloads the model bundle(s) from disk; a bundle that does not load is refused (logged, counted
+//! in health as `reload_failures`) and the running one kept. A worker that fails (panics) ends the
+//! process with exit 1 and `robodiag: error: the worker thread "robodiag-worker" failed: <cause>`.
+//! Under systemd (`NOTIFY_SOCKET` set) it sends `READY=1` once listening, `WATCHDOG=1` from the worker
+//! at half `WatchdogSec=` and `STOPPING=1` on a stop signal.
 //!
 //! `--demo [LOG]` also starts `robodiag publish LOG` (the bundled demo log by default) as a child process
 //! and stops by itself when it has published everything and the verdicts are out: the README's one-line
@@ -27,7 +35,9 @@ use clap::Args;
 use robodiag::{Engine, EngineConfig};
 use tracing::{info, warn};
 
-use robodiag_edge_daemon::daemon::{self, DaemonOptions, FakeDiagnoser, ServiceNames};
+use robodiag_edge_daemon::daemon::{self, DaemonOptions, Diagnoser, FakeDiagnoser, ServiceNames};
+use robodiag_edge_daemon::runtime::InstanceLock;
+use signal_hook::consts::{SIGHUP, SIGINT, SIGQUIT, SIGTERM, SIGUSR1};
 use robodiag_edge_daemon::transport::Transport;
 use robodiag_edge_daemon::transport::shm::ShmTransport;
 use robodiag_edge_daemon::wire;
@@ -60,6 +70,9 @@ pub struct DaemonArgs {
     /// Testing aid: a stand-in engine emitting one verdict per N frames (no bundle needed).
     #[arg(long, hide = true)]
     pub fake_engine: Option<usize>,
+    /// Testing aid: the worker panics after N blocks (to show that a failed worker ends the daemon).
+    #[arg(long, hide = true)]
+    pub fail_worker_after: Option<u64>,
 }
 
 /// `--demo` without a value: the bundled demo log.
@@ -123,6 +136,9 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
         Some(p) => Some(p.clone()),
     };
     let transport = ShmTransport::new("robodiag-daemon");
+    transport.prepare()?;
+    // One daemon per service set: a second one stops here, naming the first.
+    let _lock = InstanceLock::acquire(transport.runtime_dir(), &opts.services.samples)?;
     let stale = transport.cleanup_stale()?;
     for who in &stale.dead {
         info!("found stale iceoryx2 resources of dead {who}");
@@ -143,32 +159,6 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     }
 
     let stop = Arc::new(AtomicBool::new(false));
-    let mut signals = signal_hook::iterator::Signals::new([
-        signal_hook::consts::SIGINT,
-        signal_hook::consts::SIGTERM,
-    ])
-    .context("cannot install the SIGINT/SIGTERM handlers")?;
-    let signal_handle = signals.handle();
-    let sig_thread = {
-        let stop = stop.clone();
-        let transport = transport.clone();
-        let service = opts.services.samples.clone();
-        std::thread::spawn(move || {
-            if let Some(sig) = signals.forever().next() {
-                let name = if sig == signal_hook::consts::SIGINT {
-                    "SIGINT"
-                } else {
-                    "SIGTERM"
-                };
-                info!("{name}: draining and stopping");
-                stop.store(true, Ordering::Release);
-                if let Err(e) = transport.wake(&service) {
-                    warn!(error = %e, "cannot wake the ingest thread");
-                }
-            }
-        })
-    };
-
     let demo_thread = match demo_log {
         None => None,
         Some(log) => {
@@ -205,11 +195,12 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     };
 
     info!(
-        "listening on {:?}, publishing {:?} and {:?} (health every {:.3} s)",
+        "listening on {:?}, publishing {:?} and {:?} (health every {:.3} s; runtime directory {})",
         opts.services.samples,
         opts.services.verdicts,
         opts.services.health,
-        opts.health_period.as_secs_f64()
+        opts.health_period.as_secs_f64(),
+        transport.runtime_dir().display()
     );
     let mut line = String::new();
     let mut printer = |v: &wire::WireVerdict| {
@@ -221,22 +212,25 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     };
     let print: Option<&mut (dyn FnMut(&wire::WireVerdict) + Send)> =
         if args.print { Some(&mut printer) } else { None };
+    let ctx = Serve {
+        transport: &transport,
+        opts: &opts,
+        stop: &stop,
+        fail_worker_after: args.fail_worker_after,
+    };
     let result = match (engine_config, args.fake_engine) {
-        (_, Some(n)) => daemon::run(
-            &transport,
-            &opts,
-            FakeDiagnoser::new(n, opts.max_sensors),
-            &stop,
-            print,
-        ),
+        (_, Some(n)) => {
+            let max = opts.max_sensors;
+            ctx.serve(FakeDiagnoser::new(n, max), print, move || {
+                Ok(FakeDiagnoser::new(n, max))
+            })
+        }
         (Some(cfg), None) => {
             let engine = Engine::new(&cfg)?;
-            daemon::run(&transport, &opts, engine, &stop, print)
+            ctx.serve(engine, print, move || Engine::new(&cfg).map_err(anyhow::Error::from))
         }
         (None, None) => unreachable!("configure gives an engine config unless --fake-engine"),
     };
-    signal_handle.close();
-    let _ = sig_thread.join();
     if let Some(t) = demo_thread {
         let _ = t.join();
     }
@@ -246,3 +240,97 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     info!(target: daemon::REPORT_TARGET, "final health {json}");
     Ok(())
 }
+
+/// What [`Serve::serve`] needs besides the diagnoser.
+struct Serve<'a> {
+    transport: &'a ShmTransport,
+    opts: &'a DaemonOptions,
+    stop: &'a Arc<AtomicBool>,
+    fail_worker_after: Option<u64>,
+}
+
+/// The signals that end the daemon cleanly (drain, final health, resources removed, exit 0).
+const STOP_SIGNALS: [(i32, &str); 4] = [
+    (SIGINT, "SIGINT"),
+    (SIGTERM, "SIGTERM"),
+    (SIGQUIT, "SIGQUIT"),
+    (SIGUSR1, "SIGUSR1"),
+];
+
+impl Serve<'_> {
+    /// Runs the daemon on `diag` with the signal thread (stop signals; SIGHUP calls `reload`) and the
+    /// systemd notifications (`READY=1` when listening, `WATCHDOG=1` from the worker, `STOPPING=1`).
+    fn serve<D: Diagnoser>(
+        &self,
+        diag: D,
+        print: Option<&mut (dyn FnMut(&wire::WireVerdict) + Send)>,
+        reload: impl Fn() -> anyhow::Result<D> + Send + Sync,
+    ) -> anyhow::Result<wire::Health> {
+        let mut signals = signal_hook::iterator::Signals::new(
+            STOP_SIGNALS.iter().map(|&(s, _)| s).chain([SIGHUP]),
+        )
+        .context("cannot install the signal handlers (SIGINT, SIGTERM, SIGQUIT, SIGUSR1, SIGHUP)")?;
+        let signal_handle = signals.handle();
+        let slot = daemon::Reload::<D>::default();
+        let watchdog = sd_notify::watchdog_enabled();
+        let ready = || {
+            if let Err(e) = sd_notify::notify(&[sd_notify::NotifyState::Ready]) {
+                warn!(error = %e, "cannot notify the service manager (READY=1)");
+            }
+        };
+        let tick = || {
+            let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
+        };
+        let hooks = daemon::RunHooks {
+            reload: Some(&slot),
+            on_ready: Some(&ready),
+            on_tick: watchdog.is_some().then_some(&tick as &(dyn Fn() + Sync)),
+            // Half the watchdog period, as sd_watchdog_enabled(3) advises; else how often a reload is
+            // looked for while idle.
+            tick_period: watchdog.map_or(Duration::from_millis(500), |w| {
+                (w / 2).clamp(Duration::from_millis(10), Duration::from_secs(60))
+            }),
+            fail_worker_after_blocks: self.fail_worker_after,
+        };
+        std::thread::scope(|scope| {
+            let slot = &slot;
+            let reload = &reload;
+            let sig_thread = scope.spawn(move || {
+                for sig in signals.forever() {
+                    if sig == SIGHUP {
+                        info!("SIGHUP: reloading the model bundle(s) from disk");
+                        match reload() {
+                            Ok(d) => {
+                                slot.offer(d);
+                                info!("SIGHUP: the bundle(s) loaded; the worker swaps them in");
+                            }
+                            Err(e) => {
+                                slot.refused();
+                                warn!(
+                                    "SIGHUP: the reloaded bundle(s) did not load, keeping the running ones: {e:#}"
+                                );
+                            }
+                        }
+                        continue;
+                    }
+                    let name = STOP_SIGNALS
+                        .iter()
+                        .find(|&&(s, _)| s == sig)
+                        .map_or("a signal", |&(_, n)| n);
+                    info!("{name}: draining and stopping");
+                    let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
+                    self.stop.store(true, Ordering::Release);
+                    if let Err(e) = self.transport.wake(&self.opts.services.samples) {
+                        warn!(error = %e, "cannot wake the ingest thread");
+                    }
+                    break;
+                }
+            });
+            let result = daemon::run_with(self.transport, self.opts, diag, self.stop, print, hooks);
+            signal_handle.close();
+            let _ = sig_thread.join();
+            Ok(result?)
+        })
+    }
+}
+

@@ -13,7 +13,11 @@
 //!
 //! It waits (up to `--wait-subscriber` seconds) for a subscriber before publishing, so nothing is sent
 //! into the void, and it honours backpressure: a full subscriber buffer makes it wait up to 2 s per block
-//! before counting the block as undelivered. It reports what it sent on stderr.
+//! before counting the block as undelivered. It reports what it sent on stderr, with what may not have
+//! arrived: blocks that reached no subscriber (no daemon, or a daemon gone and not yet restarted), and
+//! blocks sent while a subscriber was dead (a daemon killed with SIGKILL stays connected until its
+//! resources are cleaned up, which this publisher does every 0.5 s: the blocks sent since the previous
+//! check are counted as possibly lost to it), besides deliveries refused by a full buffer.
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
@@ -26,6 +30,9 @@ use robodiag_edge_daemon::daemon::{ServiceNames, wall_ns};
 use robodiag_edge_daemon::transport::shm::ShmTransport;
 use robodiag_edge_daemon::transport::{OnFull, Publisher, Transport};
 use robodiag_edge_daemon::wire;
+
+/// How often the publisher looks for dead subscribers (a daemon killed without cleaning up).
+const PEER_CHECK: Duration = Duration::from_millis(500);
 use robodiag_io::log::{LogBlock, LogError, LogReader};
 use robodiag_io::npy::{NpyArray, NpyData};
 
@@ -371,6 +378,9 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
     let mut sent = 0u64;
     let mut frames = 0u64;
     let mut pass = 0u64;
+    // Blocks that reached no subscriber; blocks sent into a subscriber found dead afterwards.
+    let (mut unreached, mut maybe_lost, mut sent_since_check) = (0u64, 0u64, 0u64);
+    let mut next_check = Instant::now() + PEER_CHECK;
     'outer: loop {
         for block in rec.blocks() {
             let block = rec.select(block?, &args.channels)?;
@@ -413,8 +423,21 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
                 s.next += 1;
                 let n_frames = it.samples.len() / it.n_channels;
                 let t_first = it.t_first_ns + pass * pass_ns;
+                if Instant::now() >= next_check {
+                    let m = publisher.maintain();
+                    if m.cleaned > 0 {
+                        maybe_lost += sent_since_check;
+                        tracing::warn!(
+                            "{} dead subscriber(s) cleaned up: up to {sent_since_check} block(s) sent since the \
+                             last check may be lost",
+                            m.cleaned
+                        );
+                    }
+                    sent_since_check = 0;
+                    next_check = Instant::now() + PEER_CHECK;
+                }
                 let mut err = None;
-                publisher.publish(&mut |b: &mut wire::SampleBlock| {
+                let reached = publisher.publish(&mut |b: &mut wire::SampleBlock| {
                     if let Err(e) =
                         b.set_header(it.sensor, it.n_channels, it.rate, sequence, t_first)
                     {
@@ -438,6 +461,10 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
                 if let Some(e) = err {
                     bail!("sensor {:?}: {e}", it.sensor);
                 }
+                if reached == 0 {
+                    unreached += 1;
+                }
+                sent_since_check += 1;
                 sent += 1;
                 frames += n_frames as u64;
             }
@@ -450,12 +477,23 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
             s.last_source = None;
         }
     }
+    let m = publisher.maintain();
+    if m.cleaned > 0 {
+        maybe_lost += sent_since_check;
+    }
     let secs = start.elapsed().as_secs_f64();
     tracing::info!(
-        "{sent} blocks ({frames} frames) of {} sensor(s) to {service:?} in {secs:.2} s; {} deliveries \
-         undelivered (subscriber buffer full for 2 s)",
+        "{sent} blocks ({frames} frames) of {} sensor(s) to {service:?} in {secs:.2} s; {unreached} \
+         reached no subscriber (no daemon running), up to {maybe_lost} sent to a subscriber that died; {} \
+         deliveries undelivered (subscriber buffer full for 2 s)",
         seqs.len(),
         publisher.undelivered()
     );
+    if unreached > 0 || maybe_lost > 0 {
+        tracing::warn!(
+            "{} of {sent} block(s) may not have reached a daemon",
+            unreached + maybe_lost
+        );
+    }
     Ok(())
 }

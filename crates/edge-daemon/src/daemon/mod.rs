@@ -235,6 +235,15 @@ pub enum DaemonError {
     /// The worker thread panicked.
     #[error("the worker thread panicked")]
     WorkerPanicked,
+    /// The worker thread failed while running: the daemon stops (exit non-zero) rather than live on
+    /// without verdicts.
+    #[error("the worker thread {worker:?} failed: {cause}; the daemon stops")]
+    WorkerFailed {
+        /// The thread's name.
+        worker: &'static str,
+        /// The panic message.
+        cause: String,
+    },
     /// `daemon.cpu_dma_latency_us` is set but the request could not be made.
     #[error(
         "config field `daemon.cpu_dma_latency_us` = {us}: cannot hold the request on {}: {source} \
@@ -507,19 +516,148 @@ struct IngestStats {
     ring_max_fill: AtomicU64,
 }
 
+/// The name of the worker thread (in [`DaemonError::WorkerFailed`] and the OS's thread list).
+pub const WORKER_THREAD: &str = "robodiag-worker";
+
+/// A replacement diagnoser handed to a running worker (SIGHUP in the binary: the bundle reloaded from
+/// disk). The worker swaps it in between blocks; the counters of the old one carry over.
+#[derive(Debug)]
+pub struct Reload<D> {
+    slot: std::sync::Mutex<Option<D>>,
+    pending: AtomicBool,
+    done: AtomicU64,
+    failed: AtomicU64,
+}
+
+impl<D> Default for Reload<D> {
+    fn default() -> Self {
+        Self {
+            slot: std::sync::Mutex::new(None),
+            pending: AtomicBool::new(false),
+            done: AtomicU64::new(0),
+            failed: AtomicU64::new(0),
+        }
+    }
+}
+
+impl<D> Reload<D> {
+    /// Offers `diag` to the worker (replacing an offer not yet taken).
+    pub fn offer(&self, diag: D) {
+        let mut slot = self.slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        *slot = Some(diag);
+        self.pending.store(true, Ordering::Release);
+    }
+
+    /// Counts a reload that was refused (the new bundle did not load); the worker keeps the old one.
+    pub fn refused(&self) {
+        self.failed.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Reloads swapped in, and reloads refused, since start.
+    pub fn counts(&self) -> (u64, u64) {
+        (
+            self.done.load(Ordering::Relaxed),
+            self.failed.load(Ordering::Relaxed),
+        )
+    }
+
+    fn take(&self) -> Option<D> {
+        if !self.pending.swap(false, Ordering::AcqRel) {
+            return None;
+        }
+        let mut slot = self.slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let d = slot.take();
+        if d.is_some() {
+            self.done.fetch_add(1, Ordering::Relaxed);
+        }
+        d
+    }
+}
+
+/// What the binary hooks into a run (all optional; [`run`] passes none).
+pub struct RunHooks<'h, D> {
+    /// Replacement diagnosers (SIGHUP).
+    pub reload: Option<&'h Reload<D>>,
+    /// Called once when every endpoint is open and the ingest starts (systemd's `READY=1`).
+    pub on_ready: Option<&'h (dyn Fn() + Sync)>,
+    /// Called by the worker at least every `tick_period` while it runs, blocks or not (systemd's
+    /// `WATCHDOG=1`: a worker that hangs or dies stops calling it).
+    pub on_tick: Option<&'h (dyn Fn() + Sync)>,
+    /// The most time between two `on_tick` calls.
+    pub tick_period: Duration,
+    /// Testing aid: the worker panics when it has processed this many blocks (to test that a failed
+    /// worker ends the daemon).
+    pub fail_worker_after_blocks: Option<u64>,
+}
+
+impl<D> Default for RunHooks<'_, D> {
+    fn default() -> Self {
+        Self {
+            reload: None,
+            on_ready: None,
+            on_tick: None,
+            tick_period: Duration::from_secs(1),
+            fail_worker_after_blocks: None,
+        }
+    }
+}
+
+impl<D> std::fmt::Debug for RunHooks<'_, D> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunHooks")
+            .field("reload", &self.reload.is_some())
+            .field("on_ready", &self.on_ready.is_some())
+            .field("on_tick", &self.on_tick.is_some())
+            .field("tick_period", &self.tick_period)
+            .field("fail_worker_after_blocks", &self.fail_worker_after_blocks)
+            .finish()
+    }
+}
+
+/// The message of a caught panic.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_owned()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without a message".to_owned()
+    }
+}
+
 /// Runs the daemon until `stop` is set and the sample subscriber is woken; returns the final health.
 /// `print` is called with every verdict published (the binary's `--print`).
 ///
 /// # Errors
 ///
 /// [`DaemonError::Transport`] when a service cannot be opened or fails, [`DaemonError::Pin`] when
-/// pinning fails.
+/// pinning fails, [`DaemonError::WorkerFailed`] when the worker panics.
 pub fn run<T: Transport, D: Diagnoser>(
     transport: &T,
     opts: &DaemonOptions,
     diag: D,
     stop: &AtomicBool,
     print: Option<&mut (dyn FnMut(&wire::WireVerdict) + Send)>,
+) -> Result<wire::Health, DaemonError> {
+    run_with(transport, opts, diag, stop, print, RunHooks::default())
+}
+
+/// [`run`] with the binary's hooks: reloads, readiness, a liveness tick.
+///
+/// A worker that panics is caught at its boundary: the ingest stops at once and this returns
+/// [`DaemonError::WorkerFailed`] naming the thread and the panic message (the binary exits non-zero, so
+/// a service manager restarts it) instead of running on without verdicts.
+///
+/// # Errors
+///
+/// As [`run`].
+pub fn run_with<T: Transport, D: Diagnoser>(
+    transport: &T,
+    opts: &DaemonOptions,
+    diag: D,
+    stop: &AtomicBool,
+    print: Option<&mut (dyn FnMut(&wire::WireVerdict) + Send)>,
+    hooks: RunHooks<'_, D>,
 ) -> Result<wire::Health, DaemonError> {
     let _latency_request = match opts.cpu_dma_latency_us {
         Some(us) => {
@@ -534,11 +672,14 @@ pub fn run<T: Transport, D: Diagnoser>(
         queue::queue(opts.ring_samples, opts.ring_blocks, opts.max_sensors)?;
     let ring_capacity = producer.capacity() as u64;
     let mut sub = transport.subscriber::<wire::SampleBlock>(&opts.services.samples)?;
+    let worker_failed = AtomicBool::new(false);
+    let hooks = &hooks;
     std::thread::scope(|scope| {
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), DaemonError>>();
         let stats_ref = &stats;
+        let failed_ref = &worker_failed;
         let worker = std::thread::Builder::new()
-            .name("robodiag-worker".into())
+            .name(WORKER_THREAD.into())
             .spawn_scoped(scope, move || -> Result<wire::Health, DaemonError> {
                 let setup = (|| {
                     if let Some(cpu) = opts.cpu_worker {
@@ -565,7 +706,22 @@ pub fn run<T: Transport, D: Diagnoser>(
                     }
                 };
                 let mut w = Worker::new(diag, vpub, hpub, opts, stats_ref, ring_capacity, print);
-                Ok(w.run(consumer))
+                let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    w.run(consumer, hooks)
+                }));
+                match run {
+                    Ok(h) => Ok(h),
+                    Err(payload) => {
+                        let cause = panic_message(&*payload);
+                        failed_ref.store(true, Ordering::Release);
+                        // Wake the ingest so it sees the failure now, not at its next tick.
+                        let _ = transport.wake(&opts.services.samples);
+                        Err(DaemonError::WorkerFailed {
+                            worker: WORKER_THREAD,
+                            cause,
+                        })
+                    }
+                }
             })
             .map_err(|source| DaemonError::Io {
                 path: PathBuf::from("<worker thread>"),
@@ -589,7 +745,18 @@ pub fn run<T: Transport, D: Diagnoser>(
                 source,
             })?;
         }
-        let ingest_result = ingest(&mut sub, &mut producer, opts, stop, &stats, worker.thread());
+        if let Some(f) = hooks.on_ready {
+            f();
+        }
+        let ingest_result = ingest(
+            &mut sub,
+            &mut producer,
+            opts,
+            stop,
+            &worker_failed,
+            &stats,
+            worker.thread(),
+        );
         drop(producer);
         worker.thread().unpark();
         let health = worker.join().map_err(|_| DaemonError::WorkerPanicked)??;
@@ -603,6 +770,7 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
     producer: &mut queue::QueueProducer,
     opts: &DaemonOptions,
     stop: &AtomicBool,
+    worker_failed: &AtomicBool,
     stats: &IngestStats,
     worker: &std::thread::Thread,
 ) -> Result<(), DaemonError> {
@@ -659,6 +827,9 @@ fn ingest<S: Subscriber<wire::SampleBlock>>(
         }
     };
     loop {
+        if worker_failed.load(Ordering::Acquire) {
+            return Ok(());
+        }
         let stopping = stop.load(Ordering::Acquire);
         let timeout = if stopping {
             Duration::ZERO
@@ -793,6 +964,9 @@ struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
     rss_start: u64,
     engine_errors: LogThrottle,
     publish_errors: LogThrottle,
+    /// The counters of diagnosers swapped out by reloads (added to the current one's).
+    retired: DiagCounters,
+    reloads: u64,
 }
 
 impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire::Health>>
@@ -835,18 +1009,71 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
             rss_start: health::rss_bytes(),
             engine_errors: LogThrottle::default(),
             publish_errors: LogThrottle::default(),
+            retired: DiagCounters::default(),
+            reloads: 0,
         }
     }
 
-    fn run(&mut self, mut consumer: queue::QueueConsumer) -> wire::Health {
+    /// Swaps in a reloaded diagnoser: the old one's counters carry over, the class tables are rebuilt
+    /// from the new one on its first verdicts.
+    fn swap_diagnoser(&mut self, new: D) {
+        let old = std::mem::replace(&mut self.diag, new);
+        let c = old.counters();
+        let r = &mut self.retired;
+        r.windows += c.windows;
+        r.undecided += c.undecided;
+        r.gaps += c.gaps;
+        r.bad_samples += c.bad_samples;
+        r.resets += c.resets;
+        r.rate_changes += c.rate_changes;
+        r.refused_sensors += c.refused_sensors;
+        r.errors += c.errors;
+        self.tables.iter_mut().for_each(|t| *t = None);
+        self.health_table = None;
+        self.reloads += 1;
+        info!(reloads = self.reloads, "the worker swapped in the reloaded bundle");
+    }
+
+    fn diag_counters(&self) -> DiagCounters {
+        let c = self.diag.counters();
+        let r = &self.retired;
+        DiagCounters {
+            windows: c.windows + r.windows,
+            undecided: c.undecided + r.undecided,
+            gaps: c.gaps + r.gaps,
+            bad_samples: c.bad_samples + r.bad_samples,
+            resets: c.resets + r.resets,
+            rate_changes: c.rate_changes + r.rate_changes,
+            refused_sensors: c.refused_sensors + r.refused_sensors,
+            errors: c.errors + r.errors,
+            n_sensors: c.n_sensors,
+        }
+    }
+
+    fn run(&mut self, mut consumer: queue::QueueConsumer, hooks: &RunHooks<'_, D>) -> wire::Health {
         let mut next_health = Instant::now() + self.opts.health_period;
         let mut scratch = std::mem::take(&mut self.scratch);
         // Spin before expected blocks only under a real-time policy (see `spin`).
         let spin = self.cadence.enabled() && spin::realtime_policy();
+        let mut next_tick = Instant::now();
+        let mut blocks_done = 0u64;
         loop {
+            if let Some(tick) = hooks.on_tick
+                && Instant::now() >= next_tick
+            {
+                tick();
+                next_tick = Instant::now() + hooks.tick_period;
+            }
+            if let Some(new) = hooks.reload.and_then(Reload::take) {
+                self.swap_diagnoser(new);
+            }
             let mut worked = false;
             while let Some((header, samples)) = consumer.pop(&mut scratch) {
                 worked = true;
+                blocks_done += 1;
+                if hooks.fail_worker_after_blocks == Some(blocks_done) {
+                    panic!("injected failure after {blocks_done} block(s) (--fail-worker-after)");
+                }
                 if spin {
                     let t = if header.t_sent_ns > 0 {
                         header.t_sent_ns
@@ -857,19 +1084,22 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
                 }
                 self.process(&header, samples);
                 if Instant::now() >= next_health {
-                    self.publish_health(false);
+                    self.publish_health(false, hooks);
                     next_health = Instant::now() + self.opts.health_period;
                 }
             }
             if Instant::now() >= next_health {
-                self.publish_health(false);
+                self.publish_health(false, hooks);
                 next_health = Instant::now() + self.opts.health_period;
             }
             if consumer.is_abandoned() && consumer.is_empty() {
                 break;
             }
             if !worked {
-                let health_in = next_health.saturating_duration_since(Instant::now());
+                let mut health_in = next_health.saturating_duration_since(Instant::now());
+                if hooks.on_tick.is_some() || hooks.reload.is_some() {
+                    health_in = health_in.min(hooks.tick_period);
+                }
                 if spin {
                     self.idle(&mut consumer, health_in);
                 } else {
@@ -883,7 +1113,7 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
             // One line the latency bench reads (`latency breakdown {json}`).
             info!(target: REPORT_TARGET, "latency breakdown {}", self.breakdown);
         }
-        self.publish_health(true)
+        self.publish_health(true, hooks)
     }
 
     /// Nothing queued: spin (yielding) if a block is due now, else park until the next spin window, the
@@ -1027,7 +1257,7 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
     }
 
     fn totals(&self) -> HealthCounters {
-        let d = self.diag.counters();
+        let d = self.diag_counters();
         let s = self.stats;
         let ld = |a: &AtomicU64| a.load(Ordering::Relaxed);
         let mut c = HealthCounters {
@@ -1055,7 +1285,8 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
         c
     }
 
-    fn publish_health(&mut self, is_final: bool) -> wire::Health {
+    fn publish_health(&mut self, is_final: bool, hooks: &RunHooks<'_, D>) -> wire::Health {
+        let refused = hooks.reload.map_or(0, |r| r.counts().1);
         let now = Instant::now();
         let total = self.totals();
         let mut last = health::delta(&total, &self.prev);
@@ -1078,6 +1309,8 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
             last,
             n_sensors: self.diag.counters().n_sensors,
             is_final: u8::from(is_final),
+            reloads: u32::try_from(self.reloads).unwrap_or(u32::MAX),
+            reload_failures: u16::try_from(refused).unwrap_or(u16::MAX),
             ..wire::Health::default()
         };
         if let Some((n, t)) = &self.health_table {

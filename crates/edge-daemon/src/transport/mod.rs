@@ -115,6 +115,17 @@ pub enum TransportError {
         /// The backend's error, as it describes it.
         detail: String,
     },
+    /// The runtime directory is unusable (another user's, writable by others, not a directory).
+    #[error(transparent)]
+    RuntimeDir(#[from] crate::runtime::RuntimeDirError),
+    /// iceoryx2 refuses the runtime directory as its root path.
+    #[error("the runtime directory {} cannot be iceoryx2's root path: {detail}", path.display())]
+    Config {
+        /// The directory.
+        path: std::path::PathBuf,
+        /// Why.
+        detail: String,
+    },
     /// Sending or receiving failed.
     #[error("{op} on {name:?} failed: {detail}")]
     Io {

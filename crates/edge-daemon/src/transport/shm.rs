@@ -14,10 +14,18 @@
 //!   [`EV_NOTIFIER_DEAD`] when a publisher leaves cleanly / is found dead.
 //!
 //! Each endpoint owns its node (iceoryx2 ports of `ipc::Service` are not `Send`, so each thread opens its
-//! own), created with signal handling disabled: the daemon handles SIGINT/SIGTERM itself.
+//! own), created with signal handling disabled: the daemon handles its signals itself.
+//!
+//! **Configuration is explicit.** iceoryx2's own lookup (`./config/iceoryx2.toml` in the working
+//! directory, then the home directory, then `/etc`) is never used: every node, and the node listing, get
+//! a [`Config`] built here from iceoryx2's defaults with `root-path` = robodiag's runtime directory
+//! ([`crate::runtime::runtime_dir`], checked by [`crate::runtime::prepare_runtime_dir`] before each node
+//! is made: this user's, not writable by others) and the file prefix [`SHM_PREFIX`]. iceoryx2 makes
+//! its directories there `0750` and its shared memory in `/dev/shm` `0600`.
 //! [`ShmTransport::cleanup_stale`] removes what crashed processes left behind; subscribers clean up dead
 //! nodes on every [`Subscriber::maintain`] tick.
 
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -40,10 +48,16 @@ pub const EV_NOTIFIER_DROPPED: usize = 253;
 /// Event id iceoryx2 sends when a dead notifier is cleaned up (its publisher's process died).
 pub const EV_NOTIFIER_DEAD: usize = 254;
 
-/// The shared-memory transport. Holds only a node-name stem; endpoints open their own nodes.
+/// The prefix of every file robodiag's iceoryx2 nodes create (in `/dev/shm` and the runtime directory).
+pub const SHM_PREFIX: &str = "robodiag_";
+
+/// The shared-memory transport. Holds a node-name stem and the iceoryx2 config; endpoints open their
+/// own nodes.
 #[derive(Debug, Clone)]
 pub struct ShmTransport {
     node_name: String,
+    runtime_dir: PathBuf,
+    config: Result<Arc<Config>, String>,
 }
 
 /// A stale-resource report from [`ShmTransport::cleanup_stale`].
@@ -58,20 +72,53 @@ pub struct StaleReport {
 }
 
 impl ShmTransport {
-    /// A transport whose nodes are named `<node_name>-<role>`. Sets iceoryx2's log level to `Error`
-    /// unless `IOX2_LOG_LEVEL` says otherwise.
+    /// A transport whose nodes are named `<node_name>-<role>`, with its files in robodiag's runtime
+    /// directory ([`crate::runtime::runtime_dir`]). Sets iceoryx2's log level to `Error` unless
+    /// `IOX2_LOG_LEVEL` says otherwise.
     pub fn new(node_name: &str) -> Self {
+        Self::with_runtime_dir(node_name, &crate::runtime::runtime_dir())
+    }
+
+    /// A transport with its files in `dir` (made or checked when the first endpoint opens).
+    pub fn with_runtime_dir(node_name: &str, dir: &std::path::Path) -> Self {
         set_log_level_from_env_or(LogLevel::Error);
         Self {
             node_name: node_name.to_owned(),
+            runtime_dir: dir.to_owned(),
+            config: iceoryx2_config(dir).map(Arc::new),
         }
     }
 
+    /// The runtime directory (iceoryx2's `root-path`).
+    pub fn runtime_dir(&self) -> &std::path::Path {
+        &self.runtime_dir
+    }
+
+    /// Checks (or makes) the runtime directory and returns the config.
+    ///
+    /// # Errors
+    ///
+    /// [`TransportError::RuntimeDir`] naming the directory (and its owner when it is another
+    /// user's), [`TransportError::Config`] when iceoryx2 refuses the path.
+    pub fn prepare(&self) -> Result<&Config, TransportError> {
+        let config = self
+            .config
+            .as_deref()
+            .map_err(|detail| TransportError::Config {
+                path: self.runtime_dir.clone(),
+                detail: detail.clone(),
+            })?;
+        crate::runtime::prepare_runtime_dir(&self.runtime_dir)?;
+        Ok(config)
+    }
+
     fn node(&self, role: &str) -> Result<Node<ipc::Service>, TransportError> {
+        let config = self.prepare()?;
         let name = format!("{}-{role}", self.node_name);
         let node_name =
             NodeName::new(&name).map_err(|_| TransportError::Name { name: name.clone() })?;
         NodeBuilder::new()
+            .config(config)
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
@@ -89,9 +136,10 @@ impl ShmTransport {
     ///
     /// [`TransportError::Io`] when the node list cannot be read.
     pub fn cleanup_stale(&self) -> Result<StaleReport, TransportError> {
+        let config = self.prepare()?;
         let mut report = StaleReport::default();
         let mut dead_views = Vec::new();
-        Node::<ipc::Service>::list(Config::global_config(), |state| {
+        Node::<ipc::Service>::list(config, |state| {
             match state {
                 NodeState::Dead(view) => dead_views.push(view),
                 NodeState::Inaccessible(_) => report.inaccessible += 1,
@@ -120,6 +168,21 @@ impl ShmTransport {
         }
         Ok(report)
     }
+}
+
+/// iceoryx2's defaults with `root-path` = `dir` and the prefix [`SHM_PREFIX`]; no file is read.
+fn iceoryx2_config(dir: &std::path::Path) -> Result<Config, String> {
+    use std::os::unix::ffi::OsStrExt as _;
+    let mut bytes = dir.as_os_str().as_bytes().to_vec();
+    if bytes.last() != Some(&b'/') {
+        bytes.push(b'/');
+    }
+    let root = Path::new(&bytes).map_err(|e| format!("not an iceoryx2 path: {e:?}"))?;
+    let prefix = FileName::new(SHM_PREFIX.as_bytes()).map_err(|e| format!("{e:?}"))?;
+    let mut config = Config::default();
+    config.global.set_root_path(&root);
+    config.global.prefix = prefix;
+    Ok(config)
 }
 
 fn service_name(name: &str) -> Result<ServiceName, TransportError> {
@@ -182,6 +245,19 @@ pub struct ShmPublisher<T: WireType> {
     undelivered: Arc<AtomicU64>,
     on_full: OnFull,
     name: String,
+}
+
+impl<T: WireType> ShmPublisher<T> {
+    /// Removes the resources of dead peers (a daemon killed with SIGKILL: its subscriber stays
+    /// connected, and takes samples nobody will read, until some node cleans it up). Call it on a tick;
+    /// `cleaned > 0` means a peer died since the last call.
+    pub fn maintain(&self) -> MaintenanceReport {
+        let s = self._node.try_cleanup_dead_nodes();
+        MaintenanceReport {
+            cleaned: s.cleanups,
+            failed: s.failed_cleanups,
+        }
+    }
 }
 
 impl<T: WireType> Publisher<T> for ShmPublisher<T> {

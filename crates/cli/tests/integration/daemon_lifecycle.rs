@@ -1,0 +1,400 @@
+//! The daemon's process lifecycle, driving the binary: a failed worker ends the process (exit 1, naming
+//! the worker and the cause); SIGQUIT and SIGUSR1 end it like SIGTERM; SIGHUP reloads the bundle and
+//! keeps the old one when the new one is invalid (counted in health); systemd's READY=1 and WATCHDOG=1
+//! reach a fake `NOTIFY_SOCKET`; a second daemon on the same services refuses to start naming the
+//! first; the runtime directory is robodiag's own (a config in the working directory is not obeyed,
+//! another user's directory is refused); a publisher counts the blocks no daemon received.
+//!
+//! Each test has its own runtime directory (`ROBODIAG_RUNTIME_DIR`) and service prefix, so they run in
+//! parallel. Every wait is on a condition (a log line, an exit) with a bounded watchdog.
+
+use std::os::unix::fs::PermissionsExt as _;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use robodiag_edge_daemon::daemon::ServiceNames;
+use robodiag_edge_daemon::transport::shm::ShmTransport;
+use robodiag_edge_daemon::transport::{OnFull, Publisher, Transport};
+use robodiag_edge_daemon::wire::SampleBlock;
+
+const BIN: &str = env!("CARGO_BIN_EXE_robodiag");
+
+/// A scratch directory of its own (runtime dir, logs) and a unique prefix.
+struct Scratch {
+    dir: tempfile::TempDir,
+    prefix: String,
+}
+
+impl Scratch {
+    fn new(tag: &str) -> Self {
+        let dir = tempfile::Builder::new()
+            .prefix(&format!("rdlife-{tag}-"))
+            .tempdir()
+            .unwrap();
+        Self {
+            dir,
+            prefix: format!("rdlife-{}-{tag}/", std::process::id()),
+        }
+    }
+
+    fn runtime(&self) -> PathBuf {
+        self.dir.path().join("run")
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+}
+
+/// A daemon process with its stderr in a file; killed on drop if still running.
+struct Daemon {
+    child: Option<Child>,
+    stderr: PathBuf,
+}
+
+impl Daemon {
+    fn spawn(s: &Scratch, name: &str, args: &[&str], env: &[(&str, &str)]) -> Self {
+        let stderr = s.path(&format!("{name}.err"));
+        let mut cmd = Command::new(BIN);
+        cmd.arg("daemon")
+            .args(["--prefix", &s.prefix, "--health-period", "0.2"])
+            .args(args)
+            .env("ROBODIAG_RUNTIME_DIR", s.runtime())
+            .env_remove("NOTIFY_SOCKET")
+            .env_remove("WATCHDOG_USEC")
+            .env_remove("WATCHDOG_PID")
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&stderr).unwrap());
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        Self {
+            child: Some(cmd.spawn().unwrap()),
+            stderr,
+        }
+    }
+
+    fn start(s: &Scratch, name: &str, args: &[&str]) -> Self {
+        let d = Self::spawn(s, name, args, &[]);
+        d.wait_for_log("listening on", 60);
+        d
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.stderr).unwrap_or_default()
+    }
+
+    fn wait_for_log(&self, needle: &str, secs: u64) {
+        let deadline = Instant::now() + Duration::from_secs(secs);
+        while !self.log().contains(needle) {
+            assert!(
+                Instant::now() < deadline,
+                "watchdog: no {needle:?} in the daemon's log within {secs} s:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.as_ref().unwrap().id()
+    }
+
+    fn signal(&self, sig: i32) {
+        let pid = i32::try_from(self.pid()).unwrap();
+        // SAFETY: kill(2) on a pid this test spawned with a valid signal number; no memory involved.
+        let rc = unsafe { libc::kill(pid, sig) };
+        assert_eq!(rc, 0, "kill({pid}, {sig})");
+    }
+
+    /// Waits (bounded) for the exit.
+    fn wait(&mut self, secs: u64) -> std::process::ExitStatus {
+        let child = self.child.as_mut().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(secs);
+        loop {
+            if let Some(st) = child.try_wait().unwrap() {
+                self.child = None;
+                return st;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "watchdog: the daemon did not exit within {secs} s:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn final_health(&self) -> serde_json::Value {
+        let log = self.log();
+        let line = log
+            .lines()
+            .find_map(|l| l.strip_prefix("robodiag daemon: final health "))
+            .unwrap_or_else(|| panic!("no final health in the daemon's log:\n{log}"));
+        serde_json::from_str(line).unwrap()
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn publisher(s: &Scratch) -> <ShmTransport as Transport>::Publisher<SampleBlock> {
+    let t = ShmTransport::with_runtime_dir("rdlife-pub", &s.runtime());
+    let p = t
+        .publisher::<SampleBlock>(
+            &ServiceNames::with_prefix(&s.prefix).samples,
+            OnFull::Wait(Duration::from_secs(5)),
+        )
+        .unwrap();
+    robodiag_testkit::wait_for("the daemon subscribes", Duration::from_secs(30), || {
+        p.subscribers() > 0
+    });
+    p
+}
+
+fn send(p: &mut impl Publisher<SampleBlock>, seq: u64) {
+    p.publish(&mut |b: &mut SampleBlock| {
+        b.set_header("s0", 1, 1000.0, seq, 0).unwrap();
+        b.samples_mut(100).unwrap().fill(1.0);
+    })
+    .unwrap();
+}
+
+/// Files (not directories) under `dir`, recursively, except the daemon's lock files.
+fn files_left(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        let Ok(rd) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_none_or(|x| x != "lock") {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_failed_worker_ends_the_daemon_with_exit_1_naming_the_worker_and_the_cause() {
+    let s = Scratch::new("fail");
+    let mut d = Daemon::start(&s, "d", &["--fake-engine", "10", "--fail-worker-after", "2"]);
+    let mut p = publisher(&s);
+    for seq in 0..3 {
+        send(&mut p, seq);
+    }
+    let status = d.wait(30);
+    let log = d.log();
+    assert_eq!(status.code(), Some(1), "{log}");
+    assert!(
+        log.contains("the worker thread \"robodiag-worker\" failed: injected failure after 2 block(s)"),
+        "{log}"
+    );
+    assert!(!log.contains("final health"), "{log}");
+}
+
+#[test]
+fn sigquit_and_sigusr1_end_the_daemon_cleanly_with_final_health_and_no_files_left() {
+    for (sig, name) in [(libc::SIGQUIT, "SIGQUIT"), (libc::SIGUSR1, "SIGUSR1")] {
+        let s = Scratch::new(&name.to_lowercase());
+        let mut d = Daemon::start(&s, "d", &["--fake-engine", "10"]);
+        {
+            let mut p = publisher(&s);
+            for seq in 0..5 {
+                send(&mut p, seq);
+            }
+        }
+        d.signal(sig);
+        let status = d.wait(30);
+        let log = d.log();
+        assert!(status.success(), "{name}: {status}\n{log}");
+        assert!(log.contains(&format!("{name}: draining and stopping")), "{log}");
+        let h = d.final_health();
+        assert_eq!(h["final"], true);
+        assert_eq!(h["total"]["blocks"], 5, "{h}");
+        assert_eq!(h["total"]["verdicts"], 50, "{h}");
+        let left = files_left(&s.runtime());
+        assert!(left.is_empty(), "{name}: files left: {left:?}");
+    }
+}
+
+#[test]
+fn sighup_reloads_the_bundle_and_keeps_the_old_one_when_the_new_one_is_invalid() {
+    let s = Scratch::new("hup");
+    let bundle = s.path("bundle");
+    std::fs::create_dir(&bundle).unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default");
+    for e in std::fs::read_dir(&src).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), bundle.join(e.file_name())).unwrap();
+    }
+    let mut d = Daemon::start(&s, "d", &["--bundle", bundle.to_str().unwrap()]);
+    d.signal(libc::SIGHUP);
+    d.wait_for_log("the worker swapped in the reloaded bundle", 60);
+    std::fs::write(bundle.join("bundle.json"), b"{ not json").unwrap();
+    d.signal(libc::SIGHUP);
+    d.wait_for_log("keeping the running ones", 60);
+    assert!(d.log().contains("bundle.json"), "{}", d.log());
+    d.signal(libc::SIGTERM);
+    let status = d.wait(30);
+    assert!(status.success(), "{}", d.log());
+    let h = d.final_health();
+    assert_eq!(h["reloads"], 1, "{h}");
+    assert_eq!(h["reload_failures"], 1, "{h}");
+}
+
+#[test]
+fn the_daemon_notifies_ready_watchdog_and_stopping_on_notify_socket() {
+    let s = Scratch::new("notify");
+    let sock_path = s.path("notify.sock");
+    let sock = std::os::unix::net::UnixDatagram::bind(&sock_path).unwrap();
+    sock.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let mut d = Daemon::spawn(
+        &s,
+        "d",
+        &["--fake-engine", "10"],
+        &[
+            ("NOTIFY_SOCKET", sock_path.to_str().unwrap()),
+            ("WATCHDOG_USEC", "200000"),
+        ],
+    );
+    let mut seen = String::new();
+    let mut buf = [0u8; 4096];
+    let mut recv_until = |needle: &str, seen: &mut String| {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !seen.contains(needle) {
+            assert!(
+                Instant::now() < deadline,
+                "watchdog: no {needle:?} on NOTIFY_SOCKET; got {seen:?}"
+            );
+            if let Ok(n) = sock.recv(&mut buf) {
+                seen.push_str(&String::from_utf8_lossy(&buf[..n]));
+            }
+        }
+    };
+    recv_until("READY=1", &mut seen);
+    // Watchdog pings keep coming while idle: two after READY.
+    let after_ready = seen.len();
+    recv_until("WATCHDOG=1", &mut seen);
+    let first = seen[after_ready..].find("WATCHDOG=1").unwrap() + after_ready;
+    let mut rest = seen.split_off(first + "WATCHDOG=1".len());
+    recv_until("WATCHDOG=1", &mut rest);
+    d.signal(libc::SIGTERM);
+    recv_until("STOPPING=1", &mut rest);
+    assert!(d.wait(30).success(), "{}", d.log());
+}
+
+#[test]
+fn a_second_daemon_on_the_same_services_refuses_to_start_naming_the_first() {
+    let s = Scratch::new("two");
+    let first = Daemon::start(&s, "first", &["--fake-engine", "10"]);
+    let mut second = Daemon::spawn(&s, "second", &["--fake-engine", "10"], &[]);
+    let status = second.wait(30);
+    let log = second.log();
+    assert_eq!(status.code(), Some(1), "{log}");
+    assert!(
+        log.contains(&format!("another robodiag daemon (pid {}) is running", first.pid())),
+        "{log}"
+    );
+    assert!(!log.contains("listening on"), "{log}");
+    drop(first);
+}
+
+#[test]
+fn a_config_in_the_working_directory_is_not_obeyed() {
+    let s = Scratch::new("cwd");
+    let cwd = s.path("shared");
+    let evil = s.path("evil");
+    std::fs::create_dir_all(cwd.join("config")).unwrap();
+    std::fs::write(
+        cwd.join("config/iceoryx2.toml"),
+        format!(
+            "[global]\nroot-path = \"{}/\"\nprefix = \"evil_\"\n",
+            evil.display()
+        ),
+    )
+    .unwrap();
+    let stderr = s.path("d.err");
+    let mut child = Command::new(BIN)
+        .current_dir(&cwd)
+        .args(["daemon", "--fake-engine", "10", "--prefix", &s.prefix])
+        .env("ROBODIAG_RUNTIME_DIR", s.runtime())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&stderr).unwrap())
+        .spawn()
+        .unwrap();
+    let d = Daemon {
+        child: None,
+        stderr,
+    };
+    d.wait_for_log("listening on", 60);
+    let pid = i32::try_from(child.id()).unwrap();
+    assert!(!evil.exists(), "iceoryx2 obeyed ./config/iceoryx2.toml");
+    assert!(s.runtime().join("nodes").is_dir() || s.runtime().read_dir().unwrap().count() > 0);
+    // SAFETY: kill(2) on the child this test spawned.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    assert!(child.wait().unwrap().success(), "{}", d.log());
+    // Nothing robodiag made is writable by others.
+    let mut stack = vec![s.runtime()];
+    while let Some(p) = stack.pop() {
+        let m = std::fs::symlink_metadata(&p).unwrap();
+        assert_eq!(m.permissions().mode() & 0o002, 0, "{} is world-writable", p.display());
+        if m.is_dir() {
+            stack.extend(std::fs::read_dir(&p).unwrap().flatten().map(|e| e.path()));
+        }
+    }
+}
+
+#[test]
+fn a_runtime_directory_of_another_user_is_refused_naming_the_path_and_the_owner() {
+    if robodiag_edge_daemon::runtime::current_uid().unwrap() != 0 {
+        return; // chown needs root
+    }
+    let s = Scratch::new("owner");
+    std::fs::create_dir(s.runtime()).unwrap();
+    std::fs::set_permissions(s.runtime(), std::fs::Permissions::from_mode(0o700)).unwrap();
+    std::os::unix::fs::chown(s.runtime(), Some(65534), Some(65534)).unwrap();
+    let mut d = Daemon::spawn(&s, "d", &["--fake-engine", "10"], &[]);
+    let status = d.wait(30);
+    let log = d.log();
+    assert_eq!(status.code(), Some(1), "{log}");
+    assert!(log.contains(&s.runtime().display().to_string()), "{log}");
+    assert!(log.contains("uid 65534"), "{log}");
+    assert!(!log.contains("listening on"), "{log}");
+}
+
+#[test]
+fn publishing_with_no_daemon_reports_the_blocks_that_reached_nobody() {
+    let s = Scratch::new("nodaemon");
+    let npy = s.path("x.npy");
+    robodiag_io::npy::NpyArray {
+        shape: vec![4000],
+        data: robodiag_io::npy::NpyData::F32(vec![0.5; 4000]),
+    }
+    .write(&npy)
+    .unwrap();
+    let out = Command::new(BIN)
+        .args(["publish", npy.to_str().unwrap(), "--fs", "1000", "--speed", "0"])
+        .args(["--prefix", &s.prefix, "--wait-subscriber", "0"])
+        .env("ROBODIAG_RUNTIME_DIR", s.runtime())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    // 4000 frames in blocks of 256: 16 blocks, none received.
+    assert!(err.contains("16 blocks") && err.contains("16 reached no subscriber"), "{err}");
+    assert!(err.contains("16 of 16 block(s) may not have reached a daemon"), "{err}");
+}

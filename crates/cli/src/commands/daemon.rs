@@ -159,6 +159,11 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     }
 
     let stop = Arc::new(AtomicBool::new(false));
+    let signals =
+        signal_hook::iterator::Signals::new(STOP_SIGNALS.iter().map(|&(s, _)| s).chain([SIGHUP]))
+            .context(
+                "cannot install the signal handlers (SIGINT, SIGTERM, SIGQUIT, SIGUSR1, SIGHUP)",
+            )?;
     let demo_thread = match demo_log {
         None => None,
         Some(log) => {
@@ -217,6 +222,7 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
         opts: &opts,
         stop: &stop,
         fail_worker_after: args.fail_worker_after,
+        signals,
     };
     let result = match (engine_config, args.fake_engine) {
         (_, Some(n)) => {
@@ -247,6 +253,8 @@ struct Serve<'a> {
     opts: &'a DaemonOptions,
     stop: &'a Arc<AtomicBool>,
     fail_worker_after: Option<u64>,
+    /// Installed before the daemon says it listens, so no signal finds the default action.
+    signals: signal_hook::iterator::Signals,
 }
 
 /// The signals that end the daemon cleanly (drain, final health, resources removed, exit 0).
@@ -261,15 +269,12 @@ impl Serve<'_> {
     /// Runs the daemon on `diag` with the signal thread (stop signals; SIGHUP calls `reload`) and the
     /// systemd notifications (`READY=1` when listening, `WATCHDOG=1` from the worker, `STOPPING=1`).
     fn serve<D: Diagnoser>(
-        &self,
+        self,
         diag: D,
         print: Option<&mut (dyn FnMut(&wire::WireVerdict) + Send)>,
         reload: impl Fn() -> anyhow::Result<D> + Send + Sync,
     ) -> anyhow::Result<wire::Health> {
-        let mut signals = signal_hook::iterator::Signals::new(
-            STOP_SIGNALS.iter().map(|&(s, _)| s).chain([SIGHUP]),
-        )
-        .context("cannot install the signal handlers (SIGINT, SIGTERM, SIGQUIT, SIGUSR1, SIGHUP)")?;
+        let mut signals = self.signals;
         let signal_handle = signals.handle();
         let slot = daemon::Reload::<D>::default();
         let watchdog = sd_notify::watchdog_enabled();

@@ -271,29 +271,33 @@ fn the_daemon_notifies_ready_watchdog_and_stopping_on_notify_socket() {
             ("WATCHDOG_USEC", "200000"),
         ],
     );
-    let mut seen = String::new();
+    // The datagrams received, in order; wait until `done` holds of them.
+    let mut got: Vec<String> = Vec::new();
     let mut buf = [0u8; 4096];
-    let mut recv_until = |needle: &str, seen: &mut String| {
+    let mut recv_until = |what: &str, got: &mut Vec<String>, done: &dyn Fn(&[String]) -> bool| {
         let deadline = Instant::now() + Duration::from_secs(60);
-        while !seen.contains(needle) {
+        while !done(got) {
             assert!(
                 Instant::now() < deadline,
-                "watchdog: no {needle:?} on NOTIFY_SOCKET; got {seen:?}"
+                "watchdog: no {what} on NOTIFY_SOCKET; got {got:?}"
             );
             if let Ok(n) = sock.recv(&mut buf) {
-                seen.push_str(&String::from_utf8_lossy(&buf[..n]));
+                got.push(String::from_utf8_lossy(&buf[..n]).trim().to_owned());
             }
         }
     };
-    recv_until("READY=1", &mut seen);
+    let after_ready = |g: &[String], msg: &str| {
+        g.iter()
+            .position(|m| m == "READY=1")
+            .map_or(0, |r| g[r..].iter().filter(|m| *m == msg).count())
+    };
+    recv_until("READY=1", &mut got, &|g| g.iter().any(|m| m == "READY=1"));
     // Watchdog pings keep coming while idle: two after READY.
-    let after_ready = seen.len();
-    recv_until("WATCHDOG=1", &mut seen);
-    let first = seen[after_ready..].find("WATCHDOG=1").unwrap() + after_ready;
-    let mut rest = seen.split_off(first + "WATCHDOG=1".len());
-    recv_until("WATCHDOG=1", &mut rest);
+    recv_until("two WATCHDOG=1 after READY=1", &mut got, &|g| {
+        after_ready(g, "WATCHDOG=1") >= 2
+    });
     d.signal(libc::SIGTERM);
-    recv_until("STOPPING=1", &mut rest);
+    recv_until("STOPPING=1", &mut got, &|g| after_ready(g, "STOPPING=1") == 1);
     assert!(d.wait(30).success(), "{}", d.log());
 }
 

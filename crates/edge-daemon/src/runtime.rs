@@ -207,7 +207,13 @@ impl InstanceLock {
     pub fn path_for(dir: &Path, service: &str) -> PathBuf {
         let name: String = service
             .chars()
-            .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '.' { c } else { '_' })
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' || c == '.' {
+                    c
+                } else {
+                    '_'
+                }
+            })
             .collect();
         dir.join(format!("{name}.lock"))
     }
@@ -285,7 +291,10 @@ mod tests {
         std::fs::create_dir(&d).unwrap();
         std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o777)).unwrap();
         let e = prepare_runtime_dir(&d).unwrap_err();
-        assert!(matches!(e, RuntimeDirError::Mode { mode: 0o777, .. }), "{e}");
+        assert!(
+            matches!(e, RuntimeDirError::Mode { mode: 0o777, .. }),
+            "{e}"
+        );
         assert!(e.to_string().contains(&d.display().to_string()));
         let link = tmp("link");
         std::os::unix::fs::symlink(&d, &link).unwrap();
@@ -307,11 +316,21 @@ mod tests {
         std::os::unix::fs::chown(&d, Some(65534), None).unwrap();
         let e = prepare_runtime_dir(&d).unwrap_err();
         assert!(
-            matches!(&e, RuntimeDirError::Owner { owner_uid: 65534, uid: 0, .. }),
+            matches!(
+                &e,
+                RuntimeDirError::Owner {
+                    owner_uid: 65534,
+                    uid: 0,
+                    ..
+                }
+            ),
             "{e}"
         );
         let msg = e.to_string();
-        assert!(msg.contains("uid 65534") && msg.contains(&d.display().to_string()), "{msg}");
+        assert!(
+            msg.contains("uid 65534") && msg.contains(&d.display().to_string()),
+            "{msg}"
+        );
         std::fs::remove_dir_all(&d).unwrap();
     }
 
@@ -326,7 +345,10 @@ mod tests {
         );
         let e = InstanceLock::acquire(&d, "x/robodiag/samples").unwrap_err();
         assert!(matches!(&e, LockError::Taken { pid: Some(p), .. } if *p == std::process::id()));
-        assert!(e.to_string().contains(&format!("pid {}", std::process::id())));
+        assert!(
+            e.to_string()
+                .contains(&format!("pid {}", std::process::id()))
+        );
         // Other services are not affected.
         let _b = InstanceLock::acquire(&d, "y/robodiag/samples").unwrap();
         drop(a);

@@ -37,10 +37,10 @@ use tracing::{info, warn};
 
 use robodiag_edge_daemon::daemon::{self, DaemonOptions, Diagnoser, FakeDiagnoser, ServiceNames};
 use robodiag_edge_daemon::runtime::InstanceLock;
-use signal_hook::consts::{SIGHUP, SIGINT, SIGQUIT, SIGTERM, SIGUSR1};
 use robodiag_edge_daemon::transport::Transport;
 use robodiag_edge_daemon::transport::shm::ShmTransport;
 use robodiag_edge_daemon::wire;
+use signal_hook::consts::{SIGHUP, SIGINT, SIGQUIT, SIGTERM, SIGUSR1};
 
 /// Arguments of `robodiag daemon`.
 #[derive(Debug, Clone, Args)]
@@ -162,8 +162,8 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
     let signals =
         signal_hook::iterator::Signals::new(STOP_SIGNALS.iter().map(|&(s, _)| s).chain([SIGHUP]))
             .context(
-                "cannot install the signal handlers (SIGINT, SIGTERM, SIGQUIT, SIGUSR1, SIGHUP)",
-            )?;
+            "cannot install the signal handlers (SIGINT, SIGTERM, SIGQUIT, SIGUSR1, SIGHUP)",
+        )?;
     let demo_thread = match demo_log {
         None => None,
         Some(log) => {
@@ -233,7 +233,9 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
         }
         (Some(cfg), None) => {
             let engine = Engine::new(&cfg)?;
-            ctx.serve(engine, print, move || Engine::new(&cfg).map_err(anyhow::Error::from))
+            ctx.serve(engine, print, move || {
+                Engine::new(&cfg).map_err(anyhow::Error::from)
+            })
         }
         (None, None) => unreachable!("configure gives an engine config unless --fake-engine"),
     };
@@ -338,4 +340,3 @@ impl Serve<'_> {
         })
     }
 }
-

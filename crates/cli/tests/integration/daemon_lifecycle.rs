@@ -190,7 +190,11 @@ fn files_left(dir: &Path) -> Vec<PathBuf> {
 #[test]
 fn a_failed_worker_ends_the_daemon_with_exit_1_naming_the_worker_and_the_cause() {
     let s = Scratch::new("fail");
-    let mut d = Daemon::start(&s, "d", &["--fake-engine", "10", "--fail-worker-after", "2"]);
+    let mut d = Daemon::start(
+        &s,
+        "d",
+        &["--fake-engine", "10", "--fail-worker-after", "2"],
+    );
     let mut p = publisher(&s);
     for seq in 0..3 {
         send(&mut p, seq);
@@ -199,7 +203,9 @@ fn a_failed_worker_ends_the_daemon_with_exit_1_naming_the_worker_and_the_cause()
     let log = d.log();
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(
-        log.contains("the worker thread \"robodiag-worker\" failed: injected failure after 2 block(s)"),
+        log.contains(
+            "the worker thread \"robodiag-worker\" failed: injected failure after 2 block(s)"
+        ),
         "{log}"
     );
     assert!(!log.contains("final health"), "{log}");
@@ -220,7 +226,10 @@ fn sigquit_and_sigusr1_end_the_daemon_cleanly_with_final_health_and_no_files_lef
         let status = d.wait(30);
         let log = d.log();
         assert!(status.success(), "{name}: {status}\n{log}");
-        assert!(log.contains(&format!("{name}: draining and stopping")), "{log}");
+        assert!(
+            log.contains(&format!("{name}: draining and stopping")),
+            "{log}"
+        );
         let h = d.final_health();
         assert_eq!(h["final"], true);
         assert_eq!(h["total"]["blocks"], 5, "{h}");
@@ -297,7 +306,9 @@ fn the_daemon_notifies_ready_watchdog_and_stopping_on_notify_socket() {
         after_ready(g, "WATCHDOG=1") >= 2
     });
     d.signal(libc::SIGTERM);
-    recv_until("STOPPING=1", &mut got, &|g| after_ready(g, "STOPPING=1") == 1);
+    recv_until("STOPPING=1", &mut got, &|g| {
+        after_ready(g, "STOPPING=1") == 1
+    });
     assert!(d.wait(30).success(), "{}", d.log());
 }
 
@@ -310,7 +321,10 @@ fn a_second_daemon_on_the_same_services_refuses_to_start_naming_the_first() {
     let log = second.log();
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(
-        log.contains(&format!("another robodiag daemon (pid {}) is running", first.pid())),
+        log.contains(&format!(
+            "another robodiag daemon (pid {}) is running",
+            first.pid()
+        )),
         "{log}"
     );
     assert!(!log.contains("listening on"), "{log}");
@@ -355,7 +369,12 @@ fn a_config_in_the_working_directory_is_not_obeyed() {
     let mut stack = vec![s.runtime()];
     while let Some(p) = stack.pop() {
         let m = std::fs::symlink_metadata(&p).unwrap();
-        assert_eq!(m.permissions().mode() & 0o002, 0, "{} is world-writable", p.display());
+        assert_eq!(
+            m.permissions().mode() & 0o002,
+            0,
+            "{} is world-writable",
+            p.display()
+        );
         if m.is_dir() {
             stack.extend(std::fs::read_dir(&p).unwrap().flatten().map(|e| e.path()));
         }
@@ -391,7 +410,14 @@ fn publishing_with_no_daemon_reports_the_blocks_that_reached_nobody() {
     .write(&npy)
     .unwrap();
     let out = Command::new(BIN)
-        .args(["publish", npy.to_str().unwrap(), "--fs", "1000", "--speed", "0"])
+        .args([
+            "publish",
+            npy.to_str().unwrap(),
+            "--fs",
+            "1000",
+            "--speed",
+            "0",
+        ])
         .args(["--prefix", &s.prefix, "--wait-subscriber", "0"])
         .env("ROBODIAG_RUNTIME_DIR", s.runtime())
         .output()
@@ -399,6 +425,12 @@ fn publishing_with_no_daemon_reports_the_blocks_that_reached_nobody() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     // 4000 frames in blocks of 256: 16 blocks, none received.
-    assert!(err.contains("16 blocks") && err.contains("16 reached no subscriber"), "{err}");
-    assert!(err.contains("16 of 16 block(s) may not have reached a daemon"), "{err}");
+    assert!(
+        err.contains("16 blocks") && err.contains("16 reached no subscriber"),
+        "{err}"
+    );
+    assert!(
+        err.contains("16 of 16 block(s) may not have reached a daemon"),
+        "{err}"
+    );
 }

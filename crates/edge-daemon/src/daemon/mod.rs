@@ -543,7 +543,10 @@ impl<D> Default for Reload<D> {
 impl<D> Reload<D> {
     /// Offers `diag` to the worker (replacing an offer not yet taken).
     pub fn offer(&self, diag: D) {
-        let mut slot = self.slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut slot = self
+            .slot
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         *slot = Some(diag);
         self.pending.store(true, Ordering::Release);
     }
@@ -565,7 +568,10 @@ impl<D> Reload<D> {
         if !self.pending.swap(false, Ordering::AcqRel) {
             return None;
         }
-        let mut slot = self.slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut slot = self
+            .slot
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         let d = slot.take();
         if d.is_some() {
             self.done.fetch_add(1, Ordering::Relaxed);
@@ -1031,7 +1037,10 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
         self.tables.iter_mut().for_each(|t| *t = None);
         self.health_table = None;
         self.reloads += 1;
-        info!(reloads = self.reloads, "the worker swapped in the reloaded bundle");
+        info!(
+            reloads = self.reloads,
+            "the worker swapped in the reloaded bundle"
+        );
     }
 
     fn diag_counters(&self) -> DiagCounters {

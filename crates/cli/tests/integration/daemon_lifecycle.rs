@@ -434,3 +434,86 @@ fn publishing_with_no_daemon_reports_the_blocks_that_reached_nobody() {
         "{err}"
     );
 }
+
+#[test]
+fn a_daemon_killed_mid_stream_is_counted_by_the_publisher() {
+    let s = Scratch::new("kill9");
+    let mut d = Daemon::start(&s, "d", &["--fake-engine", "256"]);
+    let npy = s.path("x.npy");
+    // 24 blocks of 256 frames at 1 kHz: about 6 s at real time.
+    robodiag_io::npy::NpyArray {
+        shape: vec![24 * 256],
+        data: robodiag_io::npy::NpyData::F32(vec![0.5; 24 * 256]),
+    }
+    .write(&npy)
+    .unwrap();
+    let pub_err = s.path("pub.err");
+    let mut publish = Command::new(BIN)
+        .args([
+            "publish",
+            npy.to_str().unwrap(),
+            "--fs",
+            "1000",
+            "--speed",
+            "1",
+        ])
+        .args(["--prefix", &s.prefix, "--wait-subscriber", "30"])
+        .env("ROBODIAG_RUNTIME_DIR", s.runtime())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&pub_err).unwrap())
+        .spawn()
+        .unwrap();
+    // Kill the daemon once it has received blocks.
+    let t = ShmTransport::with_runtime_dir("rdlife-health", &s.runtime());
+    let mut health = t
+        .subscriber::<robodiag_edge_daemon::wire::Health>(
+            &ServiceNames::with_prefix(&s.prefix).health,
+        )
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut blocks = 0;
+    while blocks < 2 {
+        assert!(
+            Instant::now() < deadline,
+            "watchdog: the daemon received no blocks"
+        );
+        robodiag_edge_daemon::transport::Subscriber::wait(&mut health, Duration::from_millis(200))
+            .unwrap();
+        while robodiag_edge_daemon::transport::Subscriber::receive(&mut health, &mut |h| {
+            blocks = h.total.blocks;
+        })
+        .unwrap()
+        {}
+    }
+    d.signal(libc::SIGKILL);
+    d.wait(30);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(st) = publish.try_wait().unwrap() {
+            break st;
+        }
+        assert!(Instant::now() < deadline, "watchdog: publish did not end");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let err = std::fs::read_to_string(&pub_err).unwrap();
+    assert!(status.success(), "{err}");
+    let number_before = |needle: &str| -> u64 {
+        let at = err
+            .find(needle)
+            .unwrap_or_else(|| panic!("no {needle:?} in {err}"));
+        err[..at]
+            .trim_end()
+            .rsplit(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let unreached = number_before("reached no subscriber");
+    let lost = number_before("sent to a subscriber that died");
+    // The blocks sent to the dead daemon before its subscriber was found dead, and every block after.
+    assert!(lost >= 1, "{err}");
+    assert!(unreached >= 1, "{err}");
+    assert!(unreached + lost <= 24, "{err}");
+    assert!(err.contains("dead subscriber(s) cleaned up"), "{err}");
+}

@@ -365,8 +365,14 @@ fn a_config_in_the_working_directory_is_not_obeyed() {
     // SAFETY: kill(2) on the child this test spawned.
     assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
     assert!(child.wait().unwrap().success(), "{}", d.log());
-    // Nothing robodiag made is writable by others.
+    // Nothing robodiag made is writable by others: its runtime directory, its shared memory (iceoryx2's
+    // global node counter included, which iceoryx2 itself makes 0666).
     let mut stack = vec![s.runtime()];
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        if e.file_name().to_string_lossy().starts_with("robodiag_") {
+            stack.push(e.path());
+        }
+    }
     while let Some(p) = stack.pop() {
         let m = std::fs::symlink_metadata(&p).unwrap();
         assert_eq!(

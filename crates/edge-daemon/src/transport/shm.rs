@@ -21,7 +21,8 @@
 //! a [`Config`] built here from iceoryx2's defaults with `root-path` = robodiag's runtime directory
 //! ([`crate::runtime::runtime_dir`], checked by [`crate::runtime::prepare_runtime_dir`] before each node
 //! is made: this user's, not writable by others) and the file prefix [`SHM_PREFIX`]. iceoryx2 makes
-//! its directories there `0750` and its shared memory in `/dev/shm` `0600`.
+//! its directories there `0750` and its shared memory in `/dev/shm` `0600`, except its global node
+//! counter, which it makes world-writable and robodiag then makes `0600`.
 //! [`ShmTransport::cleanup_stale`] removes what crashed processes left behind; subscribers clean up dead
 //! nodes on every [`Subscriber::maintain`] tick.
 
@@ -127,6 +128,7 @@ impl ShmTransport {
                 name,
                 detail: e.to_string(),
             })
+            .inspect(|_| tighten_global_mgmt())
     }
 
     /// Finds nodes whose process died without cleaning up (a crash, SIGKILL) and removes their shared
@@ -169,6 +171,37 @@ impl ShmTransport {
         Ok(report)
     }
 }
+
+/// iceoryx2 creates its global node counter (`/dev/shm/<prefix>…_node.….global_mgmt`, 16 bytes)
+/// world-writable, so that any user's nodes can share it; robodiag runs as one user, so the file is
+/// made `0600` when this user owns it (another user could otherwise corrupt the node ids).
+fn tighten_global_mgmt() {
+    use std::os::unix::fs::{MetadataExt as _, PermissionsExt as _};
+    let Ok(uid) = crate::runtime::current_uid() else {
+        return;
+    };
+    let Ok(dir) = std::fs::read_dir(SHM_DIR) else {
+        return;
+    };
+    for entry in dir.flatten() {
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else {
+            continue;
+        };
+        if !(name.starts_with(SHM_PREFIX) && name.ends_with(".global_mgmt")) {
+            continue;
+        }
+        if let Ok(m) = entry.metadata()
+            && m.uid() == uid
+            && m.mode() & 0o077 != 0
+        {
+            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
+}
+
+/// Where POSIX shared memory lives on Linux.
+const SHM_DIR: &str = "/dev/shm";
 
 /// iceoryx2's defaults with `root-path` = `dir` and the prefix [`SHM_PREFIX`]; no file is read.
 fn iceoryx2_config(dir: &std::path::Path) -> Result<Config, String> {

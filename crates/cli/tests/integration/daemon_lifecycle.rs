@@ -374,15 +374,20 @@ fn a_config_in_the_working_directory_is_not_obeyed() {
         }
     }
     while let Some(p) = stack.pop() {
-        let m = std::fs::symlink_metadata(&p).unwrap();
+        // Other tests' files may go away meanwhile.
+        let Ok(m) = std::fs::symlink_metadata(&p) else {
+            continue;
+        };
         assert_eq!(
             m.permissions().mode() & 0o002,
             0,
             "{} is world-writable",
             p.display()
         );
-        if m.is_dir() {
-            stack.extend(std::fs::read_dir(&p).unwrap().flatten().map(|e| e.path()));
+        if m.is_dir()
+            && let Ok(rd) = std::fs::read_dir(&p)
+        {
+            stack.extend(rd.flatten().map(|e| e.path()));
         }
     }
 }

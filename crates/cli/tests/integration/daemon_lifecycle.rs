@@ -187,6 +187,27 @@ fn files_left(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// Waits (bounded) until the daemon's health says it has received `n` blocks.
+fn wait_for_blocks(s: &Scratch, n: u64) {
+    use robodiag_edge_daemon::transport::Subscriber as _;
+    let t = ShmTransport::with_runtime_dir("rdlife-health", &s.runtime());
+    let mut health = t
+        .subscriber::<robodiag_edge_daemon::wire::Health>(
+            &ServiceNames::with_prefix(&s.prefix).health,
+        )
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut blocks = 0;
+    while blocks < n {
+        assert!(
+            Instant::now() < deadline,
+            "watchdog: the daemon received {blocks} of {n} blocks"
+        );
+        health.wait(Duration::from_millis(200)).unwrap();
+        while health.receive(&mut |h| blocks = h.total.blocks).unwrap() {}
+    }
+}
+
 #[test]
 fn a_failed_worker_ends_the_daemon_with_exit_1_naming_the_worker_and_the_cause() {
     let s = Scratch::new("fail");
@@ -221,6 +242,8 @@ fn sigquit_and_sigusr1_end_the_daemon_cleanly_with_final_health_and_no_files_lef
             for seq in 0..5 {
                 send(&mut p, seq);
             }
+            // A stop drains what the daemon has received, not what is published: wait for it.
+            wait_for_blocks(&s, 5);
         }
         d.signal(sig);
         let status = d.wait(30);
@@ -475,27 +498,7 @@ fn a_daemon_killed_mid_stream_is_counted_by_the_publisher() {
         .spawn()
         .unwrap();
     // Kill the daemon once it has received blocks.
-    let t = ShmTransport::with_runtime_dir("rdlife-health", &s.runtime());
-    let mut health = t
-        .subscriber::<robodiag_edge_daemon::wire::Health>(
-            &ServiceNames::with_prefix(&s.prefix).health,
-        )
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    let mut blocks = 0;
-    while blocks < 2 {
-        assert!(
-            Instant::now() < deadline,
-            "watchdog: the daemon received no blocks"
-        );
-        robodiag_edge_daemon::transport::Subscriber::wait(&mut health, Duration::from_millis(200))
-            .unwrap();
-        while robodiag_edge_daemon::transport::Subscriber::receive(&mut health, &mut |h| {
-            blocks = h.total.blocks;
-        })
-        .unwrap()
-        {}
-    }
+    wait_for_blocks(&s, 2);
     d.signal(libc::SIGKILL);
     d.wait(30);
     let deadline = Instant::now() + Duration::from_secs(60);

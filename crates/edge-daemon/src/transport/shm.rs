@@ -136,7 +136,8 @@ impl ShmTransport {
     ///
     /// # Errors
     ///
-    /// [`TransportError::Io`] when the node list cannot be read.
+    /// [`TransportError::Io`] when the node list cannot be read, [`TransportError::RuntimeDir`] when
+    /// the runtime directory is unusable.
     pub fn cleanup_stale(&self) -> Result<StaleReport, TransportError> {
         let config = self.prepare()?;
         let mut report = StaleReport::default();

@@ -194,11 +194,12 @@ pub enum LockError {
     },
 }
 
-/// An advisory lock held while the daemon runs (released when dropped or when the process dies; the
-/// file stays, with the last holder's pid, so no second daemon can ever lock a file unlinked under it).
+/// An advisory lock held while the daemon runs. Dropping it removes the file (while still locked) and
+/// releases the lock; a process that dies releases it too (the file then stays, with its pid, and the
+/// next daemon takes it over).
 #[derive(Debug)]
 pub struct InstanceLock {
-    _file: std::fs::File,
+    file: std::fs::File,
     path: PathBuf,
 }
 
@@ -230,37 +231,56 @@ impl InstanceLock {
             path: path.clone(),
             source,
         };
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .mode(0o640)
-            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
-            .open(&path)
-            .map_err(io)?;
-        match file.try_lock() {
-            Ok(()) => {}
-            Err(std::fs::TryLockError::WouldBlock) => {
-                let mut text = String::new();
-                let _ = file.read_to_string(&mut text);
-                return Err(LockError::Taken {
-                    service: service.to_owned(),
-                    path,
-                    pid: text.trim().parse().ok(),
-                });
+        // A holder that exits removes the file while still holding the lock; a file locked here that
+        // is no longer the one at `path` was removed meanwhile: open the new one and try again.
+        for _ in 0..16 {
+            let mut file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .mode(0o640)
+                .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+                .open(&path)
+                .map_err(io)?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    let mut text = String::new();
+                    let _ = file.read_to_string(&mut text);
+                    return Err(LockError::Taken {
+                        service: service.to_owned(),
+                        path,
+                        pid: text.trim().parse().ok(),
+                    });
+                }
+                Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
             }
-            Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+            let held = file.metadata().map_err(io)?;
+            match std::fs::symlink_metadata(&path) {
+                Ok(now) if now.ino() == held.ino() && now.dev() == held.dev() => {}
+                _ => continue,
+            }
+            file.set_len(0).map_err(io)?;
+            file.rewind().map_err(io)?;
+            writeln!(file, "{}", std::process::id()).map_err(io)?;
+            return Ok(Self { file, path });
         }
-        file.set_len(0).map_err(io)?;
-        file.rewind().map_err(io)?;
-        writeln!(file, "{}", std::process::id()).map_err(io)?;
-        Ok(Self { _file: file, path })
+        Err(io(std::io::Error::other(
+            "the lock file kept being replaced while locking it",
+        )))
     }
 
     /// The lock file.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+}
+
+impl Drop for InstanceLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+        let _ = self.file.unlock();
     }
 }
 

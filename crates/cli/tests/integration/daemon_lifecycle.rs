@@ -167,7 +167,7 @@ fn send(p: &mut impl Publisher<SampleBlock>, seq: u64) {
     .unwrap();
 }
 
-/// Files (not directories) under `dir`, recursively, except the daemon's lock files.
+/// Files (not directories) under `dir`, recursively (the daemon's lock file included).
 fn files_left(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_owned()];
@@ -179,7 +179,7 @@ fn files_left(dir: &Path) -> Vec<PathBuf> {
             let p = e.path();
             if p.is_dir() {
                 stack.push(p);
-            } else if p.extension().is_none_or(|x| x != "lock") {
+            } else {
                 out.push(p);
             }
         }

@@ -24,6 +24,8 @@
 //! rpm = 1797
 //! physics_thresholds_db = [3.1, 4.2, 3.3, 4.0]  # fitted on healthy windows (replay --calibrate-physics)
 //! physics_decides_component = true             # a detected defect decides the component (default)
+//! speed_channel = "speed_rpm"                  # the shaft speed per sample: order tracking (optional)
+//! speed_unit = "rpm"                           # rpm | hz | rad_s
 //!
 //! [fusion]                  # every field optional: the bundle's settings apply otherwise
 //! rule = "improved"         # dempster | improved | murphy | deng | yager | voting | auto
@@ -151,6 +153,13 @@ pub struct SensorSection {
     /// component answers); without a detection the fused evidence decides as usual (default true).
     /// `false`: the physics evidence is only fused with the models' by the configured rule.
     pub physics_decides_component: Option<bool>,
+    /// The sensor's channel that carries the shaft speed (a tachometer's speed, a joint's encoder
+    /// velocity), e.g. `"speed_rpm"`: the physics stage then takes each window's speed from it, and
+    /// resamples a window whose speed changes within it to constant shaft angle (order tracking) before
+    /// the envelope analysis. `rpm` stays the nominal speed (the order tracking's resolution).
+    pub speed_channel: Option<String>,
+    /// The speed channel's unit: `rpm` (default), `hz` (revolutions per second) or `rad_s`.
+    pub speed_unit: Option<String>,
 }
 
 /// `[fusion]`.
@@ -225,7 +234,7 @@ pub struct SensorConfig {
 }
 
 /// The physics evidence of a sensor: its bearing and shaft speed.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PhysicsSetup {
     /// The bearing geometry (validated).
     pub geometry: BearingGeometry,
@@ -235,6 +244,9 @@ pub struct PhysicsSetup {
     pub thresholds_db: Option<[f64; 4]>,
     /// A detected defect decides the component (see [`SensorSection::physics_decides_component`]).
     pub decides_component: bool,
+    /// The speed channel and the factor from its unit to revolutions per second
+    /// ([`SensorSection::speed_channel`]).
+    pub speed: Option<(String, f64)>,
 }
 
 /// A checked engine configuration.
@@ -576,11 +588,31 @@ fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup
         }
         None => None,
     };
+    let to_hz = match s.speed_unit.as_deref() {
+        None | Some("rpm") => 1.0 / 60.0,
+        Some("hz") => 1.0,
+        Some("rad_s") => 1.0 / std::f64::consts::TAU,
+        Some(other) => {
+            return Err(invalid(
+                &format!("{section}.speed_unit"),
+                "rpm, hz or rad_s",
+                other,
+            ));
+        }
+    };
+    if s.speed_unit.is_some() && s.speed_channel.is_none() {
+        return Err(invalid(
+            &format!("{section}.speed_unit"),
+            "a speed_channel for the unit to apply to",
+            "speed_unit alone",
+        ));
+    }
     Ok(Some(PhysicsSetup {
         geometry,
         rpm,
         thresholds_db,
         decides_component: s.physics_decides_component.unwrap_or(true),
+        speed: s.speed_channel.clone().map(|c| (c, to_hz)),
     }))
 }
 

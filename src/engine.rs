@@ -164,6 +164,9 @@ pub enum SensorSetupError {
     /// The physics stage cannot be planned for the sensor's window and rate.
     #[error(transparent)]
     Physics(robodiag_physics::PhysicsPlanError),
+    /// The order tracking of a speed channel cannot be planned.
+    #[error("physics: order tracking: {0}")]
+    OrderTracking(robodiag_physics::order::OrderError),
 }
 
 /// What failed in one window ([`EnginePushError::Window`]).
@@ -365,7 +368,34 @@ struct PhysicsWork {
     latest: Option<[f64; 6]>,
     /// A detected defect decides the component ([`crate::config::PhysicsSetup::decides_component`]).
     decides_component: bool,
+    /// With a speed channel: each window's speed from it, and order tracking when it changes.
+    speed: Option<SpeedWork>,
+    /// The speed channel's name among the sensor's channels.
+    speed_channel: Option<String>,
 }
+
+/// The physics stage's speed channel: the factor to revolutions per second, and the order-tracking
+/// stage a window whose speed changes by more than [`ORDER_TRACKING_SPREAD`] goes through.
+#[derive(Debug)]
+struct SpeedWork {
+    to_hz: f64,
+    speed_hz: Vec<f64>,
+    tracker: robodiag_physics::order::OrderResampler,
+    tracker_scratch: Vec<f64>,
+    orders: Vec<f64>,
+    /// The stage planned in orders: `samples_per_rev` "Hz", shaft rate 1, with its buffers.
+    plan: PhysicsPlan,
+    scratch: robodiag_physics::PhysicsScratch,
+    result: robodiag_physics::PhysicsResult,
+    /// Whether the latest evidence came from the order plan.
+    ordered: bool,
+    /// Windows that covered too few revolutions for the order plan (no evidence from them).
+    short: u64,
+}
+
+/// A window's speed spread `(max − min) / mean` above which it is order-tracked (1 %: half the line
+/// search's ±2 % tolerance).
+const ORDER_TRACKING_SPREAD: f64 = 0.01;
 
 impl PhysicsWork {
     /// Runs the stage on `x` and returns its masses.
@@ -377,11 +407,79 @@ impl PhysicsWork {
             &mut self.scratch,
             &mut self.result,
         )?;
-        Ok(masses_from_exceedances(
+        Ok(self.masses())
+    }
+
+    fn masses(&self) -> [f64; 6] {
+        masses_from_exceedances(
             self.calibration.exceedances(&self.result),
             self.result.band.kurtosis,
             &self.options,
-        ))
+        )
+    }
+
+    /// Runs the stage on `x` with the speed channel `speed` (its own unit): at the window's mean speed
+    /// when the speed is steady, else resampled to constant shaft angle and analysed in orders. `None`
+    /// when the speed is not positive and finite throughout, or the window covered too few revolutions.
+    fn evidence_with_speed(
+        &mut self,
+        x: &[f64],
+        speed: &[f64],
+    ) -> Result<Option<[f64; 6]>, robodiag_physics::PhysicsError> {
+        let Some(sw) = self.speed.as_mut() else {
+            return self.evidence(x).map(Some);
+        };
+        let (mut lo, mut hi, mut sum) = (f64::INFINITY, 0.0f64, 0.0);
+        for (o, &v) in sw.speed_hz.iter_mut().zip(speed) {
+            *o = v * sw.to_hz;
+            lo = lo.min(*o);
+            hi = hi.max(*o);
+            sum += *o;
+        }
+        if !(lo > 0.0 && hi.is_finite()) {
+            return Ok(None);
+        }
+        let mean = sum / speed.len() as f64;
+        if (hi - lo) / mean <= ORDER_TRACKING_SPREAD {
+            sw.ordered = false;
+            self.fr_hz = mean;
+            return self.evidence(x).map(Some);
+        }
+        let m = match sw
+            .tracker
+            .process(x, &sw.speed_hz, &mut sw.tracker_scratch, &mut sw.orders)
+        {
+            Ok(m) => m,
+            Err(_) => return Ok(None),
+        };
+        let need = sw.plan.window_len();
+        if m < need {
+            sw.short += 1;
+            return Ok(None);
+        }
+        sw.plan.process(
+            &sw.orders[..need],
+            1.0,
+            &self.geometry,
+            &mut sw.scratch,
+            &mut sw.result,
+        )?;
+        sw.ordered = true;
+        self.fr_hz = mean;
+        Ok(Some(masses_from_exceedances(
+            self.calibration.exceedances(&sw.result),
+            sw.result.band.kurtosis,
+            &self.options,
+        )))
+    }
+
+    /// The latest window's result and the factor from its frequencies to Hz (the mean shaft rate when
+    /// it was analysed in orders).
+    fn current(&self) -> (&robodiag_physics::PhysicsResult, f64) {
+        match &self.speed {
+            Some(sw) if sw.ordered => (&sw.result, self.fr_hz),
+            _ => (&self.result, 1.0),
+        }
     }
 
     /// Forgets the own front's stream and evidence.
@@ -620,8 +718,42 @@ impl Engine {
                 latest[idx].clear();
                 return Err(e.into());
             }
+            // The physics front reads the vibration, and the speed channel by its name.
+            let speed_at = work
+                .physics
+                .as_ref()
+                .and_then(|p| p.speed_channel.as_ref())
+                .map(|name| {
+                    block
+                        .channel_names
+                        .split(',')
+                        .position(|c| c == name)
+                        .ok_or_else(|| name.clone())
+                });
+            if let Some(Err(name)) = speed_at {
+                *layout = None;
+                health.refused_blocks += 1;
+                health.resets += 1;
+                front.reset();
+                work.reset_evidence();
+                latest[idx].clear();
+                return Err(crate::channels::ChannelError::Missing {
+                    sensor: block.sensor.to_owned(),
+                    pipeline_channel: "speed_channel".to_owned(),
+                    wanted: name,
+                    available: if block.channel_names.is_empty() {
+                        "no names".to_owned()
+                    } else {
+                        block.channel_names.to_owned()
+                    },
+                }
+                .into());
+            }
             if let Some(pf) = work.physics.as_mut().and_then(|p| p.front.as_mut()) {
-                pf.set_channels(&map[..1]);
+                match speed_at {
+                    Some(Ok(at)) => pf.set_channels(&[map[0], at]),
+                    _ => pf.set_channels(&map[..1]),
+                };
             }
             if front.set_channels(&map[..pipeline.len()]) && layout.is_some() {
                 // A new layout mid-stream: the front reset itself; so does the evidence.
@@ -647,8 +779,13 @@ impl Engine {
                 }
                 let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
                 let x = w.channels_into(&mut refs);
-                match p.evidence(x[0]) {
-                    Ok(m) => p.latest = Some(m),
+                let done = if x.len() > 1 {
+                    p.evidence_with_speed(x[0], x[1])
+                } else {
+                    p.evidence(x[0]).map(Some)
+                };
+                match done {
+                    Ok(m) => p.latest = m,
                     Err(e) => physics_failure = Some(e),
                 }
             });
@@ -780,14 +917,19 @@ impl Engine {
                 if rt.physics_sets.iter().all(Option::is_none) {
                     return Err(setup(SensorSetupError::PhysicsNeedsTaxonomy));
                 }
-                // With a bundle the stage has a front of its own: the physics-only window, no overlap.
-                let (window, front) = if rt.bundle.is_some() {
+                // With a bundle (or a speed channel) the stage has a front of its own: the
+                // physics-only window, no overlap; its channels are the vibration and the speed.
+                let (window, front) = if rt.bundle.is_some() || p.speed.is_some() {
                     let n = physics_window_len(rate);
                     let front = StreamFront::new(StreamOptions {
                         window_len: n,
                         hop: n,
                         pipeline_rate_hz: rate,
-                        channels: vec![0],
+                        channels: if p.speed.is_some() {
+                            vec![0, 1]
+                        } else {
+                            vec![0]
+                        },
                         resample_auto: self.config.resample_auto,
                         lowpass_hz: None,
                     })
@@ -795,6 +937,43 @@ impl Engine {
                     (n, Some(front))
                 } else {
                     (extractor.window_len(), None)
+                };
+                let speed = match &p.speed {
+                    None => None,
+                    Some((_, to_hz)) => {
+                        // Samples per revolution: the rate at the nominal speed (a power of two), so a
+                        // window at that speed keeps its bandwidth; the order plan takes half the window,
+                        // so speeds down to about half the nominal still fill it.
+                        let fr = p.rpm / 60.0;
+                        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                        let spr =
+                            (1usize << ((rate / fr).log2().round().clamp(3.0, 16.0) as u32)).max(8);
+                        let tracker =
+                            robodiag_physics::order::OrderResampler::new(window, rate, spr)
+                                .map_err(|e| setup(SensorSetupError::OrderTracking(e)))?;
+                        let mut opts = physics_options();
+                        // The band limits in orders.
+                        opts.kurtogram.band_lo_hz /= fr;
+                        let plan = PhysicsPlan::with_planners(
+                            opts,
+                            window / 2,
+                            spr as f64,
+                            &mut self.planners,
+                        )
+                        .map_err(|e| setup(SensorSetupError::Physics(e)))?;
+                        Some(SpeedWork {
+                            scratch: plan.make_scratch(),
+                            result: plan.make_result(),
+                            ordered: false,
+                            to_hz: *to_hz,
+                            speed_hz: vec![0.0; window],
+                            tracker_scratch: vec![0.0; tracker.scratch_len()],
+                            orders: vec![0.0; 2 * window],
+                            tracker,
+                            plan,
+                            short: 0,
+                        })
+                    }
                 };
                 let plan =
                     PhysicsPlan::with_planners(physics_options(), window, rate, &mut self.planners)
@@ -818,6 +997,8 @@ impl Engine {
                     front,
                     latest: None,
                     decides_component: p.decides_component,
+                    speed,
+                    speed_channel: p.speed.as_ref().map(|(c, _)| c.clone()),
                 })
             }
         };
@@ -1078,12 +1259,13 @@ impl SensorWork {
         if let Some(p) = &self.physics
             && (p.front.is_none() || p.latest.is_some())
         {
+            let (result, to_hz) = p.current();
             v.physics = true;
-            v.physics_db = p.calibration.exceedances(&p.result);
-            let half = p.result.band.bandwidth_hz / 2.0;
+            v.physics_db = p.calibration.exceedances(result);
+            let half = result.band.bandwidth_hz / 2.0;
             v.physics_band_hz = [
-                p.result.band.centre_hz - half,
-                p.result.band.centre_hz + half,
+                (result.band.centre_hz - half) * to_hz,
+                (result.band.centre_hz + half) * to_hz,
             ];
         }
         rt.components.apply(

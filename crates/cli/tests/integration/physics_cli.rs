@@ -260,3 +260,73 @@ fn calibrate_physics_fits_thresholds_on_healthy_windows_that_the_config_takes() 
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("physics_thresholds_db"), "{err}");
 }
+
+#[test]
+fn a_speed_channel_order_tracks_a_ramp_the_nominal_speed_misses() {
+    // An outer-race fault while the shaft ramps from 1200 to 1800 rpm in 6 s, the speed in a second
+    // channel (`simulate --rpm-end`).
+    let dir = tmp("ramp");
+    let log = dir.join("ramp.mcap");
+    let o = Command::new(robodiag_bin())
+        .args(["simulate", "--kind", "bearing", "--fault", "outer"])
+        .args([
+            "--rpm",
+            "1200",
+            "--rpm-end",
+            "1800",
+            "--seconds",
+            "6",
+            "--seed",
+            "3",
+        ])
+        .arg("--out")
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let base = format!(
+        "[default_sensor]\n{BEARING_6205}\nrpm = 1500\nchannels = {{ vibration = \"DE\" }}\n"
+    );
+    let outer = |config: &str, name: &str| {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, config).unwrap();
+        let v = replay(
+            &log,
+            &["--config", path.to_str().unwrap()],
+            &dir.join(format!("{name}.jsonl")),
+        );
+        let n = v.iter().filter(|v| v["component"] == "outer_race").count();
+        (n, v.len())
+    };
+    let (tracked, total) = outer(&format!("{base}speed_channel = \"speed_rpm\"\n"), "speed");
+    let (nominal, _) = outer(&base, "nominal");
+    assert!(total >= 10, "{total} verdicts");
+    assert!(
+        tracked * 10 >= total * 9,
+        "order-tracked: {tracked} of {total} outer race"
+    );
+    assert!(
+        nominal < tracked,
+        "at the nominal speed: {nominal} of {total}"
+    );
+    // A speed channel the sensor does not have is refused, naming it and what the sensor has.
+    let path = dir.join("missing.toml");
+    std::fs::write(&path, format!("{base}speed_channel = \"tacho\"\n")).unwrap();
+    let o = Command::new(robodiag_bin())
+        .arg("replay")
+        .arg(&log)
+        .args(["--config", path.to_str().unwrap(), "-q"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    // The refusals are tallied in the summary (stdout); the exit names the log.
+    let err = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        err.contains("\"tacho\"") && err.contains("speed_rpm"),
+        "{err}"
+    );
+}

@@ -1201,7 +1201,13 @@ impl SensorWork {
                 }
             }
         }
-        let summary = if self.batch.len() == 1 {
+        let summary = if self.batch.is_empty() {
+            // No evidence at all (the physics-only frame before its stage gave any, or a window whose
+            // speed channel held no valid speed): the vacuous mass, an undecided verdict.
+            self.fused.fill(0.0);
+            self.fused[rt.theta_index] = 1.0;
+            None
+        } else if self.batch.len() == 1 {
             self.fused.copy_from_slice(self.batch.evidences());
             None
         } else {

@@ -361,3 +361,29 @@ fn a_one_channel_pipeline_takes_a_one_channel_sensor_by_any_name() {
     let x = signal(1_000, 3);
     assert!(!run_named(&mut e, &x, 1, "DE").unwrap().is_empty());
 }
+
+#[test]
+fn a_speed_channel_without_a_valid_speed_gives_undecided_verdicts_not_failures() {
+    // The physics evidence alone, its speed from a channel that reads 0 rpm (a stopped or broken
+    // tachometer): no window can be analysed, so every verdict is undecided (the vacuous mass), none fails.
+    let config = EngineConfig::from_toml_str(
+        "[default_sensor]\nbearing = { balls = 9, ball_diameter = 0.3126, pitch_diameter = 1.537, contact_angle_deg = 0.0 }\nrpm = 1500\nchannels = { vibration = \"DE\" }\nspeed_channel = \"speed_rpm\"\n",
+        std::path::Path::new("."),
+    )
+    .unwrap();
+    let mut engine = Engine::new(&config).unwrap();
+    let x = signal(3 * 8192, 7);
+    let speed = vec![0.0f32; x.len()];
+    let v = run_named(&mut engine, &interleave(&[&x, &speed]), 2, "DE,speed_rpm").unwrap();
+    assert!(!v.is_empty());
+    assert!(
+        v.iter().all(|v| v.class_id.is_none() && !v.physics),
+        "{v:?}"
+    );
+    assert_eq!(engine.health().failed_windows, 0);
+    // A real speed gives the physics evidence back.
+    let mut engine = Engine::new(&config).unwrap();
+    let speed = vec![1500.0f32; x.len()];
+    let v = run_named(&mut engine, &interleave(&[&x, &speed]), 2, "DE,speed_rpm").unwrap();
+    assert!(v.iter().all(|v| v.physics), "{v:?}");
+}

@@ -25,7 +25,8 @@
 //! physics_thresholds_db = [3.1, 4.2, 3.3, 4.0]  # fitted on healthy windows (replay --calibrate-physics)
 //! physics_decides_component = true             # a detected defect decides the component (default)
 //! speed_channel = "speed_rpm"                  # the shaft speed per sample: order tracking (optional)
-//! speed_unit = "rpm"                           # rpm | hz | rad_s
+//! speed_unit = "rpm"                           # rpm | hz | rad_s | pulses (a tachometer)
+//! # speed_pulses_per_rev = 1                   # with speed_unit = "pulses"
 //!
 //! [fusion]                  # every field optional: the bundle's settings apply otherwise
 //! rule = "improved"         # dempster | improved | murphy | deng | yager | voting | auto
@@ -158,8 +159,12 @@ pub struct SensorSection {
     /// resamples a window whose speed changes within it to constant shaft angle (order tracking) before
     /// the envelope analysis. `rpm` stays the nominal speed (the order tracking's resolution).
     pub speed_channel: Option<String>,
-    /// The speed channel's unit: `rpm` (default), `hz` (revolutions per second) or `rad_s`.
+    /// The speed channel's unit: `rpm` (default), `hz` (revolutions per second), `rad_s`, or `pulses`
+    /// (a tachometer's pulse train: the speed from the times of its rising edges, with
+    /// `speed_pulses_per_rev` pulses per revolution).
     pub speed_unit: Option<String>,
+    /// Tachometer pulses per shaft revolution (`speed_unit = "pulses"`; default 1).
+    pub speed_pulses_per_rev: Option<usize>,
 }
 
 /// `[fusion]`.
@@ -244,9 +249,17 @@ pub struct PhysicsSetup {
     pub thresholds_db: Option<[f64; 4]>,
     /// A detected defect decides the component (see [`SensorSection::physics_decides_component`]).
     pub decides_component: bool,
-    /// The speed channel and the factor from its unit to revolutions per second
-    /// ([`SensorSection::speed_channel`]).
-    pub speed: Option<(String, f64)>,
+    /// The speed channel and how to read it ([`SensorSection::speed_channel`]).
+    pub speed: Option<(String, SpeedReading)>,
+}
+
+/// How a speed channel is read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedReading {
+    /// A speed: the factor from its unit to revolutions per second.
+    Speed(f64),
+    /// A tachometer pulse train with this many pulses per revolution.
+    Pulses(usize),
 }
 
 /// A checked engine configuration.
@@ -588,18 +601,35 @@ fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup
         }
         None => None,
     };
-    let to_hz = match s.speed_unit.as_deref() {
-        None | Some("rpm") => 1.0 / 60.0,
-        Some("hz") => 1.0,
-        Some("rad_s") => 1.0 / std::f64::consts::TAU,
+    let reading = match s.speed_unit.as_deref() {
+        None | Some("rpm") => SpeedReading::Speed(1.0 / 60.0),
+        Some("hz") => SpeedReading::Speed(1.0),
+        Some("rad_s") => SpeedReading::Speed(1.0 / std::f64::consts::TAU),
+        Some("pulses") => match s.speed_pulses_per_rev.unwrap_or(1) {
+            ppr @ 1..=1024 => SpeedReading::Pulses(ppr),
+            other => {
+                return Err(invalid(
+                    &format!("{section}.speed_pulses_per_rev"),
+                    "1 ..= 1024 pulses per revolution",
+                    other,
+                ));
+            }
+        },
         Some(other) => {
             return Err(invalid(
                 &format!("{section}.speed_unit"),
-                "rpm, hz or rad_s",
+                "rpm, hz, rad_s or pulses",
                 other,
             ));
         }
     };
+    if s.speed_pulses_per_rev.is_some() && !matches!(reading, SpeedReading::Pulses(_)) {
+        return Err(invalid(
+            &format!("{section}.speed_pulses_per_rev"),
+            "speed_unit = \"pulses\" for a pulse count to apply to",
+            "another unit",
+        ));
+    }
     if s.speed_unit.is_some() && s.speed_channel.is_none() {
         return Err(invalid(
             &format!("{section}.speed_unit"),
@@ -612,7 +642,7 @@ fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup
         rpm,
         thresholds_db,
         decides_component: s.physics_decides_component.unwrap_or(true),
-        speed: s.speed_channel.clone().map(|c| (c, to_hz)),
+        speed: s.speed_channel.clone().map(|c| (c, reading)),
     }))
 }
 

@@ -378,8 +378,11 @@ struct PhysicsWork {
 /// stage a window whose speed changes by more than [`ORDER_TRACKING_SPREAD`] goes through.
 #[derive(Debug)]
 struct SpeedWork {
-    to_hz: f64,
+    reading: crate::config::SpeedReading,
     speed_hz: Vec<f64>,
+    /// Rising-edge times (s) of a tachometer channel (at most one per two samples).
+    pulses: Vec<f64>,
+    fs: f64,
     tracker: robodiag_physics::order::OrderResampler,
     tracker_scratch: Vec<f64>,
     orders: Vec<f64>,
@@ -429,12 +432,46 @@ impl PhysicsWork {
         let Some(sw) = self.speed.as_mut() else {
             return self.evidence(x).map(Some);
         };
+        match sw.reading {
+            crate::config::SpeedReading::Speed(to_hz) => {
+                for (o, &v) in sw.speed_hz.iter_mut().zip(speed) {
+                    *o = v * to_hz;
+                }
+            }
+            crate::config::SpeedReading::Pulses(ppr) => {
+                // Rising edges through the middle of the train's range, timed by linear
+                // interpolation between the two samples around the crossing.
+                let (min, max) = speed
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                        (a.min(v), b.max(v))
+                    });
+                let mid = 0.5 * (min + max);
+                sw.pulses.clear();
+                for (i, w) in speed.windows(2).enumerate() {
+                    if w[0] < mid && w[1] >= mid && sw.pulses.len() < sw.pulses.capacity() {
+                        let frac = (mid - w[0]) / (w[1] - w[0]);
+                        sw.pulses.push((i as f64 + frac) / sw.fs);
+                    }
+                }
+                if !(max > min)
+                    || robodiag_physics::order::speed_from_tacho_into(
+                        &sw.pulses,
+                        ppr,
+                        sw.fs,
+                        &mut sw.speed_hz,
+                    )
+                    .is_err()
+                {
+                    return Ok(None); // fewer than two pulses in the window: no speed
+                }
+            }
+        }
         let (mut lo, mut hi, mut sum) = (f64::INFINITY, 0.0f64, 0.0);
-        for (o, &v) in sw.speed_hz.iter_mut().zip(speed) {
-            *o = v * sw.to_hz;
-            lo = lo.min(*o);
-            hi = hi.max(*o);
-            sum += *o;
+        for &o in &sw.speed_hz {
+            lo = lo.min(o);
+            hi = hi.max(o);
+            sum += o;
         }
         if !(lo > 0.0 && hi.is_finite()) {
             return Ok(None);
@@ -940,7 +977,7 @@ impl Engine {
                 };
                 let speed = match &p.speed {
                     None => None,
-                    Some((_, to_hz)) => {
+                    Some((_, reading)) => {
                         // Samples per revolution: the rate at the nominal speed (a power of two), so a
                         // window at that speed keeps its bandwidth; the order plan takes half the window,
                         // so speeds down to about half the nominal still fill it.
@@ -965,8 +1002,10 @@ impl Engine {
                             scratch: plan.make_scratch(),
                             result: plan.make_result(),
                             ordered: false,
-                            to_hz: *to_hz,
+                            reading: *reading,
                             speed_hz: vec![0.0; window],
+                            pulses: Vec::with_capacity(window / 2 + 1),
+                            fs: rate,
                             tracker_scratch: vec![0.0; tracker.scratch_len()],
                             orders: vec![0.0; 2 * window],
                             tracker,

@@ -229,6 +229,44 @@ pub fn simulate_speed_rpm(o: &BearingSimOptions) -> Result<Vec<f32>, SimulateErr
         .collect())
 }
 
+/// A tachometer's pulse train for [`simulate_bearing`]'s output: `pulses_per_rev` pulses per shaft
+/// revolution (1 for the first half of each pulse period in shaft angle, 0 for the second), following
+/// the speed ramp when there is one. Allocates the output.
+///
+/// # Errors
+///
+/// [`BearingSimOptions::validate`]'s errors; [`SimulateError::BadOption`] for `pulses_per_rev` 0 or
+/// above 1024.
+pub fn simulate_tacho(
+    o: &BearingSimOptions,
+    pulses_per_rev: usize,
+) -> Result<Vec<f32>, SimulateError> {
+    o.validate()?;
+    if !(1..=1024).contains(&pulses_per_rev) {
+        return Err(SimulateError::BadOption {
+            name: "tacho pulses per revolution",
+            value: pulses_per_rev as f64,
+            expected: "1 ..= 1024",
+        });
+    }
+    let n = (o.seconds * o.fs).round() as usize;
+    let fr0 = o.rpm / 60.0;
+    let fr1 = o.rpm_end.map_or(fr0, |r| r / 60.0);
+    let duration = n as f64 / o.fs;
+    let slope = (fr1 - fr0) / duration.max(f64::MIN_POSITIVE);
+    Ok((0..n)
+        .map(|i| {
+            let t = i as f64 / o.fs;
+            let theta = fr0 * t + 0.5 * slope * t * t;
+            if (theta * pulses_per_rev as f64).fract() < 0.5 {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect())
+}
+
 /// Simulates the bearing signal. Allocates the output.
 ///
 /// # Errors

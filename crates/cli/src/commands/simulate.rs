@@ -19,7 +19,7 @@ use robodiag_io::log::{
     DEFAULT_BLOCK_FRAMES, LogCompression, LogWriter, LogWriterOptions, RecordingLabel,
 };
 use robodiag_sim::bearing::{
-    BearingFault, BearingSimOptions, simulate_bearing, simulate_speed_rpm,
+    BearingFault, BearingSimOptions, simulate_bearing, simulate_speed_rpm, simulate_tacho,
 };
 use robodiag_sim::soft_actuator::{
     SOFT_ACTUATOR_FS, SoftActuatorFault, SoftActuatorSimOptions, simulate_soft_actuator,
@@ -59,6 +59,10 @@ pub struct SimulateArgs {
     /// speed as a second channel `speed_rpm` (as a tachometer or a joint's encoder velocity would).
     #[arg(long)]
     pub rpm_end: Option<f64>,
+    /// Bearing: write a tachometer pulse train with this many pulses per revolution as a second
+    /// channel `tacho` (instead of `speed_rpm`).
+    #[arg(long, value_name = "PULSES_PER_REV")]
+    pub tacho: Option<usize>,
     /// Sample rate (default 12000 for bearing, 512 for soft actuator).
     #[arg(long)]
     pub fs: Option<f64>,
@@ -128,25 +132,29 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                 .collect(),
                 group: None,
             };
-            match o.rpm_end {
+            let second = match (args.tacho, o.rpm_end) {
+                (Some(ppr), _) => Some(("tacho", simulate_tacho(&o, ppr)?)),
+                (None, Some(_)) => Some(("speed_rpm", simulate_speed_rpm(&o)?)),
+                (None, None) => None,
+            };
+            match second {
                 None => ("sim_DE", vec!["DE".to_owned()], o.fs, samples, label),
-                Some(_) => {
-                    // Frames of (vibration, speed).
-                    let speed = simulate_speed_rpm(&o)?;
+                Some((name, speed)) => {
+                    // Frames of (vibration, speed or pulses).
                     let frames = samples
                         .iter()
                         .zip(&speed)
                         .flat_map(|(&x, &s)| [x, s])
                         .collect();
-                    let channels = vec!["DE".to_owned(), "speed_rpm".to_owned()];
+                    let channels = vec!["DE".to_owned(), name.to_owned()];
                     ("sim_DE", channels, o.fs, frames, label)
                 }
             }
         }
         SimKind::SoftActuator => {
             let fault: SoftActuatorFault = args.fault.parse()?;
-            if args.rpm.is_some() || args.rpm_end.is_some() {
-                anyhow::bail!("--rpm and --rpm-end apply to --kind bearing only");
+            if args.rpm.is_some() || args.rpm_end.is_some() || args.tacho.is_some() {
+                anyhow::bail!("--rpm, --rpm-end and --tacho apply to --kind bearing only");
             }
             let o = SoftActuatorSimOptions {
                 fault,

@@ -330,3 +330,37 @@ fn a_speed_channel_order_tracks_a_ramp_the_nominal_speed_misses() {
         "{err}"
     );
 }
+
+#[test]
+fn a_tachometer_pulse_train_gives_the_speed_too() {
+    // The same ramp with a one-pulse-per-revolution tachometer (`simulate --tacho 1`) instead of a speed.
+    let dir = tmp("tacho");
+    let log = dir.join("tacho.mcap");
+    let o = Command::new(robodiag_bin())
+        .args(["simulate", "--kind", "bearing", "--fault", "outer"])
+        .args(["--rpm", "1200", "--rpm-end", "1800", "--tacho", "1"])
+        .args(["--seconds", "6", "--seed", "3", "--out"])
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let config = dir.join("tacho.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[default_sensor]\n{BEARING_6205}\nrpm = 1500\nchannels = {{ vibration = \"DE\" }}\nspeed_channel = \"tacho\"\nspeed_unit = \"pulses\"\nspeed_pulses_per_rev = 1\n"
+        ),
+    )
+    .unwrap();
+    let v = replay(
+        &log,
+        &["--config", config.to_str().unwrap()],
+        &dir.join("tacho.jsonl"),
+    );
+    let outer = v.iter().filter(|v| v["component"] == "outer_race").count();
+    assert!(
+        v.len() >= 10 && outer * 10 >= v.len() * 9,
+        "{outer} of {}",
+        v.len()
+    );
+}

@@ -454,7 +454,7 @@ impl PhysicsWork {
                         sw.pulses.push((i as f64 + frac) / sw.fs);
                     }
                 }
-                if !(max > min)
+                if max <= min
                     || robodiag_physics::order::speed_from_tacho_into(
                         &sw.pulses,
                         ppr,

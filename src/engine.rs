@@ -414,9 +414,14 @@ impl PhysicsWork {
     }
 
     fn masses(&self) -> [f64; 6] {
+        self.masses_of(&self.result)
+    }
+
+    /// The evidence of one window's result, by this sensor's calibration.
+    fn masses_of(&self, result: &robodiag_physics::PhysicsResult) -> [f64; 6] {
         masses_from_exceedances(
-            self.calibration.exceedances(&self.result),
-            self.result.band.kurtosis,
+            self.calibration.exceedances(result),
+            result.band.kurtosis,
             &self.options,
         )
     }
@@ -503,11 +508,7 @@ impl PhysicsWork {
         )?;
         sw.ordered = true;
         self.fr_hz = mean;
-        Ok(Some(masses_from_exceedances(
-            self.calibration.exceedances(&sw.result),
-            sw.result.band.kurtosis,
-            &self.options,
-        )))
+        Ok(Some(self.masses_of(self.current().0)))
     }
 
     /// The latest window's result and the factor from its frequencies to Hz (the mean shaft rate when
@@ -737,6 +738,8 @@ impl Engine {
         {
             let pipeline = work.extractor.channels();
             let mut map = [0usize; MAX_PIPELINE_CHANNELS];
+            // The physics front reads the vibration, and the speed channel (if any) by its name.
+            let speed_channel = work.physics.as_ref().and_then(|p| p.speed_channel.as_ref());
             let resolved = resolve_channels(
                 block.sensor,
                 pipeline,
@@ -745,51 +748,41 @@ impl Engine {
                 block.channel_names,
                 block.n_channels,
                 &mut map,
-            );
-            if let Err(e) = resolved {
-                *layout = None;
-                health.refused_blocks += 1;
-                health.resets += 1;
-                front.reset();
-                work.reset_evidence();
-                latest[idx].clear();
-                return Err(e.into());
-            }
-            // The physics front reads the vibration, and the speed channel by its name.
-            let speed_at = work
-                .physics
-                .as_ref()
-                .and_then(|p| p.speed_channel.as_ref())
-                .map(|name| {
-                    block
-                        .channel_names
-                        .split(',')
-                        .position(|c| c == name)
-                        .ok_or_else(|| name.clone())
-                });
-            if let Some(Err(name)) = speed_at {
-                *layout = None;
-                health.refused_blocks += 1;
-                health.resets += 1;
-                front.reset();
-                work.reset_evidence();
-                latest[idx].clear();
-                return Err(crate::channels::ChannelError::Missing {
-                    sensor: block.sensor.to_owned(),
-                    pipeline_channel: "speed_channel".to_owned(),
-                    wanted: name,
-                    available: if block.channel_names.is_empty() {
-                        "no names".to_owned()
-                    } else {
-                        block.channel_names.to_owned()
-                    },
+            )
+            .and_then(|()| match speed_channel {
+                None => Ok(None),
+                Some(name) => block
+                    .channel_names
+                    .split(',')
+                    .position(|c| c == name)
+                    .map(Some)
+                    .ok_or_else(|| crate::channels::ChannelError::Missing {
+                        sensor: block.sensor.to_owned(),
+                        pipeline_channel: "speed_channel".to_owned(),
+                        wanted: name.clone(),
+                        available: if block.channel_names.is_empty() {
+                            "no names".to_owned()
+                        } else {
+                            block.channel_names.to_owned()
+                        },
+                    }),
+            });
+            let speed_at = match resolved {
+                Ok(at) => at,
+                Err(e) => {
+                    *layout = None;
+                    health.refused_blocks += 1;
+                    health.resets += 1;
+                    front.reset();
+                    work.reset_evidence();
+                    latest[idx].clear();
+                    return Err(e.into());
                 }
-                .into());
-            }
+            };
             if let Some(pf) = work.physics.as_mut().and_then(|p| p.front.as_mut()) {
                 match speed_at {
-                    Some(Ok(at)) => pf.set_channels(&[map[0], at]),
-                    _ => pf.set_channels(&map[..1]),
+                    Some(at) => pf.set_channels(&[map[0], at]),
+                    None => pf.set_channels(&map[..1]),
                 };
             }
             if front.set_channels(&map[..pipeline.len()]) && layout.is_some() {

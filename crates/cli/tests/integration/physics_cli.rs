@@ -14,21 +14,43 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn simulate(out: &Path, fault: &str, fs: &str, rpm: &str) {
+    simulate_with(out, fault, &["--fs", fs, "--rpm", rpm, "--seconds", "6"]);
+}
+
+/// `robodiag simulate --kind bearing --fault FAULT --seed 3 ARGS --out OUT`, which must succeed.
+fn simulate_with(out: &Path, fault: &str, args: &[&str]) {
     let o = Command::new(robodiag_bin())
         .args([
-            "simulate",
-            "--kind",
-            "bearing",
-            "--fault",
-            fault,
-            "--seconds",
-            "6",
+            "simulate", "--kind", "bearing", "--fault", fault, "--seed", "3",
         ])
-        .args(["--fs", fs, "--rpm", rpm, "--seed", "3", "--out"])
+        .args(args)
+        .arg("--out")
         .arg(out)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// `robodiag replay LOG ARGS -q`, which must fail: its stdout (where the summary tallies refusals) and
+/// stderr, joined.
+fn replay_fails(log: &Path, args: &[&str]) -> String {
+    let o = Command::new(robodiag_bin())
+        .arg("replay")
+        .arg(log)
+        .args(args)
+        .arg("-q")
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 /// Verdict lines of a replay.
@@ -105,14 +127,7 @@ fn a_bearing_without_rpm_or_a_bundle_without_taxonomy_is_a_clear_error() {
     )
     .unwrap();
     let log = repo_root().join("demo/demo.mcap");
-    let o = Command::new(robodiag_bin())
-        .arg("replay")
-        .arg(&log)
-        .args(["--config", config.to_str().unwrap(), "-q"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = replay_fails(&log, &["--config", config.to_str().unwrap()]);
     assert!(err.contains("default_sensor.rpm"), "{err}");
 }
 
@@ -228,19 +243,10 @@ fn calibrate_physics_fits_thresholds_on_healthy_windows_that_the_config_takes() 
         v.len() - 2
     );
     // A log with no healthy window has nothing to calibrate on: an error, not thresholds.
-    let o = Command::new(robodiag_bin())
-        .arg("replay")
-        .arg(&inner)
-        .args([
-            "--config",
-            config.to_str().unwrap(),
-            "--calibrate-physics",
-            "-q",
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = replay_fails(
+        &inner,
+        &["--config", config.to_str().unwrap(), "--calibrate-physics"],
+    );
     assert!(err.contains("nothing to calibrate on"), "{err}");
     // Thresholds out of range are refused, naming the field.
     std::fs::write(
@@ -250,14 +256,7 @@ fn calibrate_physics_fits_thresholds_on_healthy_windows_that_the_config_takes() 
         ),
     )
     .unwrap();
-    let o = Command::new(robodiag_bin())
-        .arg("replay")
-        .arg(&inner)
-        .args(["--config", calibrated.to_str().unwrap(), "-q"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = replay_fails(&inner, &["--config", calibrated.to_str().unwrap()]);
     assert!(err.contains("physics_thresholds_db"), "{err}");
 }
 
@@ -267,23 +266,11 @@ fn a_speed_channel_order_tracks_a_ramp_the_nominal_speed_misses() {
     // channel (`simulate --rpm-end`).
     let dir = tmp("ramp");
     let log = dir.join("ramp.mcap");
-    let o = Command::new(robodiag_bin())
-        .args(["simulate", "--kind", "bearing", "--fault", "outer"])
-        .args([
-            "--rpm",
-            "1200",
-            "--rpm-end",
-            "1800",
-            "--seconds",
-            "6",
-            "--seed",
-            "3",
-        ])
-        .arg("--out")
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    simulate_with(
+        &log,
+        "outer",
+        &["--rpm", "1200", "--rpm-end", "1800", "--seconds", "6"],
+    );
     let base = format!(
         "[default_sensor]\n{BEARING_6205}\nrpm = 1500\nchannels = {{ vibration = \"DE\" }}\n"
     );
@@ -312,19 +299,8 @@ fn a_speed_channel_order_tracks_a_ramp_the_nominal_speed_misses() {
     // A speed channel the sensor does not have is refused, naming it and what the sensor has.
     let path = dir.join("missing.toml");
     std::fs::write(&path, format!("{base}speed_channel = \"tacho\"\n")).unwrap();
-    let o = Command::new(robodiag_bin())
-        .arg("replay")
-        .arg(&log)
-        .args(["--config", path.to_str().unwrap(), "-q"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
     // The refusals are tallied in the summary (stdout); the exit names the log.
-    let err = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let err = replay_fails(&log, &["--config", path.to_str().unwrap()]);
     assert!(
         err.contains("\"tacho\"") && err.contains("speed_rpm"),
         "{err}"
@@ -336,14 +312,17 @@ fn a_tachometer_pulse_train_gives_the_speed_too() {
     // The same ramp with a one-pulse-per-revolution tachometer (`simulate --tacho 1`) instead of a speed.
     let dir = tmp("tacho");
     let log = dir.join("tacho.mcap");
-    let o = Command::new(robodiag_bin())
-        .args(["simulate", "--kind", "bearing", "--fault", "outer"])
-        .args(["--rpm", "1200", "--rpm-end", "1800", "--tacho", "1"])
-        .args(["--seconds", "6", "--seed", "3", "--out"])
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ramp = [
+        "--rpm",
+        "1200",
+        "--rpm-end",
+        "1800",
+        "--tacho",
+        "1",
+        "--seconds",
+        "6",
+    ];
+    simulate_with(&log, "outer", &ramp);
     let config = dir.join("tacho.toml");
     std::fs::write(
         &config,

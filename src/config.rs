@@ -22,6 +22,7 @@
 //! # becomes evidence fused with the bundle's models (which need a taxonomy), or alone without a bundle.
 //! bearing = { balls = 9, ball_diameter = 7.94, pitch_diameter = 39.04, contact_angle_deg = 0.0 }
 //! rpm = 1797
+//! rpm_search = 0.04         # the nominal rpm refined to the shaft harmonics within ±4 % (0: as given)
 //! physics_thresholds_db = [3.1, 4.2, 3.3, 4.0]  # fitted on healthy windows (replay --calibrate-physics)
 //! physics_decides_component = true             # a detected defect decides the component (default)
 //! speed_channel = "speed_rpm"                  # the shaft speed per sample: order tracking (optional)
@@ -143,6 +144,11 @@ pub struct SensorSection {
     pub bearing: Option<BearingGeometry>,
     /// The shaft speed in rpm (required with `bearing`).
     pub rpm: Option<f64>,
+    /// How far (relative, `[0, 0.2]`, default 0.04) each physics window may move `rpm` to where the
+    /// window's own shaft harmonics are (`robodiag_physics::speed`): a nameplate or set-point speed is
+    /// nominal, an induction motor runs a few per cent slow. 0 takes `rpm` as exact. Not applied to a
+    /// speed channel's or a recording label's speed, which are measured.
+    pub rpm_search: Option<f64>,
     /// Use the physics evidence (default: whenever `bearing` is given).
     pub physics: Option<bool>,
     /// The physics stage's detection thresholds (dB; inner race, outer race, ball, cage) fitted on this
@@ -227,8 +233,14 @@ pub struct FusionOverrides {
 pub struct SensorConfig {
     /// Model bundle directory (`None`: physics evidence alone, see [`PhysicsSetup`]).
     pub bundle: Option<PathBuf>,
-    /// The physics evidence for this sensor's bearing (`None`: models alone).
+    /// The physics evidence for this sensor's bearing (`None`: models alone, unless
+    /// `physics_from_bundle`).
     pub physics: Option<PhysicsSetup>,
+    /// With no bearing configured (and `physics` not set to `false`): the bundle's own bearing, if its
+    /// pipeline has a fault-bands block, turns the physics evidence on — that block's geometry, its `rpm`
+    /// as the nominal speed (a recording label's rpm, where a replay has one, overrides it), the
+    /// white-noise thresholds. A bundle trained on one machine knows that machine's bearing.
+    pub physics_from_bundle: bool,
     /// Position of the first pipeline channel within the sensor's frames (`None`: by name, see
     /// [`crate::channels`]).
     pub channel: Option<usize>,
@@ -249,6 +261,8 @@ pub struct PhysicsSetup {
     pub thresholds_db: Option<[f64; 4]>,
     /// A detected defect decides the component (see [`SensorSection::physics_decides_component`]).
     pub decides_component: bool,
+    /// The relative range within which each window refines `rpm` (see [`SensorSection::rpm_search`]).
+    pub rpm_search: f64,
     /// The speed channel and how to read it ([`SensorSection::speed_channel`]).
     pub speed: Option<(String, SpeedReading)>,
 }
@@ -290,6 +304,7 @@ impl EngineConfig {
             default_sensor: Some(SensorConfig {
                 bundle: Some(bundle_dir.into()),
                 physics: None,
+                physics_from_bundle: true,
                 channel: None,
                 channels: ChannelMap::default(),
                 group: None,
@@ -410,6 +425,7 @@ impl EngineConfigFile {
                 }
                 Some(SensorConfig {
                     bundle: s.bundle.as_deref().map(&resolve),
+                    physics_from_bundle: physics_from_bundle(s),
                     physics,
                     channel: s.channel,
                     channels: channel_map("default_sensor", s)?,
@@ -453,6 +469,7 @@ impl EngineConfigFile {
                 name,
                 SensorConfig {
                     bundle,
+                    physics_from_bundle: physics_from_bundle(s),
                     physics,
                     channel: s.channel,
                     channels: channel_map(&format!("sensor[{i}]"), s)?,
@@ -537,6 +554,15 @@ impl EngineConfigFile {
             resample_auto,
         })
     }
+}
+
+/// The default [`SensorSection::rpm_search`]: ±4 %.
+pub const DEFAULT_RPM_SEARCH: f64 = 0.04;
+
+/// Whether a section leaves the physics evidence to its bundle's bearing (no `bearing`, no `rpm`, no
+/// `physics = false`; see [`SensorConfig::physics_from_bundle`]).
+fn physics_from_bundle(s: &SensorSection) -> bool {
+    s.physics != Some(false) && s.bearing.is_none() && s.rpm.is_none()
 }
 
 /// The physics evidence of a sensor section: `bearing` and `rpm`, checked (`physics = false` turns it
@@ -637,11 +663,23 @@ fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup
             "speed_unit alone",
         ));
     }
+    let rpm_search = match s.rpm_search {
+        None => DEFAULT_RPM_SEARCH,
+        Some(r) if r.is_finite() && (0.0..=0.2).contains(&r) => r,
+        Some(r) => {
+            return Err(invalid(
+                &format!("{section}.rpm_search"),
+                "a relative range in [0, 0.2] (0: the rpm as given)",
+                r,
+            ));
+        }
+    };
     Ok(Some(PhysicsSetup {
         geometry,
         rpm,
         thresholds_db,
         decides_component: s.physics_decides_component.unwrap_or(true),
+        rpm_search,
         speed: s.speed_channel.clone().map(|c| (c, reading)),
     }))
 }

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::fft::FftPlanners;
-use robodiag_features::spec::PipelineSpec;
+use robodiag_features::spec::{BlockSpec, PipelineSpec};
 use robodiag_fusion::{
     AutoCombiner, CombineError, Decision, DecisionOptions, DecisionOptionsError, EvidenceError,
     EvidenceHistory, FusionPlan, FusionWorkspace, HistoryError, PlanError, Rule, RuleChoice,
@@ -30,7 +30,7 @@ use robodiag_physics::evidence::{EvidenceOptions, masses_from_exceedances};
 use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 
 use crate::channels::{ChannelError, ChannelMap, resolve_channels};
-use crate::config::{EngineConfig, SensorConfig};
+use crate::config::{EngineConfig, PhysicsSetup, SensorConfig};
 use crate::stream::{
     BlockError, BlockReport, MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions,
     StreamOptionsError, WindowRef,
@@ -520,6 +520,14 @@ impl PhysicsWork {
         }
     }
 
+    /// The speed from now on is a measured one (a label's, a driver's): no refinement to the window's shaft
+    /// harmonics, which could only move it to a line that is not the shaft's.
+    fn measured_speed(&mut self) {
+        let off = robodiag_physics::speed::SpeedSearch::default();
+        let done = self.plan.set_speed_search(off);
+        debug_assert!(done.is_ok(), "{done:?}");
+    }
+
     /// Forgets the own front's stream and evidence.
     fn reset(&mut self) {
         if let Some(f) = &mut self.front {
@@ -603,6 +611,7 @@ impl Engine {
             Some(&i) => {
                 if let Some(p) = &mut self.sensors[i].work.physics {
                     p.fr_hz = rpm / 60.0;
+                    p.measured_speed();
                 }
             }
             None => {
@@ -941,7 +950,13 @@ impl Engine {
         };
         let extractor = FeatureExtractor::with_planners(spec, rate, &mut self.planners)
             .map_err(|e| setup(e.into()))?;
-        let physics = match sc.physics {
+        // The configured bearing, else (unless turned off) the bundle's own: its pipeline's fault-bands
+        // block, for a bundle whose taxonomy names components.
+        let from_bundle = match (&sc.physics, sc.physics_from_bundle) {
+            (None, true) if rt.physics_sets.iter().any(Option::is_some) => bundle_bearing(&rt.spec),
+            _ => None,
+        };
+        let physics = match sc.physics.as_ref().or(from_bundle.as_ref()) {
             None => None,
             Some(p) => {
                 if rt.physics_sets.iter().all(Option::is_none) {
@@ -982,8 +997,9 @@ impl Engine {
                             robodiag_physics::order::OrderResampler::new(window, rate, spr)
                                 .map_err(|e| setup(SensorSetupError::OrderTracking(e)))?;
                         let mut opts = physics_options();
-                        // The band limits in orders.
+                        // The band limits in orders; the speed is measured, not refined.
                         opts.kurtogram.band_lo_hz /= fr;
+                        opts.speed = robodiag_physics::speed::SpeedSearch::default();
                         let plan = PhysicsPlan::with_planners(
                             opts,
                             window / 2,
@@ -1007,15 +1023,22 @@ impl Engine {
                         })
                     }
                 };
-                let plan =
-                    PhysicsPlan::with_planners(physics_options(), window, rate, &mut self.planners)
-                        .map_err(|e| setup(SensorSetupError::Physics(e)))?;
+                let mut opts = physics_options();
+                let hint = self.rpm_hints.get(name).copied();
+                opts.speed.range = if hint.is_some() {
+                    // A measured speed (a label's): not refined (see `PhysicsWork::measured_speed`).
+                    0.0
+                } else {
+                    p.rpm_search
+                };
+                let plan = PhysicsPlan::with_planners(opts, window, rate, &mut self.planners)
+                    .map_err(|e| setup(SensorSetupError::Physics(e)))?;
                 Some(PhysicsWork {
                     scratch: plan.make_scratch(),
                     result: plan.make_result(),
                     plan,
                     geometry: p.geometry,
-                    fr_hz: self.rpm_hints.get(name).copied().unwrap_or(p.rpm) / 60.0,
+                    fr_hz: hint.unwrap_or(p.rpm) / 60.0,
                     calibration: match p.thresholds_db {
                         Some(thresholds_db) => Calibration {
                             thresholds_db,
@@ -1305,6 +1328,7 @@ impl SensorWork {
                 (result.band.centre_hz - half) * to_hz,
                 (result.band.centre_hz + half) * to_hz,
             ];
+            v.physics_rpm = result.fr_hz * to_hz * 60.0;
         }
         rt.components.apply(
             rt.plan.sets(),
@@ -1487,7 +1511,11 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         .default_sensor
         .iter()
         .chain(config.sensors.iter().map(|(_, s)| s))
-        .any(|s| s.physics.is_some() && s.bundle.as_deref() == Some(dir));
+        .any(|s| {
+            s.bundle.as_deref() == Some(dir)
+                && (s.physics.is_some()
+                    || (s.physics_from_bundle && bundle_bearing(&spec).is_some()))
+        });
     let classes = bundle.classes().to_vec();
     let components = ComponentLevel::new(bundle.taxonomy(), k);
     let names: Vec<String> = bundle.models().iter().map(|m| m.name.clone()).collect();
@@ -1553,6 +1581,8 @@ fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineEr
 fn physics_options() -> PhysicsOptions {
     let mut o = PhysicsOptions::default();
     o.kurtogram.band_lo_hz = 1000.0;
+    // The configured (or labelled) speed is a nominal one: refined to the window's shaft harmonics.
+    o.speed = robodiag_physics::speed::SpeedSearch::nominal();
     o
 }
 
@@ -1572,6 +1602,26 @@ channels = ["vibration"]
 kind = "statistics"
 channel = "vibration"
 "#;
+
+/// The physics setup a bundle declares: the bearing and nominal rpm of its pipeline's first fault-bands
+/// block (see [`SensorConfig::physics_from_bundle`]); `None` without one, or without an rpm.
+fn bundle_bearing(spec: &PipelineSpec) -> Option<PhysicsSetup> {
+    spec.blocks.iter().find_map(|b| match b {
+        BlockSpec::FaultBands(fb) => fb
+            .rpm
+            .filter(|r| r.is_finite() && *r > 0.0 && *r <= 1e6)
+            .filter(|_| fb.bearing.validate().is_ok())
+            .map(|rpm| PhysicsSetup {
+                geometry: fb.bearing,
+                rpm,
+                thresholds_db: None,
+                decides_component: true,
+                rpm_search: crate::config::DEFAULT_RPM_SEARCH,
+                speed: None,
+            }),
+        _ => None,
+    })
+}
 
 /// The physics stage's window at `rate`: about 0.68 s (8192 samples at 12 kHz, some 20 shaft turns at
 /// 1800 rpm and a 1.5 Hz SES resolution), the nearest power of two in 1024..=65536 (0.45–0.9 s).

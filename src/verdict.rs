@@ -61,6 +61,9 @@ pub struct Verdict {
     pub physics_db: [f64; 4],
     /// The demodulation band the physics stage chose, `[low, high]` Hz.
     pub physics_band_hz: [f64; 2],
+    /// The shaft speed the physics stage used (rpm): the speed channel's, or the nominal (configured or
+    /// labelled) speed refined to the window's shaft harmonics where they show.
+    pub physics_rpm: f64,
 }
 
 impl Verdict {
@@ -87,6 +90,7 @@ impl Verdict {
         physics: false,
         physics_db: [0.0; 4],
         physics_band_hz: [0.0; 2],
+        physics_rpm: 0.0,
     };
 
     /// The masses over the classes and Θ (Θ last).
@@ -185,9 +189,10 @@ impl Verdict {
                 .physics_db
                 .map(|x| json_f64((x * 100.0).round() / 100.0));
             let [lo, hi] = self.physics_band_hz.map(|x| json_f64(x.round()));
+            let rpm = json_f64((self.physics_rpm * 10.0).round() / 10.0);
             let _ = write!(
                 out,
-                ",\"physics\":{{\"inner_race_db\":{i},\"outer_race_db\":{o},\"ball_db\":{b},\"cage_db\":{c},\"band_hz\":[{lo},{hi}]}}"
+                ",\"physics\":{{\"inner_race_db\":{i},\"outer_race_db\":{o},\"ball_db\":{b},\"cage_db\":{c},\"band_hz\":[{lo},{hi}],\"rpm\":{rpm}}}"
             );
         }
         if self.decimation != 1 {

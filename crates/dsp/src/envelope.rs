@@ -438,7 +438,7 @@ impl EnvelopePlan {
         self.centred_envelope_spectrum(x, z, &mut w);
         let scale = 2.0 / self.n as f64;
         for (s, c) in spectrum.iter_mut().zip(w.half.iter()) {
-            *s = c.norm() * scale;
+            *s = crate::real::magnitude(*c) * scale;
         }
         spectrum[0] = 0.0;
         if self.n.is_multiple_of(2) {

@@ -211,3 +211,41 @@ mod tests {
         assert!(all_finite(&[f32::MAX, f32::MIN, 1e-45, -0.0]));
     }
 }
+
+/// `|c|`: `sqrt(re² + im²)` where the squares neither overflow nor underflow (every value a window of
+/// samples gives in practice), else `hypot` (exact over the whole range, but several times slower).
+#[inline]
+pub fn magnitude(c: rustfft::num_complex::Complex<f64>) -> f64 {
+    let s = c.re * c.re + c.im * c.im;
+    if s.is_finite() && s >= 1e-290 {
+        s.sqrt()
+    } else {
+        c.norm()
+    }
+}
+
+#[cfg(test)]
+mod magnitude_tests {
+    use super::magnitude;
+    use rustfft::num_complex::Complex;
+
+    #[test]
+    fn magnitude_is_hypot_over_the_whole_range() {
+        for (re, im) in [
+            (3.0, 4.0),
+            (1e200, 1e200),
+            (1e-200, 3e-200),
+            (0.0, 0.0),
+            (-2.5, 1e-3),
+            (f64::MAX, 0.0),
+        ] {
+            let c = Complex::new(re, im);
+            let (got, want) = (magnitude(c), c.norm());
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * want,
+                "{c}: {got} vs {want}"
+            );
+        }
+        assert!(magnitude(Complex::new(f64::NAN, 0.0)).is_nan());
+    }
+}

@@ -646,6 +646,7 @@ impl WireVerdict {
             physics: false,
             physics_db: [0.0; 4],
             physics_band_hz: [0.0; 2],
+            physics_rpm: 0.0,
         }
     }
 

@@ -92,7 +92,7 @@ use serde::{Deserialize, Serialize};
 
 use robodiag_dsp::Real;
 use robodiag_dsp::fft::FftPlanners;
-use robodiag_dsp::real::first_non_finite;
+use robodiag_dsp::real::{first_non_finite, magnitude};
 use robodiag_features::bearing::{BearingGeometry, BearingGeometryError, FaultFrequencies};
 
 pub mod calibration;
@@ -100,6 +100,7 @@ pub mod detect;
 pub mod evidence;
 pub mod kurtogram;
 pub mod order;
+pub mod speed;
 
 use detect::{Defect, DefectDetection, DetectionOptions, MAX_HARMONICS};
 use kurtogram::Level;
@@ -191,6 +192,8 @@ pub struct PhysicsOptions {
     pub kurtogram: KurtogramOptions,
     /// Line search and statistic.
     pub detection: DetectionOptions,
+    /// The shaft speed refined from the window's shaft harmonics ([`speed`]; off by default).
+    pub speed: speed::SpeedSearch,
 }
 
 /// Invalid options or window layout, from [`PhysicsPlan::new`].
@@ -273,8 +276,13 @@ pub struct SelectedBand {
 /// [`PhysicsPlan::process`].
 #[derive(Debug, Clone)]
 pub struct PhysicsResult {
-    /// Shaft rate used (Hz).
+    /// Shaft rate used (Hz): the nominal one, or the refined one ([`PhysicsOptions::speed`]).
     pub fr_hz: f64,
+    /// The nominal shaft rate given to [`PhysicsPlan::process`] (Hz).
+    pub fr_nominal_hz: f64,
+    /// The refined rate's comb score (dB, [`speed`]) when the refinement moved the rate; `None` when the
+    /// nominal rate was used.
+    pub speed_score_db: Option<f64>,
     /// The defect frequencies at `fr_hz`.
     pub frequencies: FaultFrequencies,
     /// The band the SES was taken in.
@@ -368,6 +376,23 @@ fn option(field: &'static str, value: f64, expected: &'static str) -> PhysicsPla
         value,
         expected,
     }
+}
+
+fn check_speed_search(sp: &speed::SpeedSearch) -> Result<(), PhysicsPlanError> {
+    if !(sp.range.is_finite() && (0.0..=0.2).contains(&sp.range)) {
+        return Err(option("speed.range", sp.range, "in [0, 0.2]"));
+    }
+    if !(1..=16).contains(&sp.harmonics) {
+        return Err(option("speed.harmonics", sp.harmonics as f64, "1..=16"));
+    }
+    if !sp.min_prominence_db.is_finite() {
+        return Err(option(
+            "speed.min_prominence_db",
+            sp.min_prominence_db,
+            "finite",
+        ));
+    }
+    Ok(())
 }
 
 impl PhysicsPlan {
@@ -487,6 +512,7 @@ impl PhysicsPlan {
                 ">= min_tolerance_bins + 4",
             ));
         }
+        check_speed_search(&options.speed)?;
         let df = fs / n as f64;
         let half = n / 2;
         let keep = (
@@ -521,6 +547,18 @@ impl PhysicsPlan {
             fft_scratch,
             keep,
         })
+    }
+
+    /// Replaces the shaft-speed refinement ([`PhysicsOptions::speed`]), e.g. to turn it off once the speed
+    /// comes from a measurement instead of a nominal figure.
+    ///
+    /// # Errors
+    ///
+    /// [`PhysicsPlanError::Option`] for options out of range (the plan is left as it was).
+    pub fn set_speed_search(&mut self, search: speed::SpeedSearch) -> Result<(), PhysicsPlanError> {
+        check_speed_search(&search)?;
+        self.opts.speed = search;
+        Ok(())
     }
 
     /// The options.
@@ -578,6 +616,8 @@ impl PhysicsPlan {
     pub fn make_result(&self) -> PhysicsResult {
         PhysicsResult {
             fr_hz: 0.0,
+            fr_nominal_hz: 0.0,
+            speed_score_db: None,
             frequencies: BearingGeometry::SKF_6205.fault_frequencies(0.0),
             band: SelectedBand::default(),
             detections: Defect::ALL.map(DefectDetection::empty),
@@ -626,6 +666,12 @@ impl PhysicsPlan {
 
     /// Spectrum of `x` into `s.spec`, whitened (or not) and with DC dropped.
     fn whitened_spectrum<T: Real>(&self, x: &[T], s: &mut PhysicsScratch) {
+        self.raw_spectrum(x, s);
+        self.whiten(s);
+    }
+
+    /// Spectrum of `x` into `s.spec`, DC dropped.
+    fn raw_spectrum<T: Real>(&self, x: &[T], s: &mut PhysicsScratch) {
         for (r, &v) in s.real.iter_mut().zip(x) {
             *r = v.to_f64();
         }
@@ -634,6 +680,10 @@ impl PhysicsPlan {
             .process_with_scratch(&mut s.real, &mut s.spec, &mut s.fft);
         debug_assert!(done.is_ok(), "{done:?}");
         s.spec[0] = Complex::new(0.0, 0.0);
+    }
+
+    /// The configured pre-whitening of the spectrum in `s.spec`.
+    fn whiten(&self, s: &mut PhysicsScratch) {
         match self.opts.prewhiten {
             Prewhitening::None => {}
             Prewhitening::Ar { order } => self.ar_residual_spectrum(order, s),
@@ -648,7 +698,7 @@ impl PhysicsPlan {
     /// `c / |c|` on every bin (0 where `|c|` is 0).
     fn unit_modulus(spec: &mut [Complex<f64>]) {
         for c in spec.iter_mut() {
-            let m = c.norm();
+            let m = magnitude(*c);
             *c = if m > 0.0 && m.is_finite() {
                 *c / m
             } else {
@@ -814,9 +864,19 @@ impl PhysicsPlan {
             return Err(PhysicsError::ShaftRate { hz: fr_hz });
         }
         geometry.validate()?;
-        let freqs = geometry.fault_frequencies(fr_hz * 60.0);
         let s = scratch;
-        self.whitened_spectrum(window, s);
+        self.raw_spectrum(window, s);
+        let nominal = fr_hz;
+        let refined = speed::refine_shaft_rate(
+            &s.spec,
+            self.ses_bin_hz(),
+            fr_hz,
+            &self.opts.speed,
+            &mut s.floor,
+        );
+        let fr_hz = refined.map_or(fr_hz, |r| r.0);
+        self.whiten(s);
+        let freqs = geometry.fault_frequencies(fr_hz * 60.0);
 
         // Band selection.
         let min_bw = self.opts.kurtogram.min_bandwidth_factor * self.highest_line(&freqs);
@@ -903,6 +963,8 @@ impl PhysicsPlan {
             s.ses_alt = alt;
         }
         out.fr_hz = fr_hz;
+        out.fr_nominal_hz = nominal;
+        out.speed_score_db = refined.map(|r| r.1);
         out.frequencies = freqs;
         out.ses_bin_hz = df;
         Ok(())
@@ -950,7 +1012,7 @@ impl PhysicsPlan {
         debug_assert!(done.is_ok(), "{done:?}");
         let scale = 2.0 * inv_n;
         for (o, c) in ses.iter_mut().zip(out_bins.iter()) {
-            *o = c.norm() * scale;
+            *o = magnitude(*c) * scale;
         }
         ses[0] = 0.0;
         if self.n.is_multiple_of(2) {

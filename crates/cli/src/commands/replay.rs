@@ -63,6 +63,11 @@ pub struct ReplayArgs {
     /// The healthy class of `--calibrate-physics`.
     #[arg(long, default_value = "normal")]
     pub healthy_class: String,
+    /// Do not give the engine the labels' shaft speeds: the physics evidence then runs on the config's
+    /// (or the bundle's) nominal rpm, refined per window within `rpm_search`, as the daemon does on a
+    /// machine whose speed nobody measures.
+    #[arg(long)]
+    pub ignore_label_rpm: bool,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -229,13 +234,14 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         if !names.contains_key(block.sensor.as_str()) {
             names.insert(block.sensor.clone(), block.channels.join(","));
         }
-        if let Some(rpm) = reader
-            .label_at(
-                &block.sensor,
-                block.t_first_ns,
-                block.t_first_ns.saturating_add(1),
-            )
-            .and_then(|w| w.label.rpm)
+        if !args.ignore_label_rpm
+            && let Some(rpm) = reader
+                .label_at(
+                    &block.sensor,
+                    block.t_first_ns,
+                    block.t_first_ns.saturating_add(1),
+                )
+                .and_then(|w| w.label.rpm)
             && speeds.get(block.sensor.as_str()) != Some(&rpm)
         {
             engine.set_rpm(&block.sensor, rpm);

@@ -343,3 +343,89 @@ fn a_tachometer_pulse_train_gives_the_speed_too() {
         v.len()
     );
 }
+
+#[test]
+fn a_nominal_rpm_three_percent_off_is_refined_to_the_shaft_harmonics() {
+    // The machine runs at 1746 rpm; the config says 1800 (a nameplate figure) and the replay ignores the
+    // labels' speed, as the daemon has none. The defect lines are searched within ±2 % of where the speed
+    // puts them, so the nominal speed misses them; the refinement finds the shaft's harmonics.
+    let dir = tmp("rpm-search");
+    let component_right = |fault: &str, search: &str| {
+        let log = dir.join(format!("{fault}.mcap"));
+        if !log.exists() {
+            simulate_with(&log, fault, &["--rpm", "1746", "--seconds", "6"]);
+        }
+        let config = dir.join(format!("{fault}-{search}.toml"));
+        std::fs::write(
+            &config,
+            format!("[default_sensor]\n{BEARING_6205}\nrpm = 1800\nrpm_search = {search}\n"),
+        )
+        .unwrap();
+        let v = replay(
+            &log,
+            &["--config", config.to_str().unwrap(), "--ignore-label-rpm"],
+            &dir.join(format!("{fault}-{search}.jsonl")),
+        );
+        assert!(!v.is_empty());
+        let want = format!("{fault}_race");
+        let right = v.iter().filter(|v| v["component"] == want.as_str()).count();
+        // Each window's speed is in its verdict: the nominal one, or the refined one.
+        let rpm: Vec<f64> = v
+            .iter()
+            .map(|v| v["physics"]["rpm"].as_f64().unwrap())
+            .collect();
+        (right as f64 / v.len() as f64, rpm)
+    };
+    for fault in ["inner", "outer"] {
+        let (refined, rpm) = component_right(fault, "0.04");
+        assert!(refined >= 0.9, "{fault}: {refined}");
+        assert!(
+            rpm.iter().all(|r| (r - 1746.0).abs() < 0.01 * 1746.0),
+            "{fault}: {rpm:?}"
+        );
+        let (as_given, rpm) = component_right(fault, "0");
+        assert!(as_given <= 0.5, "{fault}: {as_given}");
+        assert!(rpm.iter().all(|&r| r == 1800.0), "{fault}: {rpm:?}");
+    }
+    // Out of range: a clear error.
+    let config = dir.join("bad.toml");
+    std::fs::write(
+        &config,
+        format!("[default_sensor]\n{BEARING_6205}\nrpm = 1800\nrpm_search = 0.5\n"),
+    )
+    .unwrap();
+    let err = replay_fails(
+        &dir.join("inner.mcap"),
+        &["--config", config.to_str().unwrap()],
+    );
+    assert!(err.contains("default_sensor.rpm_search"), "{err}");
+}
+
+#[test]
+fn the_default_bundle_brings_its_own_bearing() {
+    // No config: the bundled model's pipeline has a fault-bands block (the SKF 6205 at 1772 rpm), so the
+    // physics evidence runs beside the models; `physics = false` turns it off.
+    let dir = tmp("bundle-bearing");
+    let log = repo_root().join("demo/demo.mcap");
+    let v = replay(&log, &[], &dir.join("default.jsonl"));
+    assert!(
+        v.iter().any(|v| v["physics"].is_object()),
+        "no physics evidence"
+    );
+    let config = dir.join("off.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[default_sensor]\nbundle = {:?}\nphysics = false\n",
+            repo_root().join("models/default")
+        ),
+    )
+    .unwrap();
+    let off = replay(
+        &log,
+        &["--config", config.to_str().unwrap()],
+        &dir.join("off.jsonl"),
+    );
+    assert_eq!(off.len(), v.len());
+    assert!(off.iter().all(|v| v.get("physics").is_none()));
+}

@@ -41,7 +41,21 @@
 //!
 //! [resample]
 //! mode = "auto"             # auto: decimate integer-multiple rates with an anti-aliasing FIR; off: refuse
+//!
+//! [alarm]                   # per-sensor levels OK/WARN/ERROR/STALE (see `robodiag::alarm`); defaults shown
+//! raise = 3                 # consecutive windows above the level that raise it
+//! clear = 5                 # consecutive windows below the level that lower it
+//! stale_after_s = 5.0       # sample time without a window: STALE
+//! healthy = ["normal"]      # class or component names that are healthy
+//! error_min_belief = 0.5    # a decided fault with this belief is ERROR, below it WARN
+//! warn_conflict = 0.9       # a healthy decision with more conflict is WARN
+//! warn_uncertainty = 0.5    # a healthy decision with more mass on Θ is WARN
+//! undecided = "warn"        # the level of an undecided window: ok | warn | error
+//! failed = "warn"           # the level of a failed window: ok | warn | error
 //! ```
+//!
+//! `[zenoh]` and `[ros2]` belong to the network bridge (`robodiag-bridge`), which reads the same file:
+//! the engine accepts them and leaves them alone.
 
 use std::path::{Path, PathBuf};
 
@@ -49,6 +63,7 @@ use robodiag_fusion::RuleChoice;
 
 use robodiag_features::bearing::BearingGeometry;
 
+use crate::alarm::{AlarmLevel, AlarmOptions};
 use crate::channels::ChannelMap;
 use serde::Deserialize;
 
@@ -113,6 +128,37 @@ pub struct EngineConfigFile {
     /// `[resample]`.
     #[serde(default)]
     pub resample: ResampleSection,
+    /// `[alarm]`.
+    #[serde(default)]
+    pub alarm: AlarmSection,
+    /// `[zenoh]`: the network bridge's (`robodiag-bridge`); not read by the engine.
+    pub zenoh: Option<toml::Table>,
+    /// `[ros2]`: the network bridge's (`robodiag-bridge`); not read by the engine.
+    pub ros2: Option<toml::Table>,
+}
+
+/// `[alarm]` (every field optional; see [`crate::alarm::AlarmOptions`] for the defaults).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlarmSection {
+    /// Consecutive windows above the level that raise it.
+    pub raise: Option<u32>,
+    /// Consecutive windows below the level that lower it.
+    pub clear: Option<u32>,
+    /// Seconds of sample time without a window after which a sensor is STALE.
+    pub stale_after_s: Option<f64>,
+    /// Class or component names that are healthy.
+    pub healthy: Option<Vec<String>>,
+    /// A decided fault with at least this belief is ERROR.
+    pub error_min_belief: Option<f64>,
+    /// A healthy decision with more conflict is WARN.
+    pub warn_conflict: Option<f64>,
+    /// A healthy decision with more mass on Θ is WARN.
+    pub warn_uncertainty: Option<f64>,
+    /// The level of an undecided window (`ok`, `warn`, `error`).
+    pub undecided: Option<String>,
+    /// The level of a failed window (`ok`, `warn`, `error`).
+    pub failed: Option<String>,
 }
 
 /// `[engine]`.
@@ -275,6 +321,8 @@ pub struct EngineConfig {
     pub fusion: FusionOverrides,
     /// Decimate sensors whose rate is an integer multiple of the pipeline's.
     pub resample_auto: bool,
+    /// The alarm stage's settings.
+    pub alarm: AlarmOptions,
 }
 
 /// The default maximum number of sensors.
@@ -297,6 +345,7 @@ impl EngineConfig {
             sensors: Vec::new(),
             fusion: FusionOverrides::default(),
             resample_auto: true,
+            alarm: AlarmOptions::default(),
         }
     }
 
@@ -535,7 +584,75 @@ impl EngineConfigFile {
             sensors,
             fusion,
             resample_auto,
+            alarm: self.alarm.validate()?,
         })
+    }
+}
+
+impl AlarmSection {
+    /// Validates `[alarm]` over [`AlarmOptions::default`].
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError::Invalid`] naming the first bad field.
+    pub fn validate(&self) -> Result<AlarmOptions, ConfigError> {
+        let mut o = AlarmOptions::default();
+        let count = |field: &str, v: Option<u32>, d: u32| match v {
+            None => Ok(d),
+            Some(n) if (1..=10_000).contains(&n) => Ok(n),
+            Some(n) => Err(invalid(field, "an integer in 1..=10000 (windows)", n)),
+        };
+        o.raise = count("alarm.raise", self.raise, o.raise)?;
+        o.clear = count("alarm.clear", self.clear, o.clear)?;
+        if let Some(s) = self.stale_after_s {
+            // Up to a day; the lower bound keeps one window's hop from counting as silence by accident.
+            if !(s.is_finite() && (0.001..=86_400.0).contains(&s)) {
+                return Err(invalid(
+                    "alarm.stale_after_s",
+                    "seconds in 0.001..=86400",
+                    s,
+                ));
+            }
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let ns = (s * 1e9).round() as u64;
+            o.stale_after_ns = ns;
+        }
+        if let Some(h) = &self.healthy {
+            if h.is_empty() || h.iter().any(String::is_empty) {
+                return Err(invalid(
+                    "alarm.healthy",
+                    "a list of non-empty class or component names",
+                    format!("{h:?}"),
+                ));
+            }
+            o.healthy.clone_from(h);
+        }
+        let unit = |field: &str, v: Option<f64>, d: f64| match v {
+            None => Ok(d),
+            Some(x) if x.is_finite() && (0.0..=1.0).contains(&x) => Ok(x),
+            Some(x) => Err(invalid(field, "a number in [0, 1]", x)),
+        };
+        o.error_min_belief = unit(
+            "alarm.error_min_belief",
+            self.error_min_belief,
+            o.error_min_belief,
+        )?;
+        o.warn_conflict = unit("alarm.warn_conflict", self.warn_conflict, o.warn_conflict)?;
+        o.warn_uncertainty = unit(
+            "alarm.warn_uncertainty",
+            self.warn_uncertainty,
+            o.warn_uncertainty,
+        )?;
+        let level = |field: &str, v: &Option<String>, d: AlarmLevel| match v.as_deref() {
+            None => Ok(d),
+            Some(name) => match AlarmLevel::from_name(name) {
+                Some(l) if l != AlarmLevel::Stale => Ok(l),
+                _ => Err(invalid(field, "ok, warn or error", format!("{name:?}"))),
+            },
+        };
+        o.undecided = level("alarm.undecided", &self.undecided, o.undecided)?;
+        o.failed = level("alarm.failed", &self.failed, o.failed)?;
+        Ok(o)
     }
 }
 
@@ -784,5 +901,40 @@ mod tests {
         }
         let err = EngineConfig::from_toml_str("[fusion]\nrulez = 1", Path::new(".")).unwrap_err();
         assert!(err.to_string().contains("rulez"), "{err}");
+    }
+
+    #[test]
+    fn the_alarm_section_is_validated_and_the_bridge_sections_tolerated() {
+        let base = "[default_sensor]\nbundle = \"b\"\n";
+        let c = EngineConfig::from_toml_str(base, Path::new(".")).unwrap();
+        assert_eq!(c.alarm, AlarmOptions::default());
+        let text = format!(
+            "{base}[alarm]\nraise = 2\nclear = 7\nstale_after_s = 1.5\nhealthy = [\"ok\"]\n\
+             undecided = \"ok\"\nfailed = \"error\"\nerror_min_belief = 0.8\n\
+             [zenoh]\nmode = \"peer\"\nconnect = [\"tcp/127.0.0.1:7447\"]\n[ros2]\ndomain_id = 3\n"
+        );
+        let c = EngineConfig::from_toml_str(&text, Path::new(".")).unwrap();
+        assert_eq!((c.alarm.raise, c.alarm.clear), (2, 7));
+        assert_eq!(c.alarm.stale_after_ns, 1_500_000_000);
+        assert_eq!(c.alarm.healthy, ["ok"]);
+        assert_eq!(c.alarm.undecided, AlarmLevel::Ok);
+        assert_eq!(c.alarm.failed, AlarmLevel::Error);
+        assert_eq!(c.alarm.error_min_belief, 0.8);
+        for (section, field) in [
+            ("raise = 0", "alarm.raise"),
+            ("clear = 100000", "alarm.clear"),
+            ("stale_after_s = -1.0", "alarm.stale_after_s"),
+            ("stale_after_s = nan", "alarm.stale_after_s"),
+            ("healthy = []", "alarm.healthy"),
+            ("warn_conflict = 1.5", "alarm.warn_conflict"),
+            ("undecided = \"stale\"", "alarm.undecided"),
+            ("failed = \"loud\"", "alarm.failed"),
+            ("raize = 3", "raize"),
+        ] {
+            let err =
+                EngineConfig::from_toml_str(&format!("{base}[alarm]\n{section}\n"), Path::new("."))
+                    .unwrap_err();
+            assert!(err.to_string().contains(field), "{section}: {err}");
+        }
     }
 }

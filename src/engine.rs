@@ -29,6 +29,7 @@ use robodiag_physics::calibration::{Calibration, CalibrationSource};
 use robodiag_physics::evidence::{EvidenceOptions, masses_from_exceedances};
 use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 
+use crate::alarm::AlarmTracker;
 use crate::channels::{ChannelError, ChannelMap, resolve_channels};
 use crate::config::{EngineConfig, SensorConfig};
 use crate::stream::{
@@ -546,6 +547,8 @@ pub struct Engine {
     planners: FftPlanners,
     /// Shaft speeds given with [`Engine::set_rpm`] for sensors not registered yet.
     rpm_hints: HashMap<String, f64>,
+    /// Each sensor's alarm level ([`crate::alarm`]), fed by every window.
+    alarms: AlarmTracker,
 }
 
 impl Engine {
@@ -565,6 +568,7 @@ impl Engine {
             health: EngineHealth::default(),
             planners: FftPlanners::new(),
             rpm_hints: HashMap::new(),
+            alarms: AlarmTracker::new(config.alarm.clone()),
         };
         let dirs: Vec<Option<PathBuf>> = config
             .default_sensor
@@ -688,13 +692,42 @@ impl Engine {
             .map_or(&[], |s| s.work.class_counts.as_slice())
     }
 
-    /// Feeds one block; `on_verdict` is called for every window it completes, in order.
+    /// The sensors' alarm levels and their pending change events ([`crate::alarm`]).
+    pub fn alarms(&self) -> &AlarmTracker {
+        &self.alarms
+    }
+
+    /// The alarm tracker, to drain its events ([`AlarmTracker::drain_events`]) or check staleness at a
+    /// driver's "now" ([`AlarmTracker::check_stale`]).
+    pub fn alarms_mut(&mut self) -> &mut AlarmTracker {
+        &mut self.alarms
+    }
+
+    /// Feeds one block; `on_verdict` is called for every window it completes, in order, each verdict
+    /// carrying its sensor's alarm level after it ([`Verdict::alarm`]).
     ///
     /// # Errors
     ///
     /// [`EnginePushError`] when the block or its sensor is refused, or a window fails; the engine counts it,
     /// resets what it must and stays usable.
     pub fn push(
+        &mut self,
+        block: &SampleBlockRef<'_>,
+        on_verdict: &mut dyn FnMut(&Verdict),
+    ) -> Result<BlockReport, EnginePushError> {
+        let result = self.push_block(block, on_verdict);
+        // The alarm stage: a failed window counts as one; then every sensor's staleness at this block.
+        if let Some(&i) = self.by_name.get(block.sensor) {
+            let i = u32::try_from(i).unwrap_or(u32::MAX);
+            if let Err(EnginePushError::Window { .. }) = &result {
+                self.alarms.on_failed_window(i, block.t_first_ns);
+            }
+            self.alarms.on_block(i, block.t_first_ns);
+        }
+        result
+    }
+
+    fn push_block(
         &mut self,
         block: &SampleBlockRef<'_>,
         on_verdict: &mut dyn FnMut(&Verdict),
@@ -716,6 +749,7 @@ impl Engine {
             latest,
             groups,
             health,
+            alarms,
             ..
         } = self;
         let sensor = &mut sensors[idx];
@@ -846,7 +880,9 @@ impl Engine {
             }
             health.windows += 1;
             match work.process(bundle, &w, idx, members, latest, sensor_id) {
-                Ok(v) => {
+                Ok(mut v) => {
+                    let class = v.class_id.and_then(|c| bundle.classes.get(usize::from(c)));
+                    alarms.on_verdict(&mut v, class.map(String::as_str));
                     if v.class_id.is_some() {
                         health.decided += 1;
                     } else {

@@ -17,7 +17,10 @@
 //! - [`stream`]: the per-sensor stream front — gap, NaN and rate-change resets, decimation of
 //!   integer-multiple rates, the pipeline's low-pass.
 //! - [`Verdict`] ([`verdict`]): the fused masses over the classes and Θ, the decision (or undecided),
-//!   belief, plausibility, conflict, the [`Rule`] that combined the evidences, and its JSON line.
+//!   belief, plausibility, conflict, the [`Rule`] that combined the evidences, the sensor's alarm
+//!   level, and its JSON line.
+//! - [`AlarmTracker`] ([`alarm`]): per-sensor levels OK / WARN / ERROR / STALE with hysteresis, and
+//!   their change events ([`Engine::alarms_mut`] drains them).
 //!
 //! The stage crates are re-exported so that one dependency is enough: [`dsp`] (wavelets, VMD, Kalman,
 //! envelope), [`features`] (pipeline specs and feature extraction), [`models`] (bundles, DBN, forests),
@@ -66,12 +69,14 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod alarm;
 pub mod channels;
 pub mod config;
 pub mod engine;
 pub mod stream;
 pub mod verdict;
 
+pub use alarm::{AlarmEvent, AlarmLevel, AlarmOptions, AlarmTracker};
 pub use config::{ConfigError, EngineConfig};
 pub use engine::{
     Engine, EngineError, EngineHealth, EnginePushError, FusionSetupError, PipelineProblem,

@@ -4,6 +4,8 @@ use std::fmt::Write as _;
 
 use robodiag_fusion::Rule;
 
+use crate::alarm::AlarmLevel;
+
 /// The largest number of classes a bundle may have; masses are stored in fixed arrays of this size + 1 (Θ).
 pub const MAX_CLASSES: usize = 32;
 /// Bytes of a component name in a verdict (UTF-8, NUL-padded).
@@ -61,6 +63,8 @@ pub struct Verdict {
     pub physics_db: [f64; 4],
     /// The demodulation band the physics stage chose, `[low, high]` Hz.
     pub physics_band_hz: [f64; 2],
+    /// The sensor's alarm level after this window ([`crate::alarm`]: the hysteresis over its windows).
+    pub alarm: AlarmLevel,
 }
 
 impl Verdict {
@@ -87,6 +91,7 @@ impl Verdict {
         physics: false,
         physics_db: [0.0; 4],
         physics_band_hz: [0.0; 2],
+        alarm: AlarmLevel::Ok,
     };
 
     /// The masses over the classes and Θ (Θ last).
@@ -125,7 +130,8 @@ impl Verdict {
     /// `component_plausibility` when the bundle has a taxonomy, `physics` (each defect's detection
     /// statistic over its threshold in dB, and the demodulation band) when the physics evidence took
     /// part, `decimation` when it is not 1, `novel` when
-    /// true, `latency_us` when given and `label` when given.
+    /// true, `alarm` (the sensor's level after this window: `ok`, `warn`, `error`, `stale`), `latency_us`
+    /// when given and `label` when given.
     pub fn write_json(
         &self,
         sensor_name: &str,
@@ -196,6 +202,7 @@ impl Verdict {
         if self.novel {
             out.push_str(",\"novel\":true");
         }
+        let _ = write!(out, ",\"alarm\":\"{}\"", self.alarm.name());
         if let Some(l) = latency_us {
             let _ = write!(
                 out,
@@ -250,6 +257,7 @@ mod tests {
         assert_eq!(j["masses"]["*"], 0.05);
         assert_eq!(j["latency_us"], 12.3);
         assert_eq!(j["label"], "normal");
+        assert_eq!(j["alarm"], "ok");
         v.class_id = None;
         s.clear();
         v.write_json("joint3", &classes, None, None, &mut s);

@@ -44,8 +44,8 @@ use iceoryx2::prelude::ZeroCopySend;
 use robodiag::verdict::COMPONENT_NAME_LEN;
 use robodiag::{MAX_CLASSES, Rule};
 
-/// Layout version of every wire type.
-pub const WIRE_VERSION: u16 = 2;
+/// Layout version of every wire type (3: the verdict's `alarm` byte and the health's alarm table).
+pub const WIRE_VERSION: u16 = 3;
 /// Most interleaved samples (frames × channels) one [`SampleBlock`] holds.
 pub const BLOCK_CAPACITY: usize = 4096;
 /// Most channels per sensor.
@@ -446,7 +446,7 @@ pub const UNDECIDED: i32 = -1;
 /// One verdict on the wire: [`robodiag::Verdict`] plus names and latency.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("robodiag::wire::Verdict.v2")]
+#[type_name("robodiag::wire::Verdict.v3")]
 pub struct WireVerdict {
     /// Window index in the sensor's stream.
     pub window: u64,
@@ -491,8 +491,9 @@ pub struct WireVerdict {
     pub flags: u8,
     /// Components of the bundle's taxonomy (0: no component level).
     pub n_components: u8,
-    /// Zero.
-    pub reserved: u8,
+    /// The sensor's alarm level after this window, [`robodiag::AlarmLevel::code`] (the ROS 2
+    /// `DiagnosticStatus` level: 0 OK, 1 WARN, 2 ERROR, 3 STALE).
+    pub alarm: u8,
     /// Sensor name, UTF-8, NUL-padded.
     pub sensor: [u8; NAME_LEN],
     /// Class names (first `n_classes`), UTF-8, NUL-padded.
@@ -542,7 +543,7 @@ impl Default for WireVerdict {
             rule: RULE_SINGLE,
             flags: 0,
             n_components: 0,
-            reserved: 0,
+            alarm: 0,
             sensor: [0; NAME_LEN],
             class_names: [[0; CLASS_NAME_LEN]; MAX_CLASSES],
             component_name: [0; COMPONENT_NAME_LEN],
@@ -614,7 +615,7 @@ impl WireVerdict {
         self.rule = rule_code(v.rule);
         self.flags = if v.novel { VERDICT_NOVEL } else { 0 };
         self.n_components = v.n_components;
-        self.reserved = 0;
+        self.alarm = v.alarm.code();
         self.component_belief = v.component_belief;
         self.component_plausibility = v.component_plausibility;
         self.component_name = v.component_name;
@@ -646,6 +647,8 @@ impl WireVerdict {
             physics: false,
             physics_db: [0.0; 4],
             physics_band_hz: [0.0; 2],
+            alarm: robodiag::AlarmLevel::from_code(self.alarm)
+                .unwrap_or(robodiag::AlarmLevel::Warn),
         }
     }
 
@@ -735,7 +738,7 @@ const _: () = assert!(align_of::<HealthCounters>() == 8);
 /// One health report.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("robodiag::wire::Health.v1")]
+#[type_name("robodiag::wire::Health.v2")]
 pub struct Health {
     /// Report counter since the daemon started.
     pub sequence: u64,
@@ -773,11 +776,44 @@ pub struct Health {
     pub reloads: u32,
     /// Class names the per-class counters refer to (of the first sensor that produced a verdict).
     pub class_names: [[u8; CLASS_NAME_LEN]; MAX_CLASSES],
+    /// Each sensor's alarm level (the first `n_alarms`, by the engine's sensor index).
+    pub alarms: [SensorAlarmSlot; MAX_HEALTH_ALARMS],
+    /// Sensors in [`Self::alarms`] (at most [`MAX_HEALTH_ALARMS`]; the rest are in no report).
+    pub n_alarms: u32,
+    /// Alarm level changes the engine could not queue (drained too late); zero normally.
+    pub alarm_events_dropped: u32,
 }
 
+/// Sensors whose alarm level a [`Health`] report carries.
+pub const MAX_HEALTH_ALARMS: usize = 32;
+
+/// One sensor's alarm state in a [`Health`] report.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("robodiag::wire::SensorAlarmSlot.v1")]
+pub struct SensorAlarmSlot {
+    /// Sensor name, UTF-8, NUL-padded.
+    pub sensor: [u8; NAME_LEN],
+    /// Level changes since the engine started.
+    pub changes: u32,
+    /// [`robodiag::AlarmLevel::code`].
+    pub level: u8,
+    /// Zero.
+    pub reserved: [u8; 3],
+}
+
+/// Bytes of a [`SensorAlarmSlot`].
+pub const SENSOR_ALARM_SLOT_SIZE: usize = NAME_LEN + 8;
+const _: () = assert!(size_of::<SensorAlarmSlot>() == SENSOR_ALARM_SLOT_SIZE);
+
 /// Bytes of a [`Health`]: eight `u64`, two [`HealthCounters`], 16 bytes of small fields and padding
-/// (`reserved`), the class names.
-pub const HEALTH_SIZE: usize = 8 * 8 + 2 * HEALTH_COUNTERS_SIZE + 16 + CLASS_NAME_LEN * MAX_CLASSES;
+/// (`reserved`), the class names, the alarm table and its two counts.
+pub const HEALTH_SIZE: usize = 8 * 8
+    + 2 * HEALTH_COUNTERS_SIZE
+    + 16
+    + CLASS_NAME_LEN * MAX_CLASSES
+    + SENSOR_ALARM_SLOT_SIZE * MAX_HEALTH_ALARMS
+    + 8;
 const _: () = assert!(size_of::<Health>() == HEALTH_SIZE);
 const _: () = assert!(align_of::<Health>() == 8);
 
@@ -802,6 +838,9 @@ impl Default for Health {
             reload_failures: 0,
             reloads: 0,
             class_names: [[0; CLASS_NAME_LEN]; MAX_CLASSES],
+            alarms: [SensorAlarmSlot::default(); MAX_HEALTH_ALARMS],
+            n_alarms: 0,
+            alarm_events_dropped: 0,
         }
     }
 }
@@ -886,7 +925,27 @@ impl Health {
         self.total.write_json(&self.class_names[..n], out);
         out.push_str(",\"last\":");
         self.last.write_json(&self.class_names[..n], out);
-        out.push('}');
+        out.push_str(",\"alarms\":{");
+        let n_alarms = (self.n_alarms as usize).min(MAX_HEALTH_ALARMS);
+        for (i, a) in self.alarms[..n_alarms].iter().enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            let name = decode_name(&a.sensor).unwrap_or("?");
+            let level =
+                robodiag::AlarmLevel::from_code(a.level).map_or("?", robodiag::AlarmLevel::name);
+            let _ = write!(
+                out,
+                "{}:{{\"level\":\"{level}\",\"changes\":{}}}",
+                serde_json::to_string(name).unwrap_or_else(|_| "\"?\"".into()),
+                a.changes
+            );
+        }
+        let _ = write!(
+            out,
+            "}},\"alarm_events_dropped\":{}}}",
+            self.alarm_events_dropped
+        );
     }
 }
 
@@ -982,6 +1041,7 @@ mod tests {
         v.plausibility = 0.75;
         v.rule = Some(Rule::Improved);
         v.evidences = 3;
+        v.alarm = robodiag::AlarmLevel::Error;
         let names = vec!["normal".to_owned(), "inner_0.007".to_owned()];
         let mut table = [[0u8; CLASS_NAME_LEN]; MAX_CLASSES];
         encode_class_names(&names, &mut table).unwrap();
@@ -1010,11 +1070,17 @@ mod tests {
         h.total.per_class[0] = 5;
         h.total.latency_p99_ns = 12_345;
         h.is_final = 1;
+        encode_name("105_DE", &mut h.alarms[0].sensor).unwrap();
+        h.alarms[0].level = 2;
+        h.alarms[0].changes = 4;
+        h.n_alarms = 1;
         let mut s = String::new();
         h.write_json(&mut s);
         let j: serde_json::Value = serde_json::from_str(&s).unwrap();
         assert_eq!(j["final"], true);
         assert_eq!(j["total"]["per_class"]["normal"], 5);
         assert_eq!(j["total"]["latency_us"]["p99"], 12.3);
+        assert_eq!(j["alarms"]["105_DE"]["level"], "error");
+        assert_eq!(j["alarms"]["105_DE"]["changes"], 4);
     }
 }

@@ -5,8 +5,9 @@
 //! are written as JSON lines (`--out V.jsonl`) or as an MCAP channel `/robodiag/verdicts` with a JSON
 //! schema that Foxglove plots (`--out V.mcap`), and with `--print` to stdout. The closing summary gives
 //! the windows, verdicts per class, the undecided count, accuracy (undecided counted as wrong),
-//! fault-type accuracy and the confusion matrix when labels are present, the engine's counters, and
-//! windows per second with the real-time factor.
+//! fault-type accuracy and the confusion matrix when labels are present, the engine's counters,
+//! windows per second with the real-time factor, and each sensor's alarm levels (its changes and the
+//! sample time spent in each level; `robodiag::alarm`).
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -183,6 +184,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let t0 = chosen.iter().map(|s| s.t_first_ns).min().unwrap_or(0);
     let mut signal_ns: BTreeMap<String, f64> = BTreeMap::new();
     let mut verdicts: Vec<Verdict> = Vec::with_capacity(64);
+    let mut alarm_events: Vec<robodiag::AlarmEvent> = Vec::new();
     let mut replayed = 0usize;
     let mut names: BTreeMap<String, String> = BTreeMap::new();
     // Verdicts are scored at the end of the run: only then are the recordings' content ids known, so
@@ -257,6 +259,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         if let Err(e) = pushed {
             tally.add_error(&e.to_string());
         }
+        engine
+            .alarms_mut()
+            .drain_events(&mut |e| alarm_events.push(*e));
         for v in &verdicts {
             let span = engine.window_span_ns(v.sensor);
             let window_label = reader
@@ -380,6 +385,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             "per_class": seen.per_class(),
         });
     }
+    alarm_summary(&engine, &alarm_events, &mut summary.text, &mut summary.json);
     writeln!(stdout, "{}", summary.text).context("writing to standard output")?;
     if args.calibrate_physics {
         use robodiag_physics::calibration::{Calibration, DEFAULT_ALPHA, DEFAULT_GUARD_DB};
@@ -427,6 +433,67 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Level changes listed per sensor in the JSON summary (the count is always there).
+const MAX_LISTED_ALARM_EVENTS: usize = 1000;
+
+/// Appends each sensor's alarm levels to the summary: its final level, its changes (each one in the
+/// JSON, up to [`MAX_LISTED_ALARM_EVENTS`] a sensor) and the sample time spent in each level.
+fn alarm_summary(
+    engine: &Engine,
+    events: &[robodiag::AlarmEvent],
+    text: &mut String,
+    json: &mut serde_json::Value,
+) {
+    use std::fmt::Write as _;
+    let alarms = engine.alarms();
+    let mut out = serde_json::Map::new();
+    let _ = write!(
+        text,
+        "\nalarms (raise {}, clear {}, stale after {} s):",
+        alarms.options().raise,
+        alarms.options().clear,
+        alarms.options().stale_after_ns as f64 / 1e9
+    );
+    for (i, s) in alarms.sensors().iter().enumerate() {
+        let index = u32::try_from(i).unwrap_or(u32::MAX);
+        let name = engine.sensor_name(index);
+        let times: serde_json::Map<String, serde_json::Value> = robodiag::AlarmLevel::ALL
+            .iter()
+            .map(|l| {
+                let ns = s.time_in_ns[usize::from(l.code())];
+                (l.name().to_owned(), serde_json::json!(ns as f64 / 1e9))
+            })
+            .collect();
+        let listed: Vec<serde_json::Value> = events
+            .iter()
+            .filter(|e| e.sensor == index)
+            .take(MAX_LISTED_ALARM_EVENTS)
+            .map(|e| serde_json::json!({"t_ns": e.t_ns, "from": e.from.name(), "to": e.to.name()}))
+            .collect();
+        let _ = write!(
+            text,
+            "\n  {name}: {} now, {} change{}; time in ok {:.1} s, warn {:.1} s, error {:.1} s, stale {:.1} s",
+            s.level.name().to_uppercase(),
+            s.changes,
+            if s.changes == 1 { "" } else { "s" },
+            s.time_in_ns[0] as f64 / 1e9,
+            s.time_in_ns[1] as f64 / 1e9,
+            s.time_in_ns[2] as f64 / 1e9,
+            s.time_in_ns[3] as f64 / 1e9,
+        );
+        out.insert(
+            name.to_owned(),
+            serde_json::json!({
+                "level": s.level.name(),
+                "changes": s.changes,
+                "time_in_s": times,
+                "events": listed,
+            }),
+        );
+    }
+    json["alarms"] = serde_json::Value::Object(out);
 }
 
 /// The engine config from `--config` and `--model`, or the built-in default.

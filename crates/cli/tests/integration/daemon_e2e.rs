@@ -113,6 +113,7 @@ fn daemon_equals_replay(tag: &str, log: &Path, dir: &Path) {
     let bundle = bundle();
     eprintln!("e2e {tag}: bundle {}", bundle.display());
     let replay = dir.join("replay.jsonl");
+    let summary_path = dir.join("replay-summary.json");
     run_ok(
         Command::new(BIN)
             .arg("replay")
@@ -121,6 +122,8 @@ fn daemon_equals_replay(tag: &str, log: &Path, dir: &Path) {
             .arg(&bundle)
             .arg("--out")
             .arg(&replay)
+            .arg("--summary-json")
+            .arg(&summary_path)
             .arg("-q"),
     );
     let expected = by_window(&std::fs::read_to_string(&replay).unwrap());
@@ -192,6 +195,7 @@ fn daemon_equals_replay(tag: &str, log: &Path, dir: &Path) {
             "rule",
             "evidences",
             "masses",
+            "alarm",
         ] {
             assert_eq!(have[field], want[field], "{key:?} field {field}");
         }
@@ -202,6 +206,28 @@ fn daemon_equals_replay(tag: &str, log: &Path, dir: &Path) {
         .unwrap_or_else(|| panic!("no final health in the daemon's log:\n{err}"));
     let health: serde_json::Value = serde_json::from_str(health).unwrap();
     assert_eq!(health["total"]["overruns"], 0, "{health}");
+    // The alarm levels: the same sequence per sensor (compared above, verdict by verdict), the same
+    // final level in the daemon's health as in replay's summary, and at least one sensor raised.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary_path).unwrap()).unwrap();
+    let alarms = summary["alarms"]
+        .as_object()
+        .expect("replay's summary has alarms");
+    assert!(!alarms.is_empty());
+    for (sensor, a) in alarms {
+        assert_eq!(
+            health["alarms"][sensor]["level"], a["level"],
+            "{sensor}: daemon {health} replay {a}"
+        );
+        assert_eq!(
+            health["alarms"][sensor]["changes"], a["changes"],
+            "{sensor}"
+        );
+    }
+    assert!(
+        expected.values().any(|v| v["alarm"] != "ok"),
+        "no window raised an alarm: the comparison would be vacuous"
+    );
     assert_eq!(
         health["total"]["verdicts"],
         expected.len() as u64,

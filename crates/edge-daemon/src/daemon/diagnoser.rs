@@ -56,6 +56,21 @@ pub trait Diagnoser: Send + 'static {
 
     /// Counters since start.
     fn counters(&self) -> DiagCounters;
+
+    /// The per-sensor alarm levels (`None`: this diagnoser has no alarm stage).
+    fn alarms(&self) -> Option<&robodiag::AlarmTracker> {
+        None
+    }
+
+    /// Marks sensors with no window for the alarm timeout STALE at `now_ns` (the samples' clock), and
+    /// hands `on_event` every level change queued since the last call.
+    fn drain_alarms(
+        &mut self,
+        now_ns: Option<u64>,
+        on_event: &mut dyn FnMut(&robodiag::AlarmEvent),
+    ) {
+        let _ = (now_ns, on_event);
+    }
 }
 
 /// Why [`FakeDiagnoser`] refused a block.
@@ -226,6 +241,22 @@ impl Diagnoser for robodiag::Engine {
 
     fn class_names(&self, index: u32) -> &[String] {
         robodiag::Engine::class_names(self, index)
+    }
+
+    fn alarms(&self) -> Option<&robodiag::AlarmTracker> {
+        Some(robodiag::Engine::alarms(self))
+    }
+
+    fn drain_alarms(
+        &mut self,
+        now_ns: Option<u64>,
+        on_event: &mut dyn FnMut(&robodiag::AlarmEvent),
+    ) {
+        let a = self.alarms_mut();
+        if let Some(now) = now_ns {
+            a.check_stale(now);
+        }
+        a.drain_events(on_event);
     }
 
     fn counters(&self) -> DiagCounters {

@@ -973,6 +973,11 @@ struct Worker<'a, 'p, D: Diagnoser, VP, HP> {
     /// The counters of diagnosers swapped out by reloads (added to the current one's).
     retired: DiagCounters,
     reloads: u64,
+    /// The samples' clock at the end of the newest block and the instant it was processed: between
+    /// blocks, "now" on the samples' clock for the alarms' STALE check.
+    sample_clock: Option<(u64, Instant)>,
+    /// Alarm level changes drained from the diagnoser, to log (capacity reserved at start).
+    alarm_events: Vec<robodiag::AlarmEvent>,
 }
 
 impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire::Health>>
@@ -1017,6 +1022,29 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
             publish_errors: LogThrottle::default(),
             retired: DiagCounters::default(),
             reloads: 0,
+            sample_clock: None,
+            alarm_events: Vec::with_capacity(robodiag::alarm::MAX_PENDING_EVENTS),
+        }
+    }
+
+    /// Drains the diagnoser's alarm level changes (after a STALE check at `now_ns`, when given) and logs
+    /// them, one line each (they are rare: hysteresis holds a level for several windows).
+    fn drain_alarms(&mut self, now_ns: Option<u64>) {
+        let events = &mut self.alarm_events;
+        events.clear();
+        self.diag.drain_alarms(now_ns, &mut |e| {
+            if events.len() < events.capacity() {
+                events.push(*e);
+            }
+        });
+        for e in &self.alarm_events {
+            info!(
+                sensor = self.diag.sensor_name(e.sensor),
+                from = e.from.name(),
+                to = e.to.name(),
+                t_ns = e.t_ns,
+                "alarm level changed"
+            );
         }
     }
 
@@ -1194,6 +1222,11 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
         let t0 = Instant::now();
         let res = self.diag.push(&block, &mut |v| verdicts.push(*v));
         let compute_ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let frames = samples.len() / n_channels.max(1);
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let span_ns = (frames as f64 * 1e9 / header.sample_rate_hz) as u64;
+        self.sample_clock = Some((header.t_first_ns.saturating_add(span_ns), Instant::now()));
+        self.drain_alarms(None);
         if let Err(e) = res
             && let Some(suppressed) = self.engine_errors.admit(Instant::now())
         {
@@ -1297,6 +1330,11 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
     fn publish_health(&mut self, is_final: bool, hooks: &RunHooks<'_, D>) -> wire::Health {
         let refused = hooks.reload.map_or(0, |r| r.counts().1);
         let now = Instant::now();
+        // STALE between blocks: the samples' clock advanced by the wall time since the newest block.
+        let stale_now = self.sample_clock.map(|(t, at)| {
+            t.saturating_add(u64::try_from(now.duration_since(at).as_nanos()).unwrap_or(u64::MAX))
+        });
+        self.drain_alarms(if is_final { None } else { stale_now });
         let total = self.totals();
         let mut last = health::delta(&total, &self.prev);
         health::fill_latency(&self.latency.last, &self.compute.last, &mut last);
@@ -1325,6 +1363,19 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
         if let Some((n, t)) = &self.health_table {
             h.n_classes = *n;
             h.class_names = **t;
+        }
+        if let Some(a) = self.diag.alarms() {
+            let sensors = a.sensors();
+            let n = sensors.len().min(wire::MAX_HEALTH_ALARMS);
+            for (i, (slot, s)) in h.alarms.iter_mut().zip(sensors).enumerate() {
+                let name = self.diag.sensor_name(u32::try_from(i).unwrap_or(u32::MAX));
+                // A name that does not fit stays empty (the engine's names come from wire blocks: they fit).
+                let _ = wire::encode_name(name, &mut slot.sensor);
+                slot.level = s.level.code();
+                slot.changes = u32::try_from(s.changes).unwrap_or(u32::MAX);
+            }
+            h.n_alarms = u32::try_from(n).unwrap_or(0);
+            h.alarm_events_dropped = u32::try_from(a.dropped_events()).unwrap_or(u32::MAX);
         }
         self.health_seq += 1;
         self.last_report = now;

@@ -3,6 +3,9 @@
 //! input, `/diagnostics` on every verdict), and a Zenoh subscriber on 127.0.0.1 times each message
 //! from the send of the block that completed its window. The numbers are printed (speed is not asserted);
 //! the test asserts that every message names a window of a block that was sent.
+//!
+//! `ROBODIAG_LATENCY_BRIDGE=off` runs the same daemon and blocks without the bridge, for the daemon's
+//! own sample-to-verdict latency with the bridge off (it prints that alone).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -124,10 +127,14 @@ fn sample_to_diagnostics_latency_over_loopback() {
             .unwrap()
     };
     let bridge_stop = Arc::new(AtomicBool::new(false));
+    let bridge_on = std::env::var("ROBODIAG_LATENCY_BRIDGE").map_or(true, |v| v != "off");
     let runner = {
         let stop = Arc::clone(&bridge_stop);
         let prefix = prefix.clone();
         std::thread::spawn(move || {
+            if !bridge_on {
+                return (Ok(()), bridge.stats());
+            }
             let r = robodiag_bridge::run_shm(&mut bridge, &prefix, &stop, &|_| false);
             (r.map_err(|e| e.to_string()), bridge.stats())
         })
@@ -136,7 +143,7 @@ fn sample_to_diagnostics_latency_over_loopback() {
     robodiag_testkit::wait_for(
         "the subscriber hears the bridge",
         Duration::from_secs(30),
-        || warmed.load(Ordering::Relaxed),
+        || !bridge_on || warmed.load(Ordering::Relaxed),
     );
 
     let t = ShmTransport::new("robodiag-bridge-lat-pub");
@@ -174,7 +181,7 @@ fn sample_to_diagnostics_latency_over_loopback() {
     loop {
         std::thread::sleep(Duration::from_millis(500));
         let n = latencies.lock().unwrap().len();
-        if n == last && n > 0 || Instant::now() > deadline {
+        if n == last && (n > 0 || !bridge_on) || Instant::now() > deadline {
             break;
         }
         last = n;
@@ -185,6 +192,16 @@ fn sample_to_diagnostics_latency_over_loopback() {
     stop.store(true, Ordering::Relaxed);
     let _ = t.wake(&opts.services.samples);
     let health = daemon.join().unwrap().unwrap();
+    if !bridge_on {
+        eprintln!(
+            "bridge off: the daemon's sample-to-verdict over {} verdicts: p50 {:.0} µs, p99 {:.0} µs",
+            health.total.verdicts,
+            health.total.latency_p50_ns as f64 / 1e3,
+            health.total.latency_p99_ns as f64 / 1e3,
+        );
+        assert!(health.total.verdicts > 0);
+        return;
+    }
     let mut l = latencies.lock().unwrap().clone();
     l.sort_unstable();
     assert!(

@@ -7,8 +7,8 @@ The test also checks the type hash against rosbags' own REP-2016 computation, th
 layout, the liveliness token a ROS 2 graph would discover, and the fleet queryable.
 
 Every session is on 127.0.0.1 with multicast scouting off. Needs the `robodiag` and `robodiag-bridge`
-binaries (ROBODIAG_BIN / ROBODIAG_BRIDGE_BIN, else target/debug or target/release of the repo) and the
-bundled model; skips when any is missing.
+binaries (ROBODIAG_BIN / ROBODIAG_BRIDGE_BIN; the bridge is also looked for beside ROBODIAG_BIN; else
+target/debug or target/release of the repo) and the bundled model; skips when any is missing.
 """
 
 from __future__ import annotations
@@ -35,6 +35,11 @@ DDS_TYPE = "diagnostic_msgs::msg::dds_::DiagnosticArray_"
 def binary(env: str, name: str) -> Path:
     if os.environ.get(env):
         return Path(os.environ[env])
+    # Beside the robodiag binary CI names (ROBODIAG_BIN, e.g. target/ci/robodiag).
+    if os.environ.get("ROBODIAG_BIN"):
+        beside = Path(os.environ["ROBODIAG_BIN"]).with_name(name)
+        if beside.is_file():
+            return beside
     for profile in ("debug", "release"):
         p = REPO / "target" / profile / name
         if p.is_file():

@@ -86,6 +86,14 @@ pub struct BridgeStats {
     pub refused_lines: u64,
 }
 
+/// The /diagnostics period (a config built by hand with a period that is not a duration gets 1 s).
+fn period_of(cfg: &BridgeConfig) -> Duration {
+    Duration::try_from_secs_f64(cfg.diagnostics_period_s)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .unwrap_or(Duration::from_secs(1))
+}
+
 /// Nanoseconds since the Unix epoch, now.
 pub fn wall_ns() -> u64 {
     SystemTime::now()
@@ -214,7 +222,7 @@ impl Bridge {
             .wait()
             .map_err(zerr("declare the state queryable"))?;
         let gid = ros2::gid(&zid, 1);
-        let period = Duration::from_secs_f64(cfg.diagnostics_period_s);
+        let period = period_of(&cfg);
         Ok(Self {
             cfg,
             session,
@@ -337,7 +345,7 @@ impl Bridge {
     ///
     /// [`BridgeError::Zenoh`].
     pub fn publish_diagnostics(&mut self) -> Result<(), BridgeError> {
-        self.next_period = Instant::now() + Duration::from_secs_f64(self.cfg.diagnostics_period_s);
+        self.next_period = Instant::now() + period_of(&self.cfg);
         let Some(p) = &self.diagnostics else {
             return Ok(());
         };

@@ -4,6 +4,8 @@ use std::fmt::Write as _;
 
 use robodiag_fusion::Rule;
 
+use crate::alarm::AlarmLevel;
+
 /// The largest number of classes a bundle may have; masses are stored in fixed arrays of this size + 1 (Θ).
 pub const MAX_CLASSES: usize = 32;
 /// Bytes of a component name in a verdict (UTF-8, NUL-padded).
@@ -64,6 +66,8 @@ pub struct Verdict {
     /// The shaft speed the physics stage used (rpm): the speed channel's, or the nominal (configured or
     /// labelled) speed refined to the window's shaft harmonics where they show.
     pub physics_rpm: f64,
+    /// The sensor's alarm level after this window ([`crate::alarm`]: the hysteresis over its windows).
+    pub alarm: AlarmLevel,
 }
 
 impl Verdict {
@@ -91,6 +95,7 @@ impl Verdict {
         physics_db: [0.0; 4],
         physics_band_hz: [0.0; 2],
         physics_rpm: 0.0,
+        alarm: AlarmLevel::Ok,
     };
 
     /// The masses over the classes and Θ (Θ last).
@@ -129,7 +134,8 @@ impl Verdict {
     /// `component_plausibility` when the bundle has a taxonomy, `physics` (each defect's detection
     /// statistic over its threshold in dB, and the demodulation band) when the physics evidence took
     /// part, `decimation` when it is not 1, `novel` when
-    /// true, `latency_us` when given and `label` when given.
+    /// true, `alarm` (the sensor's level after this window: `ok`, `warn`, `error`, `stale`), `latency_us`
+    /// when given and `label` when given.
     pub fn write_json(
         &self,
         sensor_name: &str,
@@ -201,6 +207,7 @@ impl Verdict {
         if self.novel {
             out.push_str(",\"novel\":true");
         }
+        let _ = write!(out, ",\"alarm\":\"{}\"", self.alarm.name());
         if let Some(l) = latency_us {
             let _ = write!(
                 out,
@@ -255,6 +262,7 @@ mod tests {
         assert_eq!(j["masses"]["*"], 0.05);
         assert_eq!(j["latency_us"], 12.3);
         assert_eq!(j["label"], "normal");
+        assert_eq!(j["alarm"], "ok");
         v.class_id = None;
         s.clear();
         v.write_json("joint3", &classes, None, None, &mut s);

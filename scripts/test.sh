@@ -25,7 +25,8 @@ rustup toolchain install "$msrv" --profile minimal --no-self-update
 
 stage "format and lints"
 cargo fmt --all -- --check
-cargo clippy --workspace --all-targets --release --locked -- -D warnings
+# The dev profile: the dependencies' metadata it checks is the one `cargo doc` reads below (no second pass).
+cargo clippy --workspace --all-targets --locked -- -D warnings
 
 stage "Rust tests, profile ci (release code with debug assertions and overflow checks)"
 cargo build --workspace --profile ci --bins --locked
@@ -35,8 +36,9 @@ stage "loom models of the SPSC ring (its own target dir: --cfg loom changes ever
 RUSTFLAGS="--cfg loom" LOOM_MAX_PREEMPTIONS=2 CARGO_TARGET_DIR="$target_dir/loom" \
     cargo test --locked --release -p robodiag-ring --test loom_ring
 
-stage "MSRV: the workspace's libraries and binaries build with Rust $msrv (tests and benches run on stable)"
-CARGO_TARGET_DIR="$target_dir/msrv" cargo "+$msrv" check --workspace --lib --bins --locked
+stage "MSRV: the workspace's libraries and binaries (but the zenoh bridge) build with Rust $msrv (tests and benches run on stable)"
+# The network bridge is left out: its MSRV is the zenoh crate's, which it follows.
+CARGO_TARGET_DIR="$target_dir/msrv" cargo "+$msrv" check --workspace --exclude robodiag-bridge --lib --bins --locked
 
 stage "Python tests"
 # The profile-ci binary: release code generation (same floats as release), with the checks on.

@@ -15,7 +15,7 @@
 //!   40 dB), if that prominence is at least `min_prominence_db`;
 //! - the rate is the prominence-weighted median of the votes, so one stray line (a gear, the mains,
 //!   another shaft) in one harmonic's range cannot move it, and is taken only when at least two votes
-//!   agree with it within [`AGREEMENT`] — else the nominal rate stands (a window without a visible comb
+//!   agree with it within [`AGREEMENT`] (or half a bin at their harmonic, their resolution) — else the nominal rate stands (a window without a visible comb
 //!   says nothing about the speed).
 //!
 //! The search reads the raw spectrum (before the pre-whitening, which flattens exactly these lines) and
@@ -88,7 +88,7 @@ pub fn refine_shaft_rate(
     };
     // Each harmonic's vote: its peak in `h · fr · (1 ± range)`, interpolated, and its prominence over
     // the median level around it.
-    let mut votes = [(0.0f64, 0.0f64); 16];
+    let mut votes = [(0.0f64, 0.0f64, 0.0f64); 16];
     let mut n_votes = 0;
     for h in 1..=h_max {
         let hf = h as f64;
@@ -119,7 +119,7 @@ pub fn refine_shaft_rate(
         } else {
             0.0
         };
-        votes[n_votes] = ((k as f64 + delta) * df / hf, prominence.min(40.0));
+        votes[n_votes] = ((k as f64 + delta) * df / hf, prominence.min(40.0), 0.5 * df / hf);
         n_votes += 1;
     }
     let votes = &mut votes[..n_votes];
@@ -141,13 +141,14 @@ pub fn refine_shaft_rate(
     // At least two harmonics agree with it.
     let agree = votes
         .iter()
-        .filter(|v| (v.0 - estimate).abs() <= AGREEMENT * estimate)
+        .filter(|v| (v.0 - estimate).abs() <= (AGREEMENT * estimate).max(v.2))
         .count();
     let score = votes.iter().map(|v| v.1).sum::<f64>() / h_max as f64;
     (agree >= 2).then_some((estimate, score))
 }
 
-/// Two harmonics' votes agree when they are within this fraction of the estimate.
+/// A harmonic's vote agrees with the estimate within this fraction of it, or within half a bin at that
+/// harmonic (`df / 2h`, the resolution of its vote), whichever is wider.
 pub const AGREEMENT: f64 = 0.005;
 
 #[cfg(test)]

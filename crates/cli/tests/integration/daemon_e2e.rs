@@ -124,6 +124,9 @@ fn daemon_equals_replay(tag: &str, log: &Path, dir: &Path) {
             .arg(&replay)
             .arg("--summary-json")
             .arg(&summary_path)
+            // The daemon sees no labels, so no labelled speed: both run the physics evidence on the
+            // bundle's nominal rpm, refined per window.
+            .arg("--ignore-label-rpm")
             .arg("-q"),
     );
     let expected = by_window(&std::fs::read_to_string(&replay).unwrap());

@@ -5,128 +5,14 @@
 
 use std::io::Read as _;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use robodiag_edge_daemon::daemon::ServiceNames;
-use robodiag_edge_daemon::transport::shm::ShmTransport;
-use robodiag_edge_daemon::transport::{OnFull, Publisher, Subscriber, Transport};
+use robodiag_edge_daemon::transport::{OnFull, Publisher, Transport};
 use robodiag_edge_daemon::wire::{self, SampleBlock};
 
-const BIN: &str = env!("CARGO_BIN_EXE_robodiag");
-
-fn unique(tag: &str) -> String {
-    static N: AtomicU64 = AtomicU64::new(0);
-    format!(
-        "rdproc-{}-{}-{tag}/",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    )
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("robodiag-daemon-tests-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-/// A running daemon; killed on drop if the test did not stop it.
-struct Daemon {
-    child: Option<Child>,
-    stderr: PathBuf,
-}
-
-impl Daemon {
-    fn start(prefix: &str, fake_window: usize, extra: &[&str]) -> Self {
-        let stderr = tmp(&format!("{}.err", prefix.replace('/', "_")));
-        let child = Command::new(BIN)
-            .args([
-                "daemon",
-                "--fake-engine",
-                &fake_window.to_string(),
-                "--prefix",
-                prefix,
-            ])
-            .args(["--health-period", "0.2"])
-            .args(extra)
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&stderr).unwrap())
-            .spawn()
-            .unwrap();
-        let d = Daemon {
-            child: Some(child),
-            stderr,
-        };
-        d.wait_for_log("listening on", 20);
-        d
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.stderr).unwrap_or_default()
-    }
-
-    fn wait_for_log(&self, needle: &str, secs: u64) {
-        let deadline = Instant::now() + Duration::from_secs(secs);
-        while !self.log().contains(needle) {
-            assert!(
-                Instant::now() < deadline,
-                "watchdog: no {needle:?} in the daemon's log:\n{}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn pid(&self) -> i32 {
-        self.child.as_ref().unwrap().id() as i32
-    }
-
-    /// SIGTERM, wait (bounded) for the exit; returns the exit status and the final health JSON.
-    fn stop(mut self) -> (std::process::ExitStatus, serde_json::Value) {
-        signal(self.pid(), libc::SIGTERM);
-        let mut child = self.child.take().unwrap();
-        let status = wait_bounded(&mut child, 30);
-        let log = self.log();
-        let line = log
-            .lines()
-            .find_map(|l| l.strip_prefix("robodiag daemon: final health "))
-            .unwrap_or_else(|| panic!("no final health in the daemon's log:\n{log}"));
-        (status, serde_json::from_str(line).unwrap())
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-fn signal(pid: i32, sig: i32) {
-    // SAFETY: kill(2) with a pid this test spawned and a valid signal number; no memory is involved.
-    let rc = unsafe { libc::kill(pid, sig) };
-    assert_eq!(rc, 0, "kill({pid}, {sig})");
-}
-
-fn wait_bounded(child: &mut Child, secs: u64) -> std::process::ExitStatus {
-    let deadline = Instant::now() + Duration::from_secs(secs);
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!(
-                "watchdog: process {} did not exit within {secs} s",
-                child.id()
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
+use crate::daemon_harness::{Daemon, HealthWatch, Scratch, publisher, signal, wait_bounded};
 
 fn write_npy(path: &PathBuf, samples: &[f32]) {
     robodiag_io::npy::NpyArray {
@@ -135,67 +21,6 @@ fn write_npy(path: &PathBuf, samples: &[f32]) {
     }
     .write(path)
     .unwrap();
-}
-
-fn publisher(prefix: &str) -> <ShmTransport as Transport>::Publisher<SampleBlock> {
-    let t = ShmTransport::new("robodiag-test-pub");
-    let p = t
-        .publisher::<SampleBlock>(
-            &ServiceNames::with_prefix(prefix).samples,
-            OnFull::Wait(Duration::from_secs(5)),
-        )
-        .unwrap();
-    robodiag_testkit::wait_for("the daemon subscribes", Duration::from_secs(20), || {
-        p.subscribers() > 0
-    });
-    p
-}
-
-/// The daemon's health reports, read until one satisfies `done` (returned) or the watchdog fires
-/// (`secs`, generous: a loaded machine may deschedule the daemon for a while).
-struct HealthWatch(<ShmTransport as Transport>::Subscriber<wire::Health>);
-
-impl HealthWatch {
-    fn new(prefix: &str) -> Self {
-        let t = ShmTransport::new("robodiag-test-health");
-        HealthWatch(
-            t.subscriber::<wire::Health>(&ServiceNames::with_prefix(prefix).health)
-                .unwrap(),
-        )
-    }
-
-    fn until(
-        &mut self,
-        secs: u64,
-        what: &str,
-        done: impl Fn(&wire::Health) -> bool,
-    ) -> wire::Health {
-        let deadline = Instant::now() + Duration::from_secs(secs);
-        let mut last: Option<wire::Health> = None;
-        loop {
-            if let Some(h) = last.filter(|h| done(h)) {
-                return h;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "watchdog: no health report with {what} within {secs} s; the last: {}",
-                last.map_or_else(
-                    || "none".to_owned(),
-                    |h| {
-                        let mut s = String::new();
-                        h.write_json(&mut s);
-                        s
-                    }
-                )
-            );
-            self.0.wait(Duration::from_millis(200)).unwrap();
-            while self
-                .0
-                .receive(&mut |h: &wire::Health| last = Some(*h))
-                .unwrap()
-            {}
-        }
-    }
 }
 
 fn send(
@@ -218,10 +43,10 @@ fn send(
 
 #[test]
 fn sigterm_exits_zero_with_a_final_health_report() {
-    let prefix = unique("term");
-    let d = Daemon::start(&prefix, 100, &[]);
-    let mut health = HealthWatch::new(&prefix);
-    let mut p = publisher(&prefix);
+    let s = Scratch::new("term");
+    let d = Daemon::start(&s, "daemon", &["--fake-engine", "100"]);
+    let mut health = HealthWatch::new(&s);
+    let mut p = publisher(&s);
     for seq in 0..10 {
         send(&mut p, "s", seq, 1000.0, 1.0, 100);
     }
@@ -238,10 +63,10 @@ fn sigterm_exits_zero_with_a_final_health_report() {
 
 #[test]
 fn nan_blocks_gaps_and_a_rate_change_are_counted_and_survived() {
-    let prefix = unique("faults");
-    let d = Daemon::start(&prefix, 100, &[]);
-    let mut health = HealthWatch::new(&prefix);
-    let mut p = publisher(&prefix);
+    let s = Scratch::new("faults");
+    let d = Daemon::start(&s, "daemon", &["--fake-engine", "100"]);
+    let mut health = HealthWatch::new(&s);
+    let mut p = publisher(&s);
     let mut seq = 0;
     for _ in 0..3 {
         send(&mut p, "s", seq, 1000.0, 1.0, 100);
@@ -282,15 +107,16 @@ fn nan_blocks_gaps_and_a_rate_change_are_counted_and_survived() {
 
 #[test]
 fn a_stalled_verdict_subscriber_loses_nothing_for_the_others() {
-    let prefix = unique("stall");
+    let s = Scratch::new("stall");
+    let prefix = s.prefix.clone();
     let names = ServiceNames::with_prefix(&prefix);
-    let d = Daemon::start(&prefix, 10, &[]);
-    let t = ShmTransport::new("robodiag-test-stalled");
+    let d = Daemon::start(&s, "daemon", &["--fake-engine", "10"]);
+    let t = s.transport("rdtest-stalled");
     // Subscribes and never reads.
     let _stalled = t.subscriber::<wire::WireVerdict>(&names.verdicts).unwrap();
     let n: u64 = 600; // more than a subscriber buffer (256)
-    let out = tmp(&format!("{}.jsonl", prefix.replace('/', "_")));
-    let mut listener = Command::new(BIN)
+    let out = s.path("listen.jsonl");
+    let mut listener = s.command()
         .args([
             "listen",
             "--prefix",
@@ -305,7 +131,7 @@ fn a_stalled_verdict_subscriber_loses_nothing_for_the_others() {
         .spawn()
         .unwrap();
     // Wait until both subscribers are connected.
-    let mut p = publisher(&prefix);
+    let mut p = publisher(&s);
     let probe = t
         .publisher::<wire::WireVerdict>(&names.verdicts, OnFull::Discard)
         .unwrap();
@@ -373,9 +199,10 @@ fn a_stalled_verdict_subscriber_loses_nothing_for_the_others() {
 
 #[test]
 fn a_publisher_killed_mid_stream_and_restarted() {
-    let prefix = unique("kill");
-    let d = Daemon::start(&prefix, 1000, &[]);
-    let npy = tmp(&format!("{}.npy", prefix.replace('/', "_")));
+    let s = Scratch::new("kill");
+    let prefix = s.prefix.clone();
+    let d = Daemon::start(&s, "daemon", &["--fake-engine", "1000"]);
+    let npy = s.path("wave.npy");
     let wave: Vec<f32> = (0..120_000).map(|i| ((i as f32) * 0.01).sin()).collect();
     write_npy(&npy, &wave);
     let args = [
@@ -388,13 +215,13 @@ fn a_publisher_killed_mid_stream_and_restarted() {
         "--prefix",
         &prefix,
     ];
-    let mut first = Command::new(BIN)
+    let mut first = s.command()
         .args(args)
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     // Wait for some verdicts to have been computed, then SIGKILL the publisher.
-    let mut health = HealthWatch::new(&prefix);
+    let mut health = HealthWatch::new(&s);
     let wait_verdicts = |health: &mut HealthWatch, at_least: u64| {
         health
             .until(30, &format!("{at_least} verdicts"), |h| {
@@ -404,7 +231,7 @@ fn a_publisher_killed_mid_stream_and_restarted() {
             .verdicts
     };
     wait_verdicts(&mut health, 3);
-    signal(first.id() as i32, libc::SIGKILL);
+    signal(first.id(), libc::SIGKILL);
     let _ = first.wait();
     // The daemon notices the dead peer on its cleanup tick and says so.
     d.wait_for_log("died", 20);
@@ -412,7 +239,7 @@ fn a_publisher_killed_mid_stream_and_restarted() {
     let before = wait_verdicts(&mut health, 0);
     // Restart the sensor: its sequence starts again at 0, so the daemon resets that sensor. Its 100
     // blocks of 256 frames give 25 windows of 1000 frames.
-    let mut second = Command::new(BIN)
+    let mut second = s.command()
         .args(args)
         .args(["--max-blocks", "100"])
         .stderr(Stdio::null())

@@ -10,154 +10,13 @@
 
 use std::os::unix::fs::PermissionsExt as _;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use robodiag_edge_daemon::daemon::ServiceNames;
-use robodiag_edge_daemon::transport::shm::ShmTransport;
-use robodiag_edge_daemon::transport::{OnFull, Publisher, Transport};
+use robodiag_edge_daemon::transport::Publisher;
 use robodiag_edge_daemon::wire::SampleBlock;
 
-const BIN: &str = env!("CARGO_BIN_EXE_robodiag");
-
-/// A scratch directory of its own (runtime dir, logs) and a unique prefix.
-struct Scratch {
-    dir: tempfile::TempDir,
-    prefix: String,
-}
-
-impl Scratch {
-    fn new(tag: &str) -> Self {
-        let dir = tempfile::Builder::new()
-            .prefix(&format!("rdlife-{tag}-"))
-            .tempdir()
-            .unwrap();
-        Self {
-            dir,
-            prefix: format!("rdlife-{}-{tag}/", std::process::id()),
-        }
-    }
-
-    fn runtime(&self) -> PathBuf {
-        self.dir.path().join("run")
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.dir.path().join(name)
-    }
-}
-
-/// A daemon process with its stderr in a file; killed on drop if still running.
-struct Daemon {
-    child: Option<Child>,
-    stderr: PathBuf,
-}
-
-impl Daemon {
-    fn spawn(s: &Scratch, name: &str, args: &[&str], env: &[(&str, &str)]) -> Self {
-        let stderr = s.path(&format!("{name}.err"));
-        let mut cmd = Command::new(BIN);
-        cmd.arg("daemon")
-            .args(["--prefix", &s.prefix, "--health-period", "0.2"])
-            .args(args)
-            .env("ROBODIAG_RUNTIME_DIR", s.runtime())
-            .env_remove("NOTIFY_SOCKET")
-            .env_remove("WATCHDOG_USEC")
-            .env_remove("WATCHDOG_PID")
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&stderr).unwrap());
-        for (k, v) in env {
-            cmd.env(k, v);
-        }
-        Self {
-            child: Some(cmd.spawn().unwrap()),
-            stderr,
-        }
-    }
-
-    fn start(s: &Scratch, name: &str, args: &[&str]) -> Self {
-        let d = Self::spawn(s, name, args, &[]);
-        d.wait_for_log("listening on", 60);
-        d
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.stderr).unwrap_or_default()
-    }
-
-    fn wait_for_log(&self, needle: &str, secs: u64) {
-        let deadline = Instant::now() + Duration::from_secs(secs);
-        while !self.log().contains(needle) {
-            assert!(
-                Instant::now() < deadline,
-                "watchdog: no {needle:?} in the daemon's log within {secs} s:\n{}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn pid(&self) -> u32 {
-        self.child.as_ref().unwrap().id()
-    }
-
-    fn signal(&self, sig: i32) {
-        let pid = i32::try_from(self.pid()).unwrap();
-        // SAFETY: kill(2) on a pid this test spawned with a valid signal number; no memory involved.
-        let rc = unsafe { libc::kill(pid, sig) };
-        assert_eq!(rc, 0, "kill({pid}, {sig})");
-    }
-
-    /// Waits (bounded) for the exit.
-    fn wait(&mut self, secs: u64) -> std::process::ExitStatus {
-        let child = self.child.as_mut().unwrap();
-        let deadline = Instant::now() + Duration::from_secs(secs);
-        loop {
-            if let Some(st) = child.try_wait().unwrap() {
-                self.child = None;
-                return st;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "watchdog: the daemon did not exit within {secs} s:\n{}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn final_health(&self) -> serde_json::Value {
-        let log = self.log();
-        let line = log
-            .lines()
-            .find_map(|l| l.strip_prefix("robodiag daemon: final health "))
-            .unwrap_or_else(|| panic!("no final health in the daemon's log:\n{log}"));
-        serde_json::from_str(line).unwrap()
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-fn publisher(s: &Scratch) -> <ShmTransport as Transport>::Publisher<SampleBlock> {
-    let t = ShmTransport::with_runtime_dir("rdlife-pub", &s.runtime());
-    let p = t
-        .publisher::<SampleBlock>(
-            &ServiceNames::with_prefix(&s.prefix).samples,
-            OnFull::Wait(Duration::from_secs(5)),
-        )
-        .unwrap();
-    robodiag_testkit::wait_for("the daemon subscribes", Duration::from_secs(30), || {
-        p.subscribers() > 0
-    });
-    p
-}
+use crate::daemon_harness::{Daemon, HealthWatch, Scratch, publisher, signal};
 
 fn send(p: &mut impl Publisher<SampleBlock>, seq: u64) {
     p.publish(&mut |b: &mut SampleBlock| {
@@ -189,23 +48,9 @@ fn files_left(dir: &Path) -> Vec<PathBuf> {
 
 /// Waits (bounded) until the daemon's health says it has received `n` blocks.
 fn wait_for_blocks(s: &Scratch, n: u64) {
-    use robodiag_edge_daemon::transport::Subscriber as _;
-    let t = ShmTransport::with_runtime_dir("rdlife-health", &s.runtime());
-    let mut health = t
-        .subscriber::<robodiag_edge_daemon::wire::Health>(
-            &ServiceNames::with_prefix(&s.prefix).health,
-        )
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    let mut blocks = 0;
-    while blocks < n {
-        assert!(
-            Instant::now() < deadline,
-            "watchdog: the daemon received {blocks} of {n} blocks"
-        );
-        health.wait(Duration::from_millis(200)).unwrap();
-        while health.receive(&mut |h| blocks = h.total.blocks).unwrap() {}
-    }
+    HealthWatch::new(s).until(60, &format!("{n} blocks received"), |h| {
+        h.total.blocks >= n
+    });
 }
 
 #[test]
@@ -369,24 +214,18 @@ fn a_config_in_the_working_directory_is_not_obeyed() {
     )
     .unwrap();
     let stderr = s.path("d.err");
-    let mut child = Command::new(BIN)
+    let mut child = s.command()
         .current_dir(&cwd)
         .args(["daemon", "--fake-engine", "10", "--prefix", &s.prefix])
-        .env("ROBODIAG_RUNTIME_DIR", s.runtime())
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&stderr).unwrap())
         .spawn()
         .unwrap();
-    let d = Daemon {
-        child: None,
-        stderr,
-    };
+    let d = Daemon::log_only(stderr);
     d.wait_for_log("listening on", 60);
-    let pid = i32::try_from(child.id()).unwrap();
     assert!(!evil.exists(), "iceoryx2 obeyed ./config/iceoryx2.toml");
     assert!(s.runtime().join("nodes").is_dir() || s.runtime().read_dir().unwrap().count() > 0);
-    // SAFETY: kill(2) on the child this test spawned.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    signal(child.id(), libc::SIGTERM);
     assert!(child.wait().unwrap().success(), "{}", d.log());
     // Nothing robodiag made is writable by others: its runtime directory, its shared memory (iceoryx2's
     // global node counter included, which iceoryx2 itself makes 0666).
@@ -443,7 +282,7 @@ fn publishing_with_no_daemon_reports_the_blocks_that_reached_nobody() {
     }
     .write(&npy)
     .unwrap();
-    let out = Command::new(BIN)
+    let out = s.command()
         .args([
             "publish",
             npy.to_str().unwrap(),
@@ -453,7 +292,6 @@ fn publishing_with_no_daemon_reports_the_blocks_that_reached_nobody() {
             "0",
         ])
         .args(["--prefix", &s.prefix, "--wait-subscriber", "0"])
-        .env("ROBODIAG_RUNTIME_DIR", s.runtime())
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
@@ -482,7 +320,7 @@ fn a_daemon_killed_mid_stream_is_counted_by_the_publisher() {
     .write(&npy)
     .unwrap();
     let pub_err = s.path("pub.err");
-    let mut publish = Command::new(BIN)
+    let mut publish = s.command()
         .args([
             "publish",
             npy.to_str().unwrap(),
@@ -492,7 +330,6 @@ fn a_daemon_killed_mid_stream_is_counted_by_the_publisher() {
             "1",
         ])
         .args(["--prefix", &s.prefix, "--wait-subscriber", "30"])
-        .env("ROBODIAG_RUNTIME_DIR", s.runtime())
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&pub_err).unwrap())
         .spawn()

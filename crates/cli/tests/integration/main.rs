@@ -6,6 +6,7 @@ mod cli_bad_input;
 mod daemon_config;
 mod daemon_e2e;
 mod daemon_faults;
+mod daemon_harness;
 mod daemon_lifecycle;
 mod dsp_cli;
 mod dsp_vmd_cli;

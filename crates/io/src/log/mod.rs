@@ -244,6 +244,25 @@ pub enum LogError {
         /// The limit.
         limit: usize,
     },
+    /// A length prefix inside a record (a string, byte array or map) is longer than the rest of the
+    /// record: refused before anything is allocated for it.
+    #[error(
+        "{path}: not a readable MCAP file: the record at byte {offset} (opcode {opcode:#04x}) has a `{field}` of {len} bytes, but only {available} bytes are left in it"
+    )]
+    BadRecordField {
+        /// The file.
+        path: PathBuf,
+        /// Offset in the file of the top-level record (for a record inside a chunk: of the chunk).
+        offset: u64,
+        /// The record's opcode.
+        opcode: u8,
+        /// The field's name in the MCAP specification.
+        field: &'static str,
+        /// The length it claims.
+        len: u64,
+        /// Bytes left in the record.
+        available: u64,
+    },
     /// More sensors or channels than [`LogReaderOptions`] allows.
     #[error(
         "{}: more than {max} {what} in the log (LogReaderOptions::max_{what})",

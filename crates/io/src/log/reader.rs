@@ -19,6 +19,7 @@ use super::sample_msg::{self, SAMPLE_ENCODING};
 use super::{LABEL_METADATA_NAME, LogBlock, LogError, ROS2_BLOCK_FRAMES, RecordingLabel};
 
 mod feed;
+mod fields;
 mod stream;
 
 use feed::{Feed, Source};
@@ -492,6 +493,14 @@ impl LogReader {
                     if opcode == op::FOOTER && scan.data_end.is_none() {
                         scan.data_end = Some(at);
                     }
+                    fields::check(opcode, data).map_err(|e| LogError::BadRecordField {
+                        path: path.clone(),
+                        offset: at,
+                        opcode,
+                        field: e.field,
+                        len: e.len,
+                        available: e.available,
+                    })?;
                     let record =
                         mcap::parse_record(opcode, data).map_err(|problem| LogError::Mcap {
                             path: path.clone(),

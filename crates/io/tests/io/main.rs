@@ -2,6 +2,7 @@
 //! `../shared/data` (skipped when absent), ROS 2 bags of any type (Imu, generic), the streaming
 //! reader's order and memory.
 
+mod hostile_mcap;
 mod log_conformance;
 mod log_ros2_imu;
 mod log_roundtrip;

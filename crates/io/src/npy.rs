@@ -189,8 +189,10 @@ pub const MAX_HEADER_LEN: usize = 1 << 16;
 /// Default limit on the data of a `.npy` file read by [`NpyArray::read`]: 4 GiB (half a billion `f64`).
 pub const DEFAULT_MAX_NPY_BYTES: u64 = 4 << 30;
 
-/// Deepest bracket nesting accepted in a header (plain dtypes need 2).
-const MAX_HEADER_NESTING: usize = 16;
+/// Deepest bracket nesting accepted in a header (plain dtypes need 2; a structured dtype, which is
+/// refused anyway, 4). `py_literal`'s parser backtracks exponentially in the depth of unclosed
+/// brackets: 13 took more than 15 s (found by `cargo fuzz run npy`), so the bound is kept tight.
+const MAX_HEADER_NESTING: usize = 4;
 
 /// Reads into `buf` until it is full or the input ends; returns the bytes read.
 fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
@@ -834,5 +836,28 @@ mod tests {
             b.extend_from_slice(header);
             assert_eq!(NpyArray::from_bytes(&b, Path::new("v.npy")).unwrap(), a);
         }
+    }
+
+    #[test]
+    fn deeply_nested_unclosed_brackets_in_a_header_are_refused_before_the_parser_backtracks() {
+        // The fuzzer's input (fuzz/regressions/npy/): 13 unclosed braces in a 118-byte header made
+        // py_literal's parser run for more than 15 s.
+        let bytes =
+            std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join(
+                "../../fuzz/regressions/npy/header-unclosed-braces-backtracks-exponentially.npy",
+            ))
+            .unwrap();
+        let err = NpyArray::from_bytes(&bytes, Path::new("f.npy")).unwrap_err();
+        assert!(err.to_string().contains("nests brackets too deeply"), "{err}");
+        // At the bound, the same shape of header still goes to the parser and is refused by it
+        // (quickly: 2 unclosed levels, 4 deep).
+        let text = "{'descr': '<f4', 'fortran_order': False, {{'shape': (0,), }";
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend_from_slice(&(text.len() as u16).to_le_bytes());
+        b.extend_from_slice(text.as_bytes());
+        let start = std::time::Instant::now();
+        let err = NpyArray::from_bytes(&b, Path::new("f.npy")).unwrap_err();
+        eprintln!("depth 4: {:?}: {err}", start.elapsed());
+        assert!(err.to_string().contains("not a Python literal"), "{err}");
     }
 }

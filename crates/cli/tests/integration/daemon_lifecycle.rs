@@ -368,3 +368,41 @@ fn a_daemon_killed_mid_stream_is_counted_by_the_publisher() {
     assert!(unreached + lost <= 24, "{err}");
     assert!(err.contains("dead subscriber(s) cleaned up"), "{err}");
 }
+
+#[test]
+fn a_daemon_killed_with_sigkill_is_replaced_by_a_new_one_on_the_same_services() {
+    // The first daemon dies without cleaning up: its lock file and iceoryx2 files stay behind.
+    let s = Scratch::new("restart");
+    let mut first = Daemon::start(&s, "first", &["--fake-engine", "10"]);
+    {
+        let mut p = publisher(&s);
+        for seq in 0..3 {
+            send(&mut p, seq);
+        }
+        wait_for_blocks(&s, 3);
+    }
+    first.signal(libc::SIGKILL);
+    assert!(!first.wait(30).success());
+    assert!(
+        !files_left(&s.runtime()).is_empty(),
+        "a SIGKILLed daemon leaves its files"
+    );
+    // The second takes the stale lock over, cleans the dead node's resources and works: every block
+    // published to it is counted, each gives its verdicts, and a clean stop leaves nothing behind.
+    let second = Daemon::start(&s, "second", &["--fake-engine", "10"]);
+    {
+        let mut p = publisher(&s);
+        for seq in 0..4 {
+            send(&mut p, seq);
+        }
+        wait_for_blocks(&s, 4);
+    }
+    let log = second.log();
+    assert!(!log.contains("another robodiag daemon"), "{log}");
+    let (status, h) = second.stop();
+    assert!(status.success(), "{h}");
+    assert_eq!(h["total"]["blocks"], 4, "{h}");
+    assert_eq!(h["total"]["verdicts"], 40, "{h}");
+    let left = files_left(&s.runtime());
+    assert!(left.is_empty(), "files left: {left:?}");
+}

@@ -22,7 +22,11 @@ use robodiag_io::npy::{NpyArray, NpyData};
 fn put(dir: &Path, target: &str, name: &str, bytes: &[u8]) {
     let d = dir.join(target);
     std::fs::create_dir_all(&d).unwrap();
-    assert!(bytes.len() < 64 * 1024, "{target}/{name} is {} bytes", bytes.len());
+    assert!(
+        bytes.len() < 64 * 1024,
+        "{target}/{name} is {} bytes",
+        bytes.len()
+    );
     std::fs::write(d.join(name), bytes).unwrap();
 }
 
@@ -76,12 +80,15 @@ fn robodiag_logs(dir: &Path) {
         .unwrap();
         // Two sensors written one after the other (out of log-time order), one of two channels.
         for s in 0..4 {
-            w.write_block(&block("arm", 1, 16, s * 16_000_000, s)).unwrap();
+            w.write_block(&block("arm", 1, 16, s * 16_000_000, s))
+                .unwrap();
         }
         for s in 0..2 {
-            w.write_block(&block("leg", 2, 8, s * 8_000_000, s)).unwrap();
+            w.write_block(&block("leg", 2, 8, s * 8_000_000, s))
+                .unwrap();
         }
-        w.write_json_block("/json", &block("js", 1, 4, 0, 0), 0).unwrap();
+        w.write_json_block("/json", &block("js", 1, 4, 0, 0), 0)
+            .unwrap();
         for i in 0..6 {
             w.write_imu("/imu/data", &imu(i), i * 10_000_000).unwrap();
         }
@@ -94,7 +101,10 @@ fn robodiag_logs(dir: &Path) {
 /// Logs written with the mcap crate directly: no chunks and no CRCs (so the fuzzer's mutations reach
 /// the records instead of failing a checksum), and a chunked one without CRCs.
 fn raw_logs(dir: &Path) {
-    for (name, chunked) in [("raw-unchunked.mcap", false), ("raw-chunked-nocrc.mcap", true)] {
+    for (name, chunked) in [
+        ("raw-unchunked.mcap", false),
+        ("raw-chunked-nocrc.mcap", true),
+    ] {
         let mut buf = std::io::Cursor::new(Vec::new());
         {
             let mut w = mcap::WriteOptions::new()
@@ -173,13 +183,27 @@ fn kept_files(dir: &Path, repo: &Path) {
             } else if p.extension().is_some_and(|x| x == "mcap")
                 && e.metadata().is_ok_and(|m| m.len() < 32 * 1024)
             {
-                let name = p.strip_prefix(&conf).unwrap().to_string_lossy().replace('/', "-");
-                put(dir, "log", &format!("conformance-{name}"), &std::fs::read(&p).unwrap());
+                let name = p
+                    .strip_prefix(&conf)
+                    .unwrap()
+                    .to_string_lossy()
+                    .replace('/', "-");
+                put(
+                    dir,
+                    "log",
+                    &format!("conformance-{name}"),
+                    &std::fs::read(&p).unwrap(),
+                );
             }
         }
     }
     for f in ["deploy/daemon.toml"] {
-        put(dir, "engine_config", "daemon.toml", &std::fs::read(repo.join(f)).unwrap());
+        put(
+            dir,
+            "engine_config",
+            "daemon.toml",
+            &std::fs::read(repo.join(f)).unwrap(),
+        );
     }
     for f in [
         "crates/features/tests/data/specs/every-field.toml",
@@ -188,8 +212,17 @@ fn kept_files(dir: &Path, repo: &Path) {
         "models/paper-dbn-ds.toml",
         "models/paper-vmd-borf.toml",
     ] {
-        let name = Path::new(f).file_name().unwrap().to_string_lossy().into_owned();
-        put(dir, "pipeline_spec", &name, &std::fs::read(repo.join(f)).unwrap());
+        let name = Path::new(f)
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned();
+        put(
+            dir,
+            "pipeline_spec",
+            &name,
+            &std::fs::read(repo.join(f)).unwrap(),
+        );
     }
 }
 
@@ -256,8 +289,16 @@ fn messages(dir: &Path) {
 
 fn arrays(dir: &Path) {
     let cases: [(&str, Vec<usize>, NpyData); 4] = [
-        ("f64-1d.npy", vec![5], NpyData::F64(vec![1.0, 2.0, 3.0, 4.0, 5.0])),
-        ("f32-2d.npy", vec![2, 3], NpyData::F32(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0])),
+        (
+            "f64-1d.npy",
+            vec![5],
+            NpyData::F64(vec![1.0, 2.0, 3.0, 4.0, 5.0]),
+        ),
+        (
+            "f32-2d.npy",
+            vec![2, 3],
+            NpyData::F32(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+        ),
         ("f64-3d.npy", vec![2, 1, 2], NpyData::F64(vec![0.5; 4])),
         ("f32-empty.npy", vec![0], NpyData::F32(vec![])),
     ];
@@ -286,7 +327,10 @@ fn bundles(dir: &Path) {
         })
         .collect();
     files.sort_by_key(|(n, _)| (n != "bundle.json", n.clone()));
-    let refs: Vec<(&str, &[u8])> = files.iter().map(|(n, c)| (n.as_str(), c.as_slice())).collect();
+    let refs: Vec<(&str, &[u8])> = files
+        .iter()
+        .map(|(n, c)| (n.as_str(), c.as_slice()))
+        .collect();
     put(dir, "bundle", "test-dbn", &join_files(&refs));
     std::fs::remove_dir_all(&b).ok();
 }
@@ -294,10 +338,25 @@ fn bundles(dir: &Path) {
 fn specs(dir: &Path) {
     for name in BUILTIN_NAMES {
         let spec = PipelineSpec::builtin(name).unwrap();
-        put(dir, "pipeline_spec", &format!("builtin-{name}.toml"), spec.to_toml_string().unwrap().as_bytes());
+        put(
+            dir,
+            "pipeline_spec",
+            &format!("builtin-{name}.toml"),
+            spec.to_toml_string().unwrap().as_bytes(),
+        );
     }
-    put(dir, "pipeline_spec", "test.toml", robodiag_testkit::TEST_SPEC.as_bytes());
-    put(dir, "pipeline_spec", "test-xy.toml", robodiag_testkit::TEST_SPEC_XY.as_bytes());
+    put(
+        dir,
+        "pipeline_spec",
+        "test.toml",
+        robodiag_testkit::TEST_SPEC.as_bytes(),
+    );
+    put(
+        dir,
+        "pipeline_spec",
+        "test-xy.toml",
+        robodiag_testkit::TEST_SPEC_XY.as_bytes(),
+    );
 }
 
 fn configs(dir: &Path) {

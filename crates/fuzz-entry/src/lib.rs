@@ -124,9 +124,16 @@ pub fn log_message(data: &[u8]) -> Outcome {
 pub fn npy(data: &[u8]) -> Outcome {
     let array = NpyArray::from_bytes(data, Path::new("fuzz.npy")).map_err(refused)?;
     let values = array.data.to_f64();
-    let expected = array.shape.iter().try_fold(1usize, |n, &d| n.checked_mul(d));
+    let expected = array
+        .shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d));
     if expected != Some(values.len()) {
-        return Err(format!("{} values for shape {:?}", values.len(), array.shape));
+        return Err(format!(
+            "{} values for shape {:?}",
+            values.len(),
+            array.shape
+        ));
     }
     let _ = array.rows_cols();
     Ok(values.len() as u64)
@@ -176,10 +183,8 @@ impl TempDir {
     fn new() -> std::io::Result<Self> {
         static NEXT: AtomicU64 = AtomicU64::new(0);
         let n = NEXT.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!(
-            "robodiag-fuzz-bundle-{}-{n}",
-            std::process::id()
-        ));
+        let dir =
+            std::env::temp_dir().join(format!("robodiag-fuzz-bundle-{}-{n}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir)?;
         Ok(Self(dir))
@@ -230,8 +235,9 @@ pub fn bundle(data: &[u8]) -> Outcome {
 /// The [`robodiag::ConfigError`] naming the field, or the input not being UTF-8.
 pub fn engine_config(data: &[u8]) -> Outcome {
     let text = std::str::from_utf8(data).map_err(refused)?;
-    let config = robodiag::EngineConfig::from_toml_str(text, Path::new("/nonexistent/robodiag-fuzz"))
-        .map_err(refused)?;
+    let config =
+        robodiag::EngineConfig::from_toml_str(text, Path::new("/nonexistent/robodiag-fuzz"))
+            .map_err(refused)?;
     Ok(format!("{config:?}").len() as u64)
 }
 
@@ -296,7 +302,11 @@ pub fn fuse(data: &[u8]) -> Outcome {
     };
     let names: Vec<String> = names
         .iter()
-        .map(|n| n.as_str().map(str::to_owned).ok_or("frame names are strings"))
+        .map(|n| {
+            n.as_str()
+                .map(str::to_owned)
+                .ok_or("frame names are strings")
+        })
         .collect::<Result<_, _>>()?;
     let frame = Frame::new(names).map_err(refused)?;
     let Some(evidences) = value.get("evidences").and_then(Value::as_array) else {

@@ -52,11 +52,12 @@ fn every_kept_fuzz_input_gives_a_bounded_result_without_a_panic() {
         // A corpus keeps inputs the target accepts: at least one must read through to `Ok`, or the
         // target no longer reaches past its first check (a format change broke every seed).
         assert!(!corpus.is_empty(), "fuzz/corpus/{name} is empty");
-        let accepted = corpus
-            .iter()
-            .filter(|p| run(name, *f, p).is_ok())
-            .count();
-        assert!(accepted > 0, "{name}: no corpus input of {} is accepted", corpus.len());
+        let accepted = corpus.iter().filter(|p| run(name, *f, p).is_ok()).count();
+        assert!(
+            accepted > 0,
+            "{name}: no corpus input of {} is accepted",
+            corpus.len()
+        );
         let regressions = files(&fuzz.join("regressions").join(name));
         for p in &regressions {
             run(name, *f, p);
@@ -82,7 +83,10 @@ fn the_kept_corpus_is_small() {
             }
         }
     }
-    assert!(total < 2 * 1024 * 1024, "the kept fuzz inputs are {total} bytes");
+    assert!(
+        total < 2 * 1024 * 1024,
+        "the kept fuzz inputs are {total} bytes"
+    );
 }
 
 #[test]

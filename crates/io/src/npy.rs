@@ -842,13 +842,15 @@ mod tests {
     fn deeply_nested_unclosed_brackets_in_a_header_are_refused_before_the_parser_backtracks() {
         // The fuzzer's input (fuzz/regressions/npy/): 13 unclosed braces in a 118-byte header made
         // py_literal's parser run for more than 15 s.
-        let bytes =
-            std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join(
-                "../../fuzz/regressions/npy/header-unclosed-braces-backtracks-exponentially.npy",
-            ))
-            .unwrap();
+        let bytes = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join(
+            "../../fuzz/regressions/npy/header-unclosed-braces-backtracks-exponentially.npy",
+        ))
+        .unwrap();
         let err = NpyArray::from_bytes(&bytes, Path::new("f.npy")).unwrap_err();
-        assert!(err.to_string().contains("nests brackets too deeply"), "{err}");
+        assert!(
+            err.to_string().contains("nests brackets too deeply"),
+            "{err}"
+        );
         // At the bound, the same shape of header still goes to the parser and is refused by it
         // (quickly: 2 unclosed levels, 4 deep).
         let text = "{'descr': '<f4', 'fortran_order': False, {{'shape': (0,), }";

@@ -116,7 +116,8 @@ fn a_stalled_verdict_subscriber_loses_nothing_for_the_others() {
     let _stalled = t.subscriber::<wire::WireVerdict>(&names.verdicts).unwrap();
     let n: u64 = 600; // more than a subscriber buffer (256)
     let out = s.path("listen.jsonl");
-    let mut listener = s.command()
+    let mut listener = s
+        .command()
         .args([
             "listen",
             "--prefix",
@@ -215,7 +216,8 @@ fn a_publisher_killed_mid_stream_and_restarted() {
         "--prefix",
         &prefix,
     ];
-    let mut first = s.command()
+    let mut first = s
+        .command()
         .args(args)
         .stderr(Stdio::null())
         .spawn()
@@ -239,7 +241,8 @@ fn a_publisher_killed_mid_stream_and_restarted() {
     let before = wait_verdicts(&mut health, 0);
     // Restart the sensor: its sequence starts again at 0, so the daemon resets that sensor. Its 100
     // blocks of 256 frames give 25 windows of 1000 frames.
-    let mut second = s.command()
+    let mut second = s
+        .command()
         .args(args)
         .args(["--max-blocks", "100"])
         .stderr(Stdio::null())

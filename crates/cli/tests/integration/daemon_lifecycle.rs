@@ -48,9 +48,7 @@ fn files_left(dir: &Path) -> Vec<PathBuf> {
 
 /// Waits (bounded) until the daemon's health says it has received `n` blocks.
 fn wait_for_blocks(s: &Scratch, n: u64) {
-    HealthWatch::new(s).until(60, &format!("{n} blocks received"), |h| {
-        h.total.blocks >= n
-    });
+    HealthWatch::new(s).until(60, &format!("{n} blocks received"), |h| h.total.blocks >= n);
 }
 
 #[test]
@@ -214,7 +212,8 @@ fn a_config_in_the_working_directory_is_not_obeyed() {
     )
     .unwrap();
     let stderr = s.path("d.err");
-    let mut child = s.command()
+    let mut child = s
+        .command()
         .current_dir(&cwd)
         .args(["daemon", "--fake-engine", "10", "--prefix", &s.prefix])
         .stdout(Stdio::null())
@@ -282,7 +281,8 @@ fn publishing_with_no_daemon_reports_the_blocks_that_reached_nobody() {
     }
     .write(&npy)
     .unwrap();
-    let out = s.command()
+    let out = s
+        .command()
         .args([
             "publish",
             npy.to_str().unwrap(),
@@ -320,7 +320,8 @@ fn a_daemon_killed_mid_stream_is_counted_by_the_publisher() {
     .write(&npy)
     .unwrap();
     let pub_err = s.path("pub.err");
-    let mut publish = s.command()
+    let mut publish = s
+        .command()
         .args([
             "publish",
             npy.to_str().unwrap(),

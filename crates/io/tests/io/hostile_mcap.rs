@@ -98,13 +98,21 @@ fn a_chunk_inflating_to_one_record_far_over_the_limit_is_refused_before_the_allo
     // zstd: a 1 GiB message of zeros (compressed to a few kB) under the default 64 MiB limit.
     // lz4 (whose ratio is about 250:1): a 64 MiB message under a 1 MiB limit.
     for (compression, len, limit) in [
-        ("zstd", 1u64 << 30, LogReaderOptions::default().record_length_limit),
+        (
+            "zstd",
+            1u64 << 30,
+            LogReaderOptions::default().record_length_limit,
+        ),
         ("lz4", 64 << 20, 1 << 20),
     ] {
         let head = message_head(len);
         let compressed = compress(compression, &head, len - 22);
         let bytes = file_with_chunk(compression, 9 + len, &compressed);
-        assert!(bytes.len() < 1 << 20, "{compression}: the bomb is {} bytes", bytes.len());
+        assert!(
+            bytes.len() < 1 << 20,
+            "{compression}: the bomb is {} bytes",
+            bytes.len()
+        );
         let options = LogReaderOptions {
             record_length_limit: limit,
             ..LogReaderOptions::default()
@@ -112,9 +120,17 @@ fn a_chunk_inflating_to_one_record_far_over_the_limit_is_refused_before_the_allo
         let (result, peak) =
             peak_during(|| LogReader::from_bytes_with_options(&bytes, "bomb.mcap", options));
         let err = result.unwrap_err();
-        eprintln!("{compression}: {} B file, peak {peak} B: {err}", bytes.len());
+        eprintln!(
+            "{compression}: {} B file, peak {peak} B: {err}",
+            bytes.len()
+        );
         match &err {
-            LogError::RecordTooLarge { len: l, limit: lim, what, .. } => {
+            LogError::RecordTooLarge {
+                len: l,
+                limit: lim,
+                what,
+                ..
+            } => {
                 assert_eq!((*l, *lim), (len, limit), "{compression}");
                 assert_eq!(*what, "a record in the chunk", "{compression}");
             }
@@ -145,7 +161,11 @@ fn a_chunk_that_inflates_past_its_claimed_size_is_cut_at_the_claim() {
         match result {
             Ok(r) => {
                 assert!(r.sensors().is_empty(), "{compression}");
-                assert!(r.message_count() <= 1, "{compression}: {}", r.message_count());
+                assert!(
+                    r.message_count() <= 1,
+                    "{compression}: {}",
+                    r.message_count()
+                );
             }
             Err(e) => assert!(e.to_string().starts_with("bomb.mcap: "), "{e}"),
         }

@@ -66,7 +66,14 @@ fn layout(opcode: u8) -> &'static [F] {
             U64,
             U64,
         ],
-        op::ATTACHMENT => &[U64, U64, Str("name"), Str("media_type"), Bytes64("data"), U32],
+        op::ATTACHMENT => &[
+            U64,
+            U64,
+            Str("name"),
+            Str("media_type"),
+            Bytes64("data"),
+            U32,
+        ],
         op::ATTACHMENT_INDEX => &[U64, U64, U64, U64, U64, Str("name"), Str("media_type")],
         op::STATISTICS => &[
             U64,

@@ -197,14 +197,12 @@ fn kept_files(dir: &Path, repo: &Path) {
             }
         }
     }
-    for f in ["deploy/daemon.toml"] {
-        put(
-            dir,
-            "engine_config",
-            "daemon.toml",
-            &std::fs::read(repo.join(f)).unwrap(),
-        );
-    }
+    put(
+        dir,
+        "engine_config",
+        "daemon.toml",
+        &std::fs::read(repo.join("deploy/daemon.toml")).unwrap(),
+    );
     for f in [
         "crates/features/tests/data/specs/every-field.toml",
         "crates/features/tests/data/specs/denoise-fields.toml",

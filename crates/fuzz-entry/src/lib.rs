@@ -35,8 +35,11 @@ use robodiag_models::Bundle;
 /// the message of the typed error that refused it.
 pub type Outcome = Result<u64, String>;
 
+/// A target's body.
+pub type Entry = fn(&[u8]) -> Outcome;
+
 /// The targets, by name (the `fuzz/fuzz_targets/<name>.rs` files and the corpus directories).
-pub const TARGETS: &[(&str, fn(&[u8]) -> Outcome)] = &[
+pub const TARGETS: &[(&str, Entry)] = &[
     ("log", log),
     ("log_message", log_message),
     ("npy", npy),

@@ -6,7 +6,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use robodiag_fuzz_entry::{Outcome, TARGETS};
+use robodiag_fuzz_entry::{Entry, Outcome, TARGETS};
 
 /// The longest error message accepted: a refusal names a field or a file, it does not echo the input.
 const MAX_MESSAGE: usize = 16 * 1024;
@@ -26,7 +26,7 @@ fn files(dir: &Path) -> Vec<std::path::PathBuf> {
     files
 }
 
-fn run(name: &str, f: fn(&[u8]) -> Outcome, path: &Path) -> Outcome {
+fn run(name: &str, f: Entry, path: &Path) -> Outcome {
     let data = std::fs::read(path).unwrap();
     let start = Instant::now();
     let outcome = catch_unwind(AssertUnwindSafe(|| f(&data)))
@@ -60,7 +60,7 @@ fn every_kept_fuzz_input_gives_a_bounded_result_without_a_panic() {
         );
         let regressions = files(&fuzz.join("regressions").join(name));
         for p in &regressions {
-            run(name, *f, p);
+            let _ = run(name, *f, p);
         }
         eprintln!(
             "{name}: {} corpus inputs ({accepted} accepted), {} regressions",

@@ -242,3 +242,21 @@ fn a_string_length_prefix_past_its_record_is_refused_before_the_allocation() {
 fn robodiag_testkit_root() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
+
+#[test]
+fn a_map_entry_read_past_the_maps_length_is_refused_before_the_allocation() {
+    // Found by `cargo fuzz run log` (after the first fix): a ROS 2 bag's Channel whose metadata map
+    // says 1 byte; the mcap crate reads its first key past that, and the key claims 3.9 GB.
+    let path = robodiag_testkit_root()
+        .join("fuzz/regressions/log/channel-metadata-key-past-the-map-allocates-3gb.mcap");
+    let bytes = std::fs::read(&path).unwrap();
+    let (result, peak) = peak_during(|| LogReader::from_bytes(&bytes, "fuzz.mcap"));
+    let err = result.unwrap_err();
+    match &err {
+        LogError::BadRecordField {
+            field, len, opcode, ..
+        } => assert_eq!((*field, *len, *opcode), ("metadata", 3_894_411_264, 0x04)),
+        other => panic!("{other}"),
+    }
+    assert!(peak < 1 << 20, "peak {peak} B");
+}

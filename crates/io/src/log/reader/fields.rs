@@ -8,7 +8,11 @@
 //!
 //! The layouts are those of the MCAP specification (<https://mcap.dev/spec>, "Records"): strings and
 //! byte arrays prefixed by a `u32` length (the chunk's records and an attachment's data by a `u64`),
-//! maps and arrays by a `u32` length in bytes.
+//! maps and arrays by a `u32` length in bytes. A map is walked as the `mcap` crate 0.26 reads it
+//! (`records.rs`, `parse_string_map`, `parse_int_map`): entries are read from the record while fewer
+//! than the map's length in bytes have been consumed, so an entry may run past the map's stated end
+//! (a second fuzz find: a Channel whose metadata map is 1 byte long and whose first key, read past
+//! it, claims 3.9 GB).
 
 use mcap::records::op;
 
@@ -35,8 +39,8 @@ enum F {
     Bytes64(&'static str),
     /// A `u32` byte length, then entries of `string → string`.
     StrMap(&'static str),
-    /// A `u32` byte length, then fixed-size entries.
-    FixedMap(&'static str),
+    /// A `u32` byte length, then entries of this many bytes (no length prefix inside).
+    FixedMap(usize),
     /// The rest of the record.
     Rest,
 }
@@ -54,13 +58,13 @@ fn layout(opcode: u8) -> &'static [F] {
             StrMap("metadata"),
         ],
         op::CHUNK => &[U64, U64, U64, U32, Str("compression"), Bytes64("records")],
-        op::MESSAGE_INDEX => &[U16, FixedMap("records")],
+        op::MESSAGE_INDEX => &[U16, FixedMap(16)],
         op::CHUNK_INDEX => &[
             U64,
             U64,
             U64,
             U64,
-            FixedMap("message_index_offsets"),
+            FixedMap(10),
             U64,
             Str("compression"),
             U64,
@@ -75,17 +79,7 @@ fn layout(opcode: u8) -> &'static [F] {
             U32,
         ],
         op::ATTACHMENT_INDEX => &[U64, U64, U64, U64, U64, Str("name"), Str("media_type")],
-        op::STATISTICS => &[
-            U64,
-            U16,
-            U32,
-            U32,
-            U32,
-            U32,
-            U64,
-            U64,
-            FixedMap("channel_message_counts"),
-        ],
+        op::STATISTICS => &[U64, U16, U32, U32, U32, U32, U64, U64, FixedMap(10)],
         op::METADATA => &[Str("name"), StrMap("metadata")],
         op::METADATA_INDEX => &[U64, U64, Str("name")],
         op::SUMMARY_OFFSET => &[U8, U64, U64],
@@ -144,18 +138,13 @@ pub(super) fn check(opcode: u8, data: &[u8]) -> Result<(), FieldTooLong> {
             F::U64 => c.skip(8).map(Ok),
             F::Str(name) => c.prefixed(4, name).map(|r| r.map(drop)),
             F::Bytes64(name) => c.prefixed(8, name).map(|r| r.map(drop)),
-            F::FixedMap(name) => c.prefixed(4, name).map(|r| r.map(drop)),
-            F::StrMap(name) => c.prefixed(4, name).map(|r| {
-                let mut m = Cursor(r?);
-                // Each key and value is a prefixed string inside the map's bytes.
-                while !m.0.is_empty() {
-                    match m.prefixed(4, name) {
-                        Some(Ok(_)) => {}
-                        Some(Err(e)) => return Err(e),
-                        None => break,
-                    }
+            F::FixedMap(entry) => c.map_entries(|c| c.skip(entry).map(Ok)),
+            F::StrMap(name) => c.map_entries(|c| {
+                // A key, then a value, each a prefixed string read from the record.
+                match c.prefixed(4, name)? {
+                    Ok(_) => c.prefixed(4, name).map(|r| r.map(drop)),
+                    Err(e) => Some(Err(e)),
                 }
-                Ok(())
             }),
             F::Rest => return Ok(()),
         };
@@ -166,6 +155,25 @@ pub(super) fn check(opcode: u8, data: &[u8]) -> Result<(), FieldTooLong> {
         }
     }
     Ok(())
+}
+
+impl Cursor<'_> {
+    /// A map: its `u32` length in bytes, then `entry` while fewer bytes than that were consumed
+    /// (entries are read from the record, as the `mcap` crate does, not from the map's bytes only).
+    fn map_entries(
+        &mut self,
+        mut entry: impl FnMut(&mut Self) -> Option<Result<(), FieldTooLong>>,
+    ) -> Option<Result<(), FieldTooLong>> {
+        let len = self.len_prefix(4)?;
+        let start = self.0.len() as u64;
+        while start - (self.0.len() as u64) < len {
+            match entry(self)? {
+                Ok(()) => {}
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        Some(Ok(()))
+    }
 }
 
 #[cfg(test)]
@@ -223,5 +231,25 @@ mod tests {
         att.extend_from_slice(&u64::MAX.to_le_bytes());
         att.extend_from_slice(&[0; 4]);
         assert_eq!(check(op::ATTACHMENT, &att).unwrap_err().field, "data");
+    }
+
+    #[test]
+    fn a_map_entry_read_past_the_maps_stated_length_is_checked_too() {
+        // The second fuzz find: a Channel whose metadata map says 1 byte, then a key (read by the
+        // mcap crate past the map's end) claiming 0xE820_0000 bytes.
+        let mut channel = vec![1, 0, 1, 0];
+        channel.extend(string(b"/t"));
+        channel.extend(string(b"cdr"));
+        channel.extend_from_slice(&1u32.to_le_bytes());
+        channel.extend_from_slice(&0xE820_0000_u32.to_le_bytes());
+        channel.extend_from_slice(b"offered_qos_profiles");
+        let e = check(op::CHANNEL, &channel).unwrap_err();
+        assert_eq!((e.field, e.len, e.available), ("metadata", 0xE820_0000, 20));
+        // Entries of a fixed-size map: a Statistics record whose counts map runs short is left to
+        // the mcap crate (no prefix inside to allocate from).
+        let mut stats = vec![0u8; 8 + 2 + 4 * 4 + 8 + 8];
+        stats.extend_from_slice(&30u32.to_le_bytes());
+        stats.extend_from_slice(&[0; 12]);
+        assert_eq!(check(op::STATISTICS, &stats), Ok(()));
     }
 }

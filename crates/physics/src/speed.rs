@@ -119,7 +119,11 @@ pub fn refine_shaft_rate(
         } else {
             0.0
         };
-        votes[n_votes] = ((k as f64 + delta) * df / hf, prominence.min(40.0), 0.5 * df / hf);
+        votes[n_votes] = (
+            (k as f64 + delta) * df / hf,
+            prominence.min(40.0),
+            0.5 * df / hf,
+        );
         n_votes += 1;
     }
     let votes = &mut votes[..n_votes];

@@ -63,8 +63,13 @@ def replay(log: Path, summary: Path, model: Path | None, physics: bool, sensors:
         cfg = summary.with_suffix(".toml")
         cfg.write_text(f"[default_sensor]\nbearing = {BEARING}\nrpm = 1772\n")
         args += ["--config", cfg]
-    if model is not None:
-        args += ["--model", model]
+        if model is not None:
+            args += ["--model", model]
+    elif model is not None:
+        # The bundle alone: its own bearing (the fault-bands block's) would turn the physics on by default.
+        cfg = summary.with_suffix(".toml")
+        cfg.write_text(f"[default_sensor]\nbundle = \"{model.resolve()}\"\nphysics = false\n")
+        args += ["--config", cfg]
     if sensors:
         args += ["--sensors", sensors]
     run(*args)

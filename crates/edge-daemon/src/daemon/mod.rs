@@ -130,6 +130,17 @@ pub struct DaemonOptions {
     pub cpu_dma_latency_us: Option<u32>,
 }
 
+/// The memory the two rings between the ingest and worker threads may take before the daemon warns at
+/// start (64 MiB: the default rings take 4 MiB of samples and a few hundred KiB of headers; a controller
+/// with a few hundred MiB of RAM should not lose a quarter of it to a typo in `ring_samples`).
+pub const RING_MEMORY_BUDGET: usize = 64 << 20;
+
+/// The bytes the rings of `opts` take (samples are `f32`).
+pub fn ring_memory(opts: &DaemonOptions) -> usize {
+    opts.ring_samples.max(wire::BLOCK_CAPACITY) * std::mem::size_of::<f32>()
+        + opts.ring_blocks.max(1) * std::mem::size_of::<queue::BlockHeader>()
+}
+
 /// The most the worker spins per second of wall time (10 % of one CPU).
 pub const SPIN_BUDGET: Duration = Duration::from_millis(100);
 
@@ -674,6 +685,17 @@ pub fn run_with<T: Transport, D: Diagnoser>(
         None => None,
     };
     let stats = IngestStats::default();
+    let ring_bytes = ring_memory(opts);
+    if ring_bytes > RING_MEMORY_BUDGET {
+        warn!(
+            ring_samples = opts.ring_samples,
+            ring_blocks = opts.ring_blocks,
+            "the sample and header rings take {} MiB, more than the {} MiB budget (RING_MEMORY_BUDGET); \
+             every page is touched at start",
+            ring_bytes >> 20,
+            RING_MEMORY_BUDGET >> 20
+        );
+    }
     let (mut producer, consumer) =
         queue::queue(opts.ring_samples, opts.ring_blocks, opts.max_sensors)?;
     let ring_capacity = producer.capacity() as u64;
@@ -1383,5 +1405,25 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
             warn!(error = %e, "publishing the health report failed");
         }
         h
+    }
+}
+
+#[cfg(test)]
+mod ring_budget_tests {
+    use super::*;
+
+    #[test]
+    fn the_default_rings_fit_the_budget_and_the_largest_allowed_does_not() {
+        let d = DaemonOptions::default();
+        assert!(ring_memory(&d) <= RING_MEMORY_BUDGET, "{}", ring_memory(&d));
+        let big = DaemonOptions {
+            ring_samples: 1 << 28,
+            ..d
+        };
+        assert_eq!(
+            ring_memory(&big) - ring_memory(&DaemonOptions::default()),
+            ((1 << 28) - (1 << 20)) * 4
+        );
+        assert!(ring_memory(&big) > RING_MEMORY_BUDGET);
     }
 }

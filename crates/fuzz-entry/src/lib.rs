@@ -16,6 +16,7 @@
 //! | `engine_config` | an engine config TOML | [`engine_config`]: `EngineConfig::from_toml_str` |
 //! | `pipeline_spec` | a pipeline spec TOML | [`pipeline_spec`]: `PipelineSpec::from_toml_str`, then one window through the planned pipeline |
 //! | `fuse` | `robodiag fuse`'s JSON | [`fuse`]: the same shape decoded into `robodiag-fusion` mass functions, every rule combined |
+//! | `engine_blocks` | sample blocks ([`engine_blocks`]'s layout) | [`engine_blocks`]: every block pushed into an engine with the physics evidence (no bundle) |
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -47,6 +48,7 @@ pub const TARGETS: &[(&str, Entry)] = &[
     ("engine_config", engine_config),
     ("pipeline_spec", pipeline_spec),
     ("fuse", fuse),
+    ("engine_blocks", engine_blocks),
 ];
 
 fn refused(e: impl std::fmt::Display) -> String {
@@ -358,4 +360,107 @@ pub fn fuse(data: &[u8]) -> Outcome {
         (0, Some(e)) => Err(e),
         (n, _) => Ok(n),
     }
+}
+
+/// Most blocks one [`engine_blocks`] input is read as (keeps one execution short).
+pub const ENGINE_MAX_BLOCKS: usize = 64;
+
+/// Most frames of one [`engine_blocks`] block.
+pub const ENGINE_MAX_FRAMES: usize = 4096;
+
+/// The engine fed arbitrary sample blocks: a physics-only engine (the SKF 6205 at 1772 rpm, channels
+/// `vibration` and `speed_rpm`, any sensor name), then up to [`ENGINE_MAX_BLOCKS`] blocks, each read as
+/// a header of 8 bytes — sensor (`b0 % 4`), channels (`1 + b1 % 3`), rate (`b2`: 12 kHz, 48 kHz, 51.2 kHz,
+/// 8 kHz, 12 000.5 Hz, 0, NaN, 1e300 or `b2 · 500` Hz), a sequence step (`b3`: 0 repeats, 1 follows, more
+/// skips), flags (`b4`: bit 0 a time jump of `b4` block lengths, bit 1 the samples follow in the input as
+/// little-endian `f32`s — NaN and inf included, as many as it still holds, a tone after that — else a
+/// tone, bit 2 a NaN in the tone), frames (`u16` from `b5..b7`, at most [`ENGINE_MAX_FRAMES`]) and a
+/// channel-names selector (`b7`). Refused blocks are the engine's typed errors; they do not end the
+/// input. Returns the verdicts made.
+///
+/// # Errors
+///
+/// Never for a block (refusals are counted); only if the engine cannot be built.
+pub fn engine_blocks(data: &[u8]) -> Outcome {
+    let config = robodiag::EngineConfig::from_toml_str(
+        "[default_sensor]\nbearing = { balls = 9, ball_diameter = 0.3126, pitch_diameter = 1.537, contact_angle_deg = 0.0 }\nrpm = 1772\n",
+        Path::new("/nonexistent/robodiag-fuzz"),
+    )
+    .map_err(refused)?;
+    let mut engine = robodiag::Engine::new(&config).map_err(refused)?;
+    let mut verdicts = 0u64;
+    let mut rest = data;
+    let mut sequences = [0u64; 4];
+    let mut times = [0u64; 4];
+    let mut samples: Vec<f32> = Vec::new();
+    for _ in 0..ENGINE_MAX_BLOCKS {
+        let Some((head, tail)) = rest.split_first_chunk::<8>() else {
+            break;
+        };
+        rest = tail;
+        let sensor = usize::from(head[0] % 4);
+        let n_channels = 1 + usize::from(head[1] % 3);
+        let rate = match head[2] {
+            0 => 12_000.0,
+            1 => 48_000.0,
+            2 => 51_200.0,
+            3 => 8_000.0,
+            4 => 12_000.5,
+            5 => 0.0,
+            6 => f64::NAN,
+            7 => 1e300,
+            b => f64::from(b) * 500.0,
+        };
+        sequences[sensor] = sequences[sensor].wrapping_add(u64::from(head[3]));
+        let frames = usize::from(u16::from_le_bytes([head[5], head[6]])).min(ENGINE_MAX_FRAMES);
+        let names = match head[7] % 4 {
+            0 => "",
+            1 => "vibration",
+            2 => "vibration,speed_rpm",
+            _ => "x,,vibration",
+        };
+        let want = frames * n_channels;
+        let take = if head[4] & 2 != 0 {
+            (rest.len() / 4).min(want)
+        } else {
+            0
+        };
+        samples.clear();
+        samples.extend(
+            rest[..take * 4]
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+        );
+        rest = &rest[take * 4..];
+        // The rest a tone (short inputs still fill windows).
+        samples.extend((take..want).map(|i| (i as f32 * 0.3).sin()));
+        if head[4] & 4 != 0
+            && let Some(v) = samples.get_mut(want / 2)
+        {
+            *v = f32::NAN;
+        }
+        let t_first_ns = times[sensor];
+        let step = if rate.is_finite() && rate > 0.0 {
+            (frames as f64 / rate * 1e9).min(1e15) as u64
+        } else {
+            1
+        };
+        times[sensor] = if head[4] & 1 == 0 {
+            t_first_ns.saturating_add(step)
+        } else {
+            t_first_ns.saturating_add(step.saturating_mul(u64::from(head[4])))
+        };
+        let name = ["s0", "s1", "s2", "s3"][sensor];
+        let block = robodiag::stream::SampleBlockRef {
+            sensor: name,
+            n_channels,
+            sample_rate_hz: rate,
+            t_first_ns,
+            sequence: sequences[sensor],
+            channel_names: names,
+            samples: &samples,
+        };
+        let _ = engine.push(&block, &mut |_| verdicts += 1);
+    }
+    Ok(verdicts)
 }

@@ -101,3 +101,16 @@ fn bundle_files_split_and_join_back() {
     let hostile = join_files(&[("bundle.json", b"{}"), ("../evil", b"1"), (".hidden", b"2")]);
     assert_eq!(split_files(&hostile).len(), 1);
 }
+
+#[test]
+fn engine_blocks_reaches_verdicts_and_survives_hostile_blocks() {
+    let dir = robodiag_testkit::repo_root().join("fuzz/corpus/engine_blocks");
+    let read = |name: &str| std::fs::read(dir.join(name)).unwrap();
+    // 24 blocks of 1024 frames at 12 kHz: physics windows of 8192 samples, so verdicts.
+    let steady = robodiag_fuzz_entry::engine_blocks(&read("steady-12k.bin")).unwrap();
+    assert!(steady >= 2, "{steady} verdicts");
+    // Rates of 0, NaN and 1e300 are refused block by block, not the end of the input.
+    assert!(robodiag_fuzz_entry::engine_blocks(&read("bad-rates.bin")).is_ok());
+    // Nothing at all is no verdict.
+    assert_eq!(robodiag_fuzz_entry::engine_blocks(&[]), Ok(0));
+}

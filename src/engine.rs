@@ -1365,6 +1365,7 @@ impl SensorWork {
                 (result.band.centre_hz + half) * to_hz,
             ];
             v.physics_rpm = result.fr_hz * to_hz * 60.0;
+            v.physics_kurtosis = result.band.kurtosis;
         }
         rt.components.apply(
             rt.plan.sets(),

@@ -66,6 +66,9 @@ pub struct Verdict {
     /// The shaft speed the physics stage used (rpm): the speed channel's, or the nominal (configured or
     /// labelled) speed refined to the window's shaft harmonics where they show.
     pub physics_rpm: f64,
+    /// The spectral kurtosis of the band the physics stage chose (how impulsive it is: 0 for Gaussian
+    /// noise; an impulsive band without defect lines keeps the evidence from calling the window normal).
+    pub physics_kurtosis: f64,
     /// The sensor's alarm level after this window ([`crate::alarm`]: the hysteresis over its windows).
     pub alarm: AlarmLevel,
 }
@@ -95,6 +98,7 @@ impl Verdict {
         physics_db: [0.0; 4],
         physics_band_hz: [0.0; 2],
         physics_rpm: 0.0,
+        physics_kurtosis: 0.0,
         alarm: AlarmLevel::Ok,
     };
 
@@ -196,9 +200,10 @@ impl Verdict {
                 .map(|x| json_f64((x * 100.0).round() / 100.0));
             let [lo, hi] = self.physics_band_hz.map(|x| json_f64(x.round()));
             let rpm = json_f64((self.physics_rpm * 10.0).round() / 10.0);
+            let kurtosis = json_f64((self.physics_kurtosis * 100.0).round() / 100.0);
             let _ = write!(
                 out,
-                ",\"physics\":{{\"inner_race_db\":{i},\"outer_race_db\":{o},\"ball_db\":{b},\"cage_db\":{c},\"band_hz\":[{lo},{hi}],\"rpm\":{rpm}}}"
+                ",\"physics\":{{\"inner_race_db\":{i},\"outer_race_db\":{o},\"ball_db\":{b},\"cage_db\":{c},\"band_hz\":[{lo},{hi}],\"rpm\":{rpm},\"band_kurtosis\":{kurtosis}}}"
             );
         }
         if self.decimation != 1 {

@@ -648,6 +648,7 @@ impl WireVerdict {
             physics_db: [0.0; 4],
             physics_band_hz: [0.0; 2],
             physics_rpm: 0.0,
+            physics_kurtosis: 0.0,
             alarm: robodiag::AlarmLevel::from_code(self.alarm)
                 .unwrap_or(robodiag::AlarmLevel::Warn),
         }

@@ -55,6 +55,25 @@ fn stage(c: &mut Criterion) {
             })
         });
     }
+    // The engine's setting for a nominal (configured) speed: the shaft-speed refinement on.
+    let n = 8192;
+    let opts = PhysicsOptions {
+        speed: robodiag_physics::speed::SpeedSearch::nominal(),
+        ..PhysicsOptions::default()
+    };
+    let plan = PhysicsPlan::new(opts, n, fs).unwrap();
+    let mut scratch = plan.make_scratch();
+    let mut result = plan.make_result();
+    let x = window(n, fs, geom.fault_frequencies(fr * 60.0).bpfo);
+    plan.process(&x, fr, &geom, &mut scratch, &mut result)
+        .unwrap();
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function(format!("process_{n}_12k_speed_refined"), |b| {
+        b.iter(|| {
+            plan.process(black_box(&x), fr, &geom, &mut scratch, &mut result)
+                .unwrap()
+        })
+    });
     g.finish();
 }
 

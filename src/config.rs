@@ -389,25 +389,8 @@ impl EngineConfig {
     ///
     /// [`ConfigError`] naming the file or the field.
     pub fn from_toml_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        use std::io::Read;
         let path = path.as_ref();
-        let io = |source| ConfigError::Io {
-            path: path.to_owned(),
-            source,
-        };
-        // Read at most one byte more than the limit: `/dev/zero` or a runaway file ends here.
-        let mut text = String::new();
-        std::fs::File::open(path)
-            .map_err(io)?
-            .take(MAX_CONFIG_BYTES + 1)
-            .read_to_string(&mut text)
-            .map_err(io)?;
-        if text.len() as u64 > MAX_CONFIG_BYTES {
-            return Err(ConfigError::TooLarge {
-                path: path.to_owned(),
-                max: MAX_CONFIG_BYTES,
-            });
-        }
+        let text = read_config_text(path)?;
         let base = path.parent().unwrap_or(Path::new("."));
         Self::from_toml_str(&text, base).map_err(|e| match e {
             ConfigError::Toml { message, .. } => ConfigError::Toml {
@@ -608,6 +591,35 @@ impl EngineConfigFile {
 
 /// The default [`SensorSection::rpm_search`]: ±4 %.
 pub const DEFAULT_RPM_SEARCH: f64 = 0.04;
+
+/// The text of a config file, read through a bound: at most [`MAX_CONFIG_BYTES`] (one byte more is
+/// read, so `/dev/zero` or a runaway file ends with [`ConfigError::TooLarge`] instead of exhausting
+/// memory, and a larger file is refused, never parsed truncated). Shared by every reader of the daemon's
+/// TOML (the engine's sections, the bridge's).
+///
+/// # Errors
+///
+/// [`ConfigError::Io`], [`ConfigError::TooLarge`].
+pub fn read_config_text(path: &Path) -> Result<String, ConfigError> {
+    use std::io::Read;
+    let io = |source| ConfigError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .map_err(io)?
+        .take(MAX_CONFIG_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(io)?;
+    if text.len() as u64 > MAX_CONFIG_BYTES {
+        return Err(ConfigError::TooLarge {
+            path: path.to_owned(),
+            max: MAX_CONFIG_BYTES,
+        });
+    }
+    Ok(text)
+}
 
 /// Whether a section leaves the physics evidence to its bundle's bearing (no `bearing`, no `rpm`, no
 /// `physics = false`; see [`SensorConfig::physics_from_bundle`]).

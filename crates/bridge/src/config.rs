@@ -22,8 +22,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-/// The largest config file read.
-pub const MAX_CONFIG_BYTES: u64 = 4 << 20;
+/// The largest config file read (the engine's: both read the same file).
+pub const MAX_CONFIG_BYTES: u64 = robodiag::config::MAX_CONFIG_BYTES;
 
 /// What is wrong with a bridge configuration.
 #[derive(Debug, thiserror::Error)]
@@ -202,17 +202,16 @@ impl BridgeConfig {
     ///
     /// [`BridgeConfigError`] naming the file or the field.
     pub fn from_toml_file(path: &Path) -> Result<Self, BridgeConfigError> {
-        use std::io::Read;
-        let io = |source| BridgeConfigError::Io {
-            path: path.to_owned(),
-            source,
-        };
-        let mut text = String::new();
-        std::fs::File::open(path)
-            .map_err(io)?
-            .take(MAX_CONFIG_BYTES)
-            .read_to_string(&mut text)
-            .map_err(io)?;
+        // The engine's bounded read: a file over the limit is refused, never parsed truncated.
+        let text = robodiag::config::read_config_text(path).map_err(|e| match e {
+            robodiag::config::ConfigError::Io { path, source } => {
+                BridgeConfigError::Io { path, source }
+            }
+            other => BridgeConfigError::Toml {
+                path: path.to_owned(),
+                message: other.to_string(),
+            },
+        })?;
         Self::from_toml_str(&text).map_err(|e| match e {
             BridgeConfigError::Toml { message, .. } => BridgeConfigError::Toml {
                 path: path.to_owned(),
@@ -325,6 +324,24 @@ mod tests {
             BridgeConfig::from_toml_str("").unwrap(),
             BridgeConfig::default()
         );
+    }
+
+    #[test]
+    fn a_file_over_the_limit_is_refused_not_parsed_truncated() {
+        let dir = std::env::temp_dir().join(format!("robodiag-bridge-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let big = dir.join("big.toml");
+        // A valid first line, then comments past the limit: a truncating reader would accept it.
+        let mut text = String::from("[zenoh]\nrobot = \"r\"\n");
+        while (text.len() as u64) <= MAX_CONFIG_BYTES {
+            text.push_str("# padding padding padding padding padding padding padding padding\n");
+        }
+        std::fs::write(&big, &text).unwrap();
+        let err = BridgeConfig::from_toml_file(&big).unwrap_err().to_string();
+        assert!(err.contains("at most") && err.contains("big.toml"), "{err}");
+        let missing = BridgeConfig::from_toml_file(&dir.join("missing.toml")).unwrap_err();
+        assert!(matches!(missing, BridgeConfigError::Io { .. }), "{missing}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

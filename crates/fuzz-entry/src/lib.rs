@@ -342,15 +342,7 @@ pub fn fuse(data: &[u8]) -> Outcome {
     }
     let mut combined = 0u64;
     let mut last_error = None;
-    for rule in [
-        Rule::Dempster,
-        Rule::Yager,
-        Rule::Murphy,
-        Rule::Deng,
-        Rule::Improved,
-        Rule::Pcr5,
-        Rule::Voting,
-    ] {
+    for rule in Rule::ALL {
         match combine_with(rule, &masses, &limits) {
             Ok(fusion) => combined += format!("{fusion:?}").len() as u64,
             Err(e) => last_error = Some(e.to_string()),

@@ -147,7 +147,7 @@ pub fn refine_shaft_rate(
         .iter()
         .filter(|v| (v.0 - estimate).abs() <= (AGREEMENT * estimate).max(v.2))
         .count();
-    let score = votes.iter().map(|v| v.1).sum::<f64>() / h_max as f64;
+    let score = total / h_max as f64;
     (agree >= 2).then_some((estimate, score))
 }
 

@@ -25,6 +25,7 @@
 //! rpm_search = 0.04         # the nominal rpm refined to the shaft harmonics within ±4 % (0: as given)
 //! physics_thresholds_db = [3.1, 4.2, 3.3, 4.0]  # fitted on healthy windows (replay --calibrate-physics)
 //! physics_decides_component = true             # a detected defect decides the component (default)
+//! # physics_normal_without_baseline = false    # a line-free window is health only with fitted thresholds
 //! speed_channel = "speed_rpm"                  # the shaft speed per sample: order tracking (optional)
 //! speed_unit = "rpm"                           # rpm | hz | rad_s | pulses (a tachometer)
 //! # speed_pulses_per_rev = 1                   # with speed_unit = "pulses"
@@ -206,6 +207,11 @@ pub struct SensorSection {
     /// component answers); without a detection the fused evidence decides as usual (default true).
     /// `false`: the physics evidence is only fused with the models' by the configured rule.
     pub physics_decides_component: Option<bool>,
+    /// Let the physics evidence call a window without defect lines healthy even with the white-noise
+    /// thresholds (default false: only `physics_thresholds_db` fitted on this machine's healthy windows
+    /// make the absence of lines evidence of health; without them such a window is undecided unless a
+    /// bundle's models say otherwise — `robodiag_physics::evidence`, "No baseline, no health").
+    pub physics_normal_without_baseline: Option<bool>,
     /// The sensor's channel that carries the shaft speed (a tachometer's speed, a joint's encoder
     /// velocity), e.g. `"speed_rpm"`: the physics stage then takes each window's speed from it, and
     /// resamples a window whose speed changes within it to constant shaft angle (order tracking) before
@@ -284,9 +290,10 @@ pub struct SensorConfig {
     pub physics: Option<PhysicsSetup>,
     /// With no bearing configured (and `physics` not set to `false`): the bundle's own bearing, if its
     /// pipeline has a fault-bands block, turns the physics evidence on — that block's geometry, its `rpm`
-    /// as the nominal speed (a recording label's rpm, where a replay has one, overrides it), the
-    /// white-noise thresholds. A bundle trained on one machine knows that machine's bearing.
-    pub physics_from_bundle: bool,
+    /// as the nominal speed (a recording label's rpm, where a replay has one, overrides it), tuned by the
+    /// section's physics settings (thresholds, `rpm_search`, …). A bundle trained on one machine knows
+    /// that machine's bearing. `None`: off.
+    pub physics_from_bundle: Option<PhysicsTuning>,
     /// Position of the first pipeline channel within the sensor's frames (`None`: by name, see
     /// [`crate::channels`]).
     pub channel: Option<usize>,
@@ -296,21 +303,44 @@ pub struct SensorConfig {
     pub group: Option<String>,
 }
 
-/// The physics evidence of a sensor: its bearing and shaft speed.
+/// The physics evidence of a sensor: its bearing and shaft speed, and how the evidence is tuned.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PhysicsSetup {
     /// The bearing geometry (validated).
     pub geometry: BearingGeometry,
     /// Shaft speed, rpm.
     pub rpm: f64,
+    /// The speed channel and how to read it ([`SensorSection::speed_channel`]).
+    pub speed: Option<(String, SpeedReading)>,
+    /// Thresholds, speed search and the decision settings.
+    pub tuning: PhysicsTuning,
+}
+
+/// How a sensor's physics evidence is tuned, whether its bearing is configured or the bundle's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhysicsTuning {
     /// Detection thresholds fitted on healthy windows (`None`: the white-noise default).
     pub thresholds_db: Option<[f64; 4]>,
     /// A detected defect decides the component (see [`SensorSection::physics_decides_component`]).
     pub decides_component: bool,
+    /// A line-free window is evidence of health even without fitted thresholds (see
+    /// [`SensorSection::physics_normal_without_baseline`]).
+    pub normal_without_baseline: bool,
     /// The relative range within which each window refines `rpm` (see [`SensorSection::rpm_search`]).
     pub rpm_search: f64,
-    /// The speed channel and how to read it ([`SensorSection::speed_channel`]).
-    pub speed: Option<(String, SpeedReading)>,
+}
+
+impl Default for PhysicsTuning {
+    /// White-noise thresholds, a detection decides the component, no normal without a baseline,
+    /// [`DEFAULT_RPM_SEARCH`].
+    fn default() -> Self {
+        Self {
+            thresholds_db: None,
+            decides_component: true,
+            normal_without_baseline: false,
+            rpm_search: DEFAULT_RPM_SEARCH,
+        }
+    }
 }
 
 /// How a speed channel is read.
@@ -352,7 +382,7 @@ impl EngineConfig {
             default_sensor: Some(SensorConfig {
                 bundle: Some(bundle_dir.into()),
                 physics: None,
-                physics_from_bundle: true,
+                physics_from_bundle: Some(PhysicsTuning::default()),
                 channel: None,
                 channels: ChannelMap::default(),
                 group: None,
@@ -457,7 +487,7 @@ impl EngineConfigFile {
                 }
                 Some(SensorConfig {
                     bundle: s.bundle.as_deref().map(&resolve),
-                    physics_from_bundle: physics_from_bundle(s),
+                    physics_from_bundle: physics_from_bundle("default_sensor", s)?,
                     physics,
                     channel: s.channel,
                     channels: channel_map("default_sensor", s)?,
@@ -501,7 +531,7 @@ impl EngineConfigFile {
                 name,
                 SensorConfig {
                     bundle,
-                    physics_from_bundle: physics_from_bundle(s),
+                    physics_from_bundle: physics_from_bundle(&format!("sensor[{i}]"), s)?,
                     physics,
                     channel: s.channel,
                     channels: channel_map(&format!("sensor[{i}]"), s)?,
@@ -623,8 +653,50 @@ pub fn read_config_text(path: &Path) -> Result<String, ConfigError> {
 
 /// Whether a section leaves the physics evidence to its bundle's bearing (no `bearing`, no `rpm`, no
 /// `physics = false`; see [`SensorConfig::physics_from_bundle`]).
-fn physics_from_bundle(s: &SensorSection) -> bool {
-    s.physics != Some(false) && s.bearing.is_none() && s.rpm.is_none()
+///
+/// # Errors
+///
+/// [`ConfigError::Invalid`] from [`physics_tuning`].
+fn physics_from_bundle(
+    section: &str,
+    s: &SensorSection,
+) -> Result<Option<PhysicsTuning>, ConfigError> {
+    if s.physics == Some(false) || s.bearing.is_some() || s.rpm.is_some() {
+        return Ok(None);
+    }
+    physics_tuning(section, s).map(Some)
+}
+
+/// The section's physics tuning (thresholds, decision settings, speed search), checked.
+fn physics_tuning(section: &str, s: &SensorSection) -> Result<PhysicsTuning, ConfigError> {
+    let thresholds_db = match s.physics_thresholds_db {
+        Some(t) if t.iter().all(|v| v.is_finite() && (0.0..=100.0).contains(v)) => Some(t),
+        Some(t) => {
+            return Err(invalid(
+                &format!("{section}.physics_thresholds_db"),
+                "four thresholds in [0, 100] dB (inner race, outer race, ball, cage)",
+                format!("{t:?}"),
+            ));
+        }
+        None => None,
+    };
+    let rpm_search = match s.rpm_search {
+        None => DEFAULT_RPM_SEARCH,
+        Some(r) if r.is_finite() && (0.0..=0.2).contains(&r) => r,
+        Some(r) => {
+            return Err(invalid(
+                &format!("{section}.rpm_search"),
+                "a relative range in [0, 0.2] (0: the rpm as given)",
+                r,
+            ));
+        }
+    };
+    Ok(PhysicsTuning {
+        thresholds_db,
+        decides_component: s.physics_decides_component.unwrap_or(true),
+        normal_without_baseline: s.physics_normal_without_baseline.unwrap_or(false),
+        rpm_search,
+    })
 }
 
 impl AlarmSection {
@@ -745,17 +817,7 @@ fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup
             ));
         }
     };
-    let thresholds_db = match s.physics_thresholds_db {
-        Some(t) if t.iter().all(|v| v.is_finite() && (0.0..=100.0).contains(v)) => Some(t),
-        Some(t) => {
-            return Err(invalid(
-                &format!("{section}.physics_thresholds_db"),
-                "four thresholds in [0, 100] dB (inner race, outer race, ball, cage)",
-                format!("{t:?}"),
-            ));
-        }
-        None => None,
-    };
+    let tuning = physics_tuning(section, s)?;
     let reading = match s.speed_unit.as_deref() {
         None | Some("rpm") => SpeedReading::Speed(1.0 / 60.0),
         Some("hz") => SpeedReading::Speed(1.0),
@@ -792,24 +854,11 @@ fn physics_setup(section: &str, s: &SensorSection) -> Result<Option<PhysicsSetup
             "speed_unit alone",
         ));
     }
-    let rpm_search = match s.rpm_search {
-        None => DEFAULT_RPM_SEARCH,
-        Some(r) if r.is_finite() && (0.0..=0.2).contains(&r) => r,
-        Some(r) => {
-            return Err(invalid(
-                &format!("{section}.rpm_search"),
-                "a relative range in [0, 0.2] (0: the rpm as given)",
-                r,
-            ));
-        }
-    };
     Ok(Some(PhysicsSetup {
         geometry,
         rpm,
-        thresholds_db,
-        decides_component: s.physics_decides_component.unwrap_or(true),
-        rpm_search,
         speed: s.speed_channel.clone().map(|c| (c, reading)),
+        tuning,
     }))
 }
 

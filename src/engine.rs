@@ -31,7 +31,7 @@ use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 
 use crate::alarm::AlarmTracker;
 use crate::channels::{ChannelError, ChannelMap, resolve_channels};
-use crate::config::{EngineConfig, PhysicsSetup, SensorConfig};
+use crate::config::{EngineConfig, PhysicsSetup, PhysicsTuning, SensorConfig};
 use crate::stream::{
     BlockError, BlockReport, MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions,
     StreamOptionsError, WindowRef,
@@ -367,7 +367,7 @@ struct PhysicsWork {
     /// The latest evidence of the own front (`masses_from_exceedances` order); `None` until the first
     /// physics window and after a reset.
     latest: Option<[f64; 6]>,
-    /// A detected defect decides the component ([`crate::config::PhysicsSetup::decides_component`]).
+    /// A detected defect decides the component ([`crate::config::PhysicsTuning::decides_component`]).
     decides_component: bool,
     /// With a speed channel: each window's speed from it, and order tracking when it changes.
     speed: Option<SpeedWork>,
@@ -989,7 +989,9 @@ impl Engine {
         // The configured bearing, else (unless turned off) the bundle's own: its pipeline's fault-bands
         // block, for a bundle whose taxonomy names components.
         let from_bundle = match (&sc.physics, sc.physics_from_bundle) {
-            (None, true) if rt.physics_sets.iter().any(Option::is_some) => bundle_bearing(&rt.spec),
+            (None, Some(tuning)) if rt.physics_sets.iter().any(Option::is_some) => {
+                bundle_bearing(&rt.spec, tuning)
+            }
             _ => None,
         };
         let physics = match sc.physics.as_ref().or(from_bundle.as_ref()) {
@@ -1065,29 +1067,34 @@ impl Engine {
                     // A measured speed (a label's): not refined (see `PhysicsWork::measured_speed`).
                     0.0
                 } else {
-                    p.rpm_search
+                    p.tuning.rpm_search
                 };
                 let plan = PhysicsPlan::with_planners(opts, window, rate, &mut self.planners)
                     .map_err(|e| setup(SensorSetupError::Physics(e)))?;
+                let calibration = match p.tuning.thresholds_db {
+                    Some(thresholds_db) => Calibration {
+                        thresholds_db,
+                        n_windows: 0,
+                        source: CalibrationSource::Healthy,
+                        alpha: robodiag_physics::calibration::DEFAULT_ALPHA,
+                    },
+                    None => Calibration::white_noise_default(),
+                };
                 Some(PhysicsWork {
                     scratch: plan.make_scratch(),
                     result: plan.make_result(),
                     plan,
                     geometry: p.geometry,
                     fr_hz: hint.unwrap_or(p.rpm) / 60.0,
-                    calibration: match p.thresholds_db {
-                        Some(thresholds_db) => Calibration {
-                            thresholds_db,
-                            n_windows: 0,
-                            source: CalibrationSource::Healthy,
-                            alpha: robodiag_physics::calibration::DEFAULT_ALPHA,
-                        },
-                        None => Calibration::white_noise_default(),
-                    },
-                    options: EvidenceOptions::default(),
+                    options: EvidenceOptions {
+                        normal_without_baseline: p.tuning.normal_without_baseline,
+                        ..EvidenceOptions::default()
+                    }
+                    .for_calibration(&calibration),
+                    calibration,
                     front,
                     latest: None,
-                    decides_component: p.decides_component,
+                    decides_component: p.tuning.decides_component,
                     speed,
                     speed_channel: p.speed.as_ref().map(|(c, _)| c.clone()),
                 })
@@ -1520,6 +1527,32 @@ impl ComponentLevel {
     }
 }
 
+/// The physics setup the bundle at `dir` brings — its pipeline's first fault-bands block's bearing and
+/// nominal rpm, tuned by `tuning` (see [`SensorConfig::physics_from_bundle`]); `None` when its pipeline
+/// has no such block. For tools that run the physics stage without the models (`replay
+/// --calibrate-physics`).
+///
+/// # Errors
+///
+/// [`EngineError::Bundle`] or [`EngineError::Pipeline`] when the bundle does not load.
+pub fn bundle_physics(
+    dir: &Path,
+    tuning: PhysicsTuning,
+) -> Result<Option<PhysicsSetup>, EngineError> {
+    let bundle = Bundle::load(dir).map_err(|source| EngineError::Bundle {
+        dir: dir.to_owned(),
+        source,
+    })?;
+    let pipe = bundle.pipeline();
+    let spec =
+        PipelineSpec::from_json_str(&pipe.spec.to_string()).map_err(|e| EngineError::Pipeline {
+            dir: dir.to_owned(),
+            name: pipe.name.clone(),
+            source: Box::new(e.into()),
+        })?;
+    Ok(bundle_bearing(&spec, tuning))
+}
+
 fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, EngineError> {
     let bundle = Bundle::load(dir).map_err(|source| EngineError::Bundle {
         dir: dir.to_owned(),
@@ -1551,7 +1584,8 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
         .any(|s| {
             s.bundle.as_deref() == Some(dir)
                 && (s.physics.is_some()
-                    || (s.physics_from_bundle && bundle_bearing(&spec).is_some()))
+                    || s.physics_from_bundle
+                        .is_some_and(|t| bundle_bearing(&spec, t).is_some()))
         });
     let classes = bundle.classes().to_vec();
     let components = ComponentLevel::new(bundle.taxonomy(), k);
@@ -1642,7 +1676,7 @@ channel = "vibration"
 
 /// The physics setup a bundle declares: the bearing and nominal rpm of its pipeline's first fault-bands
 /// block (see [`SensorConfig::physics_from_bundle`]); `None` without one, or without an rpm.
-fn bundle_bearing(spec: &PipelineSpec) -> Option<PhysicsSetup> {
+fn bundle_bearing(spec: &PipelineSpec, tuning: PhysicsTuning) -> Option<PhysicsSetup> {
     spec.blocks.iter().find_map(|b| match b {
         BlockSpec::FaultBands(fb) => fb
             .rpm
@@ -1651,10 +1685,8 @@ fn bundle_bearing(spec: &PipelineSpec) -> Option<PhysicsSetup> {
             .map(|rpm| PhysicsSetup {
                 geometry: fb.bearing,
                 rpm,
-                thresholds_db: None,
-                decides_component: true,
-                rpm_search: crate::config::DEFAULT_RPM_SEARCH,
                 speed: None,
+                tuning,
             }),
         _ => None,
     })

@@ -142,7 +142,7 @@ fn group_members_fuse_each_others_latest_evidence() {
     config.default_sensor = Some(SensorConfig {
         bundle: Some(bundle),
         physics: None,
-        physics_from_bundle: false,
+        physics_from_bundle: None,
         channel: None,
         channels: Default::default(),
         group: Some("{prefix}".into()),

@@ -19,13 +19,22 @@
 //!   clear lines are of a fault.
 //! - **Θ** takes the rest, `1 − Σ`, so the masses sum to 1.
 //!
+//! **No baseline, no health.** With the white-noise calibration (no healthy windows of this machine were
+//! fitted), the absence of defect lines is not evidence of health: measured on the CWRU drive end
+//! (`reports/generalization.md`), the 0.014 in outer-race and most ball-fault windows show no family and a
+//! *lower* band kurtosis than the healthy record, so a "normal" from the physics alone called about a third
+//! of the faults normal. [`EvidenceOptions::for_calibration`] therefore puts no mass on `normal` unless the
+//! thresholds were fitted on healthy windows ([`CalibrationSource::Healthy`]) or
+//! [`EvidenceOptions::normal_without_baseline`] is set; a line-free window is then `Θ` (undecided), which
+//! the learned models' evidence, when there is a bundle, resolves.
+//!
 //! Every singleton's mass is in `[0, max(m_fault, m_normal_max)]` (both caps must be below 0.99), each defect's mass is
 //! non-decreasing in its own statistic, and `normal` is non-increasing in every statistic.
 
 use serde::{Deserialize, Serialize};
 
 use crate::PhysicsResult;
-use crate::calibration::Calibration;
+use crate::calibration::{Calibration, CalibrationSource};
 use crate::detect::Defect;
 
 /// The frame's elements and `Θ`, in mass-array order.
@@ -97,16 +106,20 @@ pub struct EvidenceOptions {
     pub scale_db: f64,
     /// Spectral kurtosis above which a window stops looking healthy.
     pub healthy_kurtosis: f64,
+    /// Give `normal` mass with the white-noise calibration too (default false: only thresholds fitted on
+    /// this machine's healthy windows make a line-free window evidence of health; module docs).
+    pub normal_without_baseline: bool,
 }
 
 impl Default for EvidenceOptions {
-    /// 0.9, 0.6, 3 dB, 2.
+    /// 0.9, 0.6, 3 dB, 2, no normal without a baseline.
     fn default() -> Self {
         Self {
             max_fault_mass: 0.9,
             max_normal_mass: 0.6,
             scale_db: 3.0,
             healthy_kurtosis: 2.0,
+            normal_without_baseline: false,
         }
     }
 }
@@ -127,6 +140,17 @@ pub enum EvidenceError {
 }
 
 impl EvidenceOptions {
+    /// The options in force with `calibration`: `max_normal_mass` is 0 when the thresholds are the
+    /// white-noise default and [`Self::normal_without_baseline`] is off (module docs).
+    pub fn for_calibration(&self, calibration: &Calibration) -> Self {
+        let baseline =
+            calibration.source == CalibrationSource::Healthy || self.normal_without_baseline;
+        Self {
+            max_normal_mass: if baseline { self.max_normal_mass } else { 0.0 },
+            ..*self
+        }
+    }
+
     /// Checks the ranges.
     ///
     /// # Errors
@@ -156,7 +180,8 @@ impl EvidenceOptions {
     }
 }
 
-/// The mass assignment of one window's result (module docs), in [`Component`] order.
+/// The mass assignment of one window's result (module docs), in [`Component`] order, with the options
+/// in force for `calibration` ([`EvidenceOptions::for_calibration`]).
 ///
 /// # Errors
 ///
@@ -170,7 +195,7 @@ pub fn evidence_masses(
     Ok(masses_from_exceedances(
         calibration.exceedances(result),
         result.band.kurtosis,
-        opts,
+        &opts.for_calibration(calibration),
     ))
 }
 
@@ -237,6 +262,26 @@ mod tests {
         assert!(
             calm[0] > 0.5 && knock[0] < 0.01 && knock[5] > 0.99,
             "{calm:?} {knock:?}"
+        );
+        // Without a baseline a calm window is Θ, unless asked; a detection is unchanged.
+        let white = Calibration::white_noise_default();
+        let healthy = Calibration {
+            source: CalibrationSource::Healthy,
+            ..white
+        };
+        let no_base = o.for_calibration(&white);
+        assert_eq!(no_base.max_normal_mass, 0.0);
+        assert_eq!(o.for_calibration(&healthy), o);
+        let asked = EvidenceOptions {
+            normal_without_baseline: true,
+            ..o
+        };
+        assert_eq!(asked.for_calibration(&white).max_normal_mass, 0.6);
+        let calm_white = masses_from_exceedances([-10.0; 4], 0.5, &no_base);
+        assert!(calm_white[0] == 0.0 && (calm_white[5] - 1.0).abs() < 1e-12);
+        assert_eq!(
+            masses_from_exceedances([6.0, -1.0, -1.0, -1.0], 0.5, &no_base),
+            masses_from_exceedances([6.0, -1.0, -1.0, -1.0], 0.5, &o)
         );
         assert!(matches!(
             EvidenceOptions {

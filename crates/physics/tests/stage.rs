@@ -3,7 +3,7 @@
 
 use robodiag_features::bearing::BearingGeometry;
 use robodiag_physics::calibration::{
-    Calibration, DEFAULT_GUARD_DB, WHITE_NOISE_Q99_DB, quantile_inverted_cdf,
+    Calibration, CalibrationSource, DEFAULT_GUARD_DB, WHITE_NOISE_Q99_DB, quantile_inverted_cdf,
 };
 use robodiag_physics::detect::Defect;
 use robodiag_physics::evidence::{Component, EvidenceOptions, evidence_masses};
@@ -584,7 +584,20 @@ fn simulated_faults_are_found_at_their_frequencies() {
                             cal.detected(&r).iter().all(|d| !d),
                             "healthy flagged: {what}"
                         );
-                        assert_eq!(top, Component::Normal.index(), "{what} {masses:?}");
+                        // No baseline, no health: with the white-noise thresholds a line-free window
+                        // is Θ; with thresholds fitted on healthy windows it is evidence of health.
+                        assert!(
+                            masses[Component::Normal.index()] == 0.0
+                                && masses[Component::Theta.index()] == 1.0,
+                            "{what} {masses:?}"
+                        );
+                        let fitted = Calibration {
+                            source: CalibrationSource::Healthy,
+                            ..cal
+                        };
+                        let m = evidence_masses(&r, &fitted, &ev).unwrap();
+                        let top = (0..5).max_by(|&a, &b| m[a].total_cmp(&m[b])).unwrap();
+                        assert_eq!(top, Component::Normal.index(), "{what} {m:?}");
                     }
                     Some(d) => {
                         let ex = cal.exceedances(&r);

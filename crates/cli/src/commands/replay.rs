@@ -128,12 +128,17 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             .chain(config.sensors.iter_mut().map(|(_, s)| s));
         let mut any = false;
         for s in sections {
+            // A bundle's own bearing (no bearing configured) is calibrated too.
+            if let (None, Some(dir), Some(tuning)) = (&s.physics, &s.bundle, s.physics_from_bundle)
+            {
+                s.physics = robodiag::engine::bundle_physics(dir, tuning)?;
+            }
             s.bundle = None;
             any |= s.physics.is_some();
         }
         if !any {
             bail!(
-                "--calibrate-physics needs a config whose sensors have a bearing and rpm (--config); none has"
+                "--calibrate-physics needs sensors with a bearing and rpm (a config's, or a bundle's own fault-bands bearing); none has"
             );
         }
     }

@@ -81,8 +81,10 @@ fn physics_alone_diagnoses_the_component_at_a_new_rate_and_speed() {
         "[default_sensor]\nbearing = { balls = 9, ball_diameter = 0.3126, pitch_diameter = 1.537, contact_angle_deg = 0.0 }\nrpm = 1300\n",
     )
     .unwrap();
+    // No baseline, no health: with the white-noise thresholds a window without defect lines is
+    // undecided, never `normal` (README, "A new machine, no training"); the faults are found.
     for (fault, component) in [
-        ("normal", "normal"),
+        ("normal", "undecided"),
         ("inner", "inner_race"),
         ("outer", "outer_race"),
         ("ball", "ball"),
@@ -109,12 +111,33 @@ fn physics_alone_diagnoses_the_component_at_a_new_rate_and_speed() {
             settled.len(),
             v.iter().map(|v| v["component"].clone()).collect::<Vec<_>>()
         );
-        if fault != "normal" {
-            assert_eq!(called_normal, 0, "{fault}: a fault called normal");
-        }
+        assert_eq!(
+            called_normal, 0,
+            "{fault}: called normal without a baseline"
+        );
         // The verdict explains itself: the physics statistics and the band.
         assert!(v[0]["physics"]["outer_race_db"].is_number(), "{}", v[0]);
     }
+    // Asked to, the physics alone calls the line-free windows healthy.
+    let lenient = dir.join("lenient.toml");
+    std::fs::write(
+        &lenient,
+        format!(
+            "[default_sensor]\n{BEARING_6205}\nrpm = 1300\nphysics_normal_without_baseline = true\n"
+        ),
+    )
+    .unwrap();
+    let v = replay(
+        &dir.join("normal.mcap"),
+        &["--config", lenient.to_str().unwrap()],
+        &dir.join("normal-lenient.jsonl"),
+    );
+    let normal = v[2..].iter().filter(|v| v["component"] == "normal").count();
+    assert!(
+        normal * 10 >= (v.len() - 2) * 9,
+        "{normal} of {}",
+        v.len() - 2
+    );
 }
 
 #[test]
@@ -241,6 +264,31 @@ fn calibrate_physics_fits_thresholds_on_healthy_windows_that_the_config_takes() 
         right * 10 >= (v.len() - 2) * 9,
         "{right} of {}",
         v.len() - 2
+    );
+    // With the fitted baseline, healthy windows the calibration never saw are healthy.
+    let later = dir.join("normal-later.mcap");
+    simulate_with(
+        &later,
+        "normal",
+        &["--fs", "25600", "--rpm", "1300", "--seconds", "12"],
+    );
+    let v = replay(
+        &later,
+        &["--config", calibrated.to_str().unwrap()],
+        &dir.join("normal-later.jsonl"),
+    );
+    // (Evidence of health is weaker than a defect's lines: the windows just under the fitted
+    // thresholds stay undecided, none is called faulty.)
+    let unseen = &v[v.len() / 2..];
+    let normal = unseen.iter().filter(|v| v["component"] == "normal").count();
+    let faulty = unseen
+        .iter()
+        .filter(|v| !matches!(v["component"].as_str(), Some("normal" | "undecided")))
+        .count();
+    assert!(
+        normal * 10 >= unseen.len() * 6 && faulty == 0,
+        "{normal} of {} unseen healthy windows called normal, {faulty} faulty",
+        unseen.len()
     );
     // A log with no healthy window has nothing to calibrate on: an error, not thresholds.
     let err = replay_fails(
@@ -428,4 +476,43 @@ fn the_default_bundle_brings_its_own_bearing() {
     );
     assert_eq!(off.len(), v.len());
     assert!(off.iter().all(|v| v.get("physics").is_none()));
+    // The section's physics settings tune the bundle's own bearing: thresholds 2 dB over the white-noise
+    // default lower every reported exceedance by 2 dB.
+    let raised = dir.join("raised.toml");
+    std::fs::write(
+        &raised,
+        format!(
+            "[default_sensor]\nbundle = {:?}\nphysics_thresholds_db = [6.0, 8.0, 6.5, 8.0]\n",
+            repo_root().join("models/default")
+        ),
+    )
+    .unwrap();
+    let r = replay(
+        &log,
+        &["--config", raised.to_str().unwrap()],
+        &dir.join("raised.jsonl"),
+    );
+    let mut compared = 0;
+    for (a, b) in v.iter().zip(&r) {
+        if let (Some(pa), Some(pb)) = (a["physics"].as_object(), b["physics"].as_object()) {
+            let (ea, eb) = (pa["outer_race_db"].as_f64(), pb["outer_race_db"].as_f64());
+            assert!(
+                (ea.unwrap() - eb.unwrap() - 2.0).abs() < 0.011,
+                "{ea:?} {eb:?}"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared > 0);
+    // And the bundle's bearing can be calibrated: no config, the default bundle.
+    let o = Command::new(robodiag_bin())
+        .args(["replay", log.to_str().unwrap(), "--calibrate-physics", "-q"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("physics_thresholds_db = ["),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
 }

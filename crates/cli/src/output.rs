@@ -140,9 +140,128 @@ pub fn compact(x: f64) -> String {
     }
 }
 
+/// How verdicts are printed: a compact table for a person at a terminal, JSON lines otherwise.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VerdictFormat {
+    /// One aligned row per verdict ([`verdict_row`]), a header first.
+    Table,
+    /// One JSON object per line.
+    Json,
+}
+
+impl VerdictFormat {
+    /// A table when standard output is a terminal and `--json` was not given; JSON lines when asked or
+    /// piped (so scripts and `jq` always get JSON).
+    pub fn for_stdout(json: bool) -> Self {
+        use std::io::IsTerminal as _;
+        Self::choose(json, std::io::stdout().is_terminal())
+    }
+
+    /// The choice for a given `--json` and whether stdout is a terminal.
+    pub fn choose(json: bool, terminal: bool) -> Self {
+        if terminal && !json {
+            Self::Table
+        } else {
+            Self::Json
+        }
+    }
+}
+
+/// The header of the verdict table (`labelled`: with the ✓/✗ column of a replay against labels).
+pub fn verdict_header(labelled: bool) -> String {
+    let mut h = format!(
+        "{:>9}  {:<16} {:<14} {:<11} {:>6} {:>6}  {:<5}",
+        "time s", "sensor", "class", "component", "belief", "confl", "alarm"
+    );
+    if labelled {
+        h.push_str("  label");
+    }
+    h
+}
+
+/// One row of the verdict table: sample time (s), sensor, class (or `undecided`), component, belief
+/// (two decimals: the decision thresholds are tenths), conflict, alarm level, and against a label a
+/// ✓ or ✗ with the label.
+pub fn verdict_row(
+    v: &robodiag::Verdict,
+    sensor: &str,
+    classes: &[String],
+    label: Option<&str>,
+) -> String {
+    let class = v
+        .class_id
+        .and_then(|c| classes.get(usize::from(c)))
+        .map_or("undecided", String::as_str);
+    let component = if v.n_components > 0 {
+        v.component().unwrap_or("undecided")
+    } else {
+        "-"
+    };
+    let mut row = format!(
+        "{:>9.2}  {:<16} {:<14} {:<11} {:>6.2} {:>6.2}  {:<5}",
+        v.t_end_ns as f64 / 1e9,
+        clip(sensor, 16),
+        clip(class, 14),
+        clip(component, 11),
+        v.belief,
+        v.conflict,
+        v.alarm.name()
+    );
+    if let Some(l) = label {
+        row.push_str(if l == class { "  ✓ " } else { "  ✗ " });
+        row.push_str(l);
+    }
+    row
+}
+
+/// `s` cut to `n` characters, the last one `…` when cut.
+fn clip(s: &str, n: usize) -> String {
+    if s.chars().count() <= n {
+        s.to_owned()
+    } else {
+        let mut c: String = s.chars().take(n - 1).collect();
+        c.push('…');
+        c
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn verdicts_are_a_table_at_a_terminal_and_json_otherwise() {
+        assert_eq!(VerdictFormat::choose(false, true), VerdictFormat::Table);
+        assert_eq!(VerdictFormat::choose(true, true), VerdictFormat::Json);
+        assert_eq!(VerdictFormat::choose(false, false), VerdictFormat::Json);
+        assert_eq!(VerdictFormat::choose(true, false), VerdictFormat::Json);
+        let classes = vec!["normal".to_owned(), "outer_0.007".to_owned()];
+        let mut v = robodiag::Verdict {
+            t_end_ns: 1_500_000_000,
+            class_id: Some(1),
+            n_classes: 2,
+            belief: 0.96789,
+            conflict: 0.1234,
+            ..robodiag::Verdict::EMPTY
+        };
+        let row = verdict_row(&v, "097_DE", &classes, Some("outer_0.007"));
+        assert!(row.starts_with("     1.50  097_DE"), "{row}");
+        assert!(
+            row.contains("outer_0.007") && row.contains(" 0.97 ") && row.contains(" 0.12 "),
+            "{row}"
+        );
+        assert!(row.ends_with("✓ outer_0.007"), "{row}");
+        v.class_id = None;
+        let row = verdict_row(&v, "a-very-long-sensor-name", &classes, Some("normal"));
+        assert!(
+            row.contains("undecided") && row.ends_with("✗ normal"),
+            "{row}"
+        );
+        assert!(row.contains("a-very-long-sen…"), "{row}");
+        // The header's columns line up with the row's.
+        let header = verdict_header(true);
+        assert_eq!(header.find("sensor"), row.find("a-very"));
+    }
 
     #[test]
     fn huge_numbers_are_printed_compactly() {

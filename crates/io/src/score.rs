@@ -48,6 +48,32 @@ pub fn fault_type(class: &str) -> &str {
     class.split('_').next().unwrap_or(class)
 }
 
+/// Precision, recall and F1 of one class (or an average of them), with its support (labelled windows).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ClassScores {
+    /// Of the windows decided this class, the share labelled it (0 when none was decided it).
+    pub precision: f64,
+    /// Of the windows labelled this class, the share decided it (undecided counts as a miss).
+    pub recall: f64,
+    /// The harmonic mean of the two (0 when both are 0).
+    pub f1: f64,
+    /// Windows labelled this class (for an average: all the labelled windows).
+    pub support: u64,
+}
+
+/// Per-class scores and their macro (unweighted) and support-weighted averages, as scikit-learn's
+/// `classification_report(y_true, y_pred, labels=L, zero_division=0)` gives them with `L` the label
+/// classes and the decided verdict classes (`undecided` is not a class: it is a miss of its label).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ClassReport {
+    /// Per class name, sorted.
+    pub classes: BTreeMap<String, ClassScores>,
+    /// The unweighted mean over the classes.
+    pub macro_avg: ClassScores,
+    /// The mean weighted by support.
+    pub weighted_avg: ClassScores,
+}
+
 /// Running counts of a replay's verdicts.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ReplayTally {
@@ -233,6 +259,61 @@ impl ReplayTally {
             .unwrap_or(0)
     }
 
+    /// Precision, recall and F1 per class from the confusion matrix ([`ClassReport`]); `None` without
+    /// labels.
+    pub fn class_report(&self) -> Option<ClassReport> {
+        if self.labelled == 0 {
+            return None;
+        }
+        let (labels, predicted) = self.confusion_axes();
+        let names: BTreeSet<&str> = labels
+            .iter()
+            .chain(predicted.iter().filter(|p| **p != UNDECIDED))
+            .copied()
+            .collect();
+        let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        let mut classes = BTreeMap::new();
+        for c in &names {
+            let tp = self.confusion_count(c, c);
+            let support: u64 = predicted.iter().map(|p| self.confusion_count(c, p)).sum();
+            let decided: u64 = labels.iter().map(|l| self.confusion_count(l, c)).sum();
+            let (p, r) = (ratio(tp, decided), ratio(tp, support));
+            let f1 = if p + r > 0.0 {
+                2.0 * p * r / (p + r)
+            } else {
+                0.0
+            };
+            classes.insert(
+                (*c).to_owned(),
+                ClassScores {
+                    precision: p,
+                    recall: r,
+                    f1,
+                    support,
+                },
+            );
+        }
+        let n = classes.len().max(1) as f64;
+        let total: u64 = classes.values().map(|s| s.support).sum();
+        let avg = |weight: &dyn Fn(&ClassScores) -> f64, norm: f64| ClassScores {
+            precision: classes
+                .values()
+                .map(|s| weight(s) * s.precision)
+                .sum::<f64>()
+                / norm,
+            recall: classes.values().map(|s| weight(s) * s.recall).sum::<f64>() / norm,
+            f1: classes.values().map(|s| weight(s) * s.f1).sum::<f64>() / norm,
+            support: total,
+        };
+        let macro_avg = avg(&|_| 1.0, n);
+        let weighted_avg = avg(&|s| s.support as f64, (total.max(1)) as f64);
+        Some(ClassReport {
+            classes,
+            macro_avg,
+            weighted_avg,
+        })
+    }
+
     /// The confusion matrix's labels (rows, sorted) and verdicts (columns: sorted, `undecided` last).
     pub fn confusion_axes(&self) -> (Vec<&str>, Vec<&str>) {
         let labels: Vec<&str> = self
@@ -306,6 +387,25 @@ impl ReplayTally {
                 }
                 let _ = writeln!(t);
             }
+            if let Some(r) = self.class_report() {
+                let width = r.classes.keys().map(String::len).max().unwrap_or(0).max(12);
+                let _ = writeln!(
+                    t,
+                    "  {:<width$} {:>9} {:>9} {:>9} {:>9}",
+                    "class", "precision", "recall", "f1", "support"
+                );
+                let rows = r.classes.iter().map(|(c, s)| (c.as_str(), s)).chain([
+                    ("macro avg", &r.macro_avg),
+                    ("weighted avg", &r.weighted_avg),
+                ]);
+                for (c, s) in rows {
+                    let _ = writeln!(
+                        t,
+                        "  {c:<width$} {:>9.3} {:>9.3} {:>9.3} {:>9}",
+                        s.precision, s.recall, s.f1, s.support
+                    );
+                }
+            }
         } else {
             let _ = writeln!(t, "accuracy: not scored (the log carries no labels)");
         }
@@ -354,6 +454,7 @@ impl ReplayTally {
             "faults_called_normal": self.faults_called_normal,
             "normals_called_faulty": self.normals_called_faulty,
             "confusion": confusion,
+            "class_report": self.class_report(),
             "elapsed_s": elapsed_s,
             "signal_s": run.signal_s,
             "windows_per_s": wps,
@@ -412,6 +513,47 @@ mod tests {
         assert_eq!(t.fault_type_accuracy(), Some(0.6));
         assert_eq!(fault_type("inner_0.007"), "inner");
         assert_eq!(fault_type("normal"), "normal");
+    }
+
+    #[test]
+    fn class_report_is_scikit_learns() {
+        // y_true a a a b b c, y_pred a a b b undecided a: scikit-learn (labels a, b, c, zero_division
+        // 0) gives a: p 2/3 r 2/3; b: p 1/2 r 1/2; c: p 0 r 0.
+        let mut t = ReplayTally::default();
+        for (pred, label) in [
+            (Some("a"), "a"),
+            (Some("a"), "a"),
+            (Some("b"), "a"),
+            (Some("b"), "b"),
+            (None, "b"),
+            (Some("a"), "c"),
+        ] {
+            t.add(pred, false, Some(label));
+        }
+        let r = t.class_report().unwrap();
+        assert_eq!(r.classes.keys().collect::<Vec<_>>(), ["a", "b", "c"]);
+        let close = |x: f64, y: f64| (x - y).abs() < 1e-12;
+        let a = r.classes["a"];
+        assert!(close(a.precision, 2.0 / 3.0) && close(a.recall, 2.0 / 3.0) && a.support == 3);
+        let b = r.classes["b"];
+        assert!(close(b.precision, 0.5) && close(b.recall, 0.5) && close(b.f1, 0.5));
+        let c = r.classes["c"];
+        assert!(c.precision == 0.0 && c.recall == 0.0 && c.f1 == 0.0 && c.support == 1);
+        assert!(close(r.macro_avg.recall, (2.0 / 3.0 + 0.5) / 3.0));
+        assert!(close(r.weighted_avg.recall, (2.0 + 1.0) / 6.0));
+        assert_eq!(r.macro_avg.support, 6);
+        let s = t.summary(&RunFacts::default());
+        assert!(s.text.contains("macro avg"), "{}", s.text);
+        assert!(
+            s.json["class_report"]["classes"]["b"]["f1"]
+                .as_f64()
+                .is_some()
+        );
+        // No labels, no report.
+        let mut u = ReplayTally::default();
+        u.add(Some("a"), false, None);
+        assert!(u.class_report().is_none());
+        assert!(u.summary(&RunFacts::default()).json["class_report"].is_null());
     }
 
     #[test]

@@ -54,9 +54,12 @@ pub struct DaemonArgs {
     /// Prepended to every service name (e.g. `test-1234/`), overriding `daemon.service_prefix`.
     #[arg(long)]
     pub prefix: Option<String>,
-    /// Print every verdict as a JSON line on stdout.
+    /// Print every verdict on stdout: a table at a terminal, JSON lines when piped or with `--json`.
     #[arg(long)]
     pub print: bool,
+    /// With `--print`: JSON lines even at a terminal.
+    #[arg(long)]
+    pub json: bool,
     /// Health period in seconds, overriding `daemon.health_period_s`.
     #[arg(long)]
     pub health_period: Option<f64>,
@@ -208,11 +211,22 @@ pub fn run(args: DaemonArgs) -> anyhow::Result<()> {
         transport.runtime_dir().display()
     );
     let mut line = String::new();
+    let format = crate::output::VerdictFormat::for_stdout(args.json);
+    let mut header_done = false;
     let mut printer = |v: &wire::WireVerdict| {
         use std::io::Write as _;
         line.clear();
-        v.write_json(&mut line);
         let mut out = std::io::stdout().lock();
+        if format == crate::output::VerdictFormat::Json {
+            v.write_json(&mut line);
+        } else {
+            if !header_done {
+                header_done = true;
+                let _ = writeln!(out, "{}", crate::output::verdict_header(false));
+            }
+            let sensor = wire::decode_name(&v.sensor).unwrap_or("?");
+            line = crate::output::verdict_row(&v.to_engine(), sensor, &v.class_name_list(), None);
+        }
         let _ = writeln!(out, "{line}");
     };
     let print: Option<&mut (dyn FnMut(&wire::WireVerdict) + Send)> =

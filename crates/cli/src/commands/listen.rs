@@ -1,6 +1,7 @@
-//! `robodiag listen`: print verdicts (or, with `--health`, health reports) from shared memory as JSON
-//! lines — the same line as [`robodiag::Verdict::write_json`] (with the daemon's `latency_us`), or
-//! [`wire::Health::write_json`].
+//! `robodiag listen`: print verdicts (or, with `--health`, health reports) from shared memory — at a
+//! terminal as a table (one row per verdict: time, sensor, class, component, belief, conflict, alarm) or
+//! one summary line per health report; when piped or with `--json` as JSON lines, the same line as
+//! [`robodiag::Verdict::write_json`] (with the daemon's `latency_us`), or [`wire::Health::write_json`].
 //!
 //! It stops after `--count N` messages, after `--timeout S` seconds without one (an error when fewer than
 //! `--count` arrived), or when killed. With `--health --until-final` it stops after the daemon's final
@@ -16,6 +17,8 @@ use robodiag_edge_daemon::daemon::ServiceNames;
 use robodiag_edge_daemon::transport::shm::ShmTransport;
 use robodiag_edge_daemon::transport::{Subscriber, Transport, WireType};
 use robodiag_edge_daemon::wire;
+
+use crate::output::{VerdictFormat, verdict_header, verdict_row};
 
 /// Arguments of `robodiag listen`.
 #[derive(Debug, Clone, Args)]
@@ -38,6 +41,31 @@ pub struct ListenArgs {
     /// The service to listen to (default `<prefix>robodiag/verdicts`, or `…/health` with `--health`).
     #[arg(long)]
     pub service: Option<String>,
+    /// JSON lines even at a terminal (they are the default when stdout is not one).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One line for a person: the report's number, uptime, sensors, verdicts (undecided), the stream's
+/// troubles, memory.
+pub fn health_line(h: &wire::Health, out: &mut String) {
+    use std::fmt::Write as _;
+    let t = &h.total;
+    let _ = write!(
+        out,
+        "health #{}{}: up {:.1} s, {} sensors, {} verdicts ({} undecided), {} gaps, {} overruns, {} bad samples, {} refused blocks, RSS {:.1} MiB",
+        h.sequence,
+        if h.is_final != 0 { " (final)" } else { "" },
+        h.uptime_ns as f64 / 1e9,
+        h.n_sensors,
+        t.verdicts,
+        t.undecided,
+        t.gaps,
+        t.overruns,
+        t.bad_samples,
+        t.bad_blocks,
+        h.rss_bytes as f64 / (1024.0 * 1024.0)
+    );
 }
 
 /// Runs `robodiag listen`.
@@ -53,16 +81,37 @@ pub fn run(args: ListenArgs) -> anyhow::Result<()> {
     };
     let names = ServiceNames::with_prefix(args.prefix.as_deref().unwrap_or(""));
     let transport = ShmTransport::new("robodiag-listen");
+    let table = VerdictFormat::for_stdout(args.json) == VerdictFormat::Table;
     if args.health {
         let service = args.service.clone().unwrap_or(names.health);
         listen::<wire::Health>(&transport, &service, &args, timeout, |h, line| {
-            h.write_json(line);
+            if table {
+                health_line(h, line);
+            } else {
+                h.write_json(line);
+            }
             args.until_final && h.is_final != 0
         })
     } else {
         let service = args.service.clone().unwrap_or(names.verdicts);
+        let mut header = table;
         listen::<wire::WireVerdict>(&transport, &service, &args, timeout, |v, line| {
-            v.write_json(line);
+            if table {
+                if header {
+                    header = false;
+                    line.push_str(&verdict_header(false));
+                    line.push('\n');
+                }
+                let sensor = wire::decode_name(&v.sensor).unwrap_or("?");
+                line.push_str(&verdict_row(
+                    &v.to_engine(),
+                    sensor,
+                    &v.class_name_list(),
+                    None,
+                ));
+            } else {
+                v.write_json(line);
+            }
             false
         })
     }

@@ -20,6 +20,7 @@ use robodiag::stream::SampleBlockRef;
 use robodiag::{Engine, EngineConfig, Verdict};
 
 use crate::defaults::{NO_DEFAULT_BUNDLE, default_bundle_dir};
+use crate::output::{VerdictFormat, verdict_header, verdict_row};
 use robodiag_io::log::LogReader;
 use robodiag_io::recording::RecordingHashes;
 use robodiag_io::score::{EngineCounters, ReplayTally, RunFacts, component_of_fault};
@@ -39,9 +40,13 @@ pub struct ReplayArgs {
     /// Write verdicts to this file: `.jsonl` for JSON lines, `.mcap` for an MCAP verdict channel.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Print every verdict as a JSON line on stdout.
+    /// Print every verdict on stdout: a table at a terminal (with a ✓/✗ column against the labels),
+    /// JSON lines when piped or with `--json`.
     #[arg(long)]
     pub print: bool,
+    /// With `--print`: JSON lines even at a terminal.
+    #[arg(long)]
+    pub json: bool,
     /// Pace the replay at this multiple of real time (0: as fast as possible).
     #[arg(long, default_value_t = 0.0)]
     pub speed: f64,
@@ -188,6 +193,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let progress = progress_bar(args.quiet, total_frames);
     let mut tally = ReplayTally::default();
     let mut line = String::new();
+    let print_format = VerdictFormat::for_stdout(args.json);
+    let mut table_header_done = false;
     let stdout = std::io::stdout();
     let mut stdout = stdout.lock();
     let start = Instant::now();
@@ -319,7 +326,21 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             );
             out.write(&line, v.t_end_ns)?;
             if args.print {
-                writeln!(stdout, "{line}").context("writing to standard output")?;
+                if print_format == VerdictFormat::Json {
+                    writeln!(stdout, "{line}")
+                } else {
+                    if !table_header_done {
+                        table_header_done = true;
+                        writeln!(stdout, "{}", verdict_header(labelled_log))
+                            .context("writing to standard output")?;
+                    }
+                    writeln!(
+                        stdout,
+                        "{}",
+                        verdict_row(v, engine.sensor_name(v.sensor), classes, label)
+                    )
+                }
+                .context("writing to standard output")?;
             }
         }
         progress.inc(block.frames() as u64);

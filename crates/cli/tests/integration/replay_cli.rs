@@ -295,3 +295,51 @@ fn paper_dbn_ds_bundle_replays_the_held_out_windows_real_data() {
     assert!(acc >= 0.9796, "paper bundle replay accuracy {acc}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--print` at a terminal is a table with a ✓/✗ column against the labels; piped, or with `--json` at
+/// a terminal, JSON lines. The terminal is util-linux's `script` (a pseudo-terminal); without it the
+/// table half is skipped, with a note.
+#[test]
+fn print_is_a_table_at_a_terminal_and_json_lines_when_piped() {
+    let log = repo().join("demo/demo.mcap");
+    let piped = replay(&[log.to_str().unwrap(), "--print", "-q"]);
+    assert!(piped.status.success());
+    let first = String::from_utf8_lossy(&piped.stdout)
+        .lines()
+        .next()
+        .unwrap()
+        .to_owned();
+    let v: serde_json::Value = serde_json::from_str(&first).unwrap();
+    assert!(v["class"].is_string(), "{first}");
+    let at_terminal = |extra: &str| {
+        Command::new("script")
+            .args([
+                "-qec",
+                &format!("{} replay {} --print -q {extra}", bin(), log.display()),
+                "/dev/null",
+            ])
+            .output()
+    };
+    let Ok(table) = at_terminal("") else {
+        eprintln!("skipped the terminal half: no `script` (util-linux) here");
+        return;
+    };
+    assert!(table.status.success(), "{table:?}");
+    let text = String::from_utf8_lossy(&table.stdout);
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(
+        header.contains("sensor") && header.contains("belief") && header.contains("label"),
+        "{header}"
+    );
+    let rows: Vec<&str> = lines
+        .take_while(|l| l.contains("097_") || l.contains("1"))
+        .collect();
+    assert!(rows.iter().any(|r| r.contains("✓ normal")), "{text}");
+    assert!(rows.iter().all(|r| !r.starts_with('{')), "{text}");
+    // Rounded for a person: no 17-digit floats in the table.
+    assert!(!text.contains("0.99284523"), "{text}");
+    let json = at_terminal("--json").unwrap();
+    let text = String::from_utf8_lossy(&json.stdout);
+    assert!(text.trim_start().starts_with('{'), "{text}");
+}

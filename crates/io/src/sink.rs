@@ -1,7 +1,13 @@
 //! Where verdicts go: [`VerdictSink`] writes verdict JSON lines to nowhere, a JSON-lines file or an
-//! MCAP file with one channel [`VERDICT_TOPIC`] whose JSON schema ([`VERDICT_SCHEMA`]) Foxglove plots.
+//! MCAP file with one channel per sensor, `/robodiag/verdicts/<sensor>` ([`VERDICT_TOPIC`] + `/` + the
+//! line's `sensor`; [`VERDICT_TOPIC`] itself for a line without one), whose JSON schema
+//! ([`VERDICT_SCHEMA`]) Foxglove plots.
 //!
-//! The lines are given as text: the engine formats its verdicts, this writes them.
+//! The lines are given as text: the engine formats its verdicts, this writes them. In an MCAP file the
+//! keys of a line's `masses` object are made addressable by Foxglove's message path syntax (which splits
+//! on `.`): every character but ASCII letters, digits and `_` becomes `_` (`inner_0.007` →
+//! `inner_0_007`, `*` (Θ) → `theta`), a clash gets a numeric suffix, so `/robodiag/verdicts/097_DE.masses.inner_0_007`
+//! plots a class's mass. The JSON-lines file keeps the class names as they are.
 //!
 //! ```
 //! use robodiag_io::sink::VerdictSink;
@@ -87,6 +93,14 @@ pub enum SinkError {
         /// What the MCAP layer reported.
         problem: mcap::McapError,
     },
+    /// More sensors than an MCAP verdict file takes channels for.
+    #[error("{path}: more than {max} sensors: no channel for another one")]
+    TooManyChannels {
+        /// The file.
+        path: PathBuf,
+        /// [`MAX_VERDICT_CHANNELS`].
+        max: usize,
+    },
     /// The MCAP file could not be finished (summary, footer).
     #[error("{path}: cannot finish the MCAP file: {problem}")]
     McapFinish {
@@ -107,10 +121,58 @@ enum Out {
     Jsonl(BufWriter<File>, PathBuf),
     Mcap {
         writer: Box<mcap::Writer<BufWriter<File>>>,
-        channel: u16,
-        sequence: u32,
+        schema: u16,
+        /// Topic → (channel, next sequence number).
+        channels: BTreeMap<String, (u16, u32)>,
         path: PathBuf,
     },
+}
+
+/// Most channels (sensors) an MCAP verdict file gets; a line of a further sensor is an error.
+pub const MAX_VERDICT_CHANNELS: usize = 4096;
+
+/// A name addressable by Foxglove's message path syntax: ASCII letters, digits and `_` kept, anything
+/// else `_`; `*` (Θ in the masses) is `theta`; an empty name `_`.
+pub fn foxglove_key(name: &str) -> String {
+    if name == "*" {
+        return "theta".to_owned();
+    }
+    let k: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if k.is_empty() { "_".to_owned() } else { k }
+}
+
+/// The line with its `masses` keys made Foxglove-addressable ([`foxglove_key`], clashes suffixed `_2`,
+/// `_3`, …), and its sensor; the line unchanged when it is not a JSON object.
+fn for_foxglove(line: &str) -> (std::borrow::Cow<'_, str>, Option<String>) {
+    let Ok(serde_json::Value::Object(mut v)) = serde_json::from_str::<serde_json::Value>(line)
+    else {
+        return (line.into(), None);
+    };
+    let sensor = v.get("sensor").and_then(|s| s.as_str()).map(str::to_owned);
+    if let Some(serde_json::Value::Object(m)) = v.get_mut("masses") {
+        let mut renamed = serde_json::Map::new();
+        for (k, x) in std::mem::take(m) {
+            let base = foxglove_key(&k);
+            let mut key = base.clone();
+            let mut n = 1;
+            while renamed.contains_key(&key) {
+                n += 1;
+                key = format!("{base}_{n}");
+            }
+            renamed.insert(key, x);
+        }
+        *m = renamed;
+    }
+    (serde_json::Value::Object(v).to_string().into(), sensor)
 }
 
 impl std::fmt::Debug for VerdictSink {
@@ -169,14 +231,11 @@ impl VerdictSink {
         let schema = writer
             .add_schema(VERDICT_SCHEMA_NAME, "jsonschema", VERDICT_SCHEMA.as_bytes())
             .map_err(|e| start("write the schema", e))?;
-        let channel = writer
-            .add_channel(schema, VERDICT_TOPIC, "json", &BTreeMap::new())
-            .map_err(|e| start("write the channel", e))?;
         Ok(Self {
             out: Out::Mcap {
                 writer: Box::new(writer),
-                channel,
-                sequence: 0,
+                schema,
+                channels: BTreeMap::new(),
                 path: path.to_owned(),
             },
         })
@@ -187,11 +246,13 @@ impl VerdictSink {
         !matches!(self.out, Out::None)
     }
 
-    /// Writes one verdict line; `t_ns` is its log and publish time in an MCAP file.
+    /// Writes one verdict line; `t_ns` is its log and publish time in an MCAP file, on its sensor's
+    /// channel (module docs).
     ///
     /// # Errors
     ///
-    /// [`SinkError::Write`] or [`SinkError::McapWrite`].
+    /// [`SinkError::Write`] or [`SinkError::McapWrite`]; [`SinkError::TooManyChannels`] for the line of
+    /// a sensor past [`MAX_VERDICT_CHANNELS`].
     pub fn write(&mut self, line: &str, t_ns: u64) -> Result<(), SinkError> {
         match &mut self.out {
             Out::None => {}
@@ -201,10 +262,33 @@ impl VerdictSink {
             })?,
             Out::Mcap {
                 writer,
-                channel,
-                sequence,
+                schema,
+                channels,
                 path,
             } => {
+                let (data, sensor) = for_foxglove(line);
+                let topic = match sensor {
+                    Some(s) => format!("{VERDICT_TOPIC}/{s}"),
+                    None => VERDICT_TOPIC.to_owned(),
+                };
+                let (channel, sequence) = match channels.get_mut(&topic) {
+                    Some(c) => c,
+                    None => {
+                        if channels.len() >= MAX_VERDICT_CHANNELS {
+                            return Err(SinkError::TooManyChannels {
+                                path: path.clone(),
+                                max: MAX_VERDICT_CHANNELS,
+                            });
+                        }
+                        let id = writer
+                            .add_channel(*schema, &topic, "json", &BTreeMap::new())
+                            .map_err(|problem| SinkError::McapWrite {
+                                path: path.clone(),
+                                problem,
+                            })?;
+                        channels.entry(topic).or_insert((id, 0))
+                    }
+                };
                 let header = mcap::records::MessageHeader {
                     channel_id: *channel,
                     sequence: *sequence,
@@ -213,7 +297,7 @@ impl VerdictSink {
                 };
                 *sequence = sequence.wrapping_add(1);
                 writer
-                    .write_to_known_channel(&header, line.as_bytes())
+                    .write_to_known_channel(&header, data.as_bytes())
                     .map_err(|problem| SinkError::McapWrite {
                         path: path.clone(),
                         problem,
@@ -258,13 +342,40 @@ mod tests {
         for i in 0..3u64 {
             sink.write(&format!("{{\"window\":{i}}}"), 10 * i).unwrap();
         }
+        // A sensor's lines go to its own topic, the masses' keys addressable by Foxglove.
+        for i in 0..2u64 {
+            sink.write(
+                &format!(
+                    r#"{{"sensor":"097_DE","window":{i},"masses":{{"inner_0.007":0.25,"inner_0_007":0.5,"*":0.25}}}}"#
+                ),
+                100 + i,
+            )
+            .unwrap();
+        }
         sink.finish().unwrap();
         let bytes = std::fs::read(&path).unwrap();
-        let msgs: Vec<_> = mcap::MessageStream::new(&bytes)
+        let all: Vec<_> = mcap::MessageStream::new(&bytes)
             .unwrap()
             .map(|m| m.unwrap())
             .collect();
-        assert_eq!(msgs.len(), 3);
+        assert_eq!(all.len(), 5);
+        let (msgs, sensor): (Vec<_>, Vec<_>) = all
+            .into_iter()
+            .partition(|m| m.channel.topic == VERDICT_TOPIC);
+        assert_eq!(sensor.len(), 2);
+        for (i, m) in sensor.iter().enumerate() {
+            assert_eq!(m.channel.topic, "/robodiag/verdicts/097_DE");
+            assert_eq!(m.sequence, i as u32);
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let keys: Vec<&str> = v["masses"]
+                .as_object()
+                .unwrap()
+                .keys()
+                .map(String::as_str)
+                .collect();
+            assert_eq!(keys, ["inner_0_007", "inner_0_007_2", "theta"], "{v}");
+            assert_eq!(v["window"], i as u64);
+        }
         for (i, m) in msgs.iter().enumerate() {
             assert_eq!(m.channel.topic, VERDICT_TOPIC);
             assert_eq!(m.channel.message_encoding, "json");

@@ -127,7 +127,13 @@ fn replay_writes_an_mcap_verdict_channel_and_a_summary_json() {
         .unwrap()
         .filter(|m| {
             let m = m.as_ref().unwrap();
-            m.channel.topic == "/robodiag/verdicts"
+            // One topic per sensor, `/robodiag/verdicts/<sensor>`.
+            m.channel.topic
+                == format!(
+                    "/robodiag/verdicts/{}",
+                    m.channel.topic.rsplit('/').next().unwrap()
+                )
+                && m.channel.topic.ends_with("_DE")
                 && m.channel.schema.as_ref().unwrap().encoding == "jsonschema"
         })
         .count();

@@ -40,6 +40,8 @@
 //! models = ["dbn"]          # use only these models of the bundle (default: all)
 //! healthy_baseline = true   # refuse a healthy verdict for windows far from the bundle's healthy
 //!                           # baseline (when the bundle has one; default true)
+//! max_evidence_age_s = 2.0  # another member's (group sensor's, second bundle's) newest evidence is
+//!                           # fused only if at most this much older than the window (else dropped, counted)
 //!
 //! [resample]
 //! mode = "auto"             # auto: decimate integer-multiple rates with an anti-aliasing FIR; off: refuse
@@ -179,6 +181,10 @@ pub struct SensorSection {
     pub name: Option<String>,
     /// Model bundle directory.
     pub bundle: Option<PathBuf>,
+    /// Several bundles for this sensor (instead of `bundle`), fused: the first one's windows give the
+    /// verdicts, fusing the newest evidence of the others (each with its own pipeline, window and hop);
+    /// another bundle's classes must all be classes of the first (by name).
+    pub bundles: Option<Vec<PathBuf>>,
     /// Position of the first pipeline channel within the sensor's frames, for publishers that name no
     /// channels (channels are matched by name otherwise).
     pub channel: Option<usize>,
@@ -247,6 +253,8 @@ pub struct FusionSection {
     pub models: Option<Vec<String>>,
     /// Apply the bundle's healthy baseline (default true).
     pub healthy_baseline: Option<bool>,
+    /// The largest age (s) of another member's evidence fused with a window (default 2).
+    pub max_evidence_age_s: Option<f64>,
 }
 
 /// `[resample]`.
@@ -278,13 +286,25 @@ pub struct FusionOverrides {
     pub models: Option<Vec<String>>,
     /// Apply the bundle's healthy baseline (`None`: yes, when the bundle has one).
     pub healthy_baseline: Option<bool>,
+    /// The largest age of another member's evidence fused with a window, ns (`None`:
+    /// [`DEFAULT_MAX_EVIDENCE_AGE_NS`]).
+    pub max_evidence_age_ns: Option<u64>,
 }
+
+/// The default largest age of another member's evidence: 2 s of sample time.
+pub const DEFAULT_MAX_EVIDENCE_AGE_NS: u64 = 2_000_000_000;
+
+/// Most bundles one sensor runs.
+pub const MAX_SENSOR_BUNDLES: usize = 4;
 
 /// One sensor's checked settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorConfig {
-    /// Model bundle directory (`None`: physics evidence alone, see [`PhysicsSetup`]).
+    /// Model bundle directory (`None`: physics evidence alone, see [`PhysicsSetup`]); with several, the
+    /// first.
     pub bundle: Option<PathBuf>,
+    /// The sensor's further bundles, fused with the first's windows (see [`SensorSection::bundles`]).
+    pub extra_bundles: Vec<PathBuf>,
     /// The physics evidence for this sensor's bearing (`None`: models alone, unless
     /// `physics_from_bundle`).
     pub physics: Option<PhysicsSetup>,
@@ -381,6 +401,7 @@ impl EngineConfig {
             max_sensors: DEFAULT_MAX_SENSORS,
             default_sensor: Some(SensorConfig {
                 bundle: Some(bundle_dir.into()),
+                extra_bundles: Vec::new(),
                 physics: None,
                 physics_from_bundle: Some(PhysicsTuning::default()),
                 channel: None,
@@ -478,7 +499,8 @@ impl EngineConfigFile {
                     ));
                 }
                 let physics = physics_setup("default_sensor", s)?;
-                if s.bundle.is_none() && physics.is_none() {
+                let (bundle, extra_bundles) = bundle_list("default_sensor", s, &resolve)?;
+                if bundle.is_none() && physics.is_none() {
                     return Err(ConfigError::Invalid {
                         field: "default_sensor.bundle".into(),
                         expected: "a model bundle directory (or a bearing and rpm for physics alone)",
@@ -486,7 +508,8 @@ impl EngineConfigFile {
                     });
                 }
                 Some(SensorConfig {
-                    bundle: s.bundle.as_deref().map(&resolve),
+                    bundle,
+                    extra_bundles,
                     physics_from_bundle: physics_from_bundle("default_sensor", s)?,
                     physics,
                     channel: s.channel,
@@ -515,11 +538,12 @@ impl EngineConfigFile {
                 ));
             }
             let physics = physics_setup(&format!("sensor[{i}]"), s)?;
-            let bundle = s
-                .bundle
-                .as_deref()
-                .map(&resolve)
-                .or_else(|| default_sensor.as_ref().and_then(|d| d.bundle.clone()));
+            let (bundle, extra_bundles) = match bundle_list(&format!("sensor[{i}]"), s, &resolve)? {
+                (None, _) => default_sensor.as_ref().map_or((None, Vec::new()), |d| {
+                    (d.bundle.clone(), d.extra_bundles.clone())
+                }),
+                own => own,
+            };
             if bundle.is_none() && physics.is_none() {
                 return Err(ConfigError::Invalid {
                     field: format!("sensor[{i}].bundle"),
@@ -531,6 +555,7 @@ impl EngineConfigFile {
                 name,
                 SensorConfig {
                     bundle,
+                    extra_bundles,
                     physics_from_bundle: physics_from_bundle(&format!("sensor[{i}]"), s)?,
                     physics,
                     channel: s.channel,
@@ -586,6 +611,21 @@ impl EngineConfigFile {
             min_margin: unit("fusion.min_margin", f.min_margin)?,
             across_group: f.across_group,
             healthy_baseline: f.healthy_baseline,
+            max_evidence_age_ns: match f.max_evidence_age_s {
+                None => None,
+                Some(s) if s.is_finite() && (0.0..=3600.0).contains(&s) =>
+                {
+                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                    Some((s * 1e9).round() as u64)
+                }
+                Some(s) => {
+                    return Err(invalid(
+                        "fusion.max_evidence_age_s",
+                        "seconds in [0, 3600]",
+                        s,
+                    ));
+                }
+            },
             models: match &f.models {
                 Some(m) if m.is_empty() => {
                     return Err(invalid(
@@ -649,6 +689,44 @@ pub fn read_config_text(path: &Path) -> Result<String, ConfigError> {
         });
     }
     Ok(text)
+}
+
+/// A section's `bundle` or `bundles`, resolved: the first bundle and the others.
+fn bundle_list(
+    section: &str,
+    s: &SensorSection,
+    resolve: &dyn Fn(&Path) -> PathBuf,
+) -> Result<(Option<PathBuf>, Vec<PathBuf>), ConfigError> {
+    let Some(list) = &s.bundles else {
+        return Ok((s.bundle.as_deref().map(resolve), Vec::new()));
+    };
+    if s.bundle.is_some() {
+        return Err(invalid(
+            &format!("{section}.bundles"),
+            "either bundle or bundles, not both",
+            "both",
+        ));
+    }
+    if list.is_empty() || list.len() > MAX_SENSOR_BUNDLES {
+        return Err(invalid(
+            &format!("{section}.bundles"),
+            "1 to 4 bundle directories",
+            format!("{} of them", list.len()),
+        ));
+    }
+    let paths: Vec<PathBuf> = list.iter().map(|p| resolve(p)).collect();
+    for (i, p) in paths.iter().enumerate() {
+        if paths[..i].contains(p) {
+            return Err(invalid(
+                &format!("{section}.bundles"),
+                "each bundle once",
+                format!("{} twice", p.display()),
+            ));
+        }
+    }
+    let mut rest = paths.into_iter();
+    let first = rest.next();
+    Ok((first, rest.collect()))
 }
 
 /// Whether a section leaves the physics evidence to its bundle's bearing (no `bearing`, no `rpm`, no
@@ -993,6 +1071,23 @@ mod tests {
                 "[resample]\nmode = \"sometimes\"\n[default_sensor]\nbundle = \"b\"",
                 "resample.mode",
             ),
+            (
+                "[default_sensor]\nbundle = \"b\"\nbundles = [\"c\"]",
+                "default_sensor.bundles",
+            ),
+            ("[default_sensor]\nbundles = []", "default_sensor.bundles"),
+            (
+                "[default_sensor]\nbundles = [\"a\", \"b\", \"c\", \"d\", \"e\"]",
+                "default_sensor.bundles",
+            ),
+            (
+                "[[sensor]]\nname = \"x\"\nbundles = [\"a\", \"./a\"]",
+                "sensor[0].bundles",
+            ),
+            (
+                "[fusion]\nmax_evidence_age_s = -1\n[default_sensor]\nbundle = \"b\"",
+                "fusion.max_evidence_age_s",
+            ),
         ];
         for (text, field) in cases {
             let err = EngineConfig::from_toml_str(text, Path::new(".")).unwrap_err();
@@ -1000,6 +1095,21 @@ mod tests {
         }
         let err = EngineConfig::from_toml_str("[fusion]\nrulez = 1", Path::new(".")).unwrap_err();
         assert!(err.to_string().contains("rulez"), "{err}");
+    }
+
+    #[test]
+    fn several_bundles_per_sensor() {
+        let c = EngineConfig::from_toml_str(
+            "[fusion]\nmax_evidence_age_s = 0.5\n[default_sensor]\nbundles = [\"a\", \"b\"]\n[[sensor]]\nname = \"s\"\ngroup = \"g\"",
+            Path::new("/base"),
+        )
+        .unwrap();
+        let d = c.default_sensor.unwrap();
+        assert_eq!(d.bundle.as_deref(), Some(Path::new("/base/a")));
+        assert_eq!(d.extra_bundles, [Path::new("/base/b")]);
+        // A sensor without a bundle of its own takes the default's, all of them.
+        assert_eq!(c.sensors[0].1.extra_bundles, d.extra_bundles);
+        assert_eq!(c.fusion.max_evidence_age_ns, Some(500_000_000));
     }
 
     #[test]

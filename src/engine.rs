@@ -36,7 +36,7 @@ use crate::stream::{
     BlockError, BlockReport, MAX_PIPELINE_CHANNELS, SampleBlockRef, StreamFront, StreamOptions,
     StreamOptionsError, WindowRef,
 };
-use crate::verdict::{MAX_CLASSES, Verdict};
+use crate::verdict::{MAX_CLASSES, MAX_FUSED_BUNDLES, Verdict};
 
 /// Most sensors in one fusion group.
 pub const MAX_GROUP_MEMBERS: usize = 8;
@@ -168,6 +168,19 @@ pub enum SensorSetupError {
     /// The order tracking of a speed channel cannot be planned.
     #[error("physics: order tracking: {0}")]
     OrderTracking(robodiag_physics::order::OrderError),
+    /// Evidence of one bundle cannot be fused in another's frame (a sensor's several bundles, or a
+    /// group whose sensors run different bundles).
+    #[error(
+        "the evidence of bundle {from} cannot be fused with bundle {to}'s: {problem} (fuse bundles whose classes are all classes of the first, by name)"
+    )]
+    FrameMismatch {
+        /// The bundle whose evidence would be fused.
+        from: String,
+        /// The bundle of the frame it would be fused in.
+        to: String,
+        /// What has no place.
+        problem: String,
+    },
 }
 
 /// What failed in one window ([`EnginePushError::Window`]).
@@ -261,6 +274,9 @@ pub struct EngineHealth {
     pub refused_sensor_blocks: u64,
     /// Windows whose features or inference failed.
     pub failed_windows: u64,
+    /// Another member's (a group sensor's, a second bundle's) evidence left out of a window's fusion
+    /// for being older than the maximum age ([`crate::config::FusionOverrides::max_evidence_age_ns`]).
+    pub stale_evidence: u64,
 }
 
 /// A loaded bundle with its planned fusion.
@@ -315,6 +331,11 @@ struct Sensor {
     name: String,
     bundle: usize,
     group: Option<usize>,
+    /// The sensor's further bundles, each run as a silent companion entry fed the same blocks: their
+    /// newest evidence joins this sensor's windows ([`SensorConfig::extra_bundles`]).
+    companions: Vec<usize>,
+    /// Whether this entry is another sensor's companion (no verdicts of its own, no alarms).
+    companion: bool,
     front: StreamFront,
     work: SensorWork,
     /// How the sensor's channels feed the pipeline's: the config's renamings and position.
@@ -324,6 +345,29 @@ struct Sensor {
     /// until a block resolved (or after a block's channels failed to resolve).
     layout: Option<usize>,
     layout_names: String,
+}
+
+/// Another engine entry whose newest evidence joins a sensor's windows.
+#[derive(Debug, Clone, Copy, Default)]
+struct Source {
+    /// Its index.
+    sensor: usize,
+    /// Its frame map in [`Engine::frame_maps`] (`None`: the same bundle).
+    map: Option<usize>,
+    /// Its bundle's slot in the verdict's per-bundle counts.
+    slot: usize,
+}
+
+/// Most sources of one window: the group's other members and the sensor's other bundles.
+const MAX_SOURCES: usize = MAX_GROUP_MEMBERS + crate::config::MAX_SENSOR_BUNDLES;
+
+/// What one window fuses besides its own evidence.
+struct Fusing<'a> {
+    sources: &'a [Source],
+    maps: &'a [(usize, usize, Vec<usize>)],
+    max_age_ns: u64,
+    /// The bundles' names by slot; empty unless the window fuses more than its own bundle's.
+    slot_names: &'a [&'a str],
 }
 
 /// The per-window working state of a sensor (split from the stream front so both can be borrowed).
@@ -336,6 +380,8 @@ struct SensorWork {
     per_model: Vec<f64>,
     voted: Vec<f64>,
     row: Vec<f64>,
+    /// Another bundle's evidence row mapped into this bundle's plan.
+    mapped: Vec<f64>,
     /// The last `temporal_window` windows' evidence rows (one per model per window).
     history: EvidenceHistory,
     /// This window's rows plus the group's, assembled for one combination.
@@ -557,6 +603,11 @@ pub struct Engine {
     rpm_hints: HashMap<String, f64>,
     /// Each sensor's alarm level ([`crate::alarm`]), fed by every window.
     alarms: AlarmTracker,
+    /// The sample time of each sensor's `latest` evidence (ns).
+    latest_t: Vec<u64>,
+    /// Where the plan sets of one bundle go in another's plan: `(from, to, map)`, for evidence fused
+    /// across bundles (a sensor's several bundles, a group of sensors with different bundles).
+    frame_maps: Vec<(usize, usize, Vec<usize>)>,
 }
 
 impl Engine {
@@ -577,12 +628,16 @@ impl Engine {
             planners: FftPlanners::new(),
             rpm_hints: HashMap::new(),
             alarms: AlarmTracker::new(config.alarm.clone()),
+            latest_t: Vec::new(),
+            frame_maps: Vec::new(),
         };
         let dirs: Vec<Option<PathBuf>> = config
             .default_sensor
             .iter()
-            .map(|s| s.bundle.clone())
-            .chain(config.sensors.iter().map(|(_, s)| s.bundle.clone()))
+            .chain(config.sensors.iter().map(|(_, s)| s))
+            .flat_map(|s| {
+                std::iter::once(s.bundle.clone()).chain(s.extra_bundles.iter().cloned().map(Some))
+            })
             .collect();
         for dir in dirs {
             engine.bundle_index(dir.as_deref())?;
@@ -752,21 +807,110 @@ impl Engine {
                 }
             },
         };
+        // The sensor's other bundles first, so its windows fuse their newest evidence.
+        let companions = std::mem::take(&mut self.sensors[idx].companions);
+        let mut companion_failure = None;
+        for &c in &companions {
+            if let Err(e) = self.push_sensor(c, block, &mut |_| {})
+                && companion_failure.is_none()
+            {
+                companion_failure = Some(e);
+            }
+        }
+        self.sensors[idx].companions = companions;
+        let report = self.push_sensor(idx, block, on_verdict)?;
+        match companion_failure {
+            Some(e) => Err(e),
+            None => Ok(report),
+        }
+    }
+
+    /// One engine entry's share of a block (a sensor, or a companion: another bundle of one).
+    fn push_sensor(
+        &mut self,
+        idx: usize,
+        block: &SampleBlockRef<'_>,
+        on_verdict: &mut dyn FnMut(&Verdict),
+    ) -> Result<BlockReport, EnginePushError> {
         let Engine {
             bundles,
             sensors,
             latest,
+            latest_t,
             groups,
             health,
             alarms,
+            frame_maps,
+            config,
             ..
         } = self;
-        let sensor = &mut sensors[idx];
-        let bundle = &bundles[sensor.bundle];
-        let members: &[usize] = match sensor.group {
-            Some(g) if bundle.across_group => &groups[g].1,
+        // Whose newest evidence joins this sensor's windows: its group's members and its companions,
+        // each with its frame map (when its bundle is another) and its bundle's slot in the verdict.
+        let me_bundle = sensors[idx].bundle;
+        let mut sources = [Source::default(); MAX_SOURCES];
+        let mut n_sources = 0;
+        let mut slots = [usize::MAX; MAX_FUSED_BUNDLES];
+        slots[0] = me_bundle;
+        let mut n_slots = 1;
+        let members: &[usize] = match sensors[idx].group {
+            Some(g) if bundles[me_bundle].across_group => &groups[g].1,
             _ => &[],
         };
+        for &g in members.iter().chain(&sensors[idx].companions) {
+            if g == idx || n_sources == MAX_SOURCES {
+                continue;
+            }
+            let from = sensors[g].bundle;
+            let map = if from == me_bundle {
+                None
+            } else {
+                match frame_maps
+                    .iter()
+                    .position(|(f, t, _)| (*f, *t) == (from, me_bundle))
+                {
+                    Some(m) => Some(m),
+                    None => continue, // not fusable (refused when the sensors registered)
+                }
+            };
+            let slot = match slots[..n_slots].iter().position(|&b| b == from) {
+                Some(s) => s,
+                None if n_slots < MAX_FUSED_BUNDLES => {
+                    slots[n_slots] = from;
+                    n_slots += 1;
+                    n_slots - 1
+                }
+                None => MAX_FUSED_BUNDLES - 1,
+            };
+            sources[n_sources] = Source {
+                sensor: g,
+                map,
+                slot,
+            };
+            n_sources += 1;
+        }
+        let mut slot_names = [""; MAX_FUSED_BUNDLES];
+        if n_slots > 1 {
+            for (n, &b) in slot_names.iter_mut().zip(&slots[..n_slots]) {
+                *n = bundles[b]
+                    .dir
+                    .as_deref()
+                    .and_then(Path::file_name)
+                    .and_then(|f| f.to_str())
+                    .unwrap_or("physics");
+            }
+        }
+        let fuse = Fusing {
+            sources: &sources[..n_sources],
+            maps: frame_maps,
+            max_age_ns: config
+                .fusion
+                .max_evidence_age_ns
+                .unwrap_or(crate::config::DEFAULT_MAX_EVIDENCE_AGE_NS),
+            slot_names: &slot_names[..n_slots],
+        };
+        let sensor = &mut sensors[idx];
+        let is_companion = sensor.companion;
+        let bundle = &bundles[sensor.bundle];
         let Sensor {
             front,
             work,
@@ -888,7 +1032,17 @@ impl Engine {
                 return;
             }
             health.windows += 1;
-            match work.process(bundle, &w, idx, members, latest, sensor_id) {
+            match work.process(
+                bundle,
+                &w,
+                idx,
+                &fuse,
+                latest,
+                latest_t,
+                &mut health.stale_evidence,
+                sensor_id,
+            ) {
+                Ok(_) if is_companion => {}
                 Ok(mut v) => {
                     let class = v.class_id.and_then(|c| bundle.classes.get(usize::from(c)));
                     alarms.on_verdict(&mut v, class.map(String::as_str));
@@ -949,12 +1103,6 @@ impl Engine {
 
     /// Registers a new sensor. A pipeline without a fixed rate runs at the rate of the sensor's first block.
     fn register(&mut self, name: &str, first_rate_hz: f64) -> Result<usize, EnginePushError> {
-        if self.sensors.len() >= self.config.max_sensors {
-            return Err(EnginePushError::SensorRefused {
-                sensor: name.to_owned(),
-                reason: "max_sensors reached",
-            });
-        }
         let sc: SensorConfig = match self.config.sensors.iter().find(|(n, _)| n == name) {
             Some((_, s)) => s.clone(),
             None => match &self.config.default_sensor {
@@ -967,6 +1115,119 @@ impl Engine {
                 }
             },
         };
+        let setup = |source: SensorSetupError| EnginePushError::SensorSetup {
+            sensor: name.to_owned(),
+            source: Box::new(source),
+        };
+        // A sensor with several bundles is one entry per bundle (the others silent companions of the
+        // first), so it takes that many of `max_sensors`.
+        if self.sensors.len() + 1 + sc.extra_bundles.len() > self.config.max_sensors {
+            return Err(EnginePushError::SensorRefused {
+                sensor: name.to_owned(),
+                reason: "max_sensors reached",
+            });
+        }
+        let primary = self
+            .bundle_index(sc.bundle.as_deref())
+            .map_err(|e| setup(Box::new(e).into()))?;
+        for dir in &sc.extra_bundles {
+            let b = self
+                .bundle_index(Some(dir))
+                .map_err(|e| setup(Box::new(e).into()))?;
+            self.frame_map(b, primary).map_err(setup)?;
+        }
+        let before = self.sensors.len();
+        let idx = self.register_with(name, first_rate_hz, &sc, false)?;
+        for (k, dir) in sc.extra_bundles.iter().enumerate() {
+            let c = SensorConfig {
+                bundle: Some(dir.clone()),
+                extra_bundles: Vec::new(),
+                physics: None,
+                physics_from_bundle: None,
+                group: None,
+                ..sc.clone()
+            };
+            match self.register_with(&format!("{name}+{}", k + 1), first_rate_hz, &c, true) {
+                Ok(ci) => self.sensors[idx].companions.push(ci),
+                Err(e) => {
+                    // All of the sensor or none of it: forget what was registered.
+                    self.sensors.truncate(before);
+                    self.latest.truncate(before);
+                    self.latest_t.truncate(before);
+                    self.by_name.retain(|_, &mut i| i < before);
+                    for (_, members) in &mut self.groups {
+                        members.retain(|&m| m < before);
+                    }
+                    return Err(e);
+                }
+            }
+        }
+        Ok(idx)
+    }
+
+    /// Where the plan sets of bundle `from` go in bundle `to`'s plan (cached): each class by name, Θ to
+    /// Θ (what `from` does not know stays unknown), a set of classes to the same set if `to`'s plan has
+    /// it. `Ok(())` for the same bundle.
+    fn frame_map(&mut self, from: usize, to: usize) -> Result<(), SensorSetupError> {
+        if from == to
+            || self
+                .frame_maps
+                .iter()
+                .any(|(f, t, _)| (*f, *t) == (from, to))
+        {
+            return Ok(());
+        }
+        let (a, b) = (&self.bundles[from], &self.bundles[to]);
+        let name = |rt: &BundleRuntime| {
+            rt.dir
+                .as_deref()
+                .map_or_else(|| "(physics only)".to_owned(), |d| d.display().to_string())
+        };
+        let mismatch = |problem: String| SensorSetupError::FrameMismatch {
+            from: name(a),
+            to: name(b),
+            problem,
+        };
+        let mut map = Vec::with_capacity(a.plan.sets().len());
+        for (j, set) in a.plan.sets().iter().enumerate() {
+            if j == a.theta_index {
+                map.push(b.theta_index);
+                continue;
+            }
+            let mut image = 0u64;
+            for (c, class) in a.classes.iter().enumerate() {
+                if c < 64 && set.0 & (1 << c) != 0 {
+                    let Some(p) = b.classes.iter().position(|x| x == class) else {
+                        return Err(mismatch(format!("its class {class:?} is not one of them")));
+                    };
+                    image |= 1 << p;
+                }
+            }
+            let Some(i) = b.plan.sets().iter().position(|s| s.0 == image) else {
+                return Err(mismatch(format!(
+                    "its set of classes {:?} has no place in the other's plan",
+                    a.classes
+                        .iter()
+                        .enumerate()
+                        .filter(|(c, _)| *c < 64 && set.0 & (1 << c) != 0)
+                        .map(|(_, n)| n.as_str())
+                        .collect::<Vec<_>>()
+                )));
+            };
+            map.push(i);
+        }
+        self.frame_maps.push((from, to, map));
+        Ok(())
+    }
+
+    /// Registers one engine entry: a sensor, or (`companion`) another bundle of one.
+    fn register_with(
+        &mut self,
+        name: &str,
+        first_rate_hz: f64,
+        sc: &SensorConfig,
+        companion: bool,
+    ) -> Result<usize, EnginePushError> {
         let setup = |source: SensorSetupError| EnginePushError::SensorSetup {
             sensor: name.to_owned(),
             source: Box::new(source),
@@ -1130,7 +1391,15 @@ impl Engine {
         let per_window =
             rt.use_model.iter().filter(|&&u| u).count() + usize::from(physics.is_some());
         let history_cap = rt.temporal_window * per_window;
-        let batch_cap = history_cap + (members_max - 1) * per_window;
+        // Another member's newest window: its bundle's models (and physics) rows, whichever bundle.
+        let member_rows = self
+            .bundles
+            .iter()
+            .map(|r| r.use_model.iter().filter(|&&u| u).count() + 1)
+            .max()
+            .unwrap_or(1)
+            .max(per_window);
+        let batch_cap = history_cap + (members_max - 1 + sc.extra_bundles.len()) * member_rows;
         let history = rt.plan.history(history_cap).map_err(|e| setup(e.into()))?;
         let batch = rt.plan.history(batch_cap).map_err(|e| setup(e.into()))?;
         let latest = rt.plan.history(per_window).map_err(|e| setup(e.into()))?;
@@ -1142,6 +1411,7 @@ impl Engine {
             per_model: vec![0.0; n_models * k],
             voted: vec![0.0; k],
             row: vec![0.0; width],
+            mapped: vec![0.0; width],
             history,
             batch,
             ws: rt.plan.workspace(batch_cap),
@@ -1169,9 +1439,20 @@ impl Engine {
                         self.groups.len() - 1
                     }
                 };
+                // Members with another bundle fuse each other's evidence through the frame maps; a
+                // member whose classes cannot be mapped is a setup error, not a silent loner.
+                let others: Vec<usize> = self.groups[g]
+                    .1
+                    .iter()
+                    .map(|&m| self.sensors[m].bundle)
+                    .filter(|&o| o != b)
+                    .collect();
+                for o in others {
+                    self.frame_map(o, b).map_err(setup)?;
+                    self.frame_map(b, o).map_err(setup)?;
+                }
                 let members = &mut self.groups[g].1;
-                let same_bundle = members.iter().all(|&m| self.sensors[m].bundle == b);
-                if members.len() < MAX_GROUP_MEMBERS && same_bundle {
+                if members.len() < MAX_GROUP_MEMBERS {
                     members.push(idx);
                     Some(g)
                 } else {
@@ -1183,6 +1464,8 @@ impl Engine {
             name: name.to_owned(),
             bundle: b,
             group,
+            companions: Vec::with_capacity(sc.extra_bundles.len()),
+            companion,
             front,
             work,
             channel_map: sc.channels.clone(),
@@ -1191,7 +1474,10 @@ impl Engine {
             layout_names: String::with_capacity(256),
         });
         self.latest.push(latest);
-        self.by_name.insert(name.to_owned(), idx);
+        self.latest_t.push(0);
+        if !companion {
+            self.by_name.insert(name.to_owned(), idx);
+        }
         Ok(idx)
     }
 }
@@ -1212,13 +1498,16 @@ impl SensorWork {
     }
 
     /// Features, inference, evidence, fusion and decision for one window.
+    #[allow(clippy::too_many_arguments)]
     fn process(
         &mut self,
         rt: &BundleRuntime,
         w: &WindowRef<'_>,
         me: usize,
-        members: &[usize],
+        fuse: &Fusing<'_>,
         latest: &mut [EvidenceHistory],
+        latest_t: &mut [u64],
+        stale: &mut u64,
         sensor_id: u32,
     ) -> Result<Verdict, WindowError> {
         let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
@@ -1245,6 +1534,7 @@ impl SensorWork {
         // This window's evidence: one row per model, discounted by the model's reliability.
         let mine = &mut latest[me];
         mine.clear();
+        latest_t[me] = w.t_end_ns;
         for (m, probs) in self.per_model.chunks_exact(k).enumerate() {
             if !rt.use_model[m] {
                 continue;
@@ -1289,14 +1579,34 @@ impl SensorWork {
         if own_physics.is_some() {
             self.batch.push(&self.row)?;
         }
-        for &g in members {
-            if g == me {
+        // The other members' newest evidence, mapped into this bundle's frame where theirs is another,
+        // if it is recent enough.
+        let mut counts = [0u32; MAX_FUSED_BUNDLES];
+        counts[0] = u32::try_from(self.batch.len()).unwrap_or(u32::MAX);
+        for s in fuse.sources {
+            let g = s.sensor;
+            if latest[g].is_empty() {
+                continue;
+            }
+            if w.t_end_ns.saturating_sub(latest_t[g]) > fuse.max_age_ns {
+                *stale += 1;
                 continue;
             }
             for row in latest[g].iter_oldest_first() {
-                if self.batch.len() < self.batch.capacity() {
-                    self.batch.push(row)?;
+                if self.batch.len() >= self.batch.capacity() {
+                    break;
                 }
+                match s.map {
+                    None => self.batch.push(row)?,
+                    Some(m) => {
+                        self.mapped.fill(0.0);
+                        for (&to, &x) in fuse.maps[m].2.iter().zip(row) {
+                            self.mapped[to] += x;
+                        }
+                        self.batch.push(&self.mapped)?;
+                    }
+                }
+                counts[s.slot] += 1;
             }
         }
         let summary = if self.batch.is_empty() {
@@ -1342,6 +1652,9 @@ impl SensorWork {
         v.decimation = w.decimation;
         v.novel = novel;
         v.n_classes = u16::try_from(k).unwrap_or(u16::MAX);
+        if fuse.slot_names.len() > 1 {
+            v.set_bundle_evidences(fuse.slot_names, &counts);
+        }
         for (c, &i) in rt.singleton_index.iter().enumerate() {
             v.masses[c] = self.fused[i];
         }

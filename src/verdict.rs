@@ -10,6 +10,11 @@ use crate::alarm::AlarmLevel;
 pub const MAX_CLASSES: usize = 32;
 /// Bytes of a component name in a verdict (UTF-8, NUL-padded).
 pub const COMPONENT_NAME_LEN: usize = 24;
+/// Bundles whose evidence counts a verdict keeps apart (a sensor's own and up to three others; more
+/// are counted with the last).
+pub const MAX_FUSED_BUNDLES: usize = 4;
+/// Bytes of a bundle's name in a verdict (UTF-8, NUL-padded).
+pub const BUNDLE_NAME_LEN: usize = 32;
 
 /// One verdict: the fused evidence of a window and the decision taken on it.
 ///
@@ -71,6 +76,13 @@ pub struct Verdict {
     pub physics_kurtosis: f64,
     /// The sensor's alarm level after this window ([`crate::alarm`]: the hysteresis over its windows).
     pub alarm: AlarmLevel,
+    /// How many of the bundles' evidences took part, when the window fused more than its own bundle's
+    /// (0: only its own; see [`Verdict::bundle_evidences`]).
+    pub n_bundles: u8,
+    /// Evidences fused per bundle (the sensor's own first), the first `n_bundles`.
+    pub bundle_counts: [u32; MAX_FUSED_BUNDLES],
+    /// The bundles' names (their directories' names), NUL-padded, the first `n_bundles`.
+    pub bundle_names: [[u8; BUNDLE_NAME_LEN]; MAX_FUSED_BUNDLES],
 }
 
 impl Verdict {
@@ -100,7 +112,40 @@ impl Verdict {
         physics_rpm: 0.0,
         physics_kurtosis: 0.0,
         alarm: AlarmLevel::Ok,
+        n_bundles: 0,
+        bundle_counts: [0; MAX_FUSED_BUNDLES],
+        bundle_names: [[0; BUNDLE_NAME_LEN]; MAX_FUSED_BUNDLES],
     };
+
+    /// Records how many evidences of each bundle were fused (`names[i]` gave `counts[i]`; at most
+    /// [`MAX_FUSED_BUNDLES`], names truncated at a character boundary to fit).
+    pub fn set_bundle_evidences(&mut self, names: &[&str], counts: &[u32]) {
+        let n = names.len().min(counts.len()).min(MAX_FUSED_BUNDLES);
+        self.n_bundles = u8::try_from(n).unwrap_or(0);
+        for i in 0..n {
+            let name = names[i];
+            let mut end = name.len().min(BUNDLE_NAME_LEN);
+            while !name.is_char_boundary(end) {
+                end -= 1;
+            }
+            self.bundle_names[i] = [0; BUNDLE_NAME_LEN];
+            self.bundle_names[i][..end].copy_from_slice(&name.as_bytes()[..end]);
+            self.bundle_counts[i] = counts[i];
+        }
+    }
+
+    /// The evidences fused per bundle, `(name, count)`, the sensor's own bundle first; empty when the
+    /// window fused only its own bundle's evidence.
+    pub fn bundle_evidences(&self) -> impl Iterator<Item = (&str, u32)> {
+        (0..usize::from(self.n_bundles).min(MAX_FUSED_BUNDLES)).map(|i| {
+            let b = &self.bundle_names[i];
+            let end = b.iter().position(|&c| c == 0).unwrap_or(BUNDLE_NAME_LEN);
+            (
+                std::str::from_utf8(&b[..end]).unwrap_or("?"),
+                self.bundle_counts[i],
+            )
+        })
+    }
 
     /// The masses over the classes and Θ (Θ last).
     pub fn masses(&self) -> &[f64] {
@@ -205,6 +250,16 @@ impl Verdict {
                 out,
                 ",\"physics\":{{\"inner_race_db\":{i},\"outer_race_db\":{o},\"ball_db\":{b},\"cage_db\":{c},\"band_hz\":[{lo},{hi}],\"rpm\":{rpm},\"band_kurtosis\":{kurtosis}}}"
             );
+        }
+        if self.n_bundles > 0 {
+            out.push_str(",\"bundles\":{");
+            for (i, (name, n)) in self.bundle_evidences().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                let _ = write!(out, "{}:{n}", json_str(name));
+            }
+            out.push('}');
         }
         if self.decimation != 1 {
             let _ = write!(out, ",\"decimation\":{}", self.decimation);

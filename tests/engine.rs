@@ -141,6 +141,7 @@ fn group_members_fuse_each_others_latest_evidence() {
     let mut config = EngineConfig::builtin_default(bundle.clone());
     config.default_sensor = Some(SensorConfig {
         bundle: Some(bundle),
+        extra_bundles: Vec::new(),
         physics: None,
         physics_from_bundle: None,
         channel: None,
@@ -387,4 +388,120 @@ fn a_speed_channel_without_a_valid_speed_gives_undecided_verdicts_not_failures()
     let speed = vec![1500.0f32; x.len()];
     let v = run_named(&mut engine, &interleave(&[&x, &speed]), 2, "DE,speed_rpm").unwrap();
     assert!(v.iter().all(|v| v.physics), "{v:?}");
+}
+
+/// A sensor section with `bundles` (the config's form) and a group.
+fn sensor_config(bundles: &[std::path::PathBuf], group: Option<&str>) -> SensorConfig {
+    SensorConfig {
+        bundle: Some(bundles[0].clone()),
+        extra_bundles: bundles[1..].to_vec(),
+        physics: None,
+        physics_from_bundle: None,
+        channel: None,
+        channels: Default::default(),
+        group: group.map(str::to_owned),
+    }
+}
+
+#[test]
+fn a_sensor_fuses_the_newest_evidence_of_its_other_bundles_and_says_how_many() {
+    // Two byte-identical bundles in two directories: the second must not leave the fusion.
+    let (a, b) = (test_bundle!("multi-a"), test_bundle!("multi-b"));
+    let mut config = EngineConfig::builtin_default(a.clone());
+    config.default_sensor = Some(sensor_config(&[a.clone(), b.clone()], None));
+    let mut e = Engine::new(&config).unwrap();
+    let x = signal(4_000, 8);
+    let v = run(&mut e, "s", &x, 500, 12_000.0);
+    assert_eq!(
+        v.len(),
+        1 + (4_000 - 256) / 128,
+        "one verdict per window of the first bundle"
+    );
+    let last = v.last().unwrap();
+    // Its own 3 windows × 2 models, and the other bundle's newest window's 2 models.
+    assert_eq!(last.evidences, 8);
+    let per: Vec<(String, u32)> = last
+        .bundle_evidences()
+        .map(|(n, c)| (n.to_owned(), c))
+        .collect();
+    // (Names are kept to 32 bytes in a verdict.)
+    let name = |p: &std::path::Path| {
+        let n = p.file_name().unwrap().to_str().unwrap();
+        n[..n.len().min(32)].to_owned()
+    };
+    assert_eq!(per, [(name(&a), 6), (name(&b), 2)]);
+    let mut line = String::new();
+    last.write_json("s", e.class_names(0), None, None, &mut line);
+    assert!(
+        line.contains(&format!(
+            "\"bundles\":{{\"{}\":6,\"{}\":2}}",
+            name(&a),
+            name(&b)
+        )),
+        "{line}"
+    );
+    // The same evidence fused twice sharpens the verdict: never less belief than the first bundle
+    // alone on the same windows.
+    let alone = run(&mut default_engine("multi-alone"), "s", &x, 500, 12_000.0);
+    assert_eq!(alone.len(), v.len());
+    assert!(v.last().unwrap().belief >= alone.last().unwrap().belief - 1e-12);
+
+    // A second bundle whose classes the first lacks is refused with a clear error, not fused wrongly.
+    let c = test_bundle!("multi-c");
+    let path = c.join("bundle.json");
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    j["classes"][1] = serde_json::json!("unheard_of");
+    std::fs::write(&path, serde_json::to_vec(&j).unwrap()).unwrap();
+    let mut config = EngineConfig::builtin_default(a.clone());
+    config.default_sensor = Some(sensor_config(&[a.clone(), c], None));
+    let mut e = Engine::new(&config).unwrap();
+    let err = e
+        .push(&block("s", &x[..500], 12_000.0, 0, 0), &mut |_| {})
+        .unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("\"unheard_of\" is not one of them"),
+        "{err}"
+    );
+    assert_eq!(e.n_sensors(), 0, "all of the sensor or none of it");
+}
+
+#[test]
+fn group_members_with_other_bundles_fuse_and_old_evidence_is_dropped_and_counted() {
+    let (a, b) = (test_bundle!("xgroup-a"), test_bundle!("xgroup-b"));
+    let mut config = EngineConfig::builtin_default(a.clone());
+    config.default_sensor = Some(sensor_config(std::slice::from_ref(&a), Some("{prefix}")));
+    config.sensors.push((
+        "r1_FE".into(),
+        sensor_config(std::slice::from_ref(&b), Some("{prefix}")),
+    ));
+    config.fusion.max_evidence_age_ns = Some(50_000_000);
+    let mut e = Engine::new(&config).unwrap();
+    let (xa, xb) = (signal(6_000, 5), signal(6_000, 6));
+    let mut out: Vec<Verdict> = Vec::new();
+    let t = |seq: usize| (seq * 500) as u64 * 1_000_000_000 / 12_000;
+    for (seq, (ca, cb)) in xa.chunks(500).zip(xb.chunks(500)).enumerate() {
+        // FE goes quiet after 1000 samples (83 ms); DE goes on to 500 ms.
+        let names: &[(&str, &[f32])] = if seq < 2 {
+            &[("r1_DE", ca), ("r1_FE", cb)]
+        } else {
+            &[("r1_DE", ca)]
+        };
+        for &(name, chunk) in names {
+            e.push(
+                &block(name, chunk, 12_000.0, seq as u64, t(seq)),
+                &mut |v| out.push(*v),
+            )
+            .unwrap();
+        }
+    }
+    // While both publish, each fuses the other's newest window across the two bundles...
+    let fe_last = out.iter().rev().find(|v| v.sensor == 1).unwrap();
+    assert_eq!(fe_last.evidences, 8);
+    assert_eq!(fe_last.bundle_evidences().count(), 2);
+    // ...and once FE's newest evidence is more than 50 ms old, DE fuses its own alone, and says so.
+    let de_last = out.iter().rev().find(|v| v.sensor == 0).unwrap();
+    assert_eq!(de_last.evidences, 6);
+    assert!(e.health().stale_evidence > 0);
 }

@@ -651,6 +651,8 @@ impl WireVerdict {
             physics_kurtosis: 0.0,
             alarm: robodiag::AlarmLevel::from_code(self.alarm)
                 .unwrap_or(robodiag::AlarmLevel::Warn),
+            // Not on the wire (v3): the per-bundle counts of a sensor with several bundles.
+            ..robodiag::Verdict::EMPTY
         }
     }
 

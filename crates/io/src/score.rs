@@ -115,6 +115,8 @@ pub struct EngineCounters {
     pub refused_sensor_blocks: u64,
     /// Windows whose features or inference failed.
     pub failed_windows: u64,
+    /// Other members' evidence left out of a window's fusion for its age.
+    pub stale_evidence: u64,
 }
 
 /// What the summary says about the run besides the verdicts.
@@ -431,6 +433,9 @@ impl ReplayTally {
             h.refused_blocks + h.refused_sensor_blocks,
             h.failed_windows
         );
+        if h.stale_evidence > 0 {
+            let _ = write!(t, ", {} member evidences too old to fuse", h.stale_evidence);
+        }
         for (e, n) in &self.errors {
             let _ = write!(t, "\nerror ({n}x): {e}");
         }
@@ -463,7 +468,7 @@ impl ReplayTally {
                 "gaps": h.gaps, "bad_samples": h.bad_samples, "bad_blocks": h.bad_blocks,
                 "rate_changes": h.rate_changes, "resets": h.resets,
                 "refused_blocks": h.refused_blocks, "refused_sensor_blocks": h.refused_sensor_blocks,
-                "failed_windows": h.failed_windows,
+                "failed_windows": h.failed_windows, "stale_evidence": h.stale_evidence,
             },
             "errors": self.errors,
         });

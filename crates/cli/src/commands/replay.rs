@@ -139,6 +139,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 s.physics = robodiag::engine::bundle_physics(dir, tuning)?;
             }
             s.bundle = None;
+            s.extra_bundles.clear();
             any |= s.physics.is_some();
         }
         if !any {
@@ -150,7 +151,17 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let mut healthy_stats: Vec<[f64; 4]> = Vec::new();
     let reader = LogReader::open(&args.log)?;
     // Offline, every sensor of the log gets a stream: the daemon's cap is about one core's budget.
-    config.max_sensors = config.max_sensors.max(reader.sensors().len());
+    // (A sensor with several bundles takes one entry per bundle.)
+    let per_sensor = 1 + config
+        .default_sensor
+        .iter()
+        .chain(config.sensors.iter().map(|(_, s)| s))
+        .map(|s| s.extra_bundles.len())
+        .max()
+        .unwrap_or(0);
+    config.max_sensors = config
+        .max_sensors
+        .max(reader.sensors().len().saturating_mul(per_sensor));
     let mut engine = Engine::new(&config)?;
     // Whether the log is labelled at all (recording labels or labelled segments); each verdict's label
     // is the one of its window (`LogReader::label_at`).
@@ -394,6 +405,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             refused_blocks: h.refused_blocks,
             refused_sensor_blocks: h.refused_sensor_blocks,
             failed_windows: h.failed_windows,
+            stale_evidence: h.stale_evidence,
         },
     });
     let mut summary = summary;

@@ -349,3 +349,89 @@ fn print_is_a_table_at_a_terminal_and_json_lines_when_piped() {
     let text = String::from_utf8_lossy(&json.stdout);
     assert!(text.trim_start().starts_with('{'), "{text}");
 }
+
+/// A sensor running the default bundle and the first paper's together (`bundles = [...]`): every verdict
+/// says how many evidences of each bundle it fused, and the fused accuracy on the paper's held-out CWRU
+/// windows (its 7 classes, 0 hp, drive end) is at least the better of the two alone.
+#[test]
+fn default_and_paper_bundles_fused_on_one_sensor_real_data() {
+    let Some(data) =
+        robodiag_testkit::shared_data("cwru").filter(|d| d.join("manifest.json").is_file())
+    else {
+        eprintln!("SKIP default_and_paper_bundles_fused_on_one_sensor_real_data: no CWRU data");
+        return;
+    };
+    let dir = tmp("two-bundles");
+    let log = dir.join("test.mcap");
+    let o = Command::new(bin())
+        .args(["import", "cwru"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&log)
+        .args([
+            "--labels",
+            "normal,inner,outer",
+            "--loads",
+            "0",
+            "--channels",
+            "DE",
+            "--start",
+            "0.7",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let config = dir.join("both.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[default_sensor]\nbundles = [{:?}, {:?}]\n",
+            repo().join("models/default"),
+            repo().join("models/paper-dbn-ds")
+        ),
+    )
+    .unwrap();
+    let accuracy = |args: &[&str], tag: &str| {
+        let (summary, out) = (
+            dir.join(format!("{tag}.json")),
+            dir.join(format!("{tag}.jsonl")),
+        );
+        let mut a = vec![log.to_str().unwrap(), "-q", "--summary-json"];
+        a.push(summary.to_str().unwrap());
+        a.extend(["--out", out.to_str().unwrap()]);
+        a.extend(args);
+        let o = replay(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        let lines: Vec<serde_json::Value> = std::fs::read_to_string(&out)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        (s["accuracy"].as_f64().unwrap(), lines)
+    };
+    let default = repo().join("models/default");
+    let paper = repo().join("models/paper-dbn-ds");
+    let (a_default, _) = accuracy(&["--model", default.to_str().unwrap()], "default");
+    let (a_paper, _) = accuracy(&["--model", paper.to_str().unwrap()], "paper");
+    let (a_both, lines) = accuracy(&["--config", config.to_str().unwrap()], "both");
+    assert!(
+        a_both >= a_default.max(a_paper),
+        "fused {a_both} < default {a_default} / paper {a_paper}"
+    );
+    // Past each recording's first window, every verdict fused both bundles' evidence.
+    let both = lines
+        .iter()
+        .filter(|v| v["window"].as_u64() > Some(0))
+        .filter(|v| {
+            v["bundles"]["default"].as_u64() >= Some(2)
+                && v["bundles"]["paper-dbn-ds"].as_u64() >= Some(1)
+        })
+        .count();
+    let later = lines
+        .iter()
+        .filter(|v| v["window"].as_u64() > Some(0))
+        .count();
+    assert!(later > 100 && both == later, "{both} of {later}");
+}

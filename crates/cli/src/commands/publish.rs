@@ -26,13 +26,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use clap::Args;
 
-use robodiag_edge_daemon::daemon::{ServiceNames, wall_ns};
-use robodiag_edge_daemon::transport::shm::ShmTransport;
-use robodiag_edge_daemon::transport::{OnFull, Publisher, Transport};
+use robodiag_edge_daemon::daemon::publish::{BlockOut, SamplePublisher};
 use robodiag_edge_daemon::wire;
-
-/// How often the publisher looks for dead subscribers (a daemon killed without cleaning up).
-const PEER_CHECK: Duration = Duration::from_millis(500);
 use robodiag_io::log::{LogBlock, LogError, LogReader};
 use robodiag_io::npy::{NpyArray, NpyData};
 
@@ -353,39 +348,32 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
     }
     let t0 = t0.unwrap_or(0);
     let t_end = t_end.unwrap_or(t0);
-    let service = match (&args.service, &args.prefix) {
-        (Some(s), _) => s.clone(),
-        (None, p) => ServiceNames::with_prefix(p.as_deref().unwrap_or("")).samples,
-    };
-    let transport = ShmTransport::new("robodiag-publish");
-    let mut publisher =
-        transport.publisher::<wire::SampleBlock>(&service, OnFull::Wait(Duration::from_secs(2)))?;
-    if args.wait_subscriber > 0.0 {
-        let deadline = Instant::now() + Duration::from_secs_f64(args.wait_subscriber.min(3600.0));
-        while publisher.subscribers() == 0 && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        if publisher.subscribers() == 0 {
-            tracing::warn!(
-                "no subscriber on {service:?} after {} s; publishing anyway",
-                args.wait_subscriber
-            );
-        }
+    let mut publisher = SamplePublisher::open(
+        "robodiag-publish",
+        args.prefix.as_deref(),
+        args.service.as_deref(),
+    )?;
+    let service = publisher.service().to_owned();
+    if args.wait_subscriber > 0.0
+        && !publisher.wait_for_subscriber(Duration::from_secs_f64(args.wait_subscriber.min(3600.0)))
+    {
+        tracing::warn!(
+            "no subscriber on {service:?} after {} s; publishing anyway",
+            args.wait_subscriber
+        );
     }
     let mut seqs: Vec<SensorSeq> = Vec::new();
     let pass_ns = t_end.saturating_sub(t0).max(1);
     let start = Instant::now();
-    let mut sent = 0u64;
-    let mut frames = 0u64;
     let mut pass = 0u64;
-    // Blocks that reached no subscriber; blocks sent into a subscriber found dead afterwards.
-    let (mut unreached, mut maybe_lost, mut sent_since_check) = (0u64, 0u64, 0u64);
-    let mut next_check = Instant::now() + PEER_CHECK;
     'outer: loop {
         for block in rec.blocks() {
             let block = rec.select(block?, &args.channels)?;
             for it in items(&block, rec.named()) {
-                if args.max_blocks.is_some_and(|m| sent >= m) {
+                if args
+                    .max_blocks
+                    .is_some_and(|m| publisher.report().sent >= m)
+                {
                     break 'outer;
                 }
                 let signal_ns = (pass * pass_ns + it.t_first_ns.saturating_sub(t0)) as f64;
@@ -421,52 +409,17 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
                 s.last_source = Some(it.sequence);
                 let sequence = s.next;
                 s.next += 1;
-                let n_frames = it.samples.len() / it.n_channels;
-                let t_first = it.t_first_ns + pass * pass_ns;
-                if Instant::now() >= next_check {
-                    let m = publisher.maintain();
-                    if m.cleaned > 0 {
-                        maybe_lost += sent_since_check;
-                        tracing::warn!(
-                            "{} dead subscriber(s) cleaned up: up to {sent_since_check} block(s) sent since the \
-                             last check may be lost",
-                            m.cleaned
-                        );
-                    }
-                    sent_since_check = 0;
-                    next_check = Instant::now() + PEER_CHECK;
-                }
-                let mut err = None;
-                let reached = publisher.publish(&mut |b: &mut wire::SampleBlock| {
-                    if let Err(e) =
-                        b.set_header(it.sensor, it.n_channels, it.rate, sequence, t_first)
-                    {
-                        err = Some(e);
-                        return;
-                    }
-                    if !it.names.is_empty()
-                        && let Err(e) = b.set_channel_names(it.names)
-                    {
-                        err = Some(e);
-                        return;
-                    }
-                    match b.samples_mut(n_frames) {
-                        Ok(dst) => dst.copy_from_slice(&it.samples[..n_frames * it.n_channels]),
-                        Err(e) => err = Some(e),
-                    }
-                    b.flags = flags;
-                    b.sensor_id = idx as u32;
-                    b.t_sent_ns = wall_ns();
+                publisher.send(&BlockOut {
+                    sensor: it.sensor,
+                    n_channels: it.n_channels,
+                    names: it.names,
+                    rate_hz: it.rate,
+                    sequence,
+                    t_first_ns: it.t_first_ns + pass * pass_ns,
+                    flags,
+                    sensor_id: idx as u32,
+                    samples: it.samples,
                 })?;
-                if let Some(e) = err {
-                    bail!("sensor {:?}: {e}", it.sensor);
-                }
-                if reached == 0 {
-                    unreached += 1;
-                }
-                sent_since_check += 1;
-                sent += 1;
-                frames += n_frames as u64;
             }
         }
         if !args.repeat {
@@ -477,22 +430,24 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
             s.last_source = None;
         }
     }
-    let m = publisher.maintain();
-    if m.cleaned > 0 {
-        maybe_lost += sent_since_check;
-    }
+    let r = publisher.finish();
     let secs = start.elapsed().as_secs_f64();
     tracing::info!(
-        "{sent} blocks ({frames} frames) of {} sensor(s) to {service:?} in {secs:.2} s; {unreached} \
-         reached no subscriber (no daemon running), up to {maybe_lost} sent to a subscriber that died; {} \
+        "{} blocks ({} frames) of {} sensor(s) to {service:?} in {secs:.2} s; {} \
+         reached no subscriber (no daemon running), up to {} sent to a subscriber that died; {} \
          deliveries undelivered (subscriber buffer full for 2 s)",
+        r.sent,
+        r.frames,
         seqs.len(),
-        publisher.undelivered()
+        r.unreached,
+        r.maybe_lost,
+        r.undelivered
     );
-    if unreached > 0 || maybe_lost > 0 {
+    if r.unreached > 0 || r.maybe_lost > 0 {
         tracing::warn!(
-            "{} of {sent} block(s) may not have reached a daemon",
-            unreached + maybe_lost
+            "{} of {} block(s) may not have reached a daemon",
+            r.unreached + r.maybe_lost,
+            r.sent
         );
     }
     Ok(())

@@ -49,6 +49,7 @@
 
 pub mod diagnoser;
 pub mod health;
+pub mod publish;
 pub mod queue;
 pub mod spin;
 pub mod throttle;

@@ -38,6 +38,7 @@
 
 pub mod cdr;
 pub mod config;
+pub mod input;
 pub mod ros2;
 pub mod state;
 
@@ -67,9 +68,12 @@ pub enum BridgeError {
     /// The shared-memory transport failed.
     #[error("shared memory: {0}")]
     Transport(#[from] robodiag_edge_daemon::transport::TransportError),
+    /// A ROS 2 input could not start.
+    #[error("ROS 2 input: {0}")]
+    Input(String),
 }
 
-fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> BridgeError {
+pub(crate) fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> BridgeError {
     move |source| BridgeError::Zenoh { what, source }
 }
 
@@ -145,6 +149,9 @@ pub struct Bridge {
     /// Health comes from the daemon (shared-memory input): the periodic fleet health is not made up.
     daemon_health: bool,
     stats: BridgeStats,
+    inputs: Option<input::Inputs>,
+    /// Input drops already warned about.
+    drops_reported: u64,
 }
 
 impl std::fmt::Debug for Bridge {
@@ -237,7 +244,34 @@ impl Bridge {
             next_period: Instant::now() + period,
             daemon_health: false,
             stats: BridgeStats::default(),
+            inputs: None,
+            drops_reported: 0,
         })
+    }
+
+    /// Starts the `[[ros2.input]]` entries (if any): their subscribers, and their blocks to the
+    /// daemon's sample service `<prefix>robodiag/samples` over iceoryx2 ([`input`]).
+    ///
+    /// # Errors
+    ///
+    /// [`BridgeError`] when an input cannot start.
+    pub fn start_inputs(&mut self, prefix: Option<&str>) -> Result<(), BridgeError> {
+        if self.cfg.inputs.is_empty() || self.inputs.is_some() {
+            return Ok(());
+        }
+        let inputs = input::Inputs::start(&self.session, &self.cfg, prefix)?;
+        for (topic, key) in &inputs.keys {
+            tracing::info!("ROS 2 input {topic} on {key}");
+        }
+        self.inputs = Some(inputs);
+        Ok(())
+    }
+
+    /// The inputs' counters (`null` without inputs), as on the key `robodiag/<robot>/bridge`.
+    pub fn inputs_json(&self) -> serde_json::Value {
+        self.inputs
+            .as_ref()
+            .map_or(serde_json::Value::Null, input::Inputs::stats_json)
     }
 
     /// The `/diagnostics` key expression.
@@ -376,8 +410,27 @@ impl Bridge {
     ///
     /// [`BridgeError::Zenoh`].
     pub fn tick(&mut self) -> Result<Duration, BridgeError> {
+        if let Some(i) = &self.inputs {
+            i.tick();
+        }
         let now = Instant::now();
         if now >= self.next_period {
+            if let Some(i) = &self.inputs {
+                let dropped = i.dropped();
+                if dropped > self.drops_reported {
+                    tracing::warn!(
+                        "ROS 2 inputs: {} block(s) dropped (queue to the daemon full), {dropped} in all",
+                        dropped - self.drops_reported
+                    );
+                    self.drops_reported = dropped;
+                }
+                let body = serde_json::json!({"robot": self.cfg.robot, "inputs": i.stats_json()});
+                self.put(
+                    format!("robodiag/{}/bridge", self.cfg.robot),
+                    body.to_string(),
+                    "put the bridge's input counters",
+                )?;
+            }
             if !self.daemon_health {
                 let body = self.lock().state_json(&self.cfg.robot);
                 let mut levels = serde_json::Map::new();
@@ -402,7 +455,11 @@ impl Bridge {
     /// # Errors
     ///
     /// [`BridgeError::Zenoh`].
-    pub fn close(self) -> Result<(), BridgeError> {
+    pub fn close(mut self) -> Result<(), BridgeError> {
+        if let Some(i) = self.inputs.take() {
+            let stats = i.finish(Duration::from_secs(5));
+            tracing::info!("ROS 2 inputs: {stats}");
+        }
         self.session
             .close()
             .wait()

@@ -1,6 +1,7 @@
 //! `robodiag-bridge`: verdicts from the daemon's shared memory (as `robodiag listen` reads them), or
-//! verdict JSON lines on stdin (`robodiag replay LOG --print | robodiag-bridge --stdin`), onto Zenoh as
-//! ROS 2 `/diagnostics` and fleet keys (see the library's docs).
+//! verdict JSON lines on stdin (`robodiag replay LOG --print | robodiag-bridge --stdin`), onto Zenoh as ROS 2
+//! `/diagnostics` and fleet keys; and the `[[ros2.input]]` topics into the daemon (see the library's
+//! docs).
 
 use std::io::{BufRead as _, Read as _};
 use std::path::PathBuf;
@@ -107,8 +108,14 @@ fn run(args: Args) -> anyhow::Result<()> {
         signal_hook::flag::register(sig, Arc::clone(&stop)).context("signal handler")?;
     }
     let mut bridge = Bridge::open(cfg)?;
+    bridge.start_inputs(args.prefix.as_deref())?;
     let result = if args.stdin {
-        from_stdin(&mut bridge, &args, &stop)
+        from_lines(
+            &mut bridge,
+            &args,
+            &stop,
+            Box::new(std::io::BufReader::new(std::io::stdin())),
+        )
     } else {
         from_shm(&mut bridge, &args, &stop)
     };
@@ -119,6 +126,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         "robodiag-bridge: {} verdicts, {} level changes, {} /diagnostics, {} lines skipped",
         stats.verdicts, stats.level_changes, stats.diagnostics, stats.refused_lines
     );
+    let inputs = bridge.inputs_json();
+    if !inputs.is_null() {
+        eprintln!("robodiag-bridge: ROS 2 inputs {inputs}");
+    }
     bridge.close()?;
     result?;
     last?;
@@ -129,11 +140,15 @@ fn done(args: &Args, bridge: &Bridge) -> bool {
     args.count.is_some_and(|n| bridge.stats().verdicts >= n)
 }
 
-fn from_stdin(bridge: &mut Bridge, args: &Args, stop: &AtomicBool) -> anyhow::Result<()> {
+fn from_lines(
+    bridge: &mut Bridge,
+    args: &Args,
+    stop: &AtomicBool,
+    reader: Box<dyn std::io::BufRead + Send>,
+) -> anyhow::Result<()> {
     let (tx, rx) = std::sync::mpsc::sync_channel::<Input>(1024);
     std::thread::spawn(move || {
-        let stdin = std::io::stdin();
-        let mut lock = stdin.lock();
+        let mut lock = reader;
         let mut buf = Vec::new();
         loop {
             buf.clear();

@@ -70,6 +70,31 @@ pub fn publisher_token(
     )
 }
 
+/// The liveliness token of a message subscription (`MS`) of the bridge's node, for a topic of any
+/// type.
+#[allow(clippy::too_many_arguments)]
+pub fn subscriber_token(
+    domain_id: u32,
+    session_id: &str,
+    node_id: u32,
+    entity_id: u32,
+    namespace: &str,
+    topic: &str,
+    dds_type: &str,
+    type_hash: &str,
+) -> String {
+    format!(
+        "@ros2_lv/{domain_id}/{session_id}/{node_id}/{entity_id}/MS/%/{}/{NODE_NAME}/{}/{dds_type}/{type_hash}/{QOS}",
+        mangle(namespace),
+        mangle(topic)
+    )
+}
+
+/// `sensor_msgs/msg/Imu`'s REP-2016 type hash (ROS 2 Jazzy), as rosbags' `hash_rihs01` computes it
+/// (the interop test checks it).
+pub const IMU_TYPE_HASH: &str =
+    "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b";
+
 /// Bytes of an rmw_zenoh attachment.
 pub const ATTACHMENT_LEN: usize = 8 + 8 + 1 + 16;
 

@@ -62,7 +62,10 @@ def session(listen: str | None = None, connect: str | None = None):
     return zenoh.open(conf)
 
 
-def test_diagnostics_over_zenoh_decode_with_rosbags(tmp_path: Path) -> None:
+@pytest.mark.parametrize("source", ["stdin", "replay"])
+def test_diagnostics_over_zenoh_decode_with_rosbags(tmp_path: Path, source: str) -> None:
+    """`stdin`: replay's lines piped into the bridge; `replay`: `robodiag-bridge --replay LOG` runs the
+    engine's replay itself (a log replayed onto the network with the same config sections)."""
     robodiag = binary("ROBODIAG_BIN", "robodiag")
     bridge = binary("ROBODIAG_BRIDGE_BIN", "robodiag-bridge")
     if not (REPO / "models" / "default" / "bundle.json").is_file():
@@ -97,6 +100,8 @@ def test_diagnostics_over_zenoh_decode_with_rosbags(tmp_path: Path) -> None:
         return all(
             f"robodiag: {sensor}" in by_name
             and by_name[f"robodiag: {sensor}"].level == levels[v["alarm"]]
+            and {kv.key: kv.value for kv in by_name[f"robodiag: {sensor}"].values}.get("window")
+            == str(v["window"])
             for sensor, v in final.items()
         )
 
@@ -110,14 +115,22 @@ def test_diagnostics_over_zenoh_decode_with_rosbags(tmp_path: Path) -> None:
 
     with session(listen=endpoint) as s:
         sub = s.declare_subscriber(f"0/diagnostics/{DDS_TYPE}/*", on_sample)
-        proc = subprocess.Popen(
-            [bridge, "--stdin", "--connect", endpoint, "--robot", "rover1", "--linger", "30"],
-            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        )
+        common = ["--connect", endpoint, "--robot", "rover1", "--linger", "30"]
+        if source == "stdin":
+            proc = subprocess.Popen(
+                [bridge, "--stdin", *common],
+                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            )
+        else:
+            proc = subprocess.Popen(
+                [bridge, "--replay", log, "--robodiag", robodiag, *common],
+                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            )
         try:
-            # Replay's whole output, summary included (the bridge skips what is not a verdict).
-            proc.stdin.write(replay)
-            proc.stdin.close()
+            if source == "stdin":
+                # Replay's whole output, summary included (the bridge skips what is not a verdict).
+                proc.stdin.write(replay)
+                proc.stdin.close()
             # Watchdog: the periodic /diagnostics (1 s) carries the final levels once all lines are in.
             assert got_final.wait(60), f"no /diagnostics with the final levels; got {len(received)}"
             tokens = [str(r.ok.key_expr) for r in s.liveliness().get("@ros2_lv/0/**", timeout=10) if r.ok]
@@ -155,3 +168,15 @@ def test_diagnostics_over_zenoh_decode_with_rosbags(tmp_path: Path) -> None:
     # The fleet queryable answers with every sensor's level.
     state = json.loads(replies[0])
     assert {k: x["level"] for k, x in state["sensors"].items()} == {k: v["alarm"] for k, v in final.items()}
+
+
+def test_replay_without_the_robodiag_binary_is_a_clear_error(tmp_path: Path) -> None:
+    bridge = binary("ROBODIAG_BRIDGE_BIN", "robodiag-bridge")
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    r = subprocess.run(
+        [bridge, "--replay", tmp_path / "x.mcap", "--robodiag", tmp_path / "no-robodiag",
+         "--connect", endpoint],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert r.returncode != 0
+    assert "could not be started" in r.stderr and "ROBODIAG_BIN" in r.stderr, r.stderr

@@ -1,5 +1,6 @@
-//! `robodiag-bridge`: verdicts from the daemon's shared memory (as `robodiag listen` reads them), or
-//! verdict JSON lines on stdin (`robodiag replay LOG --print | robodiag-bridge --stdin`), onto Zenoh as ROS 2
+//! `robodiag-bridge`: verdicts from the daemon's shared memory (as `robodiag listen` reads them),
+//! verdict JSON lines on stdin (`robodiag replay LOG --print | robodiag-bridge --stdin`), or a log
+//! replayed by `robodiag replay` (`robodiag-bridge --replay LOG --config C`), onto Zenoh as ROS 2
 //! `/diagnostics` and fleet keys; and the `[[ros2.input]]` topics into the daemon (see the library's
 //! docs).
 
@@ -46,6 +47,18 @@ struct Args {
     /// Stop after this many verdicts.
     #[arg(long)]
     count: Option<u64>,
+    /// Replay this log onto the network: runs `robodiag replay LOG --print -q` (with `--config` and the
+    /// arguments after `--`) and publishes its verdicts, so a log is replayed with the same `[zenoh]`
+    /// and `[ros2]` sections as the daemon's.
+    #[arg(long, value_name = "LOG", conflicts_with = "stdin")]
+    replay: Option<PathBuf>,
+    /// The robodiag binary `--replay` runs (default: `$ROBODIAG_BIN`, beside this binary, or `robodiag`
+    /// on the PATH).
+    #[arg(long)]
+    robodiag: Option<PathBuf>,
+    /// Arguments after `--` go to `robodiag replay` (e.g. `-- --speed 1 --sensors joint3`).
+    #[arg(last = true)]
+    replay_args: Vec<String>,
 }
 
 enum Input {
@@ -109,7 +122,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let mut bridge = Bridge::open(cfg)?;
     bridge.start_inputs(args.prefix.as_deref())?;
-    let result = if args.stdin {
+    let result = if let Some(log) = &args.replay {
+        from_replay(&mut bridge, &args, &stop, log)
+    } else if args.stdin {
         from_lines(
             &mut bridge,
             &args,
@@ -206,6 +221,62 @@ fn from_lines(
             }
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
         }
+    }
+    Ok(())
+}
+
+/// The `robodiag` binary: `--robodiag`, `$ROBODIAG_BIN`, beside this binary, else on the `PATH`.
+fn robodiag_binary(args: &Args) -> PathBuf {
+    if let Some(p) = &args.robodiag {
+        return p.clone();
+    }
+    if let Some(p) = std::env::var_os("ROBODIAG_BIN") {
+        return PathBuf::from(p);
+    }
+    if let Ok(me) = std::env::current_exe() {
+        let beside = me.with_file_name("robodiag");
+        if beside.is_file() {
+            return beside;
+        }
+    }
+    PathBuf::from("robodiag")
+}
+
+/// `--replay LOG`: runs `robodiag replay LOG --print -q [--config C] [ARGS after --]` (the engine's own
+/// replay, so the network sees exactly replay's verdicts and alarms) and publishes its verdicts as
+/// they come.
+fn from_replay(
+    bridge: &mut Bridge,
+    args: &Args,
+    stop: &AtomicBool,
+    log: &std::path::Path,
+) -> anyhow::Result<()> {
+    let bin = robodiag_binary(args);
+    let mut cmd = std::process::Command::new(&bin);
+    cmd.arg("replay").arg(log).args(["--print", "-q"]);
+    if let Some(c) = &args.config {
+        cmd.arg("--config").arg(c);
+    }
+    cmd.args(&args.replay_args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped());
+    let mut child = cmd.spawn().with_context(|| {
+        format!(
+            "--replay runs `{} replay`; it could not be started (set --robodiag or ROBODIAG_BIN to the robodiag binary)",
+            bin.display()
+        )
+    })?;
+    let Some(out) = child.stdout.take() else {
+        bail!("robodiag replay: no stdout");
+    };
+    let r = from_lines(bridge, args, stop, Box::new(std::io::BufReader::new(out)));
+    if r.is_err() || stop.load(Ordering::Relaxed) {
+        let _ = child.kill();
+    }
+    let status = child.wait().context("robodiag replay")?;
+    r?;
+    if !status.success() && !stop.load(Ordering::Relaxed) {
+        bail!("robodiag replay failed ({status}); its message is above");
     }
     Ok(())
 }

@@ -68,6 +68,8 @@ pub struct BridgeState {
     sensors: BTreeMap<String, SensorState>,
     /// Lines that were not verdicts, and verdicts dropped for [`MAX_SENSORS`].
     pub refused: u64,
+    /// The daemon's reload count in its last health report.
+    reloads: Option<u64>,
 }
 
 impl BridgeState {
@@ -155,9 +157,34 @@ impl BridgeState {
         Ok((sensor, change))
     }
 
+    /// Every sensor back to `OK` (the daemon reloaded its bundle: a new bundle's verdicts earn their own
+    /// levels, the old bundle's `ERROR` is not carried over); returns the changes.
+    pub fn reset_levels(&mut self) -> Vec<LevelChange> {
+        let mut changes = Vec::new();
+        for (name, s) in &mut self.sensors {
+            if s.level != AlarmLevel::Ok {
+                changes.push(LevelChange {
+                    sensor: name.clone(),
+                    from: Some(s.level),
+                    to: AlarmLevel::Ok,
+                });
+                s.level = AlarmLevel::Ok;
+                s.changes += 1;
+            }
+        }
+        changes
+    }
+
     /// Takes a health report's alarm table (`{"alarms": {"<sensor>": {"level": "stale", …}}}`).
     pub fn on_health(&mut self, health: &Value) -> Vec<LevelChange> {
         let mut changes = Vec::new();
+        // A reload since the last report: every level restarts at OK, as the daemon's do.
+        if let Some(r) = health["reloads"].as_u64() {
+            if self.reloads.is_some_and(|before| r > before) {
+                changes = self.reset_levels();
+            }
+            self.reloads = Some(r);
+        }
         if let Some(alarms) = health["alarms"].as_object() {
             for (sensor, a) in alarms {
                 if let Some(level) = a["level"].as_str().and_then(AlarmLevel::from_name)
@@ -347,5 +374,36 @@ mod tests {
         }
         assert_eq!(s.refused, 4);
         assert!(s.on_verdict_line(&"x".repeat(MAX_LINE_BYTES + 1)).is_err());
+    }
+
+    #[test]
+    fn a_daemon_reload_resets_every_level_to_ok() {
+        let mut s = BridgeState::default();
+        s.on_verdict_line(LINE).unwrap();
+        let h = |r: u64| -> Value {
+            serde_json::from_str(&format!(r#"{{"reloads":{r},"alarms":{{}}}}"#)).unwrap()
+        };
+        assert!(
+            s.on_health(&h(0)).is_empty(),
+            "the first report only sets the count"
+        );
+        assert!(s.on_health(&h(0)).is_empty());
+        assert_eq!(s.sensors()["joint3"].level, AlarmLevel::Error);
+        let c = s.on_health(&h(1));
+        assert_eq!(c.len(), 1);
+        assert_eq!(
+            (c[0].from, c[0].to),
+            (Some(AlarmLevel::Error), AlarmLevel::Ok)
+        );
+        assert_eq!(s.diagnostic_array("r", 0).status[0].level, 0);
+        // The new bundle's verdicts raise their own levels again.
+        assert_eq!(
+            s.on_verdict_line(LINE).unwrap().1.unwrap().to,
+            AlarmLevel::Error
+        );
+        assert!(
+            s.on_health(&h(1)).is_empty(),
+            "no second reset without a second reload"
+        );
     }
 }

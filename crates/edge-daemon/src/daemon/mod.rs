@@ -1074,6 +1074,22 @@ impl<'a, 'p, D: Diagnoser, VP: Publisher<wire::WireVerdict>, HP: Publisher<wire:
     /// Swaps in a reloaded diagnoser: the old one's counters carry over, the class tables are rebuilt
     /// from the new one on its first verdicts.
     fn swap_diagnoser(&mut self, new: D) {
+        // Every alarm restarts at OK with the new bundle (its verdicts earn their own levels; the old
+        // bundle's ERROR is not carried over silently): the resets are logged as level changes, and
+        // the health's `reloads` count tells a consumer (the bridge) to reset what it holds.
+        if let Some(alarms) = self.diag.alarms() {
+            for (i, a) in alarms.sensors().iter().enumerate() {
+                if a.level != robodiag::AlarmLevel::Ok {
+                    info!(
+                        sensor = self.diag.sensor_name(u32::try_from(i).unwrap_or(u32::MAX)),
+                        from = a.level.name(),
+                        to = robodiag::AlarmLevel::Ok.name(),
+                        reason = "reload",
+                        "alarm level changed"
+                    );
+                }
+            }
+        }
         let old = std::mem::replace(&mut self.diag, new);
         let c = old.counters();
         let r = &mut self.retired;

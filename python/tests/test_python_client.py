@@ -108,3 +108,27 @@ def test_verdicts_through_shared_memory_equal_replay(tmp_path: Path) -> None:
     h = healths[0]
     assert h.totals["verdicts"] >= 1 and "sim_DE" in h.alarms, h
     assert isinstance(h.raw, wire.Health) and ctypes.sizeof(h.raw) == wire.HEALTH_SIZE
+
+
+def test_the_ctypes_layout_is_the_c_headers() -> None:
+    """Every field offset and size of robodiag_client.wire equals the generated C header's (whose
+    `_Static_assert`s come from the Rust layout, crates/bridge/tests/c_header.rs)."""
+    import re
+
+    text = (REPO / "clients" / "c" / "robodiag_wire.h").read_text()
+    offsets = {(t, f): int(o) for t, f, o in re.findall(r"offsetof\((\w+), (\w+)\) == (\d+)", text)}
+    sizes = {t: int(n) for t, n in re.findall(r"sizeof\((\w+)\) == (\d+)", text)}
+    checked = 0
+    for c_name, t in (
+        ("robodiag_verdict", wire.WireVerdict),
+        ("robodiag_health_counters", wire.HealthCounters),
+        ("robodiag_sensor_alarm_slot", wire.SensorAlarmSlot),
+        ("robodiag_health", wire.Health),
+    ):
+        assert ctypes.sizeof(t) == sizes[c_name], c_name
+        header_fields = [f for (tn, f) in offsets if tn == c_name]
+        assert [f for f, _ in t._fields_] == header_fields, c_name
+        for f, _ in t._fields_:
+            assert getattr(t, f).offset == offsets[(c_name, f)], (c_name, f)
+            checked += 1
+    assert checked > 70

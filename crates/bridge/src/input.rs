@@ -501,7 +501,7 @@ impl Live {
         if let Err(e) = r {
             let n = self.stats.refused.fetch_add(1, Ordering::Relaxed);
             // The first refusal and then every 1000th: a bad publisher must not flood the log.
-            if n % 1000 == 0 {
+            if n.is_multiple_of(1000) {
                 tracing::error!(refused = n + 1, "ROS 2 input: {e}");
             }
         }
@@ -519,7 +519,7 @@ impl Live {
             Ok(()) => {}
             Err(TrySendError::Full(_)) => {
                 let n = self.stats.dropped.fetch_add(1, Ordering::Relaxed);
-                if n % 100 == 0 {
+                if n.is_multiple_of(100) {
                     tracing::warn!(
                         dropped = n + 1,
                         "ROS 2 input: the queue to the daemon is full, a block was dropped"

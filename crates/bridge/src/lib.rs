@@ -10,6 +10,7 @@
 //!   health reports, which carry `STALE`); the levels are the engine's ([`robodiag::alarm`]).
 //! - [`cdr`]: `diagnostic_msgs/msg/DiagnosticArray` in little-endian CDR.
 //! - [`ros2`]: rmw_zenoh's key expressions, attachment and liveliness tokens.
+//! - [`input`]: ROS 2 topics into the daemon.
 //! - [`Bridge`]: the Zenoh session and what it publishes:
 //!
 //! | key expression | payload | when |
@@ -19,6 +20,10 @@
 //! | `robodiag/<robot>/<sensor>/alarm` | `{"robot","sensor","level","from","t_end_ns"}` | every level change |
 //! | `robodiag/<robot>/health` | the daemon's health JSON (shared-memory input), else the levels | every health report, or every period |
 //! | `robodiag/<robot>/state` (queryable) | every sensor's level and latest verdict | on a query |
+//! | `robodiag/<robot>/bridge` | the ROS 2 inputs' counters ([`input::InputStats`]) | every period, with inputs |
+//!
+//! And in: [`input`] subscribes to the `[[ros2.input]]` topics and publishes their messages to the
+//! daemon as sample blocks over iceoryx2 ([`Bridge::start_inputs`]).
 //!
 //! Sensor names become key chunks with [`config::chunk_of`].
 //!

@@ -13,7 +13,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define ROBODIAG_WIRE_VERSION 3
+#define ROBODIAG_WIRE_VERSION 4
 #define ROBODIAG_BLOCK_CAPACITY 4096
 #define ROBODIAG_MAX_CHANNELS 8
 #define ROBODIAG_NAME_LEN 32
@@ -25,7 +25,7 @@
 #define ROBODIAG_FLAG_STREAM_START 1
 #define ROBODIAG_UNDECIDED -1
 #define ROBODIAG_VERDICT_NOVEL 1
-#define ROBODIAG_RULE_SINGLE 6
+#define ROBODIAG_RULE_SINGLE 255
 #define ROBODIAG_EV_DATA 0
 /* Alarm levels (the ROS 2 DiagnosticStatus levels). */
 #define ROBODIAG_ALARM_OK 0
@@ -70,7 +70,7 @@ _Static_assert(offsetof(robodiag_sample_block, channel_names) == 80, "robodiag_s
 _Static_assert(offsetof(robodiag_sample_block, samples) == 208, "robodiag_sample_block.samples");
 
 /* robodiag_verdict (Rust `robodiag_edge_daemon::wire::WireVerdict`), 1200 bytes, aligned to 8. */
-#define ROBODIAG_VERDICT_TYPE_NAME "robodiag::wire::Verdict.v3"
+#define ROBODIAG_VERDICT_TYPE_NAME "robodiag::wire::Verdict.v4"
 typedef struct robodiag_verdict {
     uint64_t window;
     uint64_t t_end_ns;

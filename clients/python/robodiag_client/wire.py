@@ -13,7 +13,7 @@ from __future__ import annotations
 import ctypes
 
 #: The layout version (`robodiag_edge_daemon::wire::WIRE_VERSION`).
-WIRE_VERSION = 3
+WIRE_VERSION = 4
 #: `robodiag::MAX_CLASSES`.
 MAX_CLASSES = 32
 #: Bytes of a sensor name.
@@ -28,7 +28,7 @@ MAX_HEALTH_ALARMS = 32
 UNDECIDED = -1
 #: `WireVerdict.flags` bit: the healthy baseline refused a healthy verdict.
 VERDICT_NOVEL = 1
-#: Rule codes (`Rule::code`); `RULE_SINGLE` shares Voting's code on the wire (as the Rust decoder reads it).
+#: Rule codes (`Rule::code`); anything else (`RULE_SINGLE`, 255) is a single evidence, nothing combined.
 RULES = {0: "dempster", 1: "improved", 2: "murphy", 3: "deng", 4: "yager", 5: "pcr5", 6: "voting"}
 #: Alarm levels (the ROS 2 DiagnosticStatus levels).
 ALARMS = {0: "ok", 1: "warn", 2: "error", 3: "stale"}
@@ -69,7 +69,7 @@ class WireVerdict(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "robodiag::wire::Verdict.v3"
+        return "robodiag::wire::Verdict.v4"
 
 
 class HealthCounters(ctypes.Structure):

@@ -253,7 +253,7 @@ fn from_replay(
 ) -> anyhow::Result<()> {
     let bin = robodiag_binary(args);
     let mut cmd = std::process::Command::new(&bin);
-    cmd.arg("replay").arg(log).args(["--print", "-q"]);
+    cmd.arg("replay").arg(log).args(["--print", "--json", "-q"]);
     if let Some(c) = &args.config {
         cmd.arg("--config").arg(c);
     }

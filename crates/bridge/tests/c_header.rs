@@ -81,7 +81,7 @@ fn types() -> Vec<CType> {
         CType {
             c_name: "robodiag_verdict",
             rust_name: "WireVerdict",
-            type_name: "robodiag::wire::Verdict.v3",
+            type_name: "robodiag::wire::Verdict.v4",
             size: size_of::<WireVerdict>(),
             align: align_of::<WireVerdict>(),
             fields: fields!(WireVerdict;

@@ -44,8 +44,9 @@ use iceoryx2::prelude::ZeroCopySend;
 use robodiag::verdict::COMPONENT_NAME_LEN;
 use robodiag::{MAX_CLASSES, Rule};
 
-/// Layout version of every wire type (3: the verdict's `alarm` byte and the health's alarm table).
-pub const WIRE_VERSION: u16 = 3;
+/// Layout version of every wire type (3: the verdict's `alarm` byte and the health's alarm table; 4: a single
+/// evidence's rule byte is [`RULE_SINGLE`] = 255, no longer voting's 6).
+pub const WIRE_VERSION: u16 = 4;
 /// Most interleaved samples (frames × channels) one [`SampleBlock`] holds.
 pub const BLOCK_CAPACITY: usize = 4096;
 /// Most channels per sensor.
@@ -446,7 +447,7 @@ pub const UNDECIDED: i32 = -1;
 /// One verdict on the wire: [`robodiag::Verdict`] plus names and latency.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("robodiag::wire::Verdict.v3")]
+#[type_name("robodiag::wire::Verdict.v4")]
 pub struct WireVerdict {
     /// Window index in the sensor's stream.
     pub window: u64,
@@ -552,8 +553,8 @@ impl Default for WireVerdict {
 }
 
 /// [`WireVerdict::rule`] of a verdict with one evidence (nothing combined); every other value is a
-/// [`Rule::code`].
-pub const RULE_SINGLE: u8 = 6;
+/// [`Rule::code`]. (Version 3 used 6, which is also `voting`'s code: a single evidence read as voting.)
+pub const RULE_SINGLE: u8 = 255;
 
 /// The wire byte of a verdict's rule ([`Rule::code`], or [`RULE_SINGLE`]).
 pub fn rule_code(rule: Option<Rule>) -> u8 {
@@ -1028,6 +1029,16 @@ mod tests {
             b.set_header("s", 0, 1.0, 0, 0),
             Err(WireBlockError::Channels { got: 0, .. })
         ));
+    }
+
+    #[test]
+    fn a_single_evidence_is_not_read_as_a_rule() {
+        // Version 3's RULE_SINGLE was voting's code: a single evidence came back as `voting`.
+        assert!(Rule::ALL.iter().all(|r| r.code() != RULE_SINGLE));
+        assert_eq!(Rule::from_code(rule_code(None)), None);
+        for r in Rule::ALL {
+            assert_eq!(Rule::from_code(rule_code(Some(r))), Some(r));
+        }
     }
 
     #[test]

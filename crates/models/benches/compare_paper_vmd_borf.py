@@ -9,8 +9,10 @@ Run from the repository root, after scripts/train-paper-vmd-borf.sh (the bundle 
 
 The Rust side is `cargo bench -p robodiag-models --bench paper_vmd_borf --no-run` (the bench profile),
 run with ROBODIAG_BENCH_COMPARE: it writes the 4 input windows (one per simulated condition, 2 channels ×
-2500 samples), times features + models + voting for about 3 s and prints its features. `--rust-bench`
-runs a bench binary built elsewhere (its profile is then the builder's, say which).
+2500 samples), times features + models + voting for ROBODIAG_BENCH_SECONDS and prints its features and every
+window's time. After the CPU-time comparison, `--reps` interleaved rounds (the Rust bench for `--seconds`,
+then the Python chain on the 4 windows) give the median and p99 wall time per window of both and their
+ratio. `--rust-bench` runs a bench binary built elsewhere (its profile is then the builder's, say which).
 
 `--robodiag-bin BIN` times a robodiag binary instead of the bench: BIN simulates one 60 s log per condition
 (seed 3), `BIN features --pipeline models/paper-vmd-borf.toml` makes their features (the child's CPU time
@@ -102,6 +104,7 @@ def main():
     ap.add_argument("--bundle", default=str(ROOT / "models/paper-vmd-borf"))
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--rust-bench", default=None)
+    ap.add_argument("--seconds", type=float, default=1.0, help="Rust bench time per interleaved round")
     ap.add_argument("--robodiag-bin", default=None)
     ap.add_argument("--py-windows", type=int, default=8,
                     help="--robodiag-bin: windows the Python chain runs (evenly spaced; vmdpy is slow)")
@@ -120,18 +123,43 @@ def main():
                 exe = msg["executable"]
     with tempfile.TemporaryDirectory() as d:
         inp = Path(d) / "windows.f64"
-        env = dict(os.environ, ROBODIAG_BENCH_COMPARE=str(inp))
-        rust = subprocess.run([exe, "--bench"], env=env, capture_output=True, text=True, check=True).stdout
+        rust = run_rust(exe, inp, 1.0)
         wins = np.fromfile(inp, dtype="<f8").reshape(-1, CH, N)
-    m = re.search(r"PAPER_VMD_BORF_RUST windows=(\d+) seconds_per_window=(\S+) cpu_seconds_per_window=(\S+) "
-                  r"features_seconds_per_window=(\S+) models_seconds_per_window=(\S+)", rust)
-    rust_wall, rust_cpu, rust_feat, rust_models = (float(m.group(i)) for i in range(2, 6))
-    rust_rows = np.array([[float(v) for v in l.split()[1:]] for l in rust.splitlines()
-                          if l.startswith("PAPER_VMD_BORF_RUST_FEATURES")])
+        chain = python_chain(args, bundle)
+        report(args, chain, wins, rust["rows"], rust["cpu"], f"bench {Path(exe).name}",
+               f"{1e3 * rust['wall']:.3f} ms wall; features {1e3 * rust['feat']:.3f} ms, "
+               f"models + voting {1e3 * rust['models']:.4f} ms")
+        interleaved(args, chain, wins, exe, inp)
 
-    chain = python_chain(args, bundle)
-    report(args, chain, wins, rust_rows, rust_cpu, f"bench {Path(exe).name}",
-           f"{1e3 * rust_wall:.3f} ms wall; features {1e3 * rust_feat:.3f} ms, models + voting {1e3 * rust_models:.4f} ms")
+
+def run_rust(exe, inp, seconds):
+    """One run of the bench binary's comparison mode."""
+    env = dict(os.environ, ROBODIAG_BENCH_COMPARE=str(inp), ROBODIAG_BENCH_SECONDS=str(seconds))
+    out = subprocess.run([exe, "--bench"], env=env, capture_output=True, text=True, check=True).stdout
+    m = re.search(r"PAPER_VMD_BORF_RUST windows=(\d+) seconds_per_window=(\S+) cpu_seconds_per_window=(\S+) "
+                  r"features_seconds_per_window=(\S+) models_seconds_per_window=(\S+)", out)
+    wall, cpu, feat, models = (float(m.group(i)) for i in range(2, 6))
+    lines = out.splitlines()
+    rows = np.array([[float(v) for v in l.split()[1:]] for l in lines if l.startswith("PAPER_VMD_BORF_RUST_FEATURES")])
+    ns = np.array([int(v) for l in lines if l.startswith("PAPER_VMD_BORF_RUST_NS") for v in l.split()[1:]])
+    return {"wall": wall, "cpu": cpu, "feat": feat, "models": models, "rows": rows, "seconds": ns * 1e-9}
+
+
+def interleaved(args, chain, wins, exe, inp):
+    """--reps rounds, each: the Rust bench for --seconds, then the Python chain on every window; median and
+    p99 per window over all rounds."""
+    rust_t, py_t = [], []
+    for _ in range(args.reps):
+        rust_t.append(run_rust(exe, inp, args.seconds)["seconds"])
+        for w in wins:
+            t0 = time.perf_counter()
+            chain(w)
+            py_t.append(time.perf_counter() - t0)
+    rt, pt = np.concatenate(rust_t), np.array(py_t)
+    r50, r99, p50, p99 = (float(np.percentile(a, q)) for a in (rt, pt) for q in (50, 99))
+    print(f"interleaved, {args.reps} rounds: Rust {len(rt)} windows, median {1e3 * r50:.3f} ms, p99 {1e3 * r99:.3f} ms "
+          f"per window; Python {len(pt)} windows, median {1e3 * p50:.1f} ms, p99 {1e3 * p99:.1f} ms per window; "
+          f"ratio Python / Rust: median {p50 / r50:.1f}x, p99 {p99 / r99:.1f}x")
 
 
 def python_chain(args, bundle):

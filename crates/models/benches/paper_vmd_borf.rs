@@ -11,15 +11,19 @@
 //!
 //! Comparison mode (what `compare_paper_vmd_borf.py` runs): with `ROBODIAG_BENCH_COMPARE=PATH` the bench
 //! writes its input windows to `PATH` (float64 little-endian, `windows × channels × 2500`), times the chain
-//! for about 3 s, and prints one line `PAPER_VMD_BORF_RUST windows=… seconds_per_window=…
-//! cpu_seconds_per_window=… features_seconds_per_window=… models_seconds_per_window=…` followed by each
+//! for `ROBODIAG_BENCH_SECONDS` (default 3), and prints one line `PAPER_VMD_BORF_RUST windows=… seconds_per_window=…
+//! cpu_seconds_per_window=… features_seconds_per_window=… models_seconds_per_window=…`, every timed
+//! window's wall time in ns (`PAPER_VMD_BORF_RUST_NS …`), then each
 //! window's features and fused probabilities (`PAPER_VMD_BORF_RUST_FEATURES …`,
 //! `PAPER_VMD_BORF_RUST_FUSED …`) instead of running criterion.
+
+mod common;
 
 use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use common::{bench_seconds, cpu_seconds, print_row, write_windows};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
 use robodiag_features::spec::PipelineSpec;
@@ -134,45 +138,27 @@ fn windows() -> Vec<Vec<Vec<f64>>> {
         .collect()
 }
 
-fn cpu_seconds() -> f64 {
-    // /proc/self/stat fields 14 and 15: user and system time in clock ticks (100 Hz on Linux).
-    std::fs::read_to_string("/proc/self/stat")
-        .ok()
-        .and_then(|s| {
-            let rest = s.rsplit_once(')')?.1.to_owned();
-            let f: Vec<&str> = rest.split_whitespace().collect();
-            let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-            Some(ticks / 100.0)
-        })
-        .unwrap_or(f64::NAN)
-}
-
 fn compare(path: &str) {
     let ws = windows();
-    let mut bytes = Vec::new();
-    for w in &ws {
-        for ch in w {
-            for v in ch {
-                bytes.extend_from_slice(&v.to_le_bytes());
-            }
-        }
-    }
-    std::fs::write(path, bytes).unwrap();
+    write_windows(path, &ws);
     let mut chain = Chain::new();
     for w in &ws {
         chain.window(w);
     }
-    let budget = Duration::from_secs(3);
+    let budget = bench_seconds();
     let (t0, c0) = (Instant::now(), cpu_seconds());
     let (mut n, mut feat, mut models) = (0usize, Duration::ZERO, Duration::ZERO);
+    let mut ns: Vec<u64> = Vec::new();
     while t0.elapsed() < budget {
         for w in &ws {
             let a = Instant::now();
             chain.features(black_box(w));
             let b = Instant::now();
             black_box(chain.models_and_fusion());
-            models += b.elapsed();
+            let c = Instant::now();
+            models += c - b;
             feat += b - a;
+            ns.push(u64::try_from((c - a).as_nanos()).unwrap_or(u64::MAX));
             n += 1;
         }
     }
@@ -184,12 +170,12 @@ fn compare(path: &str) {
         feat.as_secs_f64() / n as f64,
         models.as_secs_f64() / n as f64
     );
+    let times: Vec<String> = ns.iter().map(u64::to_string).collect();
+    println!("PAPER_VMD_BORF_RUST_NS {}", times.join(" "));
     for w in &ws {
         chain.window(w);
-        let row: Vec<String> = chain.row.iter().map(|p| format!("{p:.17e}")).collect();
-        println!("PAPER_VMD_BORF_RUST_FEATURES {}", row.join(" "));
-        let fused: Vec<String> = chain.fused.iter().map(|p| format!("{p:.17e}")).collect();
-        println!("PAPER_VMD_BORF_RUST_FUSED {}", fused.join(" "));
+        print_row("PAPER_VMD_BORF_RUST_FEATURES", &chain.row);
+        print_row("PAPER_VMD_BORF_RUST_FUSED", &chain.fused);
     }
 }
 

@@ -6,7 +6,8 @@
 //! engine batches them) and the decision — for 3 consecutive 1050-sample windows of each of the bundle's 7
 //! CWRU 12 kHz drive-end recordings (097 decimated to 12 kHz, 105, 169, 209, 130, 197, 234; from 70 % of
 //! each recording, in the held-out part), one evidence history per recording. Without
-//! `../shared/data/cwru` it says so and runs on robodiag-sim bearing windows of the same 7 classes.
+//! `../shared/data/cwru` (or with `ROBODIAG_BENCH_SIM` set) it says so and runs on robodiag-sim bearing
+//! windows of the same 7 classes (seed 3, 1 s each, from the third window on).
 //!
 //! ```text
 //! cargo bench -p robodiag-models --bench paper_dbn_ds -- --warm-up-time 1 --measurement-time 5
@@ -221,7 +222,10 @@ fn read_f4_1d(path: &Path) -> Result<Vec<f64>, String> {
 /// `PER_RECORDING` consecutive windows of each recording: CWRU's, or the simulator's when absent.
 fn recordings(n: usize) -> (String, Vec<Vec<Vec<f64>>>) {
     let dir = root().join("../shared/data/cwru");
-    let cwru: Result<Vec<Vec<Vec<f64>>>, String> = if dir.join("manifest.json").exists() {
+    let forced = std::env::var_os("ROBODIAG_BENCH_SIM").is_some();
+    let cwru: Result<Vec<Vec<Vec<f64>>>, String> = if forced {
+        Err("ROBODIAG_BENCH_SIM is set".to_owned())
+    } else if dir.join("manifest.json").exists() {
         RECORDINGS
             .iter()
             .map(|(id, _, _)| {

@@ -110,7 +110,12 @@ fn bundle() -> PathBuf {
 
 /// Replays `log`, publishes it into a daemon, and checks the daemon's verdicts equal replay's.
 fn daemon_equals_replay(tag: &str, log: &Path, dir: &Path) {
-    let bundle = bundle();
+    daemon_equals_replay_with(tag, log, dir, &bundle());
+}
+
+/// [`daemon_equals_replay`] with `bundle`.
+fn daemon_equals_replay_with(tag: &str, log: &Path, dir: &Path, bundle: &Path) {
+    let bundle = bundle.to_owned();
     eprintln!("e2e {tag}: bundle {}", bundle.display());
     let replay = dir.join("replay.jsonl");
     let summary_path = dir.join("replay-summary.json");
@@ -285,4 +290,52 @@ fn daemon_over_shared_memory_equals_replay_real_data() {
     );
     daemon_equals_replay("cwru", &log, &dir);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Both papers' bundles load in the daemon and give replay's verdicts: the first paper's on a simulated
+/// inner-race bearing at 12 kHz, the second paper's on a simulated soft actuator (F2, root leakage).
+#[test]
+fn both_papers_bundles_run_in_the_daemon_as_in_replay() {
+    let root = robodiag_testkit::repo_root();
+    for (tag, bundle, sim) in [
+        (
+            "paper-dbn-ds",
+            root.join("models/paper-dbn-ds"),
+            [
+                "--kind",
+                "bearing",
+                "--fault",
+                "inner",
+                "--fs",
+                "12000",
+                "--seconds",
+                "3",
+            ],
+        ),
+        (
+            "paper-vmd-borf",
+            root.join("models/paper-vmd-borf"),
+            [
+                "--kind",
+                "soft-actuator",
+                "--fault",
+                "F2",
+                "--seconds",
+                "10",
+                "--seed",
+                "1",
+            ],
+        ),
+    ] {
+        let dir = tmp(tag);
+        let log = dir.join("sim.mcap");
+        run_ok(
+            Command::new(BIN)
+                .arg("simulate")
+                .args(sim)
+                .arg("--out")
+                .arg(&log),
+        );
+        daemon_equals_replay_with(tag, &log, &dir, &bundle);
+    }
 }

@@ -2,7 +2,7 @@
 # Installs everything the tests need (the Rust crates at the locked versions, the declared MSRV toolchain,
 # the Python venv with python/ and the reference libraries) and runs every test: fmt, clippy, the Rust
 # unit, integration and doc tests once with debug assertions and overflow checks on (profile `ci`), the
-# loom models of the ring, the MSRV build, the Python tests, the README's "Your own robot" journey and the
+# loom models of the ring, Miri on the ring, the MSRV build, the Python tests, the README's "Your own robot" journey and the
 # docs.
 #
 # Stage costs on the 2-core development VM (clean target dir) are in the README ("Tests").
@@ -35,6 +35,14 @@ cargo test --workspace --profile ci --locked
 stage "loom models of the SPSC ring (its own target dir: --cfg loom changes every crate)"
 RUSTFLAGS="--cfg loom" LOOM_MAX_PREEMPTIONS=2 CARGO_TARGET_DIR="$target_dir/loom" \
     cargo test --locked --release -p robodiag-ring --test loom_ring
+
+stage "Miri on the ring's unsafe code (the nightly toolchain with miri; its own target dir: Miri builds every crate anew)"
+# Only the install may be skipped (a nightly without miri happens); a Miri finding fails the run.
+if rustup toolchain install nightly --profile minimal --component miri,rust-src --no-self-update; then
+    CARGO_TARGET_DIR="$target_dir/miri" cargo +nightly miri test --locked -p robodiag-ring
+else
+    echo "SKIPPED: the nightly toolchain with miri and rust-src did not install here"
+fi
 
 stage "MSRV: the workspace's libraries and binaries (but the zenoh bridge) build with Rust $msrv (tests and benches run on stable)"
 # The network bridge is left out: its MSRV is the zenoh crate's, which it follows.

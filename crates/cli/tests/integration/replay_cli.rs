@@ -247,6 +247,28 @@ fn bad_input_gives_one_clear_line() {
 /// The first paper's bundle (`models/paper-dbn-ds`) loads, runs its own pipeline (`models/paper-dbn-ds.toml`,
 /// the same hash) and scores the held-out last 30 % of the paper's 7 CWRU classes at least at the paper's
 /// 97.96 % through replay (DBN + improved D-S over 3 windows; `reports/papers.md`).
+/// The first paper's held-out CWRU windows: its 7 classes at 0 hp, drive end, from 70 % of each recording.
+fn import_paper_test_windows(data: &Path, log: &Path) {
+    let o = Command::new(bin())
+        .args(["import", "cwru"])
+        .arg(data)
+        .arg("--out")
+        .arg(log)
+        .args([
+            "--labels",
+            "normal,inner,outer",
+            "--loads",
+            "0",
+            "--channels",
+            "DE",
+            "--start",
+            "0.7",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 #[test]
 fn paper_dbn_ds_bundle_replays_the_held_out_windows_real_data() {
     let Some(data) =
@@ -267,24 +289,7 @@ fn paper_dbn_ds_bundle_replays_the_held_out_windows_real_data() {
     assert_eq!(bundle["classes"].as_array().unwrap().len(), 7);
     let dir = tmp("paper");
     let (log, summary) = (dir.join("test.mcap"), dir.join("s.json"));
-    let o = Command::new(bin())
-        .args(["import", "cwru"])
-        .arg(&data)
-        .arg("--out")
-        .arg(&log)
-        .args([
-            "--labels",
-            "normal,inner,outer",
-            "--loads",
-            "0",
-            "--channels",
-            "DE",
-            "--start",
-            "0.7",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    import_paper_test_windows(&data, &log);
     let o = replay(&[
         log.to_str().unwrap(),
         "--model",
@@ -363,24 +368,7 @@ fn default_and_paper_bundles_fused_on_one_sensor_real_data() {
     };
     let dir = tmp("two-bundles");
     let log = dir.join("test.mcap");
-    let o = Command::new(bin())
-        .args(["import", "cwru"])
-        .arg(&data)
-        .arg("--out")
-        .arg(&log)
-        .args([
-            "--labels",
-            "normal,inner,outer",
-            "--loads",
-            "0",
-            "--channels",
-            "DE",
-            "--start",
-            "0.7",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    import_paper_test_windows(&data, &log);
     let config = dir.join("both.toml");
     std::fs::write(
         &config,

@@ -368,6 +368,9 @@ struct Fusing<'a> {
     max_age_ns: u64,
     /// The bundles' names by slot; empty unless the window fuses more than its own bundle's.
     slot_names: &'a [&'a str],
+    /// A companion's window: only its evidence is needed (for the sensor it belongs to), no fusion or
+    /// decision of its own.
+    evidence_only: bool,
 }
 
 /// The per-window working state of a sensor (split from the stream front so both can be borrowed).
@@ -907,6 +910,7 @@ impl Engine {
                 .max_evidence_age_ns
                 .unwrap_or(crate::config::DEFAULT_MAX_EVIDENCE_AGE_NS),
             slot_names: &slot_names[..n_slots],
+            evidence_only: sensors[idx].companion,
         };
         let sensor = &mut sensors[idx];
         let is_companion = sensor.companion;
@@ -1571,6 +1575,9 @@ impl SensorWork {
                 }
                 mine.push(&self.row)?;
             }
+        }
+        if fuse.evidence_only {
+            return Ok(Verdict::EMPTY);
         }
         self.batch.clear();
         for row in self.history.iter_oldest_first() {

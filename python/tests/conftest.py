@@ -50,3 +50,30 @@ def robodiag_bin():
         if p.is_file():
             return str(p)
     pytest.fail("no robodiag binary: set ROBODIAG_BIN or build it (cargo build -p robodiag-cli --release)")
+
+
+def daemon_runtime(prefix: str) -> tuple[Path, dict]:
+    """A short runtime directory for a daemon under test (iceoryx2's socket paths live under it, 108 bytes
+    at most) and the environment that points robodiag at it, without systemd's variables."""
+    import tempfile
+
+    run_dir = Path(tempfile.mkdtemp(prefix=prefix, dir="/tmp"))
+    env = dict(os.environ, ROBODIAG_RUNTIME_DIR=str(run_dir / "run"))
+    for k in ("NOTIFY_SOCKET", "WATCHDOG_USEC", "WATCHDOG_PID"):
+        env.pop(k, None)
+    return run_dir, env
+
+
+def stop_all(procs, run_dir: Path) -> None:
+    """Ends the processes (SIGTERM, newest first; killed after 30 s) and removes the runtime directory."""
+    import shutil
+    import signal
+    import subprocess
+
+    for p in reversed(procs):
+        p.send_signal(signal.SIGTERM)
+        try:
+            p.wait(30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    shutil.rmtree(run_dir, ignore_errors=True)

@@ -17,11 +17,8 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import signal
 import struct
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -31,6 +28,7 @@ zenoh = pytest.importorskip("zenoh")
 typesys = pytest.importorskip("rosbags.typesys")
 mcap_reader = pytest.importorskip("mcap.reader")
 
+from conftest import daemon_runtime, stop_all  # noqa: E402
 from test_bridge_interop import REPO, binary, free_port, session  # noqa: E402
 
 IMU = "sensor_msgs/msg/Imu"
@@ -112,10 +110,7 @@ def test_imu_into_the_daemon_equals_replay(tmp_path: Path) -> None:
     assert len(expected) >= 5, "replay gave too few verdicts"
 
     # A short runtime directory: iceoryx2's socket paths live under it (108 bytes at most).
-    run_dir = Path(tempfile.mkdtemp(prefix="rdimu-", dir="/tmp"))
-    env = dict(os.environ, ROBODIAG_RUNTIME_DIR=str(run_dir / "run"))
-    for k in ("NOTIFY_SOCKET", "WATCHDOG_USEC", "WATCHDOG_PID"):
-        env.pop(k, None)
+    run_dir, env = daemon_runtime("rdimu-")
     prefix = f"rdimu-{os.getpid()}/"
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -188,13 +183,7 @@ def test_imu_into_the_daemon_equals_replay(tmp_path: Path) -> None:
         assert stats["refused"] == 0 and stats["dropped"] == 0 and stats["gaps"] == 0, stats
         assert stats["rate_hz"] == rate, stats
     finally:
-        for p in reversed(procs):
-            p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(30)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        shutil.rmtree(run_dir, ignore_errors=True)
+        stop_all(procs, run_dir)
     got = {}
     for l in daemon_out.read_text().splitlines():
         if l.startswith("{"):

@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
-import tempfile
 import threading
 from pathlib import Path
 
@@ -22,6 +20,7 @@ import pytest
 
 zenoh = pytest.importorskip("zenoh")
 
+from conftest import daemon_runtime, stop_all  # noqa: E402
 from test_bridge_interop import REPO, binary, free_port, session  # noqa: E402
 from test_bridge_imu_in import wait_for  # noqa: E402
 
@@ -38,9 +37,8 @@ def test_sighup_resets_every_alarm_to_ok(tmp_path: Path) -> None:
          "--seed", "5", "--out", log],
         check=True, capture_output=True,
     )
-    run_dir = Path(tempfile.mkdtemp(prefix="rdhup-", dir="/tmp"))
-    env = dict(os.environ, ROBODIAG_RUNTIME_DIR=str(run_dir / "run"))
-    for k in ("NOTIFY_SOCKET", "WATCHDOG_USEC", "WATCHDOG_PID", "RUST_LOG", "ROBODIAG_LOG"):
+    run_dir, env = daemon_runtime("rdhup-")
+    for k in ("RUST_LOG", "ROBODIAG_LOG"):
         env.pop(k, None)
     prefix = f"rdhup-{os.getpid()}/"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -92,10 +90,4 @@ def test_sighup_resets_every_alarm_to_ok(tmp_path: Path) -> None:
         reset = [l for l in daemon_err.read_text().splitlines() if "alarm level changed" in l and "reload" in l]
         assert len(reset) == 1 and "sim_DE" in reset[0] and "error" in reset[0], daemon_err.read_text()
     finally:
-        for p in reversed(procs):
-            p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(30)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        shutil.rmtree(run_dir, ignore_errors=True)
+        stop_all(procs, run_dir)

@@ -16,7 +16,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import pytest
@@ -27,6 +26,7 @@ sys.path.insert(0, str(REPO / "clients" / "python"))
 
 from robodiag_client import Client, Verdict, WireVersionError  # noqa: E402
 from robodiag_client import wire  # noqa: E402
+from conftest import daemon_runtime  # noqa: E402
 from test_bridge_interop import binary  # noqa: E402
 
 
@@ -60,11 +60,8 @@ def test_verdicts_through_shared_memory_equal_replay(tmp_path: Path) -> None:
     expected = {(v["sensor"], v["window"]): v for v in map(json.loads, replay.read_text().splitlines())}
     assert len(expected) >= 5
 
-    run_dir = Path(tempfile.mkdtemp(prefix="rdpy-", dir="/tmp"))
+    run_dir, env = daemon_runtime("rdpy-")
     runtime = run_dir / "run"
-    env = dict(os.environ, ROBODIAG_RUNTIME_DIR=str(runtime))
-    for k in ("NOTIFY_SOCKET", "WATCHDOG_USEC", "WATCHDOG_PID"):
-        env.pop(k, None)
     prefix = f"rdpy-{os.getpid()}/"
     daemon_err = tmp_path / "daemon.err"
     daemon = subprocess.Popen(

@@ -63,10 +63,14 @@ pub fn publisher_token(
     namespace: &str,
     topic: &str,
 ) -> String {
-    format!(
-        "@ros2_lv/{domain_id}/{session_id}/{node_id}/{entity_id}/MP/%/{}/{NODE_NAME}/{}/{DIAGNOSTIC_ARRAY_DDS_TYPE}/{DIAGNOSTIC_ARRAY_TYPE_HASH}/{QOS}",
-        mangle(namespace),
-        mangle(topic)
+    entity_token(
+        "MP",
+        [domain_id, node_id, entity_id],
+        session_id,
+        namespace,
+        topic,
+        DIAGNOSTIC_ARRAY_DDS_TYPE,
+        DIAGNOSTIC_ARRAY_TYPE_HASH,
     )
 }
 
@@ -83,8 +87,31 @@ pub fn subscriber_token(
     dds_type: &str,
     type_hash: &str,
 ) -> String {
+    entity_token(
+        "MS",
+        [domain_id, node_id, entity_id],
+        session_id,
+        namespace,
+        topic,
+        dds_type,
+        type_hash,
+    )
+}
+
+/// The liveliness token of one entity of the bridge's node: `kind` `MP` (publisher) or `MS`
+/// (subscription), `ids` the domain, node and entity ids.
+fn entity_token(
+    kind: &str,
+    ids: [u32; 3],
+    session_id: &str,
+    namespace: &str,
+    topic: &str,
+    dds_type: &str,
+    type_hash: &str,
+) -> String {
+    let [domain_id, node_id, entity_id] = ids;
     format!(
-        "@ros2_lv/{domain_id}/{session_id}/{node_id}/{entity_id}/MS/%/{}/{NODE_NAME}/{}/{dds_type}/{type_hash}/{QOS}",
+        "@ros2_lv/{domain_id}/{session_id}/{node_id}/{entity_id}/{kind}/%/{}/{NODE_NAME}/{}/{dds_type}/{type_hash}/{QOS}",
         mangle(namespace),
         mangle(topic)
     )

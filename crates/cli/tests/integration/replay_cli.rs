@@ -343,9 +343,8 @@ fn print_is_a_table_at_a_terminal_and_json_lines_when_piped() {
         header.contains("sensor") && header.contains("belief") && header.contains("label"),
         "{header}"
     );
-    let rows: Vec<&str> = lines
-        .take_while(|l| l.contains("097_") || l.contains("1"))
-        .collect();
+    // One row per verdict, each naming its sensor (the demo log's are `<recording>_DE`).
+    let rows: Vec<&str> = lines.filter(|l| l.contains("_DE ")).collect();
     assert!(rows.iter().any(|r| r.contains("✓ normal")), "{text}");
     assert!(rows.iter().all(|r| !r.starts_with('{')), "{text}");
     // Rounded for a person: no 17-digit floats in the table.

@@ -1970,11 +1970,8 @@ fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineEr
 /// up (bearing resonances lie in the kHz range; a band lower down holds shaft and gear harmonics,
 /// whose beating mimics defect lines — seen on simulated healthy bearings at 25.6 kHz).
 fn physics_options() -> PhysicsOptions {
-    let mut o = PhysicsOptions::default();
-    o.kurtogram.band_lo_hz = 1000.0;
     // The configured (or labelled) speed is a nominal one: refined to the window's shaft harmonics.
-    o.speed = robodiag_physics::speed::SpeedSearch::nominal();
-    o
+    PhysicsOptions::nominal_speed()
 }
 
 /// The classes of the physics-only frame: the components the physics stage tells apart (the cage's
@@ -1995,20 +1992,23 @@ channel = "vibration"
 "#;
 
 /// The physics setup a bundle declares: the bearing and nominal rpm of its pipeline's first fault-bands
-/// block (see [`SensorConfig::physics_from_bundle`]); `None` without one, or without an rpm.
+/// or defect-statistics block (see [`SensorConfig::physics_from_bundle`]); `None` without one, or
+/// without an rpm.
 fn bundle_bearing(spec: &PipelineSpec, tuning: PhysicsTuning) -> Option<PhysicsSetup> {
-    spec.blocks.iter().find_map(|b| match b {
-        BlockSpec::FaultBands(fb) => fb
-            .rpm
-            .filter(|r| r.is_finite() && *r > 0.0 && *r <= 1e6)
-            .filter(|_| fb.bearing.validate().is_ok())
+    spec.blocks.iter().find_map(|b| {
+        let (bearing, rpm) = match b {
+            BlockSpec::FaultBands(fb) => (fb.bearing, fb.rpm),
+            BlockSpec::DefectStatistics(ds) => (ds.bearing, ds.rpm),
+            _ => return None,
+        };
+        rpm.filter(|r| r.is_finite() && *r > 0.0 && *r <= 1e6)
+            .filter(|_| bearing.validate().is_ok())
             .map(|rpm| PhysicsSetup {
-                geometry: fb.bearing,
+                geometry: bearing,
                 rpm,
                 speed: None,
                 tuning,
-            }),
-        _ => None,
+            })
     })
 }
 

@@ -30,7 +30,10 @@ use robodiag_dsp::vmd::{VmdOutput, VmdPlan, VmdProcessError, VmdScratch};
 use robodiag_dsp::wavelet::Wavelet;
 use robodiag_dsp::wpt::{Mode, WptError, WptPlan};
 
-use crate::bearing::{FaultBandError, FaultBandPlan};
+use robodiag_physics::detect::Defect;
+use robodiag_physics::{PhysicsOptions, PhysicsPlan, PhysicsResult, PhysicsScratch};
+
+use crate::bearing::{BearingGeometry, FaultBandError, FaultBandPlan};
 use crate::cloud::{BackwardCloudOptions, CloudError, backward_cloud};
 use crate::energy::{
     EnergySource, EntropyNormalization, energy, energy_entropy_into, normalize_in_place,
@@ -95,13 +98,15 @@ pub enum FeatureError {
         /// Given.
         got: usize,
     },
-    /// A fault-band block has no shaft speed.
+    /// A fault-band or defect-statistics block has no shaft speed.
     #[error(
-        "features: block {block} (fault-bands) needs the shaft speed: the window has no rpm and the spec sets none"
+        "features: block {block} ({kind}) needs the shaft speed: the window has no rpm and the spec sets none"
     )]
     MissingRpm {
         /// Block index.
         block: usize,
+        /// Block kind.
+        kind: &'static str,
     },
     /// A stage failed on this window.
     #[error("features: block {block} ({kind}): {error}")]
@@ -148,6 +153,9 @@ pub enum StageError {
     /// Spectral bands.
     #[error(transparent)]
     Spectrum(#[from] crate::spectrum::SpectrumError),
+    /// The physics stage (defect statistics).
+    #[error(transparent)]
+    Physics(#[from] robodiag_physics::PhysicsError),
 }
 
 struct WptRunner {
@@ -192,8 +200,19 @@ struct FaultRunner {
     scratch: Vec<f64>,
 }
 
+/// A `defect-statistics` block: the physics stage on the window.
+struct DefectRunner {
+    plan: PhysicsPlan,
+    scratch: PhysicsScratch,
+    result: PhysicsResult,
+    bearing: BearingGeometry,
+    speed: SpeedSource,
+    rpm: Option<f64>,
+}
+
 enum Runner {
     Wpt(Box<WptRunner>),
+    Defect(Box<DefectRunner>),
     Mpe(MpeRunner),
     Cloud(BackwardCloudOptions),
     Stats,
@@ -423,6 +442,23 @@ impl FeatureExtractor {
                         rpm: f.rpm,
                     }))
                 }
+                BlockSpec::DefectStatistics(d) => {
+                    let plan = PhysicsPlan::with_planners(
+                        PhysicsOptions::nominal_speed(),
+                        n,
+                        sample_rate_hz,
+                        planners,
+                    )
+                    .map_err(|e| invalid(spec, "window".into(), SpecProblem::dsp(e)))?;
+                    Runner::Defect(Box::new(DefectRunner {
+                        scratch: plan.make_scratch(),
+                        result: plan.make_result(),
+                        plan,
+                        bearing: d.bearing,
+                        speed: d.speed,
+                        rpm: d.rpm,
+                    }))
+                }
                 BlockSpec::SpectralBands(b) => {
                     let envelope = match b.source {
                         SpectralSource::Power => None,
@@ -578,13 +614,27 @@ impl FeatureExtractor {
                         SpeedSource::Fixed => f.rpm,
                         SpeedSource::Label => ctx.rpm.or(f.rpm),
                     }
-                    .ok_or(FeatureError::MissingRpm { block: bi })?;
+                    .ok_or(FeatureError::MissingRpm { block: bi, kind })?;
                     f.envelope
                         .envelope_power_spectrum(x, &mut f.power, &mut f.envelope_scratch)
                         .map_err(|e| stage(e.into()))?;
                     f.bands
                         .process(&f.power, rpm / 60.0, &mut f.scratch, o)
                         .map_err(|e| stage(e.into()))?;
+                }
+                Runner::Defect(d) => {
+                    let rpm = match d.speed {
+                        SpeedSource::Fixed => d.rpm,
+                        SpeedSource::Label => ctx.rpm.or(d.rpm),
+                    }
+                    .ok_or(FeatureError::MissingRpm { block: bi, kind })?;
+                    d.plan
+                        .process(x, rpm / 60.0, &d.bearing, &mut d.scratch, &mut d.result)
+                        .map_err(|e| stage(e.into()))?;
+                    for (slot, defect) in o.iter_mut().zip(Defect::ALL) {
+                        *slot = d.result.detection(defect).statistic_db;
+                    }
+                    o[Defect::ALL.len()] = d.result.band.kurtosis;
                 }
                 Runner::Spectrum(r) => match &mut r.envelope {
                     None => r.plan.process(x, o).map_err(|e| stage(e.into()))?,

@@ -24,7 +24,7 @@
 //! ```
 //!
 //! Block kinds (`kind`): `wpt-energy-entropy`, `mpe` (optionally of VMD modes), `cloud`, `statistics`,
-//! `fault-bands`. Unknown kinds or fields are errors naming them; every field has a default except the
+//! `fault-bands`, `spectral-bands`, `defect-statistics`. Unknown kinds or fields are errors naming them; every field has a default except the
 //! channel. [`PipelineSpec::validate`] checks everything that does not need the sample rate (lengths
 //! against the window, embeddings, names), [`crate::extractor::FeatureExtractor::new`] the rest.
 //!
@@ -155,6 +155,9 @@ pub enum BlockSpec {
     FaultBands(FaultBandsSpec),
     /// Relative band powers of the window's spectrum: `bands` features.
     SpectralBands(SpectralBandsSpec),
+    /// The physics stage's detection statistics at the bearing's defect frequencies (pre-whitening,
+    /// kurtogram band, squared envelope spectrum; `robodiag_physics`): 5 features.
+    DefectStatistics(DefectStatisticsSpec),
 }
 
 /// Denoising before a block's features.
@@ -503,6 +506,40 @@ pub struct FaultBandsSpec {
     pub bands: FaultBandOptions,
 }
 
+/// `kind = "defect-statistics"`: the physics stage ([`robodiag_physics::PhysicsPlan`], with
+/// [`robodiag_physics::PhysicsOptions::nominal_speed`], the options the engine's physics evidence runs) on
+/// the block's window; its features are each defect family's statistic (dB over the local floor of the
+/// squared envelope spectrum, in [`DEFECT_STATISTIC_NAMES`] order) and the kurtosis of the band the
+/// kurtogram chose. Unlike `fault-bands`, which reads fixed bands of the raw envelope spectrum, the
+/// statistic follows the defect's harmonics and sidebands within the slip tolerance, relative to the
+/// noise floor, so its scale does not depend on the machine's level or resonances.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DefectStatisticsSpec {
+    /// The channel, the prefix (default `ds`) and the denoising.
+    #[serde(flatten)]
+    pub common: BlockCommon,
+    /// The bearing (default: the CWRU drive-end SKF 6205).
+    #[serde(default = "default_bearing")]
+    pub bearing: BearingGeometry,
+    /// Speed source.
+    #[serde(default)]
+    pub speed: SpeedSource,
+    /// Configured shaft speed in rpm (with `speed = "label"`, the fallback when the window has none).
+    #[serde(default)]
+    pub rpm: Option<f64>,
+}
+
+/// The features of a `defect-statistics` block, after its prefix: the inner-race, outer-race, ball and
+/// cage statistics (dB) and the selected band's kurtosis.
+pub const DEFECT_STATISTIC_NAMES: [&str; 5] = [
+    "inner_race_db",
+    "outer_race_db",
+    "ball_db",
+    "cage_db",
+    "band_kurtosis",
+];
+
 /// `kind = "spectral-bands"`: see [`crate::spectrum`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -844,6 +881,7 @@ impl BlockSpec {
             Self::Statistics(_) => "statistics",
             Self::FaultBands(_) => "fault-bands",
             Self::SpectralBands(_) => "spectral-bands",
+            Self::DefectStatistics(_) => "defect-statistics",
         }
     }
 
@@ -856,6 +894,7 @@ impl BlockSpec {
             Self::Statistics(b) => &b.common,
             Self::FaultBands(b) => &b.common,
             Self::SpectralBands(b) => &b.common,
+            Self::DefectStatistics(b) => &b.common,
         }
     }
 
@@ -868,6 +907,7 @@ impl BlockSpec {
             Self::Statistics(b) => &mut b.common,
             Self::FaultBands(b) => &mut b.common,
             Self::SpectralBands(b) => &mut b.common,
+            Self::DefectStatistics(b) => &mut b.common,
         }
     }
 
@@ -890,6 +930,7 @@ impl BlockSpec {
             Self::Statistics(_) => "stat",
             Self::FaultBands(_) => "fb",
             Self::SpectralBands(_) => "spec",
+            Self::DefectStatistics(_) => "ds",
         }
     }
 
@@ -947,6 +988,10 @@ impl BlockSpec {
                 names
             }
             Self::SpectralBands(b) => (0..b.bands).map(|j| format!("{p}_{j:03}")).collect(),
+            Self::DefectStatistics(_) => DEFECT_STATISTIC_NAMES
+                .iter()
+                .map(|s| format!("{p}_{s}"))
+                .collect(),
         }
     }
 }
@@ -1331,6 +1376,7 @@ impl PipelineSpec {
                 }
                 BlockSpec::Cloud(_) => 3,
                 BlockSpec::Statistics(_) => n(crate::stats::TIME_STAT_NAMES.len()),
+                BlockSpec::DefectStatistics(_) => n(DEFECT_STATISTIC_NAMES.len()),
                 BlockSpec::FaultBands(b) => {
                     check(
                         at("bands.harmonics"),
@@ -1497,6 +1543,19 @@ impl PipelineSpec {
                     return Err(self.invalid(at("range_hz"), SpecProblem::Band { lo, hi }));
                 }
                 // Bins per band and the Nyquist limit are checked with the sample rate.
+            }
+            BlockSpec::DefectStatistics(b) => {
+                b.bearing
+                    .validate()
+                    .map_err(|e| self.invalid(at("bearing"), e))?;
+                if let Some(rpm) = b.rpm
+                    && !(rpm.is_finite() && rpm > 0.0)
+                {
+                    return Err(self.invalid(at("rpm"), SpecProblem::NotPositive { got: rpm }));
+                }
+                if b.speed == SpeedSource::Fixed && b.rpm.is_none() {
+                    return Err(self.invalid(at("rpm"), SpecProblem::MissingRpm));
+                }
             }
             BlockSpec::FaultBands(b) => {
                 b.bearing

@@ -61,9 +61,10 @@ fn process_window_does_not_allocate() {
          [[blocks]]\nkind = \"mpe\"\nchannel = \"inductance\"\nprefix = \"mpe_raw\"\nweighted = true\n\
          [[blocks]]\nkind = \"cloud\"\nchannel = \"inductance\"\n\
          [[blocks]]\nkind = \"statistics\"\nchannel = \"vibration\"\n\
-         [[blocks]]\nkind = \"fault-bands\"\nchannel = \"vibration\"\n",
+         [[blocks]]\nkind = \"fault-bands\"\nchannel = \"vibration\"\n\
+         [[blocks]]\nkind = \"defect-statistics\"\nchannel = \"vibration\"\n",
     )
     .unwrap();
-    assert_eq!(combined.n_features(), 16 + 10 + 5 + 3 + 11 + 22);
+    assert_eq!(combined.n_features(), 16 + 10 + 5 + 3 + 11 + 22 + 5);
     check(&combined, 12_000.0);
 }

@@ -12,7 +12,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use robodiag_features::bearing::BearingGeometry;
+use robodiag_physics::bearing::BearingGeometry;
 use robodiag_physics::detect::Defect;
 use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 

@@ -1,6 +1,6 @@
 //! Measures the null distribution of the detection statistics on Gaussian white noise (the numbers behind
 //! `calibration::WHITE_NOISE_Q99_DB`). Run: `cargo run -p robodiag-physics --example null -- 4096`.
-use robodiag_features::bearing::BearingGeometry;
+use robodiag_physics::bearing::BearingGeometry;
 use robodiag_physics::calibration::quantile_inverted_cdf;
 use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 

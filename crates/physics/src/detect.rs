@@ -56,7 +56,7 @@
 //! and about the same for every window length, and its quantile makes a usable threshold
 //! ([`crate::calibration`]). It is 0 when no line is in range.
 
-use robodiag_features::bearing::FaultFrequencies;
+use crate::bearing::FaultFrequencies;
 use serde::{Deserialize, Serialize};
 
 /// Highest number of harmonics per family.

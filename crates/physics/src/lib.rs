@@ -42,7 +42,7 @@
 //! # Example
 //!
 //! ```
-//! use robodiag_features::bearing::BearingGeometry;
+//! use robodiag_physics::bearing::BearingGeometry;
 //! use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 //! use robodiag_physics::detect::Defect;
 //!
@@ -90,11 +90,12 @@ use rustfft::Fft;
 use rustfft::num_complex::Complex;
 use serde::{Deserialize, Serialize};
 
+use crate::bearing::{BearingGeometry, BearingGeometryError, FaultFrequencies};
 use robodiag_dsp::Real;
 use robodiag_dsp::fft::FftPlanners;
 use robodiag_dsp::real::{first_non_finite, magnitude};
-use robodiag_features::bearing::{BearingGeometry, BearingGeometryError, FaultFrequencies};
 
+pub mod bearing;
 pub mod calibration;
 pub mod detect;
 pub mod evidence;
@@ -194,6 +195,19 @@ pub struct PhysicsOptions {
     pub detection: DetectionOptions,
     /// The shaft speed refined from the window's shaft harmonics ([`speed`]; off by default).
     pub speed: speed::SpeedSearch,
+}
+
+impl PhysicsOptions {
+    /// The options robodiag's engine runs the stage with (and a pipeline's `defect-statistics` block):
+    /// the defaults, but kurtogram bands from 1 kHz up (below, the shaft and defect harmonics themselves
+    /// would win the kurtogram) and the given speed taken as a nominal one, refined to the window's shaft
+    /// harmonics ([`speed::SpeedSearch::nominal`]).
+    pub fn nominal_speed() -> Self {
+        let mut o = Self::default();
+        o.kurtogram.band_lo_hz = 1000.0;
+        o.speed = speed::SpeedSearch::nominal();
+        o
+    }
 }
 
 /// Invalid options or window layout, from [`PhysicsPlan::new`].

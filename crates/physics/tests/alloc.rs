@@ -1,6 +1,6 @@
 //! `PhysicsPlan::process`, `kurtogram_into` and `OrderResampler::process` allocate nothing per window.
 
-use robodiag_features::bearing::BearingGeometry;
+use robodiag_physics::bearing::BearingGeometry;
 use robodiag_physics::order::OrderResampler;
 use robodiag_physics::{PhysicsOptions, PhysicsPlan, Prewhitening};
 use robodiag_testkit::{CountingAllocator, count};

@@ -4,8 +4,8 @@
 //! healthy baseline 097 (its 12 kHz derivative, windows with a 2048-sample hop). No threshold is tuned to
 //! the fault recordings. Run with `-- --nocapture` for the per-recording table.
 
-use robodiag_features::bearing::BearingGeometry;
 use robodiag_io::npy::NpyArray;
+use robodiag_physics::bearing::BearingGeometry;
 use robodiag_physics::calibration::{Calibration, DEFAULT_ALPHA, DEFAULT_GUARD_DB};
 use robodiag_physics::detect::Defect;
 use robodiag_physics::evidence::{EvidenceOptions, evidence_masses};

@@ -1,7 +1,7 @@
 //! The physics stage end to end: golden vectors from numpy/scipy, slow references, errors, the white-noise
 //! null, and detection on simulated bearings.
 
-use robodiag_features::bearing::BearingGeometry;
+use robodiag_physics::bearing::BearingGeometry;
 use robodiag_physics::calibration::{
     Calibration, CalibrationSource, DEFAULT_GUARD_DB, WHITE_NOISE_Q99_DB, quantile_inverted_cdf,
 };

@@ -2198,4 +2198,36 @@ mod tests {
         ComponentLevel::default().apply(&sets, &decision, &fused, (None, 0, false), &mut w);
         assert_eq!((w.n_components, w.component()), (0, None));
     }
+
+    #[test]
+    fn a_bundles_fault_bands_or_defect_statistics_block_brings_its_bearing() {
+        let spec = |block: &str| {
+            PipelineSpec::from_toml_str(&format!(
+                "name = \"b\"\nwindow = 2048\nhop = 1024\nchannels = [\"vibration\"]\n\
+                 [[blocks]]\nkind = \"statistics\"\nchannel = \"vibration\"\n{block}"
+            ))
+            .unwrap()
+        };
+        let tuning = PhysicsTuning::default();
+        assert!(bundle_bearing(&spec(""), tuning).is_none());
+        let ds = spec(
+            "[[blocks]]\nkind = \"defect-statistics\"\nchannel = \"vibration\"\nspeed = \"fixed\"\nrpm = 1500.0\n\
+             bearing = { balls = 8, ball_diameter = 7.9, pitch_diameter = 33.5, contact_angle_deg = 0.0 }\n",
+        );
+        let got = bundle_bearing(&ds, tuning).expect("a defect-statistics block with an rpm");
+        assert_eq!((got.geometry.balls, got.rpm), (8, 1500.0));
+        // The first block with a bearing and an rpm wins; one without an rpm brings nothing.
+        let both = spec(
+            "[[blocks]]\nkind = \"fault-bands\"\nchannel = \"vibration\"\n\
+             [[blocks]]\nkind = \"defect-statistics\"\nchannel = \"vibration\"\nrpm = 1200.0\n",
+        );
+        let got = bundle_bearing(&both, tuning).expect("the defect-statistics block's rpm");
+        assert_eq!(
+            (got.geometry, got.rpm),
+            (
+                robodiag_features::bearing::BearingGeometry::SKF_6205,
+                1200.0
+            )
+        );
+    }
 }

@@ -23,6 +23,7 @@
 //! bearing = { balls = 9, ball_diameter = 7.94, pitch_diameter = 39.04, contact_angle_deg = 0.0 }
 //! rpm = 1797
 //! rpm_search = 0.04         # the nominal rpm refined to the shaft harmonics within ±4 % (0: as given)
+//! physics_average_windows = 4  # defect lines also sought in the mean SES of the last 4 windows (1: off)
 //! physics_thresholds_db = [3.1, 4.2, 3.3, 4.0]  # fitted on healthy windows (replay --calibrate-physics)
 //! physics_decides_component = true             # a detected defect decides the component (default)
 //! # physics_normal_without_baseline = false    # a line-free window is health only with fitted thresholds
@@ -202,6 +203,11 @@ pub struct SensorSection {
     /// nominal, an induction motor runs a few per cent slow. 0 takes `rpm` as exact. Not applied to a
     /// speed channel's or a recording label's speed, which are measured.
     pub rpm_search: Option<f64>,
+    /// How many consecutive physics windows (of one steady speed) the stage also seeks the defect lines
+    /// in, averaged (`1..=64`, default [`DEFAULT_PHYSICS_AVERAGE_WINDOWS`]; 1: each window alone): a
+    /// family a few dB over the floor in every window stands out of their mean
+    /// (`robodiag_physics::SesAverage`).
+    pub physics_average_windows: Option<usize>,
     /// Use the physics evidence (default: whenever `bearing` is given).
     pub physics: Option<bool>,
     /// The physics stage's detection thresholds (dB; inner race, outer race, ball, cage) fitted on this
@@ -348,6 +354,8 @@ pub struct PhysicsTuning {
     pub normal_without_baseline: bool,
     /// The relative range within which each window refines `rpm` (see [`SensorSection::rpm_search`]).
     pub rpm_search: f64,
+    /// Windows in the stage's mean SES (see [`SensorSection::physics_average_windows`]).
+    pub average_windows: usize,
 }
 
 impl Default for PhysicsTuning {
@@ -359,6 +367,7 @@ impl Default for PhysicsTuning {
             decides_component: true,
             normal_without_baseline: false,
             rpm_search: DEFAULT_RPM_SEARCH,
+            average_windows: DEFAULT_PHYSICS_AVERAGE_WINDOWS,
         }
     }
 }
@@ -662,6 +671,12 @@ impl EngineConfigFile {
 /// The default [`SensorSection::rpm_search`]: ±4 %.
 pub const DEFAULT_RPM_SEARCH: f64 = 0.04;
 
+/// The default [`SensorSection::physics_average_windows`]: 4 windows, about 2.7 s of signal at the
+/// stage's 0.68 s windows — long enough to lift a steady family out of the floor's spread (3.5 dB for
+/// the largest of 13 bins against 6.3 dB for one window), short enough that a machine's speed holds
+/// and a fault that appears shows within seconds.
+pub const DEFAULT_PHYSICS_AVERAGE_WINDOWS: usize = 4;
+
 /// The text of a config file, read through a bound: at most [`MAX_CONFIG_BYTES`] (one byte more is
 /// read, so `/dev/zero` or a runaway file ends with [`ConfigError::TooLarge`] instead of exhausting
 /// memory, and a larger file is refused, never parsed truncated). Shared by every reader of the daemon's
@@ -769,11 +784,23 @@ fn physics_tuning(section: &str, s: &SensorSection) -> Result<PhysicsTuning, Con
             ));
         }
     };
+    let average_windows = match s.physics_average_windows {
+        None => DEFAULT_PHYSICS_AVERAGE_WINDOWS,
+        Some(n) if (1..=robodiag_physics::MAX_AVERAGED_WINDOWS).contains(&n) => n,
+        Some(n) => {
+            return Err(invalid(
+                &format!("{section}.physics_average_windows"),
+                "1 to 64 windows (1: each window alone)",
+                n,
+            ));
+        }
+    };
     Ok(PhysicsTuning {
         thresholds_db,
         decides_component: s.physics_decides_component.unwrap_or(true),
         normal_without_baseline: s.physics_normal_without_baseline.unwrap_or(false),
         rpm_search,
+        average_windows,
     })
 }
 
@@ -1087,6 +1114,14 @@ mod tests {
             (
                 "[fusion]\nmax_evidence_age_s = -1\n[default_sensor]\nbundle = \"b\"",
                 "fusion.max_evidence_age_s",
+            ),
+            (
+                "[default_sensor]\nbundle = \"b\"\nphysics_average_windows = 0",
+                "default_sensor.physics_average_windows",
+            ),
+            (
+                "[[sensor]]\nname = \"x\"\nbearing = { balls = 9, ball_diameter = 0.3, pitch_diameter = 1.5, contact_angle_deg = 0.0 }\nrpm = 1800\nphysics_average_windows = 65",
+                "sensor[0].physics_average_windows",
             ),
         ];
         for (text, field) in cases {

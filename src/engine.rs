@@ -422,6 +422,14 @@ struct PhysicsWork {
     speed: Option<SpeedWork>,
     /// The speed channel's name among the sensor's channels.
     speed_channel: Option<String>,
+    /// The mean SES of the last windows ([`crate::config::PhysicsTuning::average_windows`]).
+    average: robodiag_physics::SesAverage,
+    /// Every how many windows one joins the mean: 1 with the own front (no overlap), 2 in the
+    /// physics-only frame (half-overlapping windows: every other one, so the mean's windows are
+    /// disjoint, as its null assumes).
+    average_every: usize,
+    /// Windows since the last reset, for `average_every`.
+    windows_seen: usize,
 }
 
 /// The physics stage's speed channel: the factor to revolutions per second, and the order-tracking
@@ -460,6 +468,10 @@ impl PhysicsWork {
             &mut self.scratch,
             &mut self.result,
         )?;
+        let join = self.windows_seen.is_multiple_of(self.average_every);
+        self.windows_seen = self.windows_seen.wrapping_add(1);
+        self.plan
+            .average(&mut self.average, join, &mut self.scratch, &mut self.result);
         Ok(self.masses())
     }
 
@@ -557,6 +569,8 @@ impl PhysicsWork {
             &mut sw.result,
         )?;
         sw.ordered = true;
+        // An order-tracked window is not in the mean, which holds consecutive windows in Hz.
+        self.average.clear();
         self.fr_hz = mean;
         Ok(Some(self.masses_of(self.current().0)))
     }
@@ -583,7 +597,14 @@ impl PhysicsWork {
         if let Some(f) = &mut self.front {
             f.reset();
         }
+        self.forget();
+    }
+
+    /// Forgets the evidence (the latest masses and the mean SES).
+    fn forget(&mut self) {
         self.latest = None;
+        self.average.clear();
+        self.windows_seen = 0;
     }
 }
 
@@ -1011,11 +1032,11 @@ impl Engine {
                 }
             });
             if pushed.as_ref().is_ok_and(|r| r.reset) {
-                p.latest = None;
+                p.forget();
             }
             if pushed.is_err() {
                 pf.reset();
-                p.latest = None;
+                p.forget();
             }
             p.front = Some(pf);
             if let Some(e) = physics_failure {
@@ -1345,9 +1366,16 @@ impl Engine {
                     },
                     None => Calibration::white_noise_default(),
                 };
+                let average = plan
+                    .make_average(p.tuning.average_windows)
+                    .map_err(|e| setup(SensorSetupError::Physics(e)))?;
+                let average_every = if front.is_some() { 1 } else { 2 };
                 Some(PhysicsWork {
                     scratch: plan.make_scratch(),
                     result: plan.make_result(),
+                    average,
+                    average_every,
+                    windows_seen: 0,
                     plan,
                     geometry: p.geometry,
                     fr_hz: hint.unwrap_or(p.rpm) / 60.0,

@@ -55,6 +55,17 @@
 //! line's excess is spread around 0 whatever the window, so the statistic's null distribution is narrow
 //! and about the same for every window length, and its quantile makes a usable threshold
 //! ([`crate::calibration`]). It is 0 when no line is in range.
+//!
+//! # Averaged spectra
+//!
+//! A line that stands a few dB over the floor in every window is hidden in any one of them by the noise's
+//! spread (the largest of `m` noise bins is 6 dB over their median for `m = 13`). The mean of `N` windows'
+//! SES powers keeps the line's level and narrows the floor's spread, so over `N` windows of one steady
+//! speed the same family is found at a level one window cannot show — Smith & Randall's benchmark
+//! diagnoses whole 10 s records, not 0.7 s windows. [`crate::SesAverage`] keeps that mean; its lines are
+//! measured against the null of the mean ([`null_db_averaged`]: for noise the mean power of a bin is a
+//! gamma variable of shape `N`, and the median of the largest of `m` is 3.5 dB over the median for `m =
+//! 13`, `N = 4`, against 6.3 dB for one window), so each line's excess is again spread around 0 on noise.
 
 use crate::bearing::FaultFrequencies;
 use serde::{Deserialize, Serialize};
@@ -214,6 +225,7 @@ fn search_line(
     df: f64,
     f: f64,
     opts: &DetectionOptions,
+    averages: usize,
     floor_buf: &mut [f64],
 ) -> LineDetection {
     let mut line = LineDetection {
@@ -258,7 +270,7 @@ fn search_line(
     line.found_hz = best as f64 * df;
     line.floor = floor;
     line.level_db = (20.0 * ((peak + tiny) / (floor + tiny)).log10()).clamp(-100.0, 100.0);
-    line.excess_db = line.level_db - null_db(hi - lo + 1);
+    line.excess_db = line.level_db - null_db_averaged(hi - lo + 1, averages);
     line.in_range = true;
     line
 }
@@ -271,13 +283,58 @@ pub fn null_db(m: usize) -> f64 {
     10.0 * (-tail.log2()).log10()
 }
 
-/// Fills `out` with `defect`'s lines in `ses` and its statistic.
+/// [`null_db`] for an SES whose power is the mean of `averages` windows' (module docs, "Averaged
+/// spectra"): the median level of the largest of `m` bins whose power is a mean of `averages` independent
+/// exponential powers (a gamma variable of shape `averages`), over the median of one. Equals [`null_db`]
+/// for `averages <= 1`; falls with `averages` (the floor of a mean spectrum is smoother, so a line need
+/// not stand as far over it).
+pub fn null_db_averaged(m: usize, averages: usize) -> f64 {
+    if averages <= 1 {
+        return null_db(m);
+    }
+    let m = m.max(1) as f64;
+    let q_max = gamma_mean_quantile(averages, (-1.0 / m).exp2());
+    let q_med = gamma_mean_quantile(averages, 0.5);
+    10.0 * (q_max / q_med).log10()
+}
+
+/// The `p` quantile of the mean of `k` independent unit exponentials (gamma, shape `k`, mean 1), by
+/// bisection on its CDF `1 − e^(−kx) Σ_{j<k} (kx)^j / j!`.
+fn gamma_mean_quantile(k: usize, p: f64) -> f64 {
+    let cdf = |x: f64| {
+        let y = k as f64 * x;
+        let (mut term, mut sum) = (1.0, 1.0);
+        for j in 1..k {
+            term *= y / j as f64;
+            sum += term;
+        }
+        1.0 - (-y).exp() * sum
+    };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    while cdf(hi) < p && hi < 1e6 {
+        hi *= 2.0;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if cdf(mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Fills `out` with `defect`'s lines in `ses` (the amplitude of a mean of `averages` windows' SES powers;
+/// 1 for one window's SES) and its statistic.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn detect(
     defect: Defect,
     freqs: &FaultFrequencies,
     ses: &[f64],
     df: f64,
     opts: &DetectionOptions,
+    averages: usize,
     floor_buf: &mut [f64],
     out: &mut DefectDetection,
 ) {
@@ -293,7 +350,7 @@ pub(crate) fn detect(
         let sides: &[i8] = if fs > 0.0 { &[-1, 0, 1] } else { &[0] };
         for &s in sides {
             let f = centre + f64::from(s) * fs;
-            let mut line = search_line(ses, df, f, opts, floor_buf);
+            let mut line = search_line(ses, df, f, opts, averages, floor_buf);
             line.harmonic = h as u8;
             line.sideband = s;
             line.shared = defect != Defect::Cage
@@ -336,17 +393,17 @@ mod tests {
         let mut ses = vec![1.0; 1000];
         ses[101] = 10.0; // expected at 100 Hz, 1 % off: inside ±2 %
         let mut buf = vec![0.0; 1000];
-        let l = search_line(&ses, 1.0, 100.0, &DetectionOptions::default(), &mut buf);
+        let l = search_line(&ses, 1.0, 100.0, &DetectionOptions::default(), 1, &mut buf);
         assert!(l.in_range);
         assert_eq!(l.found_hz, 101.0);
         assert!((l.level_db - 20.0).abs() < 1e-9);
         // ±2 Hz at 1 Hz bins: 5 bins searched.
         assert!((l.excess_db - (20.0 - null_db(5))).abs() < 1e-9);
         // 3 % off: outside the window, the floor reads 0 dB.
-        let l = search_line(&ses, 1.0, 97.5, &DetectionOptions::default(), &mut buf);
+        let l = search_line(&ses, 1.0, 97.5, &DetectionOptions::default(), 1, &mut buf);
         assert!(l.level_db.abs() < 1e-9, "{l:?}");
         // Above Nyquist.
-        let l = search_line(&ses, 1.0, 990.0, &DetectionOptions::default(), &mut buf);
+        let l = search_line(&ses, 1.0, 990.0, &DetectionOptions::default(), 1, &mut buf);
         assert!(!l.in_range);
     }
 
@@ -381,6 +438,7 @@ mod tests {
             &ses,
             1.0,
             &DetectionOptions::default(),
+            1,
             &mut buf,
             &mut d,
         );
@@ -396,6 +454,7 @@ mod tests {
             &ses,
             1.0,
             &DetectionOptions::default(),
+            1,
             &mut buf,
             &mut o,
         );
@@ -424,15 +483,38 @@ mod tests {
         let mut buf = vec![0.0; 4000];
         let opts = DetectionOptions::default();
         let mut o = DefectDetection::empty(Defect::OuterRace);
-        detect(Defect::OuterRace, &f, &ses, df, &opts, &mut buf, &mut o);
+        detect(Defect::OuterRace, &f, &ses, df, &opts, 1, &mut buf, &mut o);
         let third = o.lines()[2];
         assert!(third.shared && third.level_db > 30.0, "{third:?}");
         assert!(o.lines()[..2].iter().all(|l| !l.shared));
         assert!(o.statistic_db < 1e-9, "{o:?}");
         let mut i = DefectDetection::empty(Defect::InnerRace);
-        detect(Defect::InnerRace, &f, &ses, df, &opts, &mut buf, &mut i);
+        detect(Defect::InnerRace, &f, &ses, df, &opts, 1, &mut buf, &mut i);
         // Its second carrier is shared with the outer race's third harmonic; the others carry it.
         assert!(i.lines().iter().filter(|l| l.shared).count() >= 1);
         assert!(i.statistic_db > 5.0, "{i:?}");
+    }
+
+    #[test]
+    fn the_null_of_a_mean_spectrum_is_lower_and_one_window_is_the_rayleigh_null() {
+        for m in [1, 5, 13, 40] {
+            assert!((null_db_averaged(m, 1) - null_db(m)).abs() < 1e-12);
+            // The exponential (one window) through the gamma path agrees with the closed form.
+            let q = gamma_mean_quantile(1, (-1.0 / m as f64).exp2()) / gamma_mean_quantile(1, 0.5);
+            assert!((10.0 * q.log10() - null_db(m)).abs() < 1e-9, "{m}");
+        }
+        // Gamma(2, mean 1): CDF 1 - e^{-2x}(1 + 2x); its median 0.8391735 (scipy.stats.gamma(2, scale=0.5)).
+        assert!((gamma_mean_quantile(2, 0.5) - 0.839_173_5).abs() < 1e-6);
+        let (one, four, sixteen) = (
+            null_db(13),
+            null_db_averaged(13, 4),
+            null_db_averaged(13, 16),
+        );
+        assert!(
+            one > four && four > sixteen && sixteen > 0.0,
+            "{one} {four} {sixteen}"
+        );
+        // One bin: its own median, 0 dB.
+        assert!(null_db_averaged(1, 8).abs() < 1e-9);
     }
 }

@@ -306,6 +306,11 @@ pub struct PhysicsResult {
     /// Per defect, whether its detection came from the whole range's SES
     /// ([`KurtogramOptions::broadband`]) rather than the kurtogram band's.
     pub from_broadband: [bool; 4],
+    /// Per defect, whether its detection came from the mean SES of the last windows
+    /// ([`PhysicsPlan::average`]).
+    pub from_average: [bool; 4],
+    /// The windows in that mean (0 when [`PhysicsPlan::average`] did not run or had one window).
+    pub averaged_windows: usize,
     /// SES bin width (Hz).
     pub ses_bin_hz: f64,
     ses: Vec<f64>,
@@ -336,6 +341,57 @@ impl PhysicsResult {
     }
 }
 
+/// The mean SES power of a stream's last windows (module docs of [`detect`], "Averaged spectra"); made by
+/// [`PhysicsPlan::make_average`], fed by [`PhysicsPlan::average`]. It holds the whole range's SES of each
+/// window (the same band every window, so the same scale), at most `windows` of them, and restarts when
+/// the shaft rate moves by more than half the line search's tolerance (the lines would smear) or on
+/// [`SesAverage::clear`] (a gap in the stream).
+#[derive(Debug, Clone)]
+pub struct SesAverage {
+    /// `windows` rows of `len` SES powers, a ring.
+    rows: Vec<f64>,
+    bins: usize,
+    windows: usize,
+    filled: usize,
+    next: usize,
+    /// The shaft rate of the first window in the mean (Hz).
+    fr_hz: f64,
+    /// The mean's amplitude, `len` bins.
+    mean: Vec<f64>,
+}
+
+impl SesAverage {
+    /// Forgets every window (call on a gap or restart of the stream).
+    pub fn clear(&mut self) {
+        self.filled = 0;
+        self.next = 0;
+    }
+
+    /// Windows in the mean now.
+    pub fn len(&self) -> usize {
+        self.filled
+    }
+
+    /// Whether no window is in the mean.
+    pub fn is_empty(&self) -> bool {
+        self.filled == 0
+    }
+
+    /// The most windows it averages.
+    pub fn capacity(&self) -> usize {
+        self.windows
+    }
+
+    /// The mean SES (amplitude, `n / 2 + 1` bins of [`PhysicsResult::ses_bin_hz`]) after the last
+    /// [`PhysicsPlan::average`].
+    pub fn mean(&self) -> &[f64] {
+        &self.mean
+    }
+}
+
+/// The most windows a [`SesAverage`] takes.
+pub const MAX_AVERAGED_WINDOWS: usize = 64;
+
 /// Working buffers of [`PhysicsPlan::process`]; made by [`PhysicsPlan::make_scratch`].
 #[derive(Debug, Clone)]
 pub struct PhysicsScratch {
@@ -356,6 +412,9 @@ pub struct PhysicsScratch {
     floor: Vec<f64>,
     /// `n / 2 + 1` reals: the whole range's SES ([`KurtogramOptions::broadband`]).
     ses_alt: Vec<f64>,
+    /// Whether the last window's `ses_alt` holds the whole range's SES (false when the band was the whole
+    /// range, or the option is off).
+    broadband_done: bool,
 }
 
 /// The planned stage for windows of one length and sample rate (see the crate docs).
@@ -623,7 +682,130 @@ impl PhysicsPlan {
             fft: vec![zero; self.fft_scratch],
             floor: vec![0.0; self.ses_len()],
             ses_alt: vec![0.0; self.ses_len()],
+            broadband_done: false,
         }
+    }
+
+    /// A mean of the last `windows` windows' SES for this plan (allocates `windows × (n / 2 + 1)` values).
+    ///
+    /// # Errors
+    ///
+    /// [`PhysicsPlanError::Option`] for `windows` outside `1 ..= MAX_AVERAGED_WINDOWS`.
+    pub fn make_average(&self, windows: usize) -> Result<SesAverage, PhysicsPlanError> {
+        if !(1..=MAX_AVERAGED_WINDOWS).contains(&windows) {
+            return Err(PhysicsPlanError::Option {
+                field: "average_windows",
+                value: windows as f64,
+                expected: "1 to 64 windows",
+            });
+        }
+        Ok(SesAverage {
+            rows: vec![0.0; windows * self.ses_len()],
+            bins: self.ses_len(),
+            windows,
+            filled: 0,
+            next: 0,
+            fr_hz: 0.0,
+            mean: vec![0.0; self.ses_len()],
+        })
+    }
+
+    /// Folds the window [`PhysicsPlan::process`] just analysed (in `scratch` and `out`) into `avg` (with
+    /// `join`; without, the window only reads the mean: for overlapping windows, of which every other one
+    /// joins, so the mean's windows are disjoint as [`detect::null_db_averaged`] assumes), and
+    /// where the mean of its windows (two or more) shows a defect's family more strongly than the window
+    /// did, takes that detection ([`PhysicsResult::from_average`], [`PhysicsResult::averaged_windows`]).
+    /// The whole range's SES is averaged (the kurtogram's band changes from window to window). Does
+    /// nothing for an average of one window, a plan of another length, or with
+    /// [`KurtogramOptions::broadband`] off. Allocates nothing.
+    pub fn average(
+        &self,
+        avg: &mut SesAverage,
+        join: bool,
+        scratch: &mut PhysicsScratch,
+        out: &mut PhysicsResult,
+    ) {
+        let len = self.ses_len();
+        if avg.windows < 2
+            || avg.bins != len
+            || !self.opts.kurtogram.broadband
+            || out.ses.len() != len
+        {
+            return;
+        }
+        if !join {
+            // Not one of the mean's windows (it overlaps the last one that joined): the mean as it is.
+            if avg.filled >= 2
+                && (out.fr_hz - avg.fr_hz).abs() <= 0.5 * self.opts.detection.tolerance * avg.fr_hz
+            {
+                self.detect_in_mean(avg, scratch, out);
+            }
+            return;
+        }
+        let tolerance = 0.5 * self.opts.detection.tolerance;
+        if avg.filled > 0 && (out.fr_hz - avg.fr_hz).abs() > tolerance * avg.fr_hz {
+            avg.clear();
+        }
+        if avg.filled == 0 {
+            avg.fr_hz = out.fr_hz;
+        }
+        let src = if scratch.broadband_done {
+            &scratch.ses_alt
+        } else {
+            &out.ses
+        };
+        let row = &mut avg.rows[avg.next * len..(avg.next + 1) * len];
+        for (r, &v) in row.iter_mut().zip(src) {
+            *r = v * v;
+        }
+        avg.next = (avg.next + 1) % avg.windows;
+        avg.filled = (avg.filled + 1).min(avg.windows);
+        let k = avg.filled;
+        if k < 2 {
+            return;
+        }
+        // The mean from the rows themselves each time (no running sum to drift).
+        avg.mean.fill(0.0);
+        for row in avg.rows.chunks_exact(len).take(k) {
+            for (m, &p) in avg.mean.iter_mut().zip(row) {
+                *m += p;
+            }
+        }
+        let inv = 1.0 / k as f64;
+        for m in &mut avg.mean {
+            *m = (*m * inv).sqrt();
+        }
+        self.detect_in_mean(avg, scratch, out);
+    }
+
+    /// The families in `avg`'s mean; each detection stronger than `out`'s replaces it.
+    fn detect_in_mean(
+        &self,
+        avg: &SesAverage,
+        scratch: &mut PhysicsScratch,
+        out: &mut PhysicsResult,
+    ) {
+        let k = avg.filled;
+        let df = self.ses_bin_hz();
+        for (i, defect) in Defect::ALL.into_iter().enumerate() {
+            let mut d = DefectDetection::empty(defect);
+            detect::detect(
+                defect,
+                &out.frequencies,
+                &avg.mean,
+                df,
+                &self.opts.detection,
+                k,
+                &mut scratch.floor,
+                &mut d,
+            );
+            if d.statistic_db > out.detections[i].statistic_db {
+                out.detections[i] = d;
+                out.from_average[i] = true;
+                out.from_broadband[i] = true;
+            }
+        }
+        out.averaged_windows = k;
     }
 
     /// A result sized for this plan (allocates).
@@ -636,6 +818,8 @@ impl PhysicsPlan {
             band: SelectedBand::default(),
             detections: Defect::ALL.map(DefectDetection::empty),
             from_broadband: [false; 4],
+            from_average: [false; 4],
+            averaged_windows: 0,
             ses_bin_hz: self.ses_bin_hz(),
             ses: vec![0.0; self.ses_len()],
             kurtogram: vec![f64::NAN; self.n_bands_total],
@@ -942,12 +1126,16 @@ impl PhysicsPlan {
                 &ses,
                 df,
                 &self.opts.detection,
+                1,
                 &mut s.floor,
                 slot,
             );
         }
         out.ses = ses;
         out.from_broadband = [false; 4];
+        out.from_average = [false; 4];
+        out.averaged_windows = 0;
+        s.broadband_done = false;
 
         // The whole range's SES, where the band is narrower.
         if self.opts.kurtogram.broadband && band_bins != self.keep {
@@ -966,6 +1154,7 @@ impl PhysicsPlan {
                     &alt,
                     df,
                     &self.opts.detection,
+                    1,
                     &mut s.floor,
                     &mut d,
                 );
@@ -975,6 +1164,7 @@ impl PhysicsPlan {
                 }
             }
             s.ses_alt = alt;
+            s.broadband_done = true;
         }
         out.fr_hz = fr_hz;
         out.fr_nominal_hz = nominal;

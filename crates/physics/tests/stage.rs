@@ -738,3 +738,99 @@ fn order_tracking_recovers_a_defect_under_a_speed_ramp() {
     );
     assert!(r.detection(Defect::InnerRace).statistic_db < tracked / 2.0);
 }
+
+/// The detection rate of the inner race on `windows` simulated windows at noise `noise`, each window alone
+/// and with the mean of the last 4 (one steady speed).
+fn inner_race_rates(noise: f64, windows: usize) -> (usize, usize) {
+    let (fs, n, rpm) = (12_000.0, 8192, 1797.0);
+    let x = simulate_bearing(&BearingSimOptions {
+        fault: BearingFault::Inner,
+        fs,
+        rpm,
+        noise,
+        seconds: (windows * n) as f64 / fs,
+        seed: 41,
+        ..Default::default()
+    })
+    .unwrap();
+    let plan = PhysicsPlan::new(PhysicsOptions::default(), n, fs).unwrap();
+    let (mut s, mut r) = (plan.make_scratch(), plan.make_result());
+    let mut avg = plan.make_average(4).unwrap();
+    let cal = Calibration::white_noise_default();
+    let g = BearingGeometry::SKF_6205;
+    let (mut alone, mut averaged) = (0, 0);
+    let w: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
+    for c in w.chunks_exact(n) {
+        plan.process(c, rpm / 60.0, &g, &mut s, &mut r).unwrap();
+        alone += usize::from(cal.detected(&r)[Defect::InnerRace.index()]);
+        plan.average(&mut avg, true, &mut s, &mut r);
+        let hits = cal.detected(&r);
+        // The mean never names another component than the fault's.
+        assert!(
+            !hits[Defect::OuterRace.index()] && !hits[Defect::Ball.index()],
+            "{r:?}"
+        );
+        averaged += usize::from(hits[Defect::InnerRace.index()]);
+    }
+    (alone, averaged)
+}
+
+#[test]
+fn a_family_too_weak_for_one_window_stands_out_of_the_mean_of_four() {
+    // Noise that hides the inner race's family in about half the single windows (13 of 24 found alone,
+    // 23 with the mean when this was written).
+    let windows = 24;
+    let (alone, averaged) = inner_race_rates(0.5, windows);
+    assert!(
+        averaged >= alone + windows / 4 && averaged * 2 >= windows,
+        "inner race detected in {alone} windows alone, {averaged} with the mean, of {windows}"
+    );
+}
+
+#[test]
+fn the_mean_keeps_the_white_noise_false_alarm_rate_and_restarts_on_a_speed_change() {
+    let g = BearingGeometry::SKF_6205;
+    let cal = Calibration::white_noise_default();
+    let n = 8192;
+    let plan = PhysicsPlan::new(PhysicsOptions::default(), n, 12_000.0).unwrap();
+    let (mut s, mut r) = (plan.make_scratch(), plan.make_result());
+    let mut avg = plan.make_average(4).unwrap();
+    let mut rng = Gauss(4242);
+    let mut x = vec![0.0f64; n];
+    let windows = 200;
+    let mut alarms = [0usize; 4];
+    for _ in 0..windows {
+        x.iter_mut().for_each(|v| *v = rng.normal());
+        plan.process(&x, 1797.0 / 60.0, &g, &mut s, &mut r).unwrap();
+        plan.average(&mut avg, true, &mut s, &mut r);
+        for (d, hit) in cal.detected(&r).iter().enumerate() {
+            alarms[d] += usize::from(*hit);
+        }
+    }
+    assert_eq!((avg.len(), r.averaged_windows), (4, 4));
+    for (d, a) in alarms.iter().enumerate() {
+        assert!(
+            a * 100 <= 3 * windows,
+            "defect {d}: {a} false alarms in {windows}"
+        );
+    }
+    // A shaft rate 2 % off: the mean restarts with this window alone.
+    plan.process(&x, 1.02 * 1797.0 / 60.0, &g, &mut s, &mut r)
+        .unwrap();
+    plan.average(&mut avg, true, &mut s, &mut r);
+    assert_eq!(
+        (avg.len(), r.averaged_windows, r.from_average),
+        (1, 0, [false; 4])
+    );
+    // A window that does not join reads the mean without adding to it.
+    plan.process(&x, 1.02 * 1797.0 / 60.0, &g, &mut s, &mut r)
+        .unwrap();
+    plan.average(&mut avg, true, &mut s, &mut r);
+    plan.process(&x, 1.02 * 1797.0 / 60.0, &g, &mut s, &mut r)
+        .unwrap();
+    plan.average(&mut avg, false, &mut s, &mut r);
+    assert_eq!((avg.len(), r.averaged_windows), (2, 2));
+    avg.clear();
+    assert!(avg.is_empty());
+    assert!(plan.make_average(0).is_err() && plan.make_average(65).is_err());
+}

@@ -406,7 +406,11 @@ fn a_nominal_rpm_three_percent_off_is_refined_to_the_shaft_harmonics() {
         let config = dir.join(format!("{fault}-{search}.toml"));
         std::fs::write(
             &config,
-            format!("[default_sensor]\n{BEARING_6205}\nrpm = 1800\nrpm_search = {search}\n"),
+            // Each window alone (no mean SES): a mean's steadier skirts can reach a line 3 % off
+            // through the ±2 % window's edge, which is not what this measures.
+            format!(
+                "[default_sensor]\n{BEARING_6205}\nrpm = 1800\nrpm_search = {search}\nphysics_average_windows = 1\n"
+            ),
         )
         .unwrap();
         let v = replay(

@@ -610,11 +610,8 @@ impl FeatureExtractor {
                 }
                 Runner::Stats => time_stats_into(x, o).map_err(|e| stage(e.into()))?,
                 Runner::Fault(f) => {
-                    let rpm = match f.speed {
-                        SpeedSource::Fixed => f.rpm,
-                        SpeedSource::Label => ctx.rpm.or(f.rpm),
-                    }
-                    .ok_or(FeatureError::MissingRpm { block: bi, kind })?;
+                    let rpm = block_rpm(f.speed, f.rpm, ctx)
+                        .ok_or(FeatureError::MissingRpm { block: bi, kind })?;
                     f.envelope
                         .envelope_power_spectrum(x, &mut f.power, &mut f.envelope_scratch)
                         .map_err(|e| stage(e.into()))?;
@@ -623,11 +620,8 @@ impl FeatureExtractor {
                         .map_err(|e| stage(e.into()))?;
                 }
                 Runner::Defect(d) => {
-                    let rpm = match d.speed {
-                        SpeedSource::Fixed => d.rpm,
-                        SpeedSource::Label => ctx.rpm.or(d.rpm),
-                    }
-                    .ok_or(FeatureError::MissingRpm { block: bi, kind })?;
+                    let rpm = block_rpm(d.speed, d.rpm, ctx)
+                        .ok_or(FeatureError::MissingRpm { block: bi, kind })?;
                     d.plan
                         .process(x, rpm / 60.0, &d.bearing, &mut d.scratch, &mut d.result)
                         .map_err(|e| stage(e.into()))?;
@@ -651,6 +645,14 @@ impl FeatureExtractor {
         }
         debug_assert_eq!(offset, out.len());
         Ok(())
+    }
+}
+
+/// A block's shaft speed: the configured one, or with `speed = "label"` the window's, else the configured.
+fn block_rpm(speed: SpeedSource, rpm: Option<f64>, ctx: &WindowContext) -> Option<f64> {
+    match speed {
+        SpeedSource::Fixed => rpm,
+        SpeedSource::Label => ctx.rpm.or(rpm),
     }
 }
 

@@ -1238,6 +1238,29 @@ impl PipelineSpec {
         }
     }
 
+    /// A block's bearing and speed source: a valid geometry, a positive `rpm` if any, and one with
+    /// `speed = "fixed"` (`at` names a field of the block).
+    fn check_bearing_speed(
+        &self,
+        at: &dyn Fn(&str) -> String,
+        bearing: &BearingGeometry,
+        speed: SpeedSource,
+        rpm: Option<f64>,
+    ) -> Result<(), SpecError> {
+        bearing
+            .validate()
+            .map_err(|e| self.invalid(at("bearing"), e))?;
+        if let Some(rpm) = rpm
+            && !(rpm.is_finite() && rpm > 0.0)
+        {
+            return Err(self.invalid(at("rpm"), SpecProblem::NotPositive { got: rpm }));
+        }
+        if speed == SpeedSource::Fixed && rpm.is_none() {
+            return Err(self.invalid(at("rpm"), SpecProblem::MissingRpm));
+        }
+        Ok(())
+    }
+
     /// Checks everything that does not depend on the sample rate: names, channels, window and hop, every
     /// block's settings against the window (WPT level, embedding × scales, VMD modes), and duplicate
     /// feature names.
@@ -1545,30 +1568,10 @@ impl PipelineSpec {
                 // Bins per band and the Nyquist limit are checked with the sample rate.
             }
             BlockSpec::DefectStatistics(b) => {
-                b.bearing
-                    .validate()
-                    .map_err(|e| self.invalid(at("bearing"), e))?;
-                if let Some(rpm) = b.rpm
-                    && !(rpm.is_finite() && rpm > 0.0)
-                {
-                    return Err(self.invalid(at("rpm"), SpecProblem::NotPositive { got: rpm }));
-                }
-                if b.speed == SpeedSource::Fixed && b.rpm.is_none() {
-                    return Err(self.invalid(at("rpm"), SpecProblem::MissingRpm));
-                }
+                self.check_bearing_speed(&at, &b.bearing, b.speed, b.rpm)?;
             }
             BlockSpec::FaultBands(b) => {
-                b.bearing
-                    .validate()
-                    .map_err(|e| self.invalid(at("bearing"), e))?;
-                if let Some(rpm) = b.rpm
-                    && !(rpm.is_finite() && rpm > 0.0)
-                {
-                    return Err(self.invalid(at("rpm"), SpecProblem::NotPositive { got: rpm }));
-                }
-                if b.speed == SpeedSource::Fixed && b.rpm.is_none() {
-                    return Err(self.invalid(at("rpm"), SpecProblem::MissingRpm));
-                }
+                self.check_bearing_speed(&at, &b.bearing, b.speed, b.rpm)?;
                 if let Some([lo, hi]) = b.envelope_band_hz
                     && !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi)
                 {

@@ -225,7 +225,7 @@ fn search_line(
     df: f64,
     f: f64,
     opts: &DetectionOptions,
-    averages: usize,
+    nulls: &mut NullLevels<'_>,
     floor_buf: &mut [f64],
 ) -> LineDetection {
     let mut line = LineDetection {
@@ -270,7 +270,7 @@ fn search_line(
     line.found_hz = best as f64 * df;
     line.floor = floor;
     line.level_db = (20.0 * ((peak + tiny) / (floor + tiny)).log10()).clamp(-100.0, 100.0);
-    line.excess_db = line.level_db - null_db_averaged(hi - lo + 1, averages);
+    line.excess_db = line.level_db - nulls.db(hi - lo + 1);
     line.in_range = true;
     line
 }
@@ -325,8 +325,45 @@ fn gamma_mean_quantile(k: usize, p: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// Fills `out` with `defect`'s lines in `ses` (the amplitude of a mean of `averages` windows' SES powers;
-/// 1 for one window's SES) and its statistic.
+/// The null levels a line search measures its lines against: one window's ([`null_db`], closed form) or
+/// a mean of `k` windows' ([`null_db_averaged`], cached by search width, as it takes a bisection).
+pub(crate) struct NullLevels<'a> {
+    k: usize,
+    cache: &'a mut [f64],
+}
+
+impl<'a> NullLevels<'a> {
+    /// One window's SES.
+    pub(crate) fn single() -> NullLevels<'static> {
+        NullLevels {
+            k: 1,
+            cache: &mut [],
+        }
+    }
+
+    /// A mean of `k` windows' SES powers; `cache[m]` holds the level for a search of `m` bins once
+    /// computed (NaN before), for `k` only.
+    pub(crate) fn averaged(k: usize, cache: &'a mut [f64]) -> Self {
+        Self { k, cache }
+    }
+
+    fn db(&mut self, m: usize) -> f64 {
+        if self.k <= 1 {
+            return null_db(m);
+        }
+        match self.cache.get_mut(m) {
+            Some(c) if !c.is_nan() => *c,
+            Some(c) => {
+                *c = null_db_averaged(m, self.k);
+                *c
+            }
+            None => null_db_averaged(m, self.k),
+        }
+    }
+}
+
+/// Fills `out` with `defect`'s lines in `ses` (one window's SES, or the amplitude of a mean of windows'
+/// SES powers, as `nulls` says) and its statistic.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn detect(
     defect: Defect,
@@ -334,7 +371,7 @@ pub(crate) fn detect(
     ses: &[f64],
     df: f64,
     opts: &DetectionOptions,
-    averages: usize,
+    nulls: &mut NullLevels<'_>,
     floor_buf: &mut [f64],
     out: &mut DefectDetection,
 ) {
@@ -350,7 +387,7 @@ pub(crate) fn detect(
         let sides: &[i8] = if fs > 0.0 { &[-1, 0, 1] } else { &[0] };
         for &s in sides {
             let f = centre + f64::from(s) * fs;
-            let mut line = search_line(ses, df, f, opts, averages, floor_buf);
+            let mut line = search_line(ses, df, f, opts, nulls, floor_buf);
             line.harmonic = h as u8;
             line.sideband = s;
             line.shared = defect != Defect::Cage
@@ -393,17 +430,38 @@ mod tests {
         let mut ses = vec![1.0; 1000];
         ses[101] = 10.0; // expected at 100 Hz, 1 % off: inside ±2 %
         let mut buf = vec![0.0; 1000];
-        let l = search_line(&ses, 1.0, 100.0, &DetectionOptions::default(), 1, &mut buf);
+        let l = search_line(
+            &ses,
+            1.0,
+            100.0,
+            &DetectionOptions::default(),
+            &mut NullLevels::single(),
+            &mut buf,
+        );
         assert!(l.in_range);
         assert_eq!(l.found_hz, 101.0);
         assert!((l.level_db - 20.0).abs() < 1e-9);
         // ±2 Hz at 1 Hz bins: 5 bins searched.
         assert!((l.excess_db - (20.0 - null_db(5))).abs() < 1e-9);
         // 3 % off: outside the window, the floor reads 0 dB.
-        let l = search_line(&ses, 1.0, 97.5, &DetectionOptions::default(), 1, &mut buf);
+        let l = search_line(
+            &ses,
+            1.0,
+            97.5,
+            &DetectionOptions::default(),
+            &mut NullLevels::single(),
+            &mut buf,
+        );
         assert!(l.level_db.abs() < 1e-9, "{l:?}");
         // Above Nyquist.
-        let l = search_line(&ses, 1.0, 990.0, &DetectionOptions::default(), 1, &mut buf);
+        let l = search_line(
+            &ses,
+            1.0,
+            990.0,
+            &DetectionOptions::default(),
+            &mut NullLevels::single(),
+            &mut buf,
+        );
         assert!(!l.in_range);
     }
 
@@ -438,7 +496,7 @@ mod tests {
             &ses,
             1.0,
             &DetectionOptions::default(),
-            1,
+            &mut NullLevels::single(),
             &mut buf,
             &mut d,
         );
@@ -454,7 +512,7 @@ mod tests {
             &ses,
             1.0,
             &DetectionOptions::default(),
-            1,
+            &mut NullLevels::single(),
             &mut buf,
             &mut o,
         );
@@ -483,13 +541,31 @@ mod tests {
         let mut buf = vec![0.0; 4000];
         let opts = DetectionOptions::default();
         let mut o = DefectDetection::empty(Defect::OuterRace);
-        detect(Defect::OuterRace, &f, &ses, df, &opts, 1, &mut buf, &mut o);
+        detect(
+            Defect::OuterRace,
+            &f,
+            &ses,
+            df,
+            &opts,
+            &mut NullLevels::single(),
+            &mut buf,
+            &mut o,
+        );
         let third = o.lines()[2];
         assert!(third.shared && third.level_db > 30.0, "{third:?}");
         assert!(o.lines()[..2].iter().all(|l| !l.shared));
         assert!(o.statistic_db < 1e-9, "{o:?}");
         let mut i = DefectDetection::empty(Defect::InnerRace);
-        detect(Defect::InnerRace, &f, &ses, df, &opts, 1, &mut buf, &mut i);
+        detect(
+            Defect::InnerRace,
+            &f,
+            &ses,
+            df,
+            &opts,
+            &mut NullLevels::single(),
+            &mut buf,
+            &mut i,
+        );
         // Its second carrier is shared with the outer race's third harmonic; the others carry it.
         assert!(i.lines().iter().filter(|l| l.shared).count() >= 1);
         assert!(i.statistic_db > 5.0, "{i:?}");

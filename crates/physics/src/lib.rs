@@ -358,7 +358,14 @@ pub struct SesAverage {
     fr_hz: f64,
     /// The mean's amplitude, `len` bins.
     mean: Vec<f64>,
+    /// The null levels of a mean of `k` windows by search width `m` (row `k − 2`, [`NULL_CACHE_WIDTHS`]
+    /// widths; NaN until first needed).
+    nulls: Vec<f64>,
 }
+
+/// Search widths (bins) whose averaged null levels a [`SesAverage`] caches; wider searches compute theirs
+/// each time.
+const NULL_CACHE_WIDTHS: usize = 256;
 
 impl SesAverage {
     /// Forgets every window (call on a gap or restart of the stream).
@@ -707,6 +714,7 @@ impl PhysicsPlan {
             next: 0,
             fr_hz: 0.0,
             mean: vec![0.0; self.ses_len()],
+            nulls: vec![f64::NAN; windows.saturating_sub(1) * NULL_CACHE_WIDTHS],
         })
     }
 
@@ -781,12 +789,15 @@ impl PhysicsPlan {
     /// The families in `avg`'s mean; each detection stronger than `out`'s replaces it.
     fn detect_in_mean(
         &self,
-        avg: &SesAverage,
+        avg: &mut SesAverage,
         scratch: &mut PhysicsScratch,
         out: &mut PhysicsResult,
     ) {
         let k = avg.filled;
         let df = self.ses_bin_hz();
+        let row = (k - 2) * NULL_CACHE_WIDTHS;
+        let mut nulls =
+            detect::NullLevels::averaged(k, &mut avg.nulls[row..row + NULL_CACHE_WIDTHS]);
         for (i, defect) in Defect::ALL.into_iter().enumerate() {
             let mut d = DefectDetection::empty(defect);
             detect::detect(
@@ -795,7 +806,7 @@ impl PhysicsPlan {
                 &avg.mean,
                 df,
                 &self.opts.detection,
-                k,
+                &mut nulls,
                 &mut scratch.floor,
                 &mut d,
             );
@@ -1126,7 +1137,7 @@ impl PhysicsPlan {
                 &ses,
                 df,
                 &self.opts.detection,
-                1,
+                &mut detect::NullLevels::single(),
                 &mut s.floor,
                 slot,
             );
@@ -1154,7 +1165,7 @@ impl PhysicsPlan {
                     &alt,
                     df,
                     &self.opts.detection,
-                    1,
+                    &mut detect::NullLevels::single(),
                     &mut s.floor,
                     &mut d,
                 );

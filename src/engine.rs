@@ -587,6 +587,26 @@ impl PhysicsWork {
     }
 }
 
+/// A sensor's physics stage, read-only, for tools that redraw its windows (`robodiag report`): the plan
+/// as it stands (window, rate, options; the speed search off once a measured speed was given), the
+/// bearing, the nominal shaft rate and the windowing of the front that feeds it (its first channel
+/// is the vibration). Feeding a [`crate::stream::StreamFront`] with `stream` and the plan with its
+/// windows gives the stage's own results, apart from order tracking (a speed channel's windows).
+#[derive(Debug, Clone, Copy)]
+pub struct PhysicsStageView<'a> {
+    /// The stage's plan.
+    pub plan: &'a PhysicsPlan,
+    /// The bearing.
+    pub geometry: robodiag_features::bearing::BearingGeometry,
+    /// The nominal shaft rate (Hz): the config's, the bundle's or the last one set with
+    /// [`Engine::set_rpm`].
+    pub fr_hz: f64,
+    /// The detection thresholds (dB, [`robodiag_physics::detect::Defect::ALL`] order).
+    pub thresholds_db: [f64; 4],
+    /// How the stage's windows are cut.
+    pub stream: &'a crate::stream::StreamOptions,
+}
+
 /// The streaming worker. See the module docs.
 #[derive(Debug)]
 pub struct Engine {
@@ -750,6 +770,20 @@ impl Engine {
             .get(index as usize)
             .and_then(|s| s.work.physics.as_ref())
             .map(|p| p.calibration.thresholds_db)
+    }
+
+    /// Sensor `index`'s physics stage as a report redraws it ([`PhysicsStageView`]); `None` for an
+    /// unknown index or a sensor without the physics evidence.
+    pub fn physics_stage(&self, index: u32) -> Option<PhysicsStageView<'_>> {
+        let s = self.sensors.get(index as usize)?;
+        let p = s.work.physics.as_ref()?;
+        Some(PhysicsStageView {
+            plan: &p.plan,
+            geometry: p.geometry,
+            fr_hz: p.fr_hz,
+            thresholds_db: p.calibration.thresholds_db,
+            stream: p.front.as_ref().unwrap_or(&s.front).options(),
+        })
     }
 
     /// Verdict counts per class of sensor `index` (empty for an unknown index).

@@ -79,8 +79,8 @@ pub mod verdict;
 pub use alarm::{AlarmEvent, AlarmLevel, AlarmOptions, AlarmTracker};
 pub use config::{ConfigError, EngineConfig};
 pub use engine::{
-    Engine, EngineError, EngineHealth, EnginePushError, FusionSetupError, PipelineProblem,
-    SensorSetupError, WindowError,
+    Engine, EngineError, EngineHealth, EnginePushError, FusionSetupError, PhysicsStageView,
+    PipelineProblem, SensorSetupError, WindowError,
 };
 pub use robodiag_dsp as dsp;
 pub use robodiag_features as features;

@@ -80,6 +80,14 @@ pub enum Command {
     Daemon(commands::daemon::DaemonArgs),
     /// Run a recorded MCAP log through the engine; print a summary (accuracy where labels are present).
     Replay(commands::replay::ReplayArgs),
+    /// Replay a log into a self-contained HTML report (DIR/index.html, figures as inline SVG).
+    Report(commands::report::ReportArgs),
+    /// Draw one figure as SVG: an envelope spectrum, a spectrum, a verdict timeline.
+    #[command(subcommand)]
+    Plot(commands::plot::PlotCommand),
+    /// Rewrite a sample log for another tool (Foxglove).
+    #[command(subcommand)]
+    Export(commands::export::ExportCommand),
     /// Feed recorded samples (MCAP log or .npy) into shared memory as a sensor would.
     Publish(commands::publish::PublishArgs),
     /// Print verdicts (or health) from shared memory as JSON lines.
@@ -118,6 +126,9 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Features(args) => commands::features::run(args),
         Command::Daemon(args) => commands::daemon::run(args),
         Command::Replay(args) => commands::replay::run(args),
+        Command::Report(args) => commands::report::run(args),
+        Command::Plot(cmd) => commands::plot::run(cmd),
+        Command::Export(cmd) => commands::export::run(cmd),
         Command::Publish(args) => commands::publish::run(args),
         Command::Listen(args) => commands::listen::run(args),
     }

@@ -2,13 +2,16 @@
 
 pub mod daemon;
 pub mod dsp;
+pub mod export;
 pub mod features;
 pub mod fuse;
 pub mod import;
 pub mod listen;
 pub mod model;
+pub mod plot;
 pub mod publish;
 pub mod replay;
+pub mod report;
 pub mod simulate;
 
 /// The `--channel-map PIPELINE=SENSOR` values of a command (repeatable; `;` separates several in one

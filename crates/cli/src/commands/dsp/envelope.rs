@@ -26,6 +26,9 @@ pub struct EnvelopeArgs {
     /// Output .npy (f64).
     #[arg(long)]
     pub out: PathBuf,
+    /// Also draw the result as an SVG figure (the spectrum over Hz, the envelope over s).
+    #[arg(long, value_name = "FIG.svg")]
+    pub plot: Option<PathBuf>,
 }
 
 /// Runs `robodiag dsp envelope`.
@@ -35,6 +38,9 @@ pub struct EnvelopeArgs {
 /// Unreadable or bad input, invalid options, a failing write.
 pub fn run(args: EnvelopeArgs) -> anyhow::Result<()> {
     crate::output::check_output(&args.out, &[&args.input])?;
+    if let Some(fig) = &args.plot {
+        crate::commands::plot::check_svg_output(fig, &[&args.input, &args.out])?;
+    }
     let x = read_signal(&args.input)?.to_f64();
     let input = args.input.display().to_string();
     let mut plan = EnvelopePlan::new(x.len()).with_context(|| input.clone())?;
@@ -72,6 +78,30 @@ pub fn run(args: EnvelopeArgs) -> anyhow::Result<()> {
         }
         other => bail!("--output {other:?}: expected spectrum or envelope"),
     };
+    if let Some(fig) = &args.plot {
+        let name = args.input.display();
+        let figure = if args.output == "spectrum" {
+            robodiag_report::charts::LineFigure::uniform(
+                format!("{name}: envelope spectrum"),
+                "frequency (Hz)",
+                "amplitude",
+                0.0,
+                plan.bin_frequency(1, args.sample_rate),
+                &values,
+            )
+        } else {
+            robodiag_report::charts::LineFigure::uniform(
+                format!("{name}: envelope"),
+                "time (s)",
+                "envelope",
+                0.0,
+                1.0 / args.sample_rate,
+                &values,
+            )
+        };
+        std::fs::write(fig, figure.to_svg()?)
+            .with_context(|| format!("{}: cannot write", fig.display()))?;
+    }
     NpyArray {
         shape: vec![values.len()],
         data: NpyData::F64(values),

@@ -36,7 +36,7 @@ pub struct WptArgs {
 }
 
 /// Reads a 1-D signal (or a 1-row 2-D array) from `path`.
-pub(super) fn read_signal(path: &Path) -> anyhow::Result<NpyData> {
+pub(crate) fn read_signal(path: &Path) -> anyhow::Result<NpyData> {
     let a = NpyArray::read_1d_or_2d(path)?;
     let (rows, cols) = a.rows_cols().with_context(|| path.display().to_string())?;
     if a.shape.len() == 2 && rows != 1 {

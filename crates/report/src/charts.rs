@@ -62,7 +62,7 @@ impl ConfusionFigure {
         let width = left + nc * cell + 20;
         let height = top + nr * cell + 40;
         svg_string(NAME, width, height, |root| {
-            let font = (FONT, 13).into_font();
+            let font = (FONT, 15).into_font();
             root.draw(&Text::new(
                 "rows: label, columns: verdict (shade: share of the row)",
                 (10, 8),
@@ -107,7 +107,7 @@ impl ConfusionFigure {
                         root.draw(&Text::new(
                             n.to_string(),
                             (x0 + cell as i32 / 2, y0 + cell as i32 / 2),
-                            (FONT, 13)
+                            (FONT, 15)
                                 .into_font()
                                 .color(&ink)
                                 .pos(Pos::new(HPos::Center, VPos::Center)),
@@ -146,7 +146,7 @@ impl BarFigure {
         }
     }
 
-    /// The bars as SVG (900 wide).
+    /// The bars as SVG (900 wide): each bar's name, its length in proportion to the largest, its value.
     ///
     /// # Errors
     ///
@@ -161,34 +161,35 @@ impl BarFigure {
         }
         let n = self.bars.len();
         let top = self.bars.iter().map(|b| b.1).fold(0.0, f64::max);
-        let top = if top > 0.0 { top * 1.1 } else { 1.0 };
-        let left = 30 + 7 * self.bars.iter().map(|b| b.0.len()).max().unwrap_or(4) as u32;
-        let height = 70 + 22 * n as u32;
+        let top = if top > 0.0 { top } else { 1.0 };
+        let left = 20 + 8 * self.bars.iter().map(|b| b.0.len()).max().unwrap_or(4) as i32;
+        let (row, bar_w) = (24i32, 560.0);
+        let height = 50 + row as u32 * n as u32;
         svg_string(NAME, 900, height, |root| {
-            let mut chart = ChartBuilder::on(root)
-                .caption(&self.title, (FONT, 16))
-                .margin(10)
-                .x_label_area_size(30)
-                .y_label_area_size(left)
-                .build_cartesian_2d(0.0..top, 0..n as i32)?;
-            let names: Vec<&str> = self.bars.iter().map(|b| b.0.as_str()).collect();
-            let label = |y: &i32| {
-                usize::try_from(n as i32 - 1 - *y)
-                    .ok()
-                    .and_then(|i| names.get(i))
-                    .map_or(String::new(), |s| (*s).to_owned())
-            };
-            chart
-                .configure_mesh()
-                .disable_y_mesh()
-                .y_labels(n + 1)
-                .y_label_formatter(&label)
-                .label_style((FONT, 12))
-                .draw()?;
-            chart.draw_series(self.bars.iter().enumerate().map(|(i, (_, v))| {
-                let y = n as i32 - 1 - i as i32;
-                Rectangle::new([(0.0, y), (*v, y + 1)], PALETTE[0].mix(0.8).filled())
-            }))?;
+            root.draw(&Text::new(
+                self.title.clone(),
+                (10, 10),
+                (FONT, 16).into_font(),
+            ))?;
+            for (i, (name, v)) in self.bars.iter().enumerate() {
+                let y = 42 + row * i as i32;
+                root.draw(&Text::new(
+                    name.clone(),
+                    (left - 8, y + row / 2 - 2),
+                    TextStyle::from((FONT, 15).into_font()).pos(Pos::new(HPos::Right, VPos::Center)),
+                ))?;
+                #[allow(clippy::cast_possible_truncation)]
+                let w = ((v.max(0.0) / top) * bar_w).round() as i32;
+                root.draw(&Rectangle::new(
+                    [(left, y + 3), (left + w.max(1), y + row - 5)],
+                    PALETTE[0].filled(),
+                ))?;
+                root.draw(&Text::new(
+                    format!("{v:.4}"),
+                    (left + w + 6, y + row / 2 - 2),
+                    TextStyle::from((FONT, 14).into_font()).pos(Pos::new(HPos::Left, VPos::Center)),
+                ))?;
+            }
             Ok(())
         })
     }
@@ -278,7 +279,7 @@ impl LineFigure {
                 .disable_x_mesh()
                 .x_desc(self.x_desc.as_str())
                 .y_desc(self.y_desc.as_str())
-                .label_style((FONT, 12))
+                .label_style((FONT, 14))
                 .y_label_formatter(&|v| format!("{v:.3e}"))
                 .draw()?;
             chart.draw_series(LineSeries::new(
@@ -306,7 +307,7 @@ mod tests {
         assert_eq!(f.verdicts, vec!["inner", "outer", "undecided"]);
         assert_eq!(f.counts, vec![vec![2, 1, 0], vec![0, 0, 1]]);
         let svg = f.to_svg().unwrap();
-        assert!(svg.contains(">2<") && svg.contains("undecided"), "{svg}");
+        assert!(svg.contains("\n2\n") && svg.contains("undecided"), "{svg}");
         assert!(ConfusionFigure::from_tally(&ReplayTally::default()).is_none());
     }
 
@@ -318,7 +319,7 @@ mod tests {
             f.bars,
             vec![("b".to_owned(), 0.5), ("f2".to_owned(), 0.3)]
         );
-        assert!(f.to_svg().unwrap().contains(">b<"));
+        assert!(f.to_svg().unwrap().contains("\nb\n"));
         let l = LineFigure::uniform("x", "Hz", "a", 0.0, 1.0, &[1.0, f64::NAN]);
         assert!(matches!(l.to_svg(), Err(FigureError::NotFinite { .. })));
     }

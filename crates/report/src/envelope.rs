@@ -121,6 +121,10 @@ pub struct DefectSummary {
     /// The lines found (frequency of the peak, Hz) that stand out of the noise (excess over the noise
     /// maximum above 0 dB), in range and not shared with another family.
     pub found_hz: Vec<f64>,
+    /// Whether the detection came from the whole range's envelope rather than the drawn band's
+    /// ([`PhysicsResult::from_broadband`]): its lines are then circled on the band's spectrum, where
+    /// they may stand lower.
+    pub broadband: bool,
 }
 
 impl DefectSummary {
@@ -187,6 +191,7 @@ impl EnvelopeFigure {
                         .filter(|l| l.in_range && !l.shared && l.excess_db > 0.0)
                         .map(|l| l.found_hz)
                         .collect(),
+                    broadband: result.from_broadband[d.index()],
                 }
             })
             .collect();
@@ -247,7 +252,7 @@ impl EnvelopeFigure {
                 .disable_mesh()
                 .x_desc("frequency (Hz)")
                 .y_desc("squared envelope amplitude")
-                .label_style((FONT, 13))
+                .label_style((FONT, 15))
                 .y_label_formatter(&|v| format!("{v:.1e}"))
                 .draw()?;
             for m in &self.markers {
@@ -272,7 +277,7 @@ impl EnvelopeFigure {
                     chart.draw_series(std::iter::once(Text::new(
                         format!(" {} {:.1} Hz", kind.name(), m.hz),
                         (m.hz, y),
-                        (FONT, 13).into_font().color(&kind.colour()),
+                        (FONT, 15).into_font().color(&kind.colour()),
                     )))?;
                 }
             }
@@ -299,7 +304,11 @@ impl EnvelopeFigure {
                     "{} {:+.1} dB{}",
                     d.defect.name(),
                     d.exceedance_db,
-                    if d.detected() { " (detected)" } else { "" }
+                    match (d.detected(), d.broadband) {
+                        (true, true) => " (detected, in the whole-range envelope)",
+                        (true, false) => " (detected)",
+                        _ => "",
+                    }
                 )
             })
             .collect();

@@ -86,12 +86,12 @@ pub const UNLABELLED: RGBColor = RGBColor(0, 114, 178);
 /// Labels.
 pub const LABEL: RGBColor = RGBColor(190, 190, 190);
 
-/// The colour of an alarm level (`ok`, `warn`, `error`, `stale`).
+/// The colour of an alarm level (`ok` green, `warn` amber, `error` red, `stale` grey).
 pub fn alarm_colour(level: robodiag::AlarmLevel) -> RGBColor {
     match level {
         robodiag::AlarmLevel::Ok => RGBColor(0, 158, 115),
-        robodiag::AlarmLevel::Warn => RGBColor(230, 159, 0),
-        robodiag::AlarmLevel::Error => RGBColor(213, 94, 0),
+        robodiag::AlarmLevel::Warn => RGBColor(240, 190, 0),
+        robodiag::AlarmLevel::Error => RGBColor(200, 30, 30),
         robodiag::AlarmLevel::Stale => RGBColor(150, 150, 150),
     }
 }

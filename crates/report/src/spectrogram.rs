@@ -15,9 +15,9 @@ pub const NFFT: usize = 512;
 /// Frequency rows drawn (the `NFFT / 2` bins averaged in groups).
 pub const ROWS: usize = 64;
 /// Most columns.
-pub const MAX_COLUMNS: usize = 160;
+pub const MAX_COLUMNS: usize = 120;
 /// Colour levels (cells of one level next to each other in time are drawn as one rectangle).
-pub const LEVELS: usize = 24;
+pub const LEVELS: usize = 16;
 /// The dynamic range shown below the loudest cell (dB).
 pub const RANGE_DB: f64 = 70.0;
 
@@ -176,7 +176,7 @@ impl SpectrogramFigure {
                 .disable_mesh()
                 .x_desc("time (s)")
                 .y_desc("frequency (Hz)")
-                .label_style((FONT, 12))
+                .label_style((FONT, 14))
                 .draw()?;
             let mut cells = Vec::new();
             for r in 0..ROWS {

@@ -14,7 +14,7 @@ pub const MAX_TIMELINE_POINTS: usize = 1500;
 /// One window's verdict.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TimelinePoint {
-    /// Window end, s from the sensor's first verdict... or any origin the caller picks.
+    /// Window end, s (from the sensor's first sample, or any origin the caller picks).
     pub t_s: f64,
     /// The class (index into [`TimelineFigure::classes`]); `None`: undecided.
     pub class: Option<usize>,
@@ -129,7 +129,7 @@ impl TimelineFigure {
                 .configure_mesh()
                 .disable_x_mesh()
                 .y_labels(5)
-                .label_style((FONT, 12))
+                .label_style((FONT, 14))
                 .draw()?;
             chart.draw_series(LineSeries::new(
                 self.points.iter().map(|p| (p.t_s, p.belief.clamp(0.0, 1.0))),
@@ -143,7 +143,7 @@ impl TimelineFigure {
             ))?;
             let mut chart = ChartBuilder::on(&alarm_area)
                 .caption(
-                    "alarm level (green ok, orange warn, red error, grey stale)",
+                    "alarm level (green ok, amber warn, red error, grey stale)",
                     (FONT, 14),
                 )
                 .margin_left(10)
@@ -156,7 +156,7 @@ impl TimelineFigure {
                 .disable_mesh()
                 .y_labels(0)
                 .x_desc("time (s)")
-                .label_style((FONT, 12))
+                .label_style((FONT, 14))
                 .draw()?;
             // Each window's level from its end to the next window's end.
             let ends: Vec<f64> = self
@@ -201,7 +201,7 @@ fn categorical<'a, DB: DrawingBackend>(
         .disable_x_mesh()
         .y_labels(names.len() + 2)
         .y_label_formatter(&label)
-        .label_style((FONT, 12))
+        .label_style((FONT, 14))
         .draw()?;
     let row = |c: Option<usize>| c.map_or(-1, |i| i32::try_from(i).unwrap_or(-1));
     chart.draw_series(points.clone().filter_map(|(t, _, l)| {

@@ -17,4 +17,5 @@ mod import_manifest;
 mod own_robot;
 mod physics_cli;
 mod replay_cli;
+mod report_cli;
 mod simulate_signals;

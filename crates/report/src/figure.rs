@@ -43,7 +43,8 @@ pub enum FigureError {
 /// The font family of every text (SVG text is drawn by the viewer: no font file is needed).
 pub const FONT: &str = "sans-serif";
 
-/// Draws a `width × height` SVG with `draw` on a white background and returns its text.
+/// Draws a `width × height` SVG with `draw` on a white background and returns its text (without the
+/// attributes that only restate SVG's defaults).
 ///
 /// # Errors
 ///
@@ -62,7 +63,9 @@ pub fn svg_string(
             .and_then(|()| root.present())
             .map_err(|source| FigureError::Draw { figure, source })?;
     }
-    Ok(svg)
+    // SVG's defaults (opacity 1, no stroke) written out on every element: dropped, which makes a
+    // spectrogram's thousands of cells a third smaller.
+    Ok(svg.replace(" opacity=\"1\"", "").replace(" stroke=\"none\"", ""))
 }
 
 /// Colours that stay apart for the eye (Okabe & Ito's colour-blind-safe palette).

@@ -13,11 +13,11 @@ use crate::figure::{FONT, FigureError, heat, svg_string};
 /// Samples per column's FFT.
 pub const NFFT: usize = 512;
 /// Frequency rows drawn (the `NFFT / 2` bins averaged in groups).
-pub const ROWS: usize = 64;
+pub const ROWS: usize = 48;
 /// Most columns.
-pub const MAX_COLUMNS: usize = 120;
+pub const MAX_COLUMNS: usize = 100;
 /// Colour levels (cells of one level next to each other in time are drawn as one rectangle).
-pub const LEVELS: usize = 16;
+pub const LEVELS: usize = 14;
 /// The dynamic range shown below the loudest cell (dB).
 pub const RANGE_DB: f64 = 70.0;
 
@@ -96,13 +96,14 @@ impl SpectrogramBuilder {
             *w = Complex::new((x - mean) * win, 0.0);
         }
         self.fft.process(&mut self.work);
-        let per = NFFT / 2 / ROWS;
+        let half = NFFT / 2;
         for r in 0..ROWS {
-            let p: f64 = self.work[r * per..(r + 1) * per]
+            let (lo, hi) = (r * half / ROWS, (r + 1) * half / ROWS);
+            let p: f64 = self.work[lo..hi.max(lo + 1)]
                 .iter()
                 .map(|c| c.norm_sqr())
                 .sum::<f64>()
-                / per as f64;
+                / (hi - lo).max(1) as f64;
             #[allow(clippy::cast_possible_truncation)]
             self.db.push((10.0 * (p + 1e-30).log10()) as f32);
         }
@@ -217,11 +218,11 @@ mod tests {
         b.push((0..n).map(|i| (std::f64::consts::TAU * 3000.0 * i as f64 / fs).sin()));
         let f = b.finish("tone").unwrap();
         assert!(f.columns <= MAX_COLUMNS && f.columns > MAX_COLUMNS / 2, "{}", f.columns);
-        // 3 kHz of 6 kHz: row 32 of 64 is the loudest of every column.
+        // 3 kHz of 6 kHz: the middle row is the loudest of every column.
         for c in 0..f.columns {
             let col = &f.db[c * ROWS..(c + 1) * ROWS];
             let best = (0..ROWS).max_by(|&a, &b| col[a].total_cmp(&col[b])).unwrap();
-            assert_eq!(best, 32, "column {c}");
+            assert_eq!(best, ROWS / 2, "column {c}");
         }
         let svg = f.to_svg().unwrap();
         assert!(svg.len() < 400_000, "{} bytes", svg.len());

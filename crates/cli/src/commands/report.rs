@@ -66,7 +66,7 @@ pub struct ReportArgs {
 /// Most sensors drawn in detail, most envelope windows (the page stays a few megabytes).
 const MAX_DETAILED: usize = 64;
 /// Most verdicts kept for the timelines over all sensors (about 50 bytes each).
-const MAX_KEPT_VERDICTS: usize = 4_000_000;
+const MAX_KEPT_VERDICTS: usize = 1_000_000;
 
 /// One verdict as the report keeps it.
 #[derive(Debug, Clone, Copy)]

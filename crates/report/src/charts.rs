@@ -176,7 +176,8 @@ impl BarFigure {
                 root.draw(&Text::new(
                     name.clone(),
                     (left - 8, y + row / 2 - 2),
-                    TextStyle::from((FONT, 15).into_font()).pos(Pos::new(HPos::Right, VPos::Center)),
+                    TextStyle::from((FONT, 15).into_font())
+                        .pos(Pos::new(HPos::Right, VPos::Center)),
                 ))?;
                 #[allow(clippy::cast_possible_truncation)]
                 let w = ((v.max(0.0) / top) * bar_w).round() as i32;
@@ -246,7 +247,11 @@ impl LineFigure {
                 what: "point",
             });
         }
-        if let Some(p) = self.points.iter().find(|p| !(p.0.is_finite() && p.1.is_finite())) {
+        if let Some(p) = self
+            .points
+            .iter()
+            .find(|p| !(p.0.is_finite() && p.1.is_finite()))
+        {
             return Err(FigureError::NotFinite {
                 figure: NAME,
                 what: "point",
@@ -315,10 +320,7 @@ mod tests {
     fn bars_keep_the_largest_first() {
         let names = vec!["a".to_owned(), "b".to_owned()];
         let f = BarFigure::top("t", &names, &[0.1, 0.5, 0.3], 2);
-        assert_eq!(
-            f.bars,
-            vec![("b".to_owned(), 0.5), ("f2".to_owned(), 0.3)]
-        );
+        assert_eq!(f.bars, vec![("b".to_owned(), 0.5), ("f2".to_owned(), 0.3)]);
         assert!(f.to_svg().unwrap().contains("\nb\n"));
         let l = LineFigure::uniform("x", "Hz", "a", 0.0, 1.0, &[1.0, f64::NAN]);
         assert!(matches!(l.to_svg(), Err(FigureError::NotFinite { .. })));

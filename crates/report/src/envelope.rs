@@ -8,8 +8,8 @@
 
 use plotters::prelude::*;
 use robodiag_features::bearing::{BearingGeometry, FaultFrequencies};
-use robodiag_physics::PhysicsResult;
 use robodiag_physics::detect::Defect;
+use robodiag_physics::{PhysicsError, PhysicsPlan, PhysicsPlanError, PhysicsResult};
 
 use crate::figure::{FONT, FigureError, PALETTE, svg_colour, svg_string, thin_max};
 
@@ -149,8 +149,22 @@ pub struct EnvelopeFigure {
     pub markers: Vec<DefectMarker>,
     /// Per defect, the stage's result.
     pub defects: Vec<DefectSummary>,
-    /// The demodulation band the stage chose `[low, high]` Hz.
+    /// The demodulation band of the drawn spectrum `[low, high]` Hz.
     pub band_hz: [f64; 2],
+    /// The drawn spectrum is the whole range's envelope (where the strongest detection was found),
+    /// not the kurtogram band's.
+    pub whole_range: bool,
+}
+
+/// Why a window's envelope figure could not be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvelopeError {
+    /// The whole-range plan was refused.
+    #[error(transparent)]
+    Plan(#[from] PhysicsPlanError),
+    /// The stage refused the window.
+    #[error(transparent)]
+    Process(#[from] PhysicsError),
 }
 
 impl EnvelopeFigure {
@@ -163,9 +177,65 @@ impl EnvelopeFigure {
         result: &PhysicsResult,
         thresholds_db: [f64; 4],
     ) -> Self {
+        Self::from_results(title, geometry, result, None, thresholds_db)
+    }
+
+    /// The figure of window `x`, whose physics `result` `plan` computed: the spectrum drawn is the one
+    /// the strongest defect (the largest statistic over its threshold) was found in — the kurtogram
+    /// band's, or the whole range's ([`robodiag_physics::KurtogramOptions::broadband`]), which is then
+    /// recomputed with the plan's options at level 0 and at the speed `result` used.
+    ///
+    /// # Errors
+    ///
+    /// [`EnvelopeError`] when the whole-range plan or its run is refused.
+    pub fn for_window(
+        title: impl Into<String>,
+        plan: &PhysicsPlan,
+        x: &[f64],
+        geometry: &BearingGeometry,
+        result: &PhysicsResult,
+        thresholds_db: [f64; 4],
+    ) -> Result<Self, EnvelopeError> {
+        let strongest = Defect::ALL
+            .iter()
+            .copied()
+            .max_by(|a, b| {
+                let e = |d: &Defect| result.detection(*d).statistic_db - thresholds_db[d.index()];
+                e(a).total_cmp(&e(b))
+            })
+            .unwrap_or(Defect::OuterRace);
+        if !result.from_broadband[strongest.index()] {
+            return Ok(Self::from_result(title, geometry, result, thresholds_db));
+        }
+        let mut o = *plan.options();
+        o.kurtogram.max_level = 0;
+        o.kurtogram.broadband = false;
+        o.speed = robodiag_physics::speed::SpeedSearch::default();
+        let wide = PhysicsPlan::new(o, plan.window_len(), plan.sample_rate_hz())?;
+        let (mut scratch, mut out) = (wide.make_scratch(), wide.make_result());
+        wide.process(x, result.fr_hz, geometry, &mut scratch, &mut out)?;
+        Ok(Self::from_results(
+            title,
+            geometry,
+            result,
+            Some(&out),
+            thresholds_db,
+        ))
+    }
+
+    /// The figure of `result`'s detections over the spectrum of `spectrum` (`None`: `result`'s own).
+    pub fn from_results(
+        title: impl Into<String>,
+        geometry: &BearingGeometry,
+        result: &PhysicsResult,
+        spectrum: Option<&PhysicsResult>,
+        thresholds_db: [f64; 4],
+    ) -> Self {
         let rpm = result.fr_hz * 60.0;
-        let ses = result.ses();
-        let df = result.ses_bin_hz;
+        let whole_range = spectrum.is_some();
+        let drawn = spectrum.unwrap_or(result);
+        let ses = drawn.ses();
+        let df = drawn.ses_bin_hz;
         let nyquist = df * ses.len().saturating_sub(1) as f64;
         let all = defect_markers(geometry, rpm);
         let top = all.iter().map(|m| m.hz).fold(0.0, f64::max);
@@ -195,7 +265,7 @@ impl EnvelopeFigure {
                 }
             })
             .collect();
-        let lo = result.band.centre_hz - result.band.bandwidth_hz / 2.0;
+        let lo = drawn.band.centre_hz - drawn.band.bandwidth_hz / 2.0;
         Self {
             title: title.into(),
             spectrum,
@@ -203,7 +273,8 @@ impl EnvelopeFigure {
             rpm,
             markers,
             defects,
-            band_hz: [lo.max(0.0), lo.max(0.0) + result.band.bandwidth_hz],
+            band_hz: [lo.max(0.0), lo.max(0.0) + drawn.band.bandwidth_hz],
+            whole_range,
         }
     }
 
@@ -256,7 +327,10 @@ impl EnvelopeFigure {
                 .y_label_formatter(&|v| format!("{v:.1e}"))
                 .draw()?;
             for m in &self.markers {
-                let style = m.kind.colour().stroke_width(if m.harmonic == 1 { 2 } else { 1 });
+                let style = m
+                    .kind
+                    .colour()
+                    .stroke_width(if m.harmonic == 1 { 2 } else { 1 });
                 chart.draw_series(std::iter::once(PathElement::new(
                     vec![(m.hz, 0.0), (m.hz, ymax)],
                     style,
@@ -283,12 +357,9 @@ impl EnvelopeFigure {
             }
             for d in self.defects.iter().filter(|d| d.detected()) {
                 let colour = DefectFrequency::of_defect(d.defect).colour();
-                chart.draw_series(
-                    d.found_hz
-                        .iter()
-                        .filter(|hz| **hz <= self.max_hz)
-                        .map(|&hz| Circle::new((hz, self.amplitude_at(hz)), 6, colour.stroke_width(2))),
-                )?;
+                chart.draw_series(d.found_hz.iter().filter(|hz| **hz <= self.max_hz).map(
+                    |&hz| Circle::new((hz, self.amplitude_at(hz)), 6, colour.stroke_width(2)),
+                ))?;
             }
             Ok(())
         })
@@ -313,8 +384,13 @@ impl EnvelopeFigure {
             })
             .collect();
         format!(
-            "shaft {:.1} rpm; demodulation band {:.0}–{:.0} Hz; statistic over threshold: {}",
+            "shaft {:.1} rpm; {} {:.0}–{:.0} Hz; statistic over threshold: {}",
             self.rpm,
+            if self.whole_range {
+                "the whole range's envelope (where the strongest detection was found), nominal band"
+            } else {
+                "the kurtogram's demodulation band"
+            },
             self.band_hz[0],
             self.band_hz[1],
             parts.join(", ")

@@ -65,7 +65,9 @@ pub fn svg_string(
     }
     // SVG's defaults (opacity 1, no stroke) written out on every element: dropped, which makes a
     // spectrogram's thousands of cells a third smaller.
-    Ok(svg.replace(" opacity=\"1\"", "").replace(" stroke=\"none\"", ""))
+    Ok(svg
+        .replace(" opacity=\"1\"", "")
+        .replace(" stroke=\"none\"", ""))
 }
 
 /// Colours that stay apart for the eye (Okabe & Ito's colour-blind-safe palette).
@@ -110,13 +112,14 @@ pub fn thin_max(values: &[f64], max: usize) -> Vec<(usize, f64)> {
         .chunks(per)
         .enumerate()
         .map(|(c, chunk)| {
-            let (i, v) = chunk
-                .iter()
-                .copied()
-                .enumerate()
-                .fold((0, f64::NEG_INFINITY), |best, (i, v)| {
-                    if v > best.1 { (i, v) } else { best }
-                });
+            let (i, v) =
+                chunk
+                    .iter()
+                    .copied()
+                    .enumerate()
+                    .fold((0, f64::NEG_INFINITY), |best, (i, v)| {
+                        if v > best.1 { (i, v) } else { best }
+                    });
             (c * per + i, v)
         })
         .collect()
@@ -131,7 +134,11 @@ pub fn heat(x: f64) -> RGBColor {
         (0.75, [94.0, 201.0, 98.0]),
         (1.0, [253.0, 231.0, 37.0]),
     ];
-    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
+    let x = if x.is_finite() {
+        x.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let mut k = 0;
     while k + 2 < STOPS.len() && x > STOPS[k + 1].0 {
         k += 1;
@@ -155,7 +162,9 @@ mod tests {
 
     #[test]
     fn thinning_keeps_the_peaks() {
-        let v: Vec<f64> = (0..1000).map(|i| if i == 537 { 9.0 } else { 1.0 }).collect();
+        let v: Vec<f64> = (0..1000)
+            .map(|i| if i == 537 { 9.0 } else { 1.0 })
+            .collect();
         let t = thin_max(&v, 100);
         assert_eq!(t.len(), 100);
         assert!(t.contains(&(537, 9.0)), "{:?}", &t[50..56]);

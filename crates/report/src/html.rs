@@ -121,9 +121,9 @@ impl Report {
         }
         h.push_str("</nav>\n");
         for s in &self.sections {
-            let _ = write!(
+            let _ = writeln!(
                 h,
-                "<h2 id=\"{}\">{}</h2>\n",
+                "<h2 id=\"{}\">{}</h2>",
                 self.id_of(s),
                 escape(&s.heading)
             );
@@ -187,7 +187,9 @@ fn write_block(h: &mut String, b: &Block) {
 pub fn external_references(html: &str) -> Vec<String> {
     let mut found = Vec::new();
     let lower = html.to_ascii_lowercase();
-    for needle in ["<link", "<script", "<img", "<iframe", "<object", "<embed", "@import", "url("] {
+    for needle in [
+        "<link", "<script", "<img", "<iframe", "<object", "<embed", "@import", "url(",
+    ] {
         if lower.contains(needle) {
             found.push(needle.to_owned());
         }

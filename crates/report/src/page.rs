@@ -219,10 +219,7 @@ pub fn assemble(title: &str, input: &ReportInput<'_>) -> Result<Report, FigureEr
         };
         per.push(Block::Figure {
             svg: s.timeline.to_svg()?,
-            caption: format!(
-                "{}: the verdict of each window over time.{stride}",
-                s.name
-            ),
+            caption: format!("{}: the verdict of each window over time.{stride}", s.name),
         });
         if let Some(sp) = &s.spectrogram {
             per.push(Block::Figure {

@@ -152,11 +152,7 @@ impl SpectrogramFigure {
                 what: "column",
             });
         }
-        let top = self
-            .db
-            .iter()
-            .copied()
-            .fold(f32::NEG_INFINITY, f32::max);
+        let top = self.db.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         let level = |db: f32| -> usize {
             let x = (f64::from(db - top) + RANGE_DB) / RANGE_DB;
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
@@ -217,11 +213,17 @@ mod tests {
         let mut b = SpectrogramBuilder::new(fs, n);
         b.push((0..n).map(|i| (std::f64::consts::TAU * 3000.0 * i as f64 / fs).sin()));
         let f = b.finish("tone").unwrap();
-        assert!(f.columns <= MAX_COLUMNS && f.columns > MAX_COLUMNS / 2, "{}", f.columns);
+        assert!(
+            f.columns <= MAX_COLUMNS && f.columns > MAX_COLUMNS / 2,
+            "{}",
+            f.columns
+        );
         // 3 kHz of 6 kHz: the middle row is the loudest of every column.
         for c in 0..f.columns {
             let col = &f.db[c * ROWS..(c + 1) * ROWS];
-            let best = (0..ROWS).max_by(|&a, &b| col[a].total_cmp(&col[b])).unwrap();
+            let best = (0..ROWS)
+                .max_by(|&a, &b| col[a].total_cmp(&col[b]))
+                .unwrap();
             assert_eq!(best, ROWS / 2, "column {c}");
         }
         let svg = f.to_svg().unwrap();

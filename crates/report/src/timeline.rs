@@ -73,13 +73,21 @@ impl TimelineFigure {
                 what: "verdict",
             });
         }
-        let t0 = self.points.iter().map(|p| p.t_s).fold(f64::INFINITY, f64::min);
+        let t0 = self
+            .points
+            .iter()
+            .map(|p| p.t_s)
+            .fold(f64::INFINITY, f64::min);
         let t1 = self
             .points
             .iter()
             .map(|p| p.t_s)
             .fold(f64::NEG_INFINITY, f64::max);
-        let (t0, t1) = if t1 > t0 { (t0, t1) } else { (t0 - 0.5, t0 + 0.5) };
+        let (t0, t1) = if t1 > t0 {
+            (t0, t1)
+        } else {
+            (t0 - 0.5, t0 + 0.5)
+        };
         let pad = (t1 - t0) * 0.01;
         let x = (t0 - pad)..(t1 + pad);
         let row = 17u32;
@@ -132,7 +140,9 @@ impl TimelineFigure {
                 .label_style((FONT, 14))
                 .draw()?;
             chart.draw_series(LineSeries::new(
-                self.points.iter().map(|p| (p.t_s, p.belief.clamp(0.0, 1.0))),
+                self.points
+                    .iter()
+                    .map(|p| (p.t_s, p.belief.clamp(0.0, 1.0))),
                 PALETTE[0].stroke_width(2),
             ))?;
             chart.draw_series(LineSeries::new(
@@ -176,10 +186,10 @@ impl TimelineFigure {
 
 /// A categorical panel: one row per name (and `undecided` at the bottom), each window's value as a
 /// circle coloured against its label, each label as a grey bar behind it.
-fn categorical<'a, DB: DrawingBackend>(
+fn categorical<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     caption: &str,
-    names: &'a [String],
+    names: &[String],
     x: std::ops::Range<f64>,
     y_area: u32,
     points: impl Iterator<Item = (f64, Option<usize>, Option<usize>)> + Clone,
@@ -206,8 +216,7 @@ fn categorical<'a, DB: DrawingBackend>(
     let row = |c: Option<usize>| c.map_or(-1, |i| i32::try_from(i).unwrap_or(-1));
     chart.draw_series(points.clone().filter_map(|(t, _, l)| {
         l.map(|l| {
-            EmptyElement::at((t, row(Some(l))))
-                + Rectangle::new([(-5, -4), (5, 4)], LABEL.filled())
+            EmptyElement::at((t, row(Some(l)))) + Rectangle::new([(-5, -4), (5, 4)], LABEL.filled())
         })
     }))?;
     chart.draw_series(points.map(|(t, c, l)| {

@@ -44,8 +44,11 @@ fn the_envelope_figure_marks_the_fault_frequencies_of_the_configured_bearing_and
     let (fs, n, rpm) = (12_000.0, 8192, 1797.0);
     let g = BearingGeometry::SKF_6205;
     let x = outer_race_window(fs, n, rpm, &g);
-    let mut opts = PhysicsOptions::default();
-    opts.speed = SpeedSearch::default(); // the configured speed, as it is
+    // The speed search off: the configured speed, as it is.
+    let opts = PhysicsOptions {
+        speed: SpeedSearch::default(),
+        ..PhysicsOptions::default()
+    };
     let plan = PhysicsPlan::new(opts, n, fs).unwrap();
     let (mut scratch, mut result) = (plan.make_scratch(), plan.make_result());
     plan.process(&x, rpm / 60.0, &g, &mut scratch, &mut result)
@@ -85,7 +88,8 @@ fn the_envelope_figure_marks_the_fault_frequencies_of_the_configured_bearing_and
     assert!(outer.detected() && !outer.found_hz.is_empty(), "{outer:?}");
     for hz in &outer.found_hz {
         assert!(
-            (1..=3).any(|h| (hz - f64::from(h) * f.bpfo).abs() <= 0.02 * f64::from(h) * f.bpfo + 1.5),
+            (1..=3)
+                .any(|h| (hz - f64::from(h) * f.bpfo).abs() <= 0.02 * f64::from(h) * f.bpfo + 1.5),
             "{hz} is no BPFO harmonic"
         );
     }
@@ -100,7 +104,10 @@ fn the_envelope_figure_marks_the_fault_frequencies_of_the_configured_bearing_and
             let step = (xs[1] - xs[0]) as f64;
             for (h, x) in xs.iter().enumerate() {
                 let expect = xs[0] as f64 + h as f64 * step;
-                assert!((*x as f64 - expect).abs() <= 1.0 + h as f64, "{kind:?} {xs:?}");
+                assert!(
+                    (*x as f64 - expect).abs() <= 1.0 + h as f64,
+                    "{kind:?} {xs:?}"
+                );
             }
         }
         let first = fig
@@ -121,6 +128,23 @@ fn the_envelope_figure_marks_the_fault_frequencies_of_the_configured_bearing_and
     );
     // The detected outer race is circled.
     assert!(svg.contains("<circle"), "no detection circled");
+    // Drawn over the spectrum its detection was found in: the whole range's when the broadband search
+    // found it, else the kurtogram band's (the same figure as above).
+    let w = EnvelopeFigure::for_window("outer", &plan, &x, &g, &result, thresholds).unwrap();
+    let strongest = fig
+        .defects
+        .iter()
+        .max_by(|a, b| a.exceedance_db.total_cmp(&b.exceedance_db))
+        .unwrap();
+    assert_eq!(
+        w.whole_range,
+        result.from_broadband[strongest.defect.index()]
+    );
+    if !w.whole_range {
+        assert_eq!(w, fig);
+    }
+    assert_eq!(w.markers, fig.markers);
+    assert_eq!(w.defects, fig.defects);
 }
 
 #[test]
@@ -175,7 +199,11 @@ fn a_page_of_figures_references_nothing_outside_itself() {
     };
     let html = assemble("t", &input).unwrap().to_html();
     assert_eq!(external_references(&html), Vec::<String>::new());
-    assert_eq!(html.matches("<svg").count(), 3, "confusion, timeline, spectrogram");
+    assert_eq!(
+        html.matches("<svg").count(),
+        3,
+        "confusion, timeline, spectrogram"
+    );
     // The per-class table is the tally's class_report.
     let r = tally.class_report().unwrap();
     assert!(html.contains(&format!("{:.3}", r.macro_avg.f1)));

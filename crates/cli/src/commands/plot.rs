@@ -84,7 +84,12 @@ pub struct TimelineArgs {
 ///
 /// The message naming the output.
 pub fn check_svg_output(out: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
-    match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("svg") => {}
         Some("png") => bail!(
             "{}: PNG is not supported: robodiag draws its figures with plotters' SVG backend only (its bitmap backend needs a font file for the text, which robodiag does not ship); write .svg, which any browser shows (`chromium --headless --screenshot` makes a PNG of it)",
@@ -118,13 +123,13 @@ fn bearing(text: &str) -> anyhow::Result<BearingGeometry> {
     let balls: u32 = n
         .parse()
         .with_context(|| format!("--bearing {text:?}: BALLS {n:?} is not a whole number"))?;
-    Ok(BearingGeometry::new(
+    BearingGeometry::new(
         balls,
         num(d, "BALL_DIAMETER")?,
         num(p, "PITCH_DIAMETER")?,
         num(a, "CONTACT_ANGLE_DEG")?,
     )
-    .with_context(|| format!("--bearing {text:?}"))?)
+    .with_context(|| format!("--bearing {text:?}"))
 }
 
 /// Most samples a plotted signal may have (the envelope analysis plans one FFT of its length).
@@ -175,14 +180,17 @@ pub fn run(cmd: PlotCommand) -> anyhow::Result<()> {
             let (mut scratch, mut result) = (plan.make_scratch(), plan.make_result());
             plan.process(&x, a.rpm / 60.0, &g, &mut scratch, &mut result)
                 .with_context(|| name.clone())?;
-            let thresholds = robodiag_physics::calibration::Calibration::white_noise_default()
-                .thresholds_db;
-            let fig = EnvelopeFigure::from_result(
+            let thresholds =
+                robodiag_physics::calibration::Calibration::white_noise_default().thresholds_db;
+            let fig = EnvelopeFigure::for_window(
                 format!("{name}: squared envelope spectrum at {} rpm", a.rpm),
+                &plan,
+                &x,
                 &g,
                 &result,
                 thresholds,
-            );
+            )
+            .with_context(|| name.clone())?;
             write_svg(&a.out, &fig.to_svg()?)?;
             crate::outln!("{}", fig.caption())
         }

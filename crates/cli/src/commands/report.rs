@@ -25,7 +25,9 @@ use robodiag_report::page::{Leaning, ReportInput, SensorFigures, SensorRow, asse
 use robodiag_report::spectrogram::SpectrogramBuilder;
 use robodiag_report::timeline::{MAX_TIMELINE_POINTS, TimelineFigure, TimelinePoint};
 
-use super::replay::{ReplayObserver, ReplayOptions, SeenVerdict, engine_config, label_rpm, replay_log};
+use super::replay::{
+    ReplayObserver, ReplayOptions, SeenVerdict, engine_config, label_rpm, replay_log,
+};
 use robodiag_io::score::component_of_fault;
 
 /// Arguments of `robodiag report`.
@@ -152,7 +154,11 @@ impl ReplayObserver for Collector {
             (None, None)
         };
         if v.physics {
-            let score = v.physics_db.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let score = v
+                .physics_db
+                .iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max);
             if score.is_finite() && s.strongest.is_none_or(|(best, _)| score > best) {
                 s.strongest = Some((score, v.t_end_ns));
             }
@@ -200,8 +206,19 @@ struct Redraw {
     spectrogram: Option<SpectrogramBuilder>,
     /// The vibration channel's index in the blocks.
     channel: usize,
-    /// The physics stage and the window end to redraw, the latest window ending by then, its end.
-    physics: Option<(Stage, u64, StreamFront, Vec<f64>, Option<u64>)>,
+    /// The physics stage to run again on one window.
+    physics: Option<Rerun>,
+}
+
+/// The physics stage of one sensor run again on the window its strongest verdict fused.
+struct Rerun {
+    stage: Stage,
+    /// The verdict's window end: the latest physics window ending by then is the one.
+    target: u64,
+    front: StreamFront,
+    /// The latest window ending by `target`, and its end.
+    window: Vec<f64>,
+    end: Option<u64>,
 }
 
 /// Checks `--out` and makes the directory; returns the page's path.
@@ -322,7 +339,13 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
                 channel,
                 physics: None,
             });
-        r.physics = Some((stage, t, front, vec![0.0; n], None));
+        r.physics = Some(Rerun {
+            stage,
+            target: t,
+            front,
+            window: vec![0.0; n],
+            end: None,
+        });
     }
     let names: Vec<String> = redraw.keys().cloned().collect();
     let mut envelopes = Vec::new();
@@ -345,7 +368,14 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
                         .map(|&x| f64::from(x)),
                 );
             }
-            if let Some((_, target, front, window, end)) = &mut r.physics {
+            if let Some(Rerun {
+                target,
+                front,
+                window,
+                end,
+                ..
+            }) = &mut r.physics
+            {
                 let view = SampleBlockRef {
                     sensor: &block.sensor,
                     n_channels: block.channels.len(),
@@ -369,7 +399,13 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         for &(_, i, t) in &strongest {
             let name = engine.sensor_name(i);
             let Some(Redraw {
-                physics: Some((stage, _, _, window, Some(end))),
+                physics:
+                    Some(Rerun {
+                        stage,
+                        window,
+                        end: Some(end),
+                        ..
+                    }),
                 ..
             }) = redraw.get(name)
             else {
@@ -386,7 +422,9 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             stage
                 .plan
                 .process(window, fr, &stage.geometry, &mut scratch, &mut result)
-                .with_context(|| format!("the physics stage of {name} at {} s", *end as f64 / 1e9))?;
+                .with_context(|| {
+                    format!("the physics stage of {name} at {} s", *end as f64 / 1e9)
+                })?;
             let s = &collector.sensors[&i];
             let at = s.kept.iter().find(|k| k.t_end_ns == t);
             let class = at
@@ -395,15 +433,20 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             let label = at
                 .and_then(|k| k.label)
                 .map_or(String::new(), |l| format!(", label {}", s.classes[l]));
-            envelopes.push(EnvelopeFigure::from_result(
-                format!(
-                    "{name}: window ending at {:.2} s (verdict {class}{label})",
-                    *end as f64 / 1e9
-                ),
-                &stage.geometry,
-                &result,
-                stage.thresholds_db,
-            ));
+            envelopes.push(
+                EnvelopeFigure::for_window(
+                    format!(
+                        "{name}: window ending at {:.2} s (verdict {class}{label})",
+                        *end as f64 / 1e9
+                    ),
+                    &stage.plan,
+                    window,
+                    &stage.geometry,
+                    &result,
+                    stage.thresholds_db,
+                )
+                .with_context(|| format!("the envelope spectrum of {name}"))?,
+            );
         }
     }
     let envelopes_note = if strongest.is_empty() {
@@ -559,9 +602,10 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     };
     let title = format!(
         "robodiag report: {}",
-        args.log
-            .file_name()
-            .map_or_else(|| args.log.display().to_string(), |n| n.to_string_lossy().into_owned())
+        args.log.file_name().map_or_else(
+            || args.log.display().to_string(),
+            |n| n.to_string_lossy().into_owned()
+        )
     );
     let html = assemble(&title, &input)?.to_html();
     std::fs::write(&page, &html).with_context(|| format!("{}: cannot write", page.display()))?;
@@ -592,10 +636,14 @@ fn leaning(bundles: &[PathBuf]) -> Leaning {
         let Ok(b) = robodiag_models::Bundle::load(dir) else {
             continue; // the engine loaded it: it cannot fail now but for a race
         };
-        let names = b.feature_names().map(<[String]>::to_vec).unwrap_or_default();
-        let dir_name = dir
-            .file_name()
-            .map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
+        let names = b
+            .feature_names()
+            .map(<[String]>::to_vec)
+            .unwrap_or_default();
+        let dir_name = dir.file_name().map_or_else(
+            || dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
         for m in b.models() {
             match &m.model {
                 Model::Forest(f) => match f.feature_importances() {

@@ -47,8 +47,21 @@ fn s(p: &Path) -> &str {
 fn simulate(dir: &Path, fault: &str) -> PathBuf {
     let log = dir.join(format!("{fault}.mcap"));
     let o = robodiag(&[
-        "simulate", "--kind", "bearing", "--fault", fault, "--seed", "5", "--fs", "25600",
-        "--rpm", "1300", "--seconds", "6", "--out", s(&log),
+        "simulate",
+        "--kind",
+        "bearing",
+        "--fault",
+        fault,
+        "--seed",
+        "5",
+        "--fs",
+        "25600",
+        "--rpm",
+        "1300",
+        "--seconds",
+        "6",
+        "--out",
+        s(&log),
     ]);
     assert!(o.status.success(), "{}", text(&o));
     log
@@ -69,11 +82,13 @@ fn physics_config(dir: &Path) -> PathBuf {
 /// or `href` that is not an in-page anchor, a URL with a scheme or a protocol-relative one.
 fn external_references(html: &str) -> Vec<String> {
     let lower = html.to_ascii_lowercase();
-    let mut bad: Vec<String> = ["<script", "<link", "<img", "<iframe", "<object", "<embed", "url("]
-        .iter()
-        .filter(|n| lower.contains(*n))
-        .map(|n| (*n).to_owned())
-        .collect();
+    let mut bad: Vec<String> = [
+        "<script", "<link", "<img", "<iframe", "<object", "<embed", "url(",
+    ]
+    .iter()
+    .filter(|n| lower.contains(*n))
+    .map(|n| (*n).to_owned())
+    .collect();
     for attr in [" src=", " href=", " xlink:href="] {
         for (at, _) in lower.match_indices(attr) {
             let v: String = lower[at + attr.len()..]
@@ -115,16 +130,28 @@ fn a_report_on_simulated_data_is_self_contained_and_marks_the_defect_frequencies
     assert!(html.starts_with("<!DOCTYPE html>"));
     assert_eq!(external_references(&html), Vec::<String>::new());
     // Every figure inline: a timeline, a spectrogram and an envelope spectrum at least.
-    assert!(html.matches("<svg").count() >= 3, "{} svgs", html.matches("<svg").count());
+    assert!(
+        html.matches("<svg").count() >= 3,
+        "{} svgs",
+        html.matches("<svg").count()
+    );
     // The envelope figure names the configured bearing's defect frequencies at the configured speed.
     let g = BearingGeometry::new(9, 0.3126, 1.537, 0.0).unwrap();
     let f = g.fault_frequencies(1300.0);
-    for (name, hz) in [("BPFO", f.bpfo), ("BPFI", f.bpfi), ("BSF", f.bsf), ("FTF", f.ftf)] {
+    for (name, hz) in [
+        ("BPFO", f.bpfo),
+        ("BPFI", f.bpfi),
+        ("BSF", f.bsf),
+        ("FTF", f.ftf),
+    ] {
         let label = format!("{name} {hz:.1} Hz");
         assert!(html.contains(&label), "no {label:?} in the page");
     }
     // The outer race, which the log holds, is detected in the drawn window.
-    assert!(html.contains("outer_race +") && html.contains("(detected"), "no detection shown");
+    assert!(
+        html.contains("outer_race +") && html.contains("(detected"),
+        "no detection shown"
+    );
     // The labels are scored: the component accuracy is on the page.
     assert!(html.contains("component"), "no component accuracy");
     // Sizes stay bounded: a 6 s log gives a page of a few hundred kB.
@@ -187,52 +214,109 @@ fn plots_are_svg_and_png_is_refused_with_its_reason() {
     let x: Vec<f64> = (0..8192)
         .map(|i| {
             let t = i as f64 / fs;
-            (std::f64::consts::TAU * 3000.0 * t).sin() * (1.0 + (std::f64::consts::TAU * 107.0 * t).sin())
+            (std::f64::consts::TAU * 3000.0 * t).sin()
+                * (1.0 + (std::f64::consts::TAU * 107.0 * t).sin())
         })
         .collect();
     let npy = dir.join("x.npy");
     write_npy(&npy, &x);
     let fig = dir.join("env.svg");
     let o = robodiag(&[
-        "plot", "envelope", "--input", s(&npy), "--sample-rate", "12000", "--rpm", "1797", "--out",
+        "plot",
+        "envelope",
+        "--input",
+        s(&npy),
+        "--sample-rate",
+        "12000",
+        "--rpm",
+        "1797",
+        "--out",
         s(&fig),
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let svg = std::fs::read_to_string(&fig).unwrap();
     let f = BearingGeometry::SKF_6205.fault_frequencies(1797.0);
-    assert!(svg.contains(&format!("BPFO {:.1} Hz", f.bpfo)), "no BPFO label");
+    assert!(
+        svg.contains(&format!("BPFO {:.1} Hz", f.bpfo)),
+        "no BPFO label"
+    );
     let fig = dir.join("spec.svg");
     let o = robodiag(&[
-        "plot", "spectrum", "--input", s(&npy), "--sample-rate", "12000", "--out", s(&fig),
+        "plot",
+        "spectrum",
+        "--input",
+        s(&npy),
+        "--sample-rate",
+        "12000",
+        "--out",
+        s(&fig),
     ]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(std::fs::read_to_string(&fig).unwrap().contains("<polyline"));
     let err = fails(&[
-        "plot", "spectrum", "--input", s(&npy), "--out", s(&dir.join("spec.png")),
+        "plot",
+        "spectrum",
+        "--input",
+        s(&npy),
+        "--out",
+        s(&dir.join("spec.png")),
     ]);
-    assert!(err.contains("PNG is not supported") && err.contains("font"), "{err}");
+    assert!(
+        err.contains("PNG is not supported") && err.contains("font"),
+        "{err}"
+    );
     assert!(!dir.join("spec.png").exists());
     // dsp envelope draws what it writes.
     let fig = dir.join("dsp.svg");
     let o = robodiag(&[
-        "dsp", "envelope", "--input", s(&npy), "--sample-rate", "12000", "--out",
-        s(&dir.join("e.npy")), "--plot", s(&fig),
+        "dsp",
+        "envelope",
+        "--input",
+        s(&npy),
+        "--sample-rate",
+        "12000",
+        "--out",
+        s(&dir.join("e.npy")),
+        "--plot",
+        s(&fig),
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    assert!(std::fs::read_to_string(&fig).unwrap().contains("envelope spectrum"));
+    assert!(
+        std::fs::read_to_string(&fig)
+            .unwrap()
+            .contains("envelope spectrum")
+    );
     // A timeline from a replay's verdicts.
     let log = simulate(&dir, "ball");
     let v = dir.join("v.jsonl");
     let config = physics_config(&dir);
-    let o = robodiag(&["replay", s(&log), "--config", s(&config), "--out", s(&v), "-q"]);
+    let o = robodiag(&[
+        "replay",
+        s(&log),
+        "--config",
+        s(&config),
+        "--out",
+        s(&v),
+        "-q",
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let fig = dir.join("timeline.svg");
     let o = robodiag(&["plot", "timeline", "--verdicts", s(&v), "--out", s(&fig)]);
     assert!(o.status.success(), "{}", text(&o));
     let svg = std::fs::read_to_string(&fig).unwrap();
-    assert!(svg.contains("ball") && svg.contains("belief"), "timeline lacks its classes");
+    assert!(
+        svg.contains("ball") && svg.contains("belief"),
+        "timeline lacks its classes"
+    );
     let err = fails(&[
-        "plot", "timeline", "--verdicts", s(&v), "--sensor", "nobody", "--out", s(&fig),
+        "plot",
+        "timeline",
+        "--verdicts",
+        s(&v),
+        "--sensor",
+        "nobody",
+        "--out",
+        s(&fig),
     ]);
     assert!(err.contains("no verdict of sensor \"nobody\""), "{err}");
 }
@@ -296,7 +380,7 @@ fn the_foxglove_export_parses_and_carries_the_inputs_values() {
     let mut n = 0u64;
     for b in &blocks {
         for (i, frame) in b.samples.chunks(b.channels.len()).enumerate() {
-            if n % 3 == 0 {
+            if n.is_multiple_of(3) {
                 want.push((
                     b.sensor.clone(),
                     b.t_first_ns + frame_offset_ns(i, b.sample_rate_hz),
@@ -317,6 +401,14 @@ fn the_foxglove_export_parses_and_carries_the_inputs_values() {
             assert_eq!(got.to_bits(), x.to_bits(), "{sensor} {t} {c}");
         }
     }
-    let err = fails(&["export", "foxglove", s(&log), "--every", "0", "--out", s(&out)]);
+    let err = fails(&[
+        "export",
+        "foxglove",
+        s(&log),
+        "--every",
+        "0",
+        "--out",
+        s(&out),
+    ]);
     assert!(err.contains("every 0"), "{err}");
 }

@@ -61,13 +61,17 @@ trap 'rm -rf "$work"' EXIT
 "$bin" report "$log" --out "$work/report" --quiet
 page="$work/report/index.html"
 
-# Tall enough for the whole page: the figures' SVG heights, the tables' rows and the text, measured
-# from the page itself (every <svg> declares its height), with a margin.
-svg_h=$(grep -o '<svg width="[0-9]*" height="[0-9]*"' "$page" | sed 's/.*height="\([0-9]*\)"/\1/' | awk '{s+=$1+40} END {print s+0}')
-rows=$(grep -o '<tr>' "$page" | wc -l)
-pre=$(awk '/<pre>/,/<\/pre>/' "$page" | wc -l)
-height=$(( svg_h + rows * 26 + pre * 17 + 900 ))
+# Tall enough for the whole page: its height measured by the same browser at the same width, on a
+# copy of the page with one line of script that writes document.documentElement.scrollHeight into the
+# title (the report itself has no script).
 width=${REPORT_WIDTH:-1400}
+sed 's|</body>|<script>document.title = String(document.documentElement.scrollHeight);</script></body>|' \
+  "$page" > "$work/report/measure.html"
+measured=$("$browser" --headless --no-sandbox --disable-gpu --hide-scrollbars --no-first-run \
+  --proxy-server='127.0.0.1:9' --window-size="$width,1000" --dump-dom "file://$work/report/measure.html" 2>/dev/null \
+  | grep -o '<title>[0-9]*</title>' | grep -o '[0-9]*' || true)
+[ -n "$measured" ] || die "$browser could not measure the page's height"
+height=$(( measured + 40 ))
 case "$png" in /*) ;; *) png="$here/$png" ;; esac
 mkdir -p "$(dirname "$png")"
 "$browser" --headless --no-sandbox --disable-gpu --hide-scrollbars --no-first-run \

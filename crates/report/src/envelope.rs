@@ -214,13 +214,14 @@ impl EnvelopeFigure {
         let wide = PhysicsPlan::new(o, plan.window_len(), plan.sample_rate_hz())?;
         let (mut scratch, mut out) = (wide.make_scratch(), wide.make_result());
         wide.process(x, result.fr_hz, geometry, &mut scratch, &mut out)?;
-        Ok(Self::from_results(
-            title,
-            geometry,
-            result,
-            Some(&out),
-            thresholds_db,
-        ))
+        let mut fig = Self::from_results(title, geometry, result, Some(&out), thresholds_db);
+        // The range the whole-range envelope covers (the plan's), not level 0's nominal band.
+        let k = o.kurtogram;
+        let hi = k
+            .band_hi_hz
+            .unwrap_or(k.band_hi_nyquist_fraction * plan.sample_rate_hz() / 2.0);
+        fig.band_hz = [k.band_lo_hz, hi];
+        Ok(fig)
     }
 
     /// The figure of `result`'s detections over the spectrum of `spectrum` (`None`: `result`'s own).
@@ -387,7 +388,7 @@ impl EnvelopeFigure {
             "shaft {:.1} rpm; {} {:.0}–{:.0} Hz; statistic over threshold: {}",
             self.rpm,
             if self.whole_range {
-                "the whole range's envelope (where the strongest detection was found), nominal band"
+                "the whole range's envelope (where the strongest detection was found),"
             } else {
                 "the kurtogram's demodulation band"
             },

@@ -139,6 +139,46 @@ mod tests {
     use super::*;
 
     #[test]
+    fn report_plot_and_export_parse() {
+        let cli = Cli::try_parse_from(["robodiag", "report", "x.mcap", "--out", "d"]).unwrap();
+        let Command::Report(a) = cli.command else {
+            panic!("not report");
+        };
+        assert_eq!((a.max_sensors, a.envelope_windows), (12, 6));
+        assert!(
+            Cli::try_parse_from(["robodiag", "report", "x.mcap"]).is_err(),
+            "--out is required"
+        );
+        let cli = Cli::try_parse_from([
+            "robodiag",
+            "plot",
+            "envelope",
+            "--input",
+            "x.npy",
+            "--sample-rate",
+            "12000",
+            "--rpm",
+            "1797",
+            "--out",
+            "f.svg",
+        ])
+        .unwrap();
+        assert!(matches!(
+            cli.command,
+            Command::Plot(commands::plot::PlotCommand::Envelope(_))
+        ));
+        let cli = Cli::try_parse_from([
+            "robodiag", "export", "foxglove", "x.mcap", "--out", "y.mcap", "--every", "4",
+        ])
+        .unwrap();
+        let Command::Export(commands::export::ExportCommand::Foxglove(a)) = cli.command else {
+            panic!("not export foxglove");
+        };
+        assert_eq!(a.every, 4);
+        assert!(Cli::try_parse_from(["robodiag", "export", "foxglove", "x.mcap"]).is_err());
+    }
+
+    #[test]
     fn log_format_is_global_and_checked() {
         for args in [
             &["robodiag", "--log-format", "json", "listen"][..],

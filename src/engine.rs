@@ -422,6 +422,14 @@ struct PhysicsWork {
     speed: Option<SpeedWork>,
     /// The speed channel's name among the sensor's channels.
     speed_channel: Option<String>,
+    /// The mean SES of the last windows ([`crate::config::PhysicsTuning::average_windows`]).
+    average: robodiag_physics::SesAverage,
+    /// Every how many windows one joins the mean: 1 with the own front (no overlap), 2 in the
+    /// physics-only frame (half-overlapping windows: every other one, so the mean's windows are
+    /// disjoint, as its null assumes).
+    average_every: usize,
+    /// Windows since the last reset, for `average_every`.
+    windows_seen: usize,
 }
 
 /// The physics stage's speed channel: the factor to revolutions per second, and the order-tracking
@@ -460,6 +468,10 @@ impl PhysicsWork {
             &mut self.scratch,
             &mut self.result,
         )?;
+        let join = self.windows_seen.is_multiple_of(self.average_every);
+        self.windows_seen = self.windows_seen.wrapping_add(1);
+        self.plan
+            .average(&mut self.average, join, &mut self.scratch, &mut self.result);
         Ok(self.masses())
     }
 
@@ -557,6 +569,8 @@ impl PhysicsWork {
             &mut sw.result,
         )?;
         sw.ordered = true;
+        // An order-tracked window is not in the mean, which holds consecutive windows in Hz.
+        self.average.clear();
         self.fr_hz = mean;
         Ok(Some(self.masses_of(self.current().0)))
     }
@@ -583,7 +597,14 @@ impl PhysicsWork {
         if let Some(f) = &mut self.front {
             f.reset();
         }
+        self.forget();
+    }
+
+    /// Forgets the evidence (the latest masses and the mean SES).
+    fn forget(&mut self) {
         self.latest = None;
+        self.average.clear();
+        self.windows_seen = 0;
     }
 }
 
@@ -1045,11 +1066,11 @@ impl Engine {
                 }
             });
             if pushed.as_ref().is_ok_and(|r| r.reset) {
-                p.latest = None;
+                p.forget();
             }
             if pushed.is_err() {
                 pf.reset();
-                p.latest = None;
+                p.forget();
             }
             p.front = Some(pf);
             if let Some(e) = physics_failure {
@@ -1379,9 +1400,16 @@ impl Engine {
                     },
                     None => Calibration::white_noise_default(),
                 };
+                let average = plan
+                    .make_average(p.tuning.average_windows)
+                    .map_err(|e| setup(SensorSetupError::Physics(e)))?;
+                let average_every = if front.is_some() { 1 } else { 2 };
                 Some(PhysicsWork {
                     scratch: plan.make_scratch(),
                     result: plan.make_result(),
+                    average,
+                    average_every,
+                    windows_seen: 0,
                     plan,
                     geometry: p.geometry,
                     fr_hz: hint.unwrap_or(p.rpm) / 60.0,
@@ -2004,11 +2032,8 @@ fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineEr
 /// up (bearing resonances lie in the kHz range; a band lower down holds shaft and gear harmonics,
 /// whose beating mimics defect lines — seen on simulated healthy bearings at 25.6 kHz).
 fn physics_options() -> PhysicsOptions {
-    let mut o = PhysicsOptions::default();
-    o.kurtogram.band_lo_hz = 1000.0;
     // The configured (or labelled) speed is a nominal one: refined to the window's shaft harmonics.
-    o.speed = robodiag_physics::speed::SpeedSearch::nominal();
-    o
+    PhysicsOptions::nominal_speed()
 }
 
 /// The classes of the physics-only frame: the components the physics stage tells apart (the cage's
@@ -2029,20 +2054,23 @@ channel = "vibration"
 "#;
 
 /// The physics setup a bundle declares: the bearing and nominal rpm of its pipeline's first fault-bands
-/// block (see [`SensorConfig::physics_from_bundle`]); `None` without one, or without an rpm.
+/// or defect-statistics block (see [`SensorConfig::physics_from_bundle`]); `None` without one, or
+/// without an rpm.
 fn bundle_bearing(spec: &PipelineSpec, tuning: PhysicsTuning) -> Option<PhysicsSetup> {
-    spec.blocks.iter().find_map(|b| match b {
-        BlockSpec::FaultBands(fb) => fb
-            .rpm
-            .filter(|r| r.is_finite() && *r > 0.0 && *r <= 1e6)
-            .filter(|_| fb.bearing.validate().is_ok())
+    spec.blocks.iter().find_map(|b| {
+        let (bearing, rpm) = match b {
+            BlockSpec::FaultBands(fb) => (fb.bearing, fb.rpm),
+            BlockSpec::DefectStatistics(ds) => (ds.bearing, ds.rpm),
+            _ => return None,
+        };
+        rpm.filter(|r| r.is_finite() && *r > 0.0 && *r <= 1e6)
+            .filter(|_| bearing.validate().is_ok())
             .map(|rpm| PhysicsSetup {
-                geometry: fb.bearing,
+                geometry: bearing,
                 rpm,
                 speed: None,
                 tuning,
-            }),
-        _ => None,
+            })
     })
 }
 
@@ -2231,5 +2259,37 @@ mod tests {
         let mut w = Verdict::EMPTY;
         ComponentLevel::default().apply(&sets, &decision, &fused, (None, 0, false), &mut w);
         assert_eq!((w.n_components, w.component()), (0, None));
+    }
+
+    #[test]
+    fn a_bundles_fault_bands_or_defect_statistics_block_brings_its_bearing() {
+        let spec = |block: &str| {
+            PipelineSpec::from_toml_str(&format!(
+                "name = \"b\"\nwindow = 2048\nhop = 1024\nchannels = [\"vibration\"]\n\
+                 [[blocks]]\nkind = \"statistics\"\nchannel = \"vibration\"\n{block}"
+            ))
+            .unwrap()
+        };
+        let tuning = PhysicsTuning::default();
+        assert!(bundle_bearing(&spec(""), tuning).is_none());
+        let ds = spec(
+            "[[blocks]]\nkind = \"defect-statistics\"\nchannel = \"vibration\"\nspeed = \"fixed\"\nrpm = 1500.0\n\
+             bearing = { balls = 8, ball_diameter = 7.9, pitch_diameter = 33.5, contact_angle_deg = 0.0 }\n",
+        );
+        let got = bundle_bearing(&ds, tuning).expect("a defect-statistics block with an rpm");
+        assert_eq!((got.geometry.balls, got.rpm), (8, 1500.0));
+        // The first block with a bearing and an rpm wins; one without an rpm brings nothing.
+        let both = spec(
+            "[[blocks]]\nkind = \"fault-bands\"\nchannel = \"vibration\"\n\
+             [[blocks]]\nkind = \"defect-statistics\"\nchannel = \"vibration\"\nrpm = 1200.0\n",
+        );
+        let got = bundle_bearing(&both, tuning).expect("the defect-statistics block's rpm");
+        assert_eq!(
+            (got.geometry, got.rpm),
+            (
+                robodiag_features::bearing::BearingGeometry::SKF_6205,
+                1200.0
+            )
+        );
     }
 }

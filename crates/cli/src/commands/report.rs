@@ -453,7 +453,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         "No sensor has the physics evidence (no bearing configured, and the bundle brings none): no envelope spectra.".to_owned()
     } else {
         format!(
-            "The squared envelope spectra of the {} windows with the strongest defect evidence (the largest statistic over its threshold, one window per sensor), recomputed by the sensor's own physics stage. Vertical lines: harmonics 1–3 of FTF, BPFO and BPFI and 1–6 of BSF for the bearing at the window's shaft speed; circles: the lines found of each detected defect.",
+            "The squared envelope spectra of the {} windows with the strongest defect evidence (the largest statistic over its threshold, one window per sensor), recomputed by the sensor's own physics stage on that one window (the verdict's evidence may also have come from the mean spectrum of the sensor's last windows, `physics_average_windows`, which is not redrawn here). Vertical lines: harmonics 1–3 of FTF, BPFO and BPFI and 1–6 of BSF for the bearing at the window's shaft speed; circles: the lines found of each detected defect.",
             envelopes.len()
         )
     };

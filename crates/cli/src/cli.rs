@@ -80,6 +80,14 @@ pub enum Command {
     Daemon(commands::daemon::DaemonArgs),
     /// Run a recorded MCAP log through the engine; print a summary (accuracy where labels are present).
     Replay(commands::replay::ReplayArgs),
+    /// Replay a log into a self-contained HTML report (DIR/index.html, figures as inline SVG).
+    Report(commands::report::ReportArgs),
+    /// Draw one figure as SVG: an envelope spectrum, a spectrum, a verdict timeline.
+    #[command(subcommand)]
+    Plot(commands::plot::PlotCommand),
+    /// Rewrite a sample log for another tool (Foxglove).
+    #[command(subcommand)]
+    Export(commands::export::ExportCommand),
     /// Feed recorded samples (MCAP log or .npy) into shared memory as a sensor would.
     Publish(commands::publish::PublishArgs),
     /// Print verdicts (or health) from shared memory as JSON lines.
@@ -118,6 +126,9 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Features(args) => commands::features::run(args),
         Command::Daemon(args) => commands::daemon::run(args),
         Command::Replay(args) => commands::replay::run(args),
+        Command::Report(args) => commands::report::run(args),
+        Command::Plot(cmd) => commands::plot::run(cmd),
+        Command::Export(cmd) => commands::export::run(cmd),
         Command::Publish(args) => commands::publish::run(args),
         Command::Listen(args) => commands::listen::run(args),
     }
@@ -126,6 +137,46 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn report_plot_and_export_parse() {
+        let cli = Cli::try_parse_from(["robodiag", "report", "x.mcap", "--out", "d"]).unwrap();
+        let Command::Report(a) = cli.command else {
+            panic!("not report");
+        };
+        assert_eq!((a.max_sensors, a.envelope_windows), (12, 6));
+        assert!(
+            Cli::try_parse_from(["robodiag", "report", "x.mcap"]).is_err(),
+            "--out is required"
+        );
+        let cli = Cli::try_parse_from([
+            "robodiag",
+            "plot",
+            "envelope",
+            "--input",
+            "x.npy",
+            "--sample-rate",
+            "12000",
+            "--rpm",
+            "1797",
+            "--out",
+            "f.svg",
+        ])
+        .unwrap();
+        assert!(matches!(
+            cli.command,
+            Command::Plot(commands::plot::PlotCommand::Envelope(_))
+        ));
+        let cli = Cli::try_parse_from([
+            "robodiag", "export", "foxglove", "x.mcap", "--out", "y.mcap", "--every", "4",
+        ])
+        .unwrap();
+        let Command::Export(commands::export::ExportCommand::Foxglove(a)) = cli.command else {
+            panic!("not export foxglove");
+        };
+        assert_eq!(a.every, 4);
+        assert!(Cli::try_parse_from(["robodiag", "export", "foxglove", "x.mcap"]).is_err());
+    }
 
     #[test]
     fn log_format_is_global_and_checked() {

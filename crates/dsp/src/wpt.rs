@@ -1230,6 +1230,202 @@ fn energy_body<T: Real, const FMA: bool, const L: usize>(x: &[T]) -> T {
     s
 }
 
+/// The energy of each level-L node reconstructed alone — what [`WptPlan::process_reconstruct_node`] followed by
+/// [`energy`] gives — computed from the node's coefficients without reconstructing anything.
+///
+/// Rebuilding node `i` from its `m` coefficients `c` is linear, `y = S_i c` (`S_i` is `n × m`), so its energy is
+/// the quadratic form `‖y‖² = cᵀ G_i c` with the Gram matrix `G_i = S_iᵀ S_i`. The plan computes the `G_i` once
+/// (one reconstruction per unit coefficient vector, with the plan's own synthesis, so every boundary mode and
+/// trimming is the plan's) and keeps their upper triangles; a call then costs `nodes · m (m + 1) / 2`
+/// multiply-adds instead of `nodes` reconstructions of `≈ 2 n · F / 2` each (db4 level 7 of 1050 samples:
+/// 128 · 120 ≈ 15 k multiply-adds against ≈ 1 M). The two agree to rounding (tested ≤ 1e-9 relative); a form that
+/// rounds below zero for a node of (near) zero energy is returned as 0.
+///
+/// Planning allocates `nodes · m (m + 1) / 2` values (db4 level 7 of 1050 samples: 15 360, 123 kB in f64) and
+/// does `nodes · m` path reconstructions; [`process`](Self::process) does not allocate.
+///
+/// ```
+/// use robodiag_dsp::wavelet::Wavelet;
+/// use robodiag_dsp::wpt::{Mode, WptNodeEnergyPlan, WptPlan, energy};
+///
+/// let x: Vec<f64> = (0..1050).map(|i| (i as f64 * 0.37).sin()).collect();
+/// let plan = WptPlan::<f64>::new(&Wavelet::from_name("db4").unwrap(), 1050, 7, Mode::Symmetric).unwrap();
+/// let coeffs = plan.decompose(&x).unwrap();
+/// let gram = WptNodeEnergyPlan::new(&plan);
+/// let mut fast = vec![0.0; plan.nodes()];
+/// gram.process(&coeffs, &mut fast).unwrap();
+/// let (mut y, mut scratch) = (vec![0.0; 1050], vec![0.0; plan.scratch_len()]);
+/// plan.process_reconstruct_node(&coeffs, 5, &mut y, &mut scratch).unwrap();
+/// assert!((fast[5] - energy(&y)).abs() <= 1e-9 * energy(&y).max(1e-300));
+/// ```
+#[derive(Debug, Clone)]
+pub struct WptNodeEnergyPlan<T: Real> {
+    nodes: usize,
+    node_len: usize,
+    /// Per node, the upper triangle of `G_i` row by row, off-diagonal entries doubled.
+    gram: Vec<T>,
+}
+
+impl<T: Real> WptNodeEnergyPlan<T> {
+    /// Plans the node energies of `plan`'s level-L nodes (allocates; see the type's docs for the cost).
+    pub fn new(plan: &WptPlan<T>) -> Self {
+        let (nodes, m, n) = (plan.nodes(), plan.node_len(), plan.signal_len());
+        let mut columns = vec![T::ZERO; m * n];
+        let mut unit = vec![T::ZERO; m];
+        let mut scratch = vec![T::ZERO; plan.scratch_len()];
+        let mut gram = Vec::with_capacity(nodes * m * (m + 1) / 2);
+        for node in 0..nodes {
+            for (j, column) in columns.chunks_exact_mut(n).enumerate() {
+                unit.fill(T::ZERO);
+                unit[j] = T::ONE;
+                plan.reconstruct_path(&unit, plan.level, node, column, &mut scratch);
+            }
+            for a in 0..m {
+                let ca = &columns[a * n..(a + 1) * n];
+                for b in a..m {
+                    let cb = &columns[b * n..(b + 1) * n];
+                    let dot: f64 = ca.iter().zip(cb).map(|(&u, &v)| u.to_f64() * v.to_f64()).sum();
+                    gram.push(T::from_f64(if a == b { dot } else { 2.0 * dot }));
+                }
+            }
+        }
+        Self {
+            nodes,
+            node_len: m,
+            gram,
+        }
+    }
+
+    /// Number of level-L nodes (the length of `energies`).
+    pub fn nodes(&self) -> usize {
+        self.nodes
+    }
+
+    /// The energy of each level-L node of `coeffs` (natural order, `nodes() × node_len()` as
+    /// [`WptPlan::process_decompose`] writes them) reconstructed alone, into `energies` (length
+    /// [`nodes`](Self::nodes), natural order). Does not allocate.
+    ///
+    /// # Errors
+    ///
+    /// [`WptError::Length`] for wrong buffer lengths.
+    pub fn process(&self, coeffs: &[T], energies: &mut [T]) -> Result<(), WptError> {
+        let m = self.node_len;
+        WptPlan::<T>::check("coefficients", self.nodes * m, coeffs.len())?;
+        WptPlan::<T>::check("energies", self.nodes, energies.len())?;
+        let tri = m * (m + 1) / 2;
+        for ((e, c), g) in energies
+            .iter_mut()
+            .zip(coeffs.chunks_exact(m))
+            .zip(self.gram.chunks_exact(tri))
+        {
+            let mut total = T::ZERO;
+            let mut at = 0;
+            for a in 0..m {
+                let row = &g[at..at + (m - a)];
+                let mut s = T::ZERO;
+                for (&gab, &cb) in row.iter().zip(&c[a..]) {
+                    s += gab * cb;
+                }
+                total += c[a] * s;
+                at += m - a;
+            }
+            *e = if total > T::ZERO { total } else { T::ZERO };
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod node_energy_tests {
+    use super::*;
+    use crate::wavelet::Wavelet;
+
+    fn signal(n: usize) -> Vec<f64> {
+        let mut s = 0x5EED_u64;
+        (0..n)
+            .map(|i| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (i as f64 * 0.37).sin()
+                    + 0.1 * (i as f64 * 3.1).cos()
+                    + ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+            })
+            .collect()
+    }
+
+    /// The Gram path equals reconstructing each node and summing its squares, to 1e-9 relative, for the
+    /// first paper's setting and a sweep of wavelets, modes, lengths and levels.
+    #[test]
+    fn gram_energies_equal_the_reconstructed_node_energies() {
+        let cases = [
+            ("db4", 1050, 7, Mode::Symmetric),
+            ("db4", 1050, 3, Mode::Symmetric),
+            ("db4", 1000, 5, Mode::Periodization),
+            ("sym5", 777, 4, Mode::Reflect),
+            ("db1", 512, 6, Mode::Zero),
+            ("db2", 301, 3, Mode::Periodic),
+            ("coif1", 400, 4, Mode::Constant),
+        ];
+        for (name, n, level, mode) in cases {
+            let w = Wavelet::from_name(name).unwrap();
+            let plan = WptPlan::<f64>::new(&w, n, level, mode).unwrap();
+            let x = signal(n);
+            let coeffs = plan.decompose(&x).unwrap();
+            let gram = WptNodeEnergyPlan::new(&plan);
+            let mut fast = vec![0.0; plan.nodes()];
+            gram.process(&coeffs, &mut fast).unwrap();
+            let mut y = vec![0.0; n];
+            let mut scratch = vec![0.0; plan.scratch_len()];
+            let total: f64 = x.iter().map(|v| v * v).sum();
+            for (node, &f) in fast.iter().enumerate() {
+                plan.process_reconstruct_node(&coeffs, node, &mut y, &mut scratch)
+                    .unwrap();
+                let slow = energy(&y);
+                assert!(
+                    (f - slow).abs() <= 1e-9 * slow.max(1e-12 * total),
+                    "{name} n={n} L={level} {mode:?} node {node}: gram {f}, reconstructed {slow}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn wrong_lengths_are_errors() {
+        let w = Wavelet::from_name("db4").unwrap();
+        let plan = WptPlan::<f64>::new(&w, 100, 2, Mode::Symmetric).unwrap();
+        let gram = WptNodeEnergyPlan::new(&plan);
+        let mut e = vec![0.0; 4];
+        assert!(matches!(
+            gram.process(&vec![0.0; plan.output_len() - 1], &mut e),
+            Err(WptError::Length { .. })
+        ));
+        assert!(matches!(
+            gram.process(&vec![0.0; plan.output_len()], &mut e[..3]),
+            Err(WptError::Length { .. })
+        ));
+        gram.process(&vec![0.0; plan.output_len()], &mut e).unwrap();
+        assert_eq!(e, [0.0; 4]);
+    }
+
+    #[test]
+    fn f32_plan_agrees_with_f64_to_f32_precision() {
+        let w = Wavelet::from_name("db4").unwrap();
+        let x = signal(1050);
+        let p64 = WptPlan::<f64>::new(&w, 1050, 7, Mode::Symmetric).unwrap();
+        let p32 = WptPlan::<f32>::new(&w, 1050, 7, Mode::Symmetric).unwrap();
+        let x32: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        let (c64, c32) = (p64.decompose(&x).unwrap(), p32.decompose(&x32).unwrap());
+        let (mut e64, mut e32) = (vec![0.0; 128], vec![0f32; 128]);
+        WptNodeEnergyPlan::new(&p64).process(&c64, &mut e64).unwrap();
+        WptNodeEnergyPlan::new(&p32).process(&c32, &mut e32).unwrap();
+        let total: f64 = e64.iter().sum();
+        for (a, b) in e64.iter().zip(&e32) {
+            assert!((a - f64::from(*b)).abs() <= 1e-4 * a.max(1e-6 * total), "{a} vs {b}");
+        }
+    }
+}
+
 #[cfg(test)]
 mod kernel_tests {
     //! The run-time dispatch runs one clone per machine, so the others' code paths (block sizes, FMA or not) are

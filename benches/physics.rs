@@ -1,6 +1,6 @@
 //! Per-window cost of the physics stage (pre-whitening, kurtogram, SES, defect families).
 //!
-//! Run: `cargo bench -p robodiag-physics --bench physics -- --warm-up-time 1 --measurement-time 3`.
+//! Run: `cargo bench --bench physics -- --warm-up-time 1 --measurement-time 3`.
 //! Throughput is in samples per second of the window processed; windows per second is its inverse of
 //! the time per window. The target: one core replays CWRU (12 kHz) at ≥ 1000× real time, i.e. an
 //! 8192-sample window (0.68 s) in ≤ 0.68 ms.

@@ -1,6 +1,6 @@
 //! Per-window cost of each feature stage and each built-in pipeline.
 //!
-//! Run: `cargo bench -p robodiag-features --bench features -- --warm-up-time 1 --measurement-time 3`.
+//! Run: `cargo bench --bench features -- --warm-up-time 1 --measurement-time 3`.
 //! Throughput is in samples per second of the window processed.
 
 use std::hint::black_box;

@@ -4,10 +4,10 @@ run; prints both and the ratio.
 
 Run from the repository root, after scripts/train-paper-vmd-borf.sh (the bundle and its features):
 
-    OMP_NUM_THREADS=1 .venv/bin/python crates/models/benches/compare_paper_vmd_borf.py \
+    OMP_NUM_THREADS=1 .venv/bin/python bench/compare_paper_vmd_borf.py \
         [--features out/paper-vmd-borf/features.npy] [--reps 5] [--rust-bench PATH]
 
-The Rust side is `cargo bench -p robodiag-models --bench paper_vmd_borf --no-run` (the bench profile),
+The Rust side is `cargo bench --bench paper_vmd_borf --no-run` (the bench profile),
 run with ROBODIAG_BENCH_COMPARE: it writes the 4 input windows (one per simulated condition, 2 channels ×
 2500 samples), times features + models + voting for ROBODIAG_BENCH_SECONDS and prints its features and every
 window's time. After the CPU-time comparison, `--reps` interleaved rounds (the Rust bench for `--seconds`,
@@ -43,7 +43,7 @@ import numpy as np
 from antropy import perm_entropy
 from vmdpy import VMD
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 from robodiag_train.data import load_features  # noqa: E402
 from robodiag_train.forest import make_forest  # noqa: E402
@@ -115,7 +115,7 @@ def main():
 
     exe = args.rust_bench
     if exe is None:
-        out = subprocess.run(["cargo", "bench", "-p", "robodiag-models", "--bench", "paper_vmd_borf", "--no-run",
+        out = subprocess.run(["cargo", "bench", "--bench", "paper_vmd_borf", "--no-run",
                               "--message-format=json"], cwd=ROOT, capture_output=True, text=True, check=True)
         for line in out.stdout.splitlines():
             msg = json.loads(line)

@@ -1,13 +1,16 @@
-//! Ring throughput, ours vs `rtrb`, on the same workload: a producer thread pushes f32 slices of 64 or 1024
-//! samples through a 16384-slot ring, the consumer pops them in the same slice size (1 Mi samples per iteration).
+//! The ring workload both `ring` (criterion) and `compare` (bench/compare) time: a producer thread pushes f32
+//! slices of `chunk` samples through a 16384-slot ring, the consumer pops them in the same slice size,
+//! [`TOTAL`] samples per call — robodiag's ring and `rtrb` on the same workload.
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rtrb::chunks::ChunkError;
 
-const TOTAL: usize = 1 << 20;
-const CAP: usize = 16384;
+/// Samples moved per call (1 Mi).
+pub const TOTAL: usize = 1 << 20;
+/// Ring capacity in slots.
+pub const CAP: usize = 16384;
 
-fn ours(chunk: usize) {
+/// robodiag's ring: `TOTAL` samples through it in slices of `chunk`.
+pub fn ours(chunk: usize) {
     let (mut tx, mut rx) = robodiag_ring::ring::<f32>(CAP).unwrap();
     let t = std::thread::spawn(move || {
         let src = vec![1.0f32; chunk];
@@ -37,7 +40,8 @@ fn ours(chunk: usize) {
     assert_eq!(got, TOTAL);
 }
 
-fn theirs(chunk: usize) {
+/// `rtrb` 0.4 with its chunk API (the fastest way it offers to move slices).
+pub fn theirs(chunk: usize) {
     let (mut tx, mut rx) = rtrb::RingBuffer::<f32>::new(CAP);
     let t = std::thread::spawn(move || {
         let src = vec![1.0f32; chunk];
@@ -88,21 +92,3 @@ fn theirs(chunk: usize) {
     t.join().unwrap();
     assert_eq!(got, TOTAL);
 }
-
-fn bench(c: &mut Criterion) {
-    let mut g = c.benchmark_group("ring_f32");
-    g.throughput(Throughput::Elements(TOTAL as u64));
-    g.sample_size(20);
-    for chunk in [64usize, 1024] {
-        g.bench_with_input(BenchmarkId::new("robodiag", chunk), &chunk, |b, &k| {
-            b.iter(|| ours(k))
-        });
-        g.bench_with_input(BenchmarkId::new("rtrb", chunk), &chunk, |b, &k| {
-            b.iter(|| theirs(k))
-        });
-    }
-    g.finish();
-}
-
-criterion_group!(benches, bench);
-criterion_main!(benches);

@@ -7,7 +7,7 @@
 //! otherwise a deterministic synthetic forest of the same shape.
 //!
 //! ```text
-//! cargo bench -p robodiag-models --bench inference -- --warm-up-time 1 --measurement-time 3
+//! cargo bench --bench inference -- --warm-up-time 1 --measurement-time 3
 //! ```
 
 use std::hint::black_box;

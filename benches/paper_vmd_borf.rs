@@ -6,10 +6,10 @@
 //! simulated conditions (robodiag-sim, seed 3).
 //!
 //! ```text
-//! cargo bench -p robodiag-models --bench paper_vmd_borf -- --warm-up-time 1 --measurement-time 5
+//! cargo bench --bench paper_vmd_borf -- --warm-up-time 1 --measurement-time 5
 //! ```
 //!
-//! Comparison mode (what `compare_paper_vmd_borf.py` runs): with `ROBODIAG_BENCH_COMPARE=PATH` the bench
+//! Comparison mode (what `bench/compare_paper_vmd_borf.py` runs): with `ROBODIAG_BENCH_COMPARE=PATH` the bench
 //! writes its input windows to `PATH` (float64 little-endian, `windows × channels × 2500`), times the chain
 //! for `ROBODIAG_BENCH_SECONDS` (default 3), and prints one line `PAPER_VMD_BORF_RUST windows=… seconds_per_window=…
 //! cpu_seconds_per_window=… features_seconds_per_window=… models_seconds_per_window=…`, every timed
@@ -55,7 +55,7 @@ struct Chain {
 
 impl Chain {
     fn new() -> Self {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let toml = std::fs::read_to_string(root.join("models/paper-vmd-borf.toml")).unwrap();
         let spec = PipelineSpec::from_toml_str(&toml).unwrap();
         let fx = FeatureExtractor::new(&spec, 512.0).unwrap();

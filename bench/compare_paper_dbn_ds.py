@@ -5,9 +5,9 @@ median and p99 per window, and the ratio.
 Run from the repository root:
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 \
-        .venv/bin/python crates/models/benches/compare_paper_dbn_ds.py [--rounds 5] [--seconds 1] [--rust-bench PATH]
+        .venv/bin/python bench/compare_paper_dbn_ds.py [--rounds 5] [--seconds 1] [--rust-bench PATH]
 
-The Rust side is `cargo bench -p robodiag-models --bench paper_dbn_ds --no-run` (the bench profile), run with
+The Rust side is `cargo bench --bench paper_dbn_ds --no-run` (the bench profile), run with
 ROBODIAG_BENCH_COMPARE: it writes its 21 input windows (3 consecutive 1050-sample windows of each of the
 bundle's 7 CWRU 12 kHz drive-end recordings, or robodiag-sim's when ../shared/data/cwru is absent), times
 features + scaler + DBN + evidence + improved D-S over 3 windows + decision for ROBODIAG_BENCH_SECONDS, and
@@ -54,7 +54,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXP
 import numpy as np  # noqa: E402
 import pywt  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "crates/features/tests/data/denoise"))
 from gen_denoise import denoise as golden_denoise  # noqa: E402
 
@@ -68,9 +68,10 @@ def denoise(x):
                           rule="sure", noise="finest")
 
 
-def energy_entropy(y):
+def node_energies(y, order="freq"):
+    """The energy of each db4 level-7 node reconstructed alone, in `order` ("freq" or "natural")."""
     wp = pywt.WaveletPacket(y, WAVELET, mode=MODE, maxlevel=LEVEL)
-    leaves = wp.get_level(LEVEL, "freq")
+    leaves = wp.get_level(LEVEL, order)
     # each level's coefficient length (the parent lengths reconstruct() cuts to); index 0 = the signal
     lengths = [len(y)] + [len(wp["a" * l].data) for l in range(1, LEVEL + 1)]
     e = np.empty(len(leaves))
@@ -83,6 +84,11 @@ def energy_entropy(y):
                 rec = pywt.idwt(None, rec, WAVELET, MODE)
             rec = rec[: lengths[l - 1]]
         e[j] = float(np.dot(rec, rec))
+    return e
+
+
+def energy_entropy(y):
+    e = node_energies(y)
     total = e.sum()
     p = e / total if total > 0 else np.zeros_like(e)
     h = np.zeros_like(p)
@@ -183,7 +189,7 @@ class Chain:
 def bench_exe(args):
     if args.rust_bench:
         return args.rust_bench
-    out = subprocess.run(["cargo", "bench", "-p", "robodiag-models", "--bench", "paper_dbn_ds", "--no-run",
+    out = subprocess.run(["cargo", "bench", "--bench", "paper_dbn_ds", "--no-run",
                           "--message-format=json"], cwd=ROOT, capture_output=True, text=True, check=True)
     for line in out.stdout.splitlines():
         msg = json.loads(line)

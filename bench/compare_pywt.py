@@ -2,8 +2,8 @@
 (symmetric mode) of a 1050-sample window plus the energies of its 8 nodes, in float64 and in float32.
 
 Usage (from the repository root):
-    .venv/bin/python crates/dsp/benches/compare_pywt.py   (from the repository root; CARGO_TARGET_DIR as for cargo)
-It runs `cargo bench -p robodiag-dsp --bench dsp_stages -- wpt_db4_l3/energies` (short criterion settings; that
+    .venv/bin/python bench/compare_pywt.py   (from the repository root; CARGO_TARGET_DIR as for cargo)
+It runs `cargo bench --bench dsp_stages -- wpt_db4_l3/energies` (short criterion settings; that
 filter runs both `wpt_db4_l3/energies` (f64) and `wpt_db4_l3/energies_f32`), reads criterion's estimates.json
 (mean), times PyWavelets with timeit (best of 5 repeats) on the same signal x[i] = sin(0.37 i) + 0.1 cos(3.1 i),
 once as float64 and once as float32 (PyWavelets computes in float32 for float32 input), checks the energies,
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pywt
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[1]
 N = 1050
 
 
@@ -48,7 +48,7 @@ def main():
     print(f"load average before: {loadavg()}")
     if "--no-cargo" not in sys.argv:
         subprocess.run(
-            ["cargo", "bench", "-p", "robodiag-dsp", "--bench", "dsp_stages", "--", "wpt_db4_l3/energies",
+            ["cargo", "bench", "--bench", "dsp_stages", "--", "wpt_db4_l3/energies",
              "--warm-up-time", "1", "--measurement-time", "3"],
             cwd=ROOT, check=True)
     rust64 = criterion_mean_ns(target, "energies")

@@ -1,7 +1,7 @@
 """vmdpy 0.2 against robodiag's VMD on the same input, in one run: N = 2500, K = 8, alpha = 2000, vmdpy's usual
 call (tau 0, DC 0, init 1, tol 1e-7).
 
-Run from the repository root:  .venv/bin/python crates/dsp/benches/compare_vmdpy.py [--reps R] [--no-build]
+Run from the repository root:  .venv/bin/python bench/compare_vmdpy.py [--reps R] [--no-build]
 
 It writes the input (five tones plus white noise, seeded) to a temporary .npy, checks that both give the same
 iteration count and centre frequencies (correctness before timing), times vmdpy (best and median of R calls)
@@ -37,7 +37,7 @@ def signal():
 
 
 def bench_binary(root, build):
-    cmd = ["cargo", "bench", "-p", "robodiag-dsp", "--bench", "vmd", "--no-run", "--message-format=json"]
+    cmd = ["cargo", "bench", "--bench", "vmd", "--no-run", "--message-format=json"]
     if not build:
         cmd.append("--offline")
     out = subprocess.run(cmd, cwd=root, capture_output=True, text=True, check=True).stdout
@@ -53,7 +53,7 @@ def main():
     ap.add_argument("--reps", type=int, default=5, help="vmdpy calls to time")
     ap.add_argument("--no-build", action="store_true", help="do not rebuild the bench")
     args = ap.parse_args()
-    root = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
+    root = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
     exe = bench_binary(root, not args.no_build)
     x = signal()
     with tempfile.TemporaryDirectory() as tmp:

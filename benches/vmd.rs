@@ -1,6 +1,6 @@
 //! VMD throughput: K = 8, α = 2000 (the paper's window setting) at N = 1024 … 16384, cold and warm-started.
 //!
-//! Run briefly: `cargo bench -p robodiag-dsp --bench vmd -- --warm-up-time 1 --measurement-time 3`.
+//! Run briefly: `cargo bench --bench vmd -- --warm-up-time 1 --measurement-time 3`.
 //! Before criterion runs, a summary table prints sweeps per window (cold and warm), time per window, sweeps
 //! per second and the cost growth per doubling of N. Criterion's throughput is in sweeps per second.
 //!

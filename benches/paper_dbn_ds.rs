@@ -10,10 +10,10 @@
 //! windows of the same 7 classes (seed 3, 1 s each, from the third window on).
 //!
 //! ```text
-//! cargo bench -p robodiag-models --bench paper_dbn_ds -- --warm-up-time 1 --measurement-time 5
+//! cargo bench --bench paper_dbn_ds -- --warm-up-time 1 --measurement-time 5
 //! ```
 //!
-//! Comparison mode (what `compare_paper_dbn_ds.py` runs): with `ROBODIAG_BENCH_COMPARE=PATH` the bench
+//! Comparison mode (what `bench/compare_paper_dbn_ds.py` runs): with `ROBODIAG_BENCH_COMPARE=PATH` the bench
 //! writes its input windows to `PATH` (float64 little-endian, `windows × 1050`, recording-major), times the
 //! chain for `ROBODIAG_BENCH_SECONDS` (default 3) and prints `PAPER_DBN_DS_RUST windows=… source=…
 //! seconds_per_window=… cpu_seconds_per_window=… features=… denoise=… models=… fusion=…` (seconds per
@@ -54,7 +54,7 @@ const RECORDINGS: [(&str, BearingFault, f64); 7] = [
 ];
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 struct Chain {

@@ -2,7 +2,7 @@
 //! (`combine`, sparse `MassFunction`s) and the planned allocation-free path (`FusionPlan`), on the same
 //! inputs. Goal (issue 7): the improved rule on 5 evidences under 2 µs.
 //!
-//! Run: `cargo bench -p robodiag-fusion --bench fusion -- --warm-up-time 1 --measurement-time 3`
+//! Run: `cargo bench --bench fusion -- --warm-up-time 1 --measurement-time 3`
 
 use std::hint::black_box;
 

@@ -1,6 +1,6 @@
 //! Criterion benches of the planned DSP stages on one 1050-sample window (the first paper's window):
-//! WPT db4 level 3 and 7 (decompose; decompose + every node reconstructed; decompose + all node energies, in f64
-//! and in f32), denoising, the Kalman filter, the envelope spectrum. `benches/compare_pywt.py` runs the
+//! WPT db4 level 3 and 7 (decompose; decompose + every node reconstructed; decompose + each reconstructed node's
+//! energy from its Gram matrix; decompose + all node energies, in f64 and in f32), denoising, the Kalman filter, the envelope spectrum. `bench/compare_pywt.py` runs the
 //! `wpt_db4_l3/energies` and `wpt_db4_l3/energies_f32` cases here and the same work in PyWavelets (float64 and
 //! float32 input), and prints both ratios.
 
@@ -9,7 +9,7 @@ use robodiag_dsp::denoise::{DenoiseOptions, DenoisePlan};
 use robodiag_dsp::envelope::{Complex, EnvelopePlan};
 use robodiag_dsp::kalman::{KalmanOptions, KalmanPlan};
 use robodiag_dsp::wavelet::Wavelet;
-use robodiag_dsp::wpt::{Mode, WptPlan};
+use robodiag_dsp::wpt::{Mode, WptNodeEnergyPlan, WptPlan};
 use std::hint::black_box;
 
 const N: usize = 1050;
@@ -50,6 +50,16 @@ fn wpt(c: &mut Criterion) {
                 plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch)
                     .unwrap();
                 plan.node_energies(&coeffs, &mut energies).unwrap();
+                black_box(&energies);
+            })
+        });
+        // The same per-node energies as `reconstruct_nodes` + a sum of squares, from the Gram matrices.
+        let gram = WptNodeEnergyPlan::new(&plan);
+        g.bench_function("node_energies_gram", |b| {
+            b.iter(|| {
+                plan.process_decompose(black_box(&x), &mut coeffs, &mut scratch)
+                    .unwrap();
+                gram.process(&coeffs, &mut energies).unwrap();
                 black_box(&energies);
             })
         });

@@ -6,7 +6,7 @@ synthetic data shaped like its features (4 classes, 18 features: 15 MPE + 3 clou
 classes so the trees grow deep. It is exported to a robodiag forest file and the criterion bench
 `inference` is run on it (ROBODIAG_BENCH_FOREST), then criterion's estimates are read back.
 
-    .venv/bin/python crates/models/benches/compare_sklearn.py   (from the repository root)
+    .venv/bin/python bench/compare_sklearn.py   (from the repository root)
 """
 
 import json
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.ensemble import RandomForestClassifier
 
-REPO = Path(__file__).resolve().parents[3]
+REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "python"))
 from robodiag_train.forest import export_forest  # noqa: E402
 
@@ -48,7 +48,7 @@ def main():
         path = Path(tmp) / "forest.json"
         path.write_text(json.dumps(export_forest(rf, "random_forest", k)))
         env = dict(os.environ, ROBODIAG_BENCH_FOREST=str(path))
-        subprocess.run(["cargo", "bench", "-p", "robodiag-models", "--bench", "inference", "--", "forest_paper",
+        subprocess.run(["cargo", "bench", "--bench", "inference", "--", "forest_paper",
                         "--warm-up-time", "1", "--measurement-time", "3"], cwd=REPO, env=env, check=True)
 
     def estimate(name):

@@ -7,6 +7,7 @@
 //! compare input STAGE IN.f64                    write STAGE's input (real CWRU windows, or robodiag-sim's)
 //! compare run STAGE IN.f64 OUT.f64 SECONDS [X]  time STAGE on IN for SECONDS; OUT = its output;
 //!                                               prints `NS batch=B t1 t2 …` (ns per call, per batch of B)
+//!                                               and `HWM_KB k` (the process's peak RSS)
 //! compare icount STAGE CALLS                    STAGE on robodiag-sim input, CALLS calls, no clock (callgrind)
 //! compare peak                                  f64 FMA GFLOP/s (one core) and memory read/copy GB/s
 //! compare [--bench]                             (cargo bench / cargo test --benches) every stage once, checked
@@ -35,6 +36,7 @@ use robodiag_features::permutation::{
     PermutationEntropyPlan,
 };
 use robodiag_features::spec::{PipelineSpec, wavelet_denoise_options};
+use robodiag_features::spectrum::{BandSpectrumPlan, SpectralScale};
 use robodiag_features::stats::{N_TIME_STATS, time_stats_into};
 use robodiag_fusion::{FusionPlan, Rule};
 use robodiag_models::Bundle;
@@ -61,6 +63,7 @@ const STAGES: &[(&str, usize, &str)] = &[
     ("time_stats", 2500, "vibration"),
     ("envelope_8192", 8192, "vibration"),
     ("fault_bands_8192", 8192, "vibration"),
+    ("spectral_bands_2048", 2048, "vibration"),
     ("physics_8192", 8192, "vibration"),
     ("dbn_one_row", 128, "row"),
     ("forest_one_row", 18, "row"),
@@ -306,6 +309,15 @@ fn make_stage(stage: &str, x: &[f64], extra: Option<&str>) -> Stage {
                     out.clear();
                     out.extend_from_slice(&power);
                 }
+            })
+        }
+        "spectral_bands_2048" => {
+            // The default bundle's block: 64 log-relative bands over 0–4.8 kHz of a 2048-sample window.
+            let mut plan =
+                BandSpectrumPlan::new(n, FS, 64, [0.0, 4800.0], SpectralScale::LogRelative).unwrap();
+            Box::new(move |x, out| {
+                out.resize(64, 0.0);
+                plan.process(x, out).unwrap();
             })
         }
         "physics_8192" => {
@@ -630,6 +642,14 @@ fn main() {
             write_f64(output, &out);
             let row: Vec<String> = ns.iter().map(|v| format!("{v:.1}")).collect();
             println!("NS batch={batch} {}", row.join(" "));
+            // The peak resident set of this process (its own; a parent's is not inherited across exec).
+            if let Some(kb) = std::fs::read_to_string("/proc/self/status").ok().and_then(|s| {
+                s.lines()
+                    .find_map(|l| l.strip_prefix("VmHWM:"))
+                    .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            }) {
+                println!("HWM_KB {kb}");
+            }
         }
         ["icount", stage, calls] => {
             let calls: usize = calls

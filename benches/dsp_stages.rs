@@ -1,8 +1,11 @@
 //! Criterion benches of the planned DSP stages on one 1050-sample window (the first paper's window):
-//! WPT db4 level 3 and 7 (decompose; decompose + every node reconstructed; decompose + each reconstructed node's
-//! energy from its Gram matrix; decompose + all node energies, in f64 and in f32), denoising, the Kalman filter, the envelope spectrum. `bench/compare_pywt.py` runs the
-//! `wpt_db4_l3/energies` and `wpt_db4_l3/energies_f32` cases here and the same work in PyWavelets (float64 and
-//! float32 input), and prints both ratios.
+//! WPT db4 level 3 and 7 (decompose; decompose + every node reconstructed; decompose + each reconstructed
+//! node's energy from its Gram matrix; decompose + all node energies, in f64 and in f32), denoising, the Kalman
+//! filter, the envelope spectrum — on a real CWRU window (105_DE; robodiag-sim's when ../shared/data is absent).
+//! `bench/compare_pywt.py` runs the `wpt_db4_l3/energies` and `wpt_db4_l3/energies_f32` cases here and the same
+//! work in PyWavelets (float64 and float32 input), and prints both ratios; `bench/compare` does every stage.
+
+mod common;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use robodiag_dsp::denoise::{DenoiseOptions, DenoisePlan};
@@ -14,11 +17,9 @@ use std::hint::black_box;
 
 const N: usize = 1050;
 
-/// The same signal as `compare_pywt.py`: x[i] = sin(0.37 i) + 0.1 cos(3.1 i).
+/// One real CWRU window (robodiag-sim's when the recordings are absent; `common`).
 fn signal() -> Vec<f64> {
-    (0..N)
-        .map(|i| (i as f64 * 0.37).sin() + 0.1 * (i as f64 * 3.1).cos())
-        .collect()
+    common::vibration_windows(N, 1).1.remove(0)
 }
 
 fn wpt(c: &mut Criterion) {

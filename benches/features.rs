@@ -1,7 +1,10 @@
 //! Per-window cost of each feature stage and each built-in pipeline.
 //!
 //! Run: `cargo bench --bench features -- --warm-up-time 1 --measurement-time 3`.
-//! Throughput is in samples per second of the window processed.
+//! Throughput is in samples per second of the window processed. The stages and the 12 kHz pipelines run on a
+//! real CWRU window (105_DE; robodiag-sim's when ../shared/data is absent).
+
+mod common;
 
 use std::hint::black_box;
 
@@ -15,6 +18,7 @@ use robodiag_features::permutation::{
     PermutationEntropyPlan,
 };
 use robodiag_features::spec::{BlockSpec, PipelineSpec};
+use robodiag_features::spectrum::{BandSpectrumPlan, SpectralScale};
 use robodiag_features::stats::{N_TIME_STATS, time_stats_into};
 
 fn signal(n: usize, seed: u64) -> Vec<f64> {
@@ -30,9 +34,14 @@ fn signal(n: usize, seed: u64) -> Vec<f64> {
         .collect()
 }
 
+/// One real CWRU window of `n` samples (`common`: 105_DE, or robodiag-sim's when ../shared/data is absent).
+fn cwru(n: usize) -> Vec<f64> {
+    common::vibration_windows(n, 1).1.remove(0)
+}
+
 fn stages(c: &mut Criterion) {
     let mut g = c.benchmark_group("stage");
-    let x = signal(2500, 1);
+    let x = cwru(2500);
     g.throughput(Throughput::Elements(x.len() as u64));
     let pe = PermutationEntropyPlan::new(PermutationEntropyOptions::default()).unwrap();
     let mut s = vec![0.0; pe.scratch_len()];
@@ -59,7 +68,7 @@ fn stages(c: &mut Criterion) {
     g.bench_function("stats_2500", |b| {
         b.iter(|| time_stats_into(black_box(&x), &mut o).unwrap())
     });
-    let y = signal(8192, 2);
+    let y = cwru(8192);
     g.throughput(Throughput::Elements(y.len() as u64));
     let env = EnvelopePlan::new(8192)
         .unwrap()
@@ -89,6 +98,14 @@ fn stages(c: &mut Criterion) {
                 .unwrap()
         })
     });
+    // The default bundle's spectral bands: 64 log-relative bands over 0–4.8 kHz of a 2048-sample window.
+    let z = cwru(2048);
+    g.throughput(Throughput::Elements(z.len() as u64));
+    let mut sb = BandSpectrumPlan::new(2048, 12_000.0, 64, [0.0, 4800.0], SpectralScale::LogRelative).unwrap();
+    let mut o = vec![0.0; 64];
+    g.bench_function("spectral_bands_64_2048", |b| {
+        b.iter(|| sb.process(black_box(&z), &mut o).unwrap())
+    });
     g.finish();
 }
 
@@ -100,9 +117,15 @@ fn run_spec(c: &mut Criterion, label: &str, spec: &PipelineSpec, fs: f64) {
             return;
         }
     };
-    let chans: Vec<Vec<f64>> = (0..spec.channels.len())
-        .map(|c| signal(fx.window_len(), c as u64 + 3))
-        .collect();
+    // The vibration pipelines take a real CWRU window; the soft-actuator one (2 channels at 512 Hz) a
+    // synthetic signal per channel.
+    let chans: Vec<Vec<f64>> = if spec.channels.len() == 1 && fs == 12_000.0 {
+        vec![cwru(fx.window_len())]
+    } else {
+        (0..spec.channels.len())
+            .map(|c| signal(fx.window_len(), c as u64 + 3))
+            .collect()
+    };
     let refs: Vec<&[f64]> = chans.iter().map(Vec::as_slice).collect();
     let ctx = WindowContext { rpm: Some(1797.0) };
     let mut row = vec![0.0; fx.n_features()];

@@ -25,10 +25,9 @@
 mod common;
 
 use std::hint::black_box;
-use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use common::{bench_seconds, cpu_seconds, print_row, write_windows};
+use common::{bench_seconds, cpu_seconds, print_row, root, write_windows};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use robodiag_dsp::denoise::DenoisePlan;
 use robodiag_features::extractor::{FeatureExtractor, WindowContext};
@@ -52,10 +51,6 @@ const RECORDINGS: [(&str, BearingFault, f64); 7] = [
     ("197_DE", BearingFault::Outer, 0.014),
     ("234_DE", BearingFault::Outer, 0.021),
 ];
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 struct Chain {
     fx: FeatureExtractor,
@@ -192,33 +187,6 @@ impl Chain {
     }
 }
 
-/// A minimal reader for 1-D little-endian float32 `.npy` files (the CWRU layout).
-fn read_f4_1d(path: &Path) -> Result<Vec<f64>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    if bytes.len() < 12 || &bytes[..6] != b"\x93NUMPY" {
-        return Err(format!("{}: not a .npy file", path.display()));
-    }
-    let (hlen, off) = if bytes[6] == 1 {
-        (usize::from(u16::from_le_bytes([bytes[8], bytes[9]])), 10)
-    } else {
-        (
-            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-            12,
-        )
-    };
-    let header = bytes
-        .get(off..off + hlen)
-        .and_then(|h| std::str::from_utf8(h).ok())
-        .ok_or_else(|| format!("{}: bad .npy header", path.display()))?;
-    if !(header.contains("'<f4'") && header.contains("False")) {
-        return Err(format!("{}: not 1-D float32: {header}", path.display()));
-    }
-    Ok(bytes[off + hlen..]
-        .chunks_exact(4)
-        .map(|c| f64::from(f32::from_le_bytes([c[0], c[1], c[2], c[3]])))
-        .collect())
-}
-
 /// `PER_RECORDING` consecutive windows of each recording: CWRU's, or the simulator's when absent.
 fn recordings(n: usize) -> (String, Vec<Vec<Vec<f64>>>) {
     let dir = root().join("../shared/data/cwru");
@@ -229,7 +197,7 @@ fn recordings(n: usize) -> (String, Vec<Vec<Vec<f64>>>) {
         RECORDINGS
             .iter()
             .map(|(id, _, _)| {
-                let x = read_f4_1d(&dir.join(format!("npy/{id}.npy")))?;
+                let x = common::read_f32_npy(&dir.join(format!("npy/{id}.npy")))?;
                 let start = (x.len() * 7 / 10) / n * n;
                 if start + PER_RECORDING * n > x.len() {
                     return Err(format!("{id}: too short"));

@@ -9,6 +9,8 @@
 //! (550–650 µs; 1670 windows/s, 13.7 M samples/s, ≈ 1140× real time at 12 kHz — meets the target, with
 //! little margin); 2048 samples 159 µs (6300 windows/s, 12.9 M samples/s, ≈ 1075× real time).
 
+mod common;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -16,20 +18,12 @@ use robodiag_features::bearing::BearingGeometry;
 use robodiag_physics::detect::Defect;
 use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 
-/// Outer-race-like impacts on noise (the stage's work does not depend much on the content).
-fn window(n: usize, fs: f64, rate: f64) -> Vec<f32> {
-    let mut s = 42u64;
-    (0..n)
-        .map(|i| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let noise = ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5;
-            let t = i as f64 / fs;
-            let since = (t + 0.0003 * noise) % (1.0 / rate);
-            let ring = (-900.0 * since).exp() * (std::f64::consts::TAU * 3000.0 * since).sin();
-            (ring + 0.4 * noise) as f32
-        })
+/// A real CWRU window (105_DE, inner race 0.007 in; robodiag-sim's inner-race signal when ../shared/data is
+/// absent), as f32 (what the engine feeds the stage).
+fn window(n: usize) -> Vec<f32> {
+    common::vibration_windows(n, 1).1[0]
+        .iter()
+        .map(|&v| v as f32)
         .collect()
 }
 
@@ -42,11 +36,14 @@ fn stage(c: &mut Criterion) {
         let plan = PhysicsPlan::new(PhysicsOptions::default(), n, fs).unwrap();
         let mut scratch = plan.make_scratch();
         let mut result = plan.make_result();
-        let x = window(n, fs, geom.fault_frequencies(fr * 60.0).bpfo);
+        let x = window(n);
         // Correct before timed.
         plan.process(&x, fr, &geom, &mut scratch, &mut result)
             .unwrap();
-        assert!(result.detection(Defect::OuterRace).statistic_db > 3.0);
+        assert!(
+            result.detection(Defect::InnerRace).statistic_db > 3.0,
+            "the inner-race defect is found"
+        );
         g.throughput(Throughput::Elements(n as u64));
         g.bench_function(format!("process_{n}_12k"), |b| {
             b.iter(|| {
@@ -64,7 +61,7 @@ fn stage(c: &mut Criterion) {
     let plan = PhysicsPlan::new(opts, n, fs).unwrap();
     let mut scratch = plan.make_scratch();
     let mut result = plan.make_result();
-    let x = window(n, fs, geom.fault_frequencies(fr * 60.0).bpfo);
+    let x = window(n);
     plan.process(&x, fr, &geom, &mut scratch, &mut result)
         .unwrap();
     g.throughput(Throughput::Elements(n as u64));

@@ -1,12 +1,15 @@
-//! VMD throughput: K = 8, α = 2000 (the paper's window setting) at N = 1024 … 16384, cold and warm-started.
+//! VMD throughput: K = 8, α = 2000 (the paper's window setting) at N = 1024 … 16384, cold and warm-started,
+//! on consecutive windows of a real CWRU recording (105_DE; robodiag-sim's when ../shared/data is absent).
 //!
 //! Run briefly: `cargo bench --bench vmd -- --warm-up-time 1 --measurement-time 3`.
-//! Before criterion runs, a summary table prints sweeps per window (cold and warm), time per window, sweeps
+//! Before criterion runs (under `cargo bench`, not `cargo test --benches`), a summary table prints sweeps per window (cold and warm), time per window, sweeps
 //! per second and the cost growth per doubling of N. Criterion's throughput is in sweeps per second.
 //!
 //! `VMD_BENCH_INPUT=x.npy` (a 1-D float64 `.npy`) switches to the comparison mode used by
 //! `compare_vmdpy.py`: decompose that signal (K = 8, α = 2000, vmdpy's defaults) repeatedly and print one
 //! `VMD_RUST ...` line with the result and the time per call; no criterion run.
+
+mod common;
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -18,36 +21,8 @@ use robodiag_dsp::vmd::{VmdFloat, VmdOptions, VmdOutput, VmdPlan, VmdScratch};
 const K: usize = 8;
 const ALPHA: f64 = 2000.0;
 const SIZES: [usize; 6] = [1024, 2048, 2500, 4096, 8192, 16384];
-/// Windows per criterion iteration (consecutive, non-overlapping, from one stationary signal).
+/// Windows per criterion iteration (consecutive, non-overlapping, from one recording).
 const WINDOWS: usize = 4;
-
-/// A stationary vibration-like signal: five tones (cycles per sample) plus deterministic white noise.
-fn stream(len: usize) -> Vec<f64> {
-    let tones = [
-        (1.0, 0.011),
-        (0.6, 0.047),
-        (0.35, 0.093),
-        (0.2, 0.17),
-        (0.1, 0.31),
-    ];
-    let mut state = 0x5EED_u64;
-    (0..len)
-        .map(|i| {
-            let t = i as f64;
-            let s: f64 = tones
-                .iter()
-                .map(|&(a, f)| a * (2.0 * std::f64::consts::PI * f * t).cos())
-                .sum();
-            // SplitMix64 → uniform [-0.5, 0.5) × 0.2.
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            s + 0.2 * ((z >> 11) as f64 / 9_007_199_254_740_992.0 - 0.5)
-        })
-        .collect()
-}
 
 struct Setup<T: VmdFloat> {
     n: usize,
@@ -59,7 +34,7 @@ struct Setup<T: VmdFloat> {
 
 impl<T: VmdFloat> Setup<T> {
     fn new(n: usize) -> Self {
-        let x = stream(n * WINDOWS);
+        let x: Vec<f64> = common::vibration_windows(n * WINDOWS, 1).1.remove(0);
         let plan = VmdPlan::new(n, VmdOptions::reference(K, ALPHA)).expect("plan");
         let windows = x
             .chunks_exact(n)
@@ -257,7 +232,10 @@ fn main() {
         compare(&path);
         return;
     }
-    summary();
+    // The summary is for `cargo bench` (which passes --bench); `cargo test --benches` runs each case once.
+    if std::env::args().any(|a| a == "--bench") {
+        summary();
+    }
     let mut c = Criterion::default().configure_from_args();
     benches(&mut c);
     c.final_summary();

@@ -1,9 +1,11 @@
 //! The whole worker per window: stream front, features, scaler, DBN + forest, discounted evidence,
 //! improved D-S over 3 windows, decision — with the bundled model on a real CWRU recording (inner race
-//! 0.007 in, drive end; a synthetic signal when `../shared/data` is absent).
+//! 0.007 in, drive end; robodiag-sim's inner-race signal when `../shared/data` is absent).
 //!
 //! `cargo bench --bench worker` reports samples per second; divided by 12 000 it is the real-time factor
 //! of one sensor on one core.
+
+mod common;
 
 use std::hint::black_box;
 use std::path::Path;
@@ -12,25 +14,11 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use robodiag::stream::SampleBlockRef;
 use robodiag::{Engine, EngineConfig};
 
-/// A 1-D float32 .npy file (the CWRU layout), or `None`.
-fn read_f32_npy(path: &Path) -> Option<Vec<f32>> {
-    match robodiag_io::npy::NpyArray::read(path).ok()? {
-        robodiag_io::npy::NpyArray {
-            shape,
-            data: robodiag_io::npy::NpyData::F32(v),
-        } if shape.len() == 1 => Some(v),
-        _ => None,
-    }
-}
-
+/// 10 s of the recording (`common`: CWRU 105_DE, or robodiag-sim's when ../shared/data is absent).
 fn signal() -> Vec<f32> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    if let Some(x) = read_f32_npy(&root.join("../shared/data/cwru/npy/105_DE.npy")) {
-        return x[..120_000].to_vec();
-    }
-    eprintln!("worker bench: ../shared/data/cwru is absent, using a synthetic signal");
-    (0..120_000)
-        .map(|i| ((i as f32) * 0.05).sin() + 0.3 * ((i as f32) * 1.7).sin())
+    common::vibration_windows(120_000, 1).1[0]
+        .iter()
+        .map(|&v| v as f32)
         .collect()
 }
 

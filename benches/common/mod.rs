@@ -48,7 +48,8 @@ pub fn sim_windows(n: usize, count: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// `count` consecutive windows of `n` samples of [`CWRU_RECORDING`] (from 30 % into it), or
+/// `count` consecutive windows of `n` samples of [`CWRU_RECORDING`] (from 30 % into it, or earlier if they
+/// would not fit), or
 /// [`sim_windows`] with a printed reason when `../shared/data/cwru` is absent or `ROBODIAG_BENCH_SIM` is
 /// set. Returns the source (`"cwru"` or `"sim"`) with the windows.
 pub fn vibration_windows(n: usize, count: usize) -> (&'static str, Vec<Vec<f64>>) {
@@ -57,10 +58,10 @@ pub fn vibration_windows(n: usize, count: usize) -> (&'static str, Vec<Vec<f64>>
         Err("ROBODIAG_BENCH_SIM is set".to_owned())
     } else {
         read_f32_npy(&path).and_then(|x| {
-            let start = x.len() * 3 / 10;
-            if start + n * count > x.len() {
+            if n * count > x.len() {
                 return Err(format!("{}: too short", path.display()));
             }
+            let start = (x.len() * 3 / 10).min(x.len() - n * count);
             Ok((0..count)
                 .map(|w| x[start + w * n..start + (w + 1) * n].to_vec())
                 .collect())

@@ -43,9 +43,12 @@ use robodiag_models::Bundle;
 use robodiag_models::forest::{Forest, ForestFile};
 use robodiag_physics::{PhysicsOptions, PhysicsPlan};
 
-/// One stage: its input length and a call that maps an input to an output.
+/// A stage's call: maps an input to an output (resizing it).
+type StageFn = Box<dyn FnMut(&[f64], &mut Vec<f64>)>;
+
+/// One stage, planned for its input.
 struct Stage {
-    run: Box<dyn FnMut(&[f64], &mut Vec<f64>)>,
+    run: StageFn,
 }
 
 /// Every stage: (name, input length, what the input is).
@@ -86,7 +89,11 @@ fn input_len(stage: &str) -> usize {
     STAGES
         .iter()
         .find(|s| s.0 == stage)
-        .unwrap_or_else(|| fail(&format!("unknown stage {stage:?}; `compare list` names them")))
+        .unwrap_or_else(|| {
+            fail(&format!(
+                "unknown stage {stage:?}; `compare list` names them"
+            ))
+        })
         .1
 }
 
@@ -173,7 +180,7 @@ fn wpt_plan(level: usize) -> WptPlan<f64> {
 /// Builds `stage` (plans, scratch) for input `x`; `extra` is the forest file of `forest_one_row`.
 fn make_stage(stage: &str, x: &[f64], extra: Option<&str>) -> Stage {
     let n = x.len();
-    let run: Box<dyn FnMut(&[f64], &mut Vec<f64>)> = match stage {
+    let run: StageFn = match stage {
         "wpt_db4_l3_energies" | "wpt_db4_l7_energies" => {
             let plan = wpt_plan(if stage.contains("l3") { 3 } else { 7 });
             let mut coeffs = vec![0.0; plan.output_len()];
@@ -314,7 +321,8 @@ fn make_stage(stage: &str, x: &[f64], extra: Option<&str>) -> Stage {
         "spectral_bands_2048" => {
             // The default bundle's block: 64 log-relative bands over 0–4.8 kHz of a 2048-sample window.
             let mut plan =
-                BandSpectrumPlan::new(n, FS, 64, [0.0, 4800.0], SpectralScale::LogRelative).unwrap();
+                BandSpectrumPlan::new(n, FS, 64, [0.0, 4800.0], SpectralScale::LogRelative)
+                    .unwrap();
             Box::new(move |x, out| {
                 out.resize(64, 0.0);
                 plan.process(x, out).unwrap();
@@ -412,11 +420,7 @@ fn make_stage(stage: &str, x: &[f64], extra: Option<&str>) -> Stage {
                 if at + 1024 > 7 * 1024 {
                     at = 0;
                 }
-                push(
-                    &mut engine,
-                    &signal[8192 - 1024 + at..8192 + at],
-                    out,
-                );
+                push(&mut engine, &signal[8192 - 1024 + at..8192 + at], out);
                 at += 1024;
             })
         }
@@ -453,7 +457,8 @@ fn synthetic_forest() -> Forest {
             let internal = (1usize << depth) - 1;
             for id in 0..(2 * internal + 1) {
                 let leaf = id >= internal;
-                t.children_left.push(if leaf { -1 } else { (2 * id + 1) as i64 });
+                t.children_left
+                    .push(if leaf { -1 } else { (2 * id + 1) as i64 });
                 t.children_right
                     .push(if leaf { -1 } else { (2 * id + 2) as i64 });
                 t.feature
@@ -481,7 +486,7 @@ fn synthetic_forest() -> Forest {
 
 fn read_f64(path: &str) -> Vec<f64> {
     let bytes = std::fs::read(path).unwrap_or_else(|e| fail(&format!("{path}: {e}")));
-    if bytes.len() % 8 != 0 {
+    if !bytes.len().is_multiple_of(8) {
         fail(&format!(
             "{path}: {} bytes, not a whole number of float64",
             bytes.len()
@@ -643,11 +648,14 @@ fn main() {
             let row: Vec<String> = ns.iter().map(|v| format!("{v:.1}")).collect();
             println!("NS batch={batch} {}", row.join(" "));
             // The peak resident set of this process (its own; a parent's is not inherited across exec).
-            if let Some(kb) = std::fs::read_to_string("/proc/self/status").ok().and_then(|s| {
-                s.lines()
-                    .find_map(|l| l.strip_prefix("VmHWM:"))
-                    .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
-            }) {
+            if let Some(kb) = std::fs::read_to_string("/proc/self/status")
+                .ok()
+                .and_then(|s| {
+                    s.lines()
+                        .find_map(|l| l.strip_prefix("VmHWM:"))
+                        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+                })
+            {
                 println!("HWM_KB {kb}");
             }
         }

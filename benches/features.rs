@@ -101,7 +101,14 @@ fn stages(c: &mut Criterion) {
     // The default bundle's spectral bands: 64 log-relative bands over 0–4.8 kHz of a 2048-sample window.
     let z = cwru(2048);
     g.throughput(Throughput::Elements(z.len() as u64));
-    let mut sb = BandSpectrumPlan::new(2048, 12_000.0, 64, [0.0, 4800.0], SpectralScale::LogRelative).unwrap();
+    let mut sb = BandSpectrumPlan::new(
+        2048,
+        12_000.0,
+        64,
+        [0.0, 4800.0],
+        SpectralScale::LogRelative,
+    )
+    .unwrap();
     let mut o = vec![0.0; 64];
     g.bench_function("spectral_bands_64_2048", |b| {
         b.iter(|| sb.process(black_box(&z), &mut o).unwrap())

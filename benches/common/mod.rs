@@ -44,7 +44,12 @@ pub fn sim_windows(n: usize, count: usize) -> Vec<Vec<f64>> {
     };
     let x = simulate_bearing(&o).expect("the simulator's defaults are valid");
     (0..count)
-        .map(|w| x[(w + 1) * n..(w + 2) * n].iter().map(|&v| f64::from(v)).collect())
+        .map(|w| {
+            x[(w + 1) * n..(w + 2) * n]
+                .iter()
+                .map(|&v| f64::from(v))
+                .collect()
+        })
         .collect()
 }
 

@@ -1284,7 +1284,11 @@ impl<T: Real> WptNodeEnergyPlan<T> {
                 let ca = &columns[a * n..(a + 1) * n];
                 for b in a..m {
                     let cb = &columns[b * n..(b + 1) * n];
-                    let dot: f64 = ca.iter().zip(cb).map(|(&u, &v)| u.to_f64() * v.to_f64()).sum();
+                    let dot: f64 = ca
+                        .iter()
+                        .zip(cb)
+                        .map(|(&u, &v)| u.to_f64() * v.to_f64())
+                        .sum();
                     gram.push(T::from_f64(if a == b { dot } else { 2.0 * dot }));
                 }
             }
@@ -1417,11 +1421,18 @@ mod node_energy_tests {
         let x32: Vec<f32> = x.iter().map(|&v| v as f32).collect();
         let (c64, c32) = (p64.decompose(&x).unwrap(), p32.decompose(&x32).unwrap());
         let (mut e64, mut e32) = (vec![0.0; 128], vec![0f32; 128]);
-        WptNodeEnergyPlan::new(&p64).process(&c64, &mut e64).unwrap();
-        WptNodeEnergyPlan::new(&p32).process(&c32, &mut e32).unwrap();
+        WptNodeEnergyPlan::new(&p64)
+            .process(&c64, &mut e64)
+            .unwrap();
+        WptNodeEnergyPlan::new(&p32)
+            .process(&c32, &mut e32)
+            .unwrap();
         let total: f64 = e64.iter().sum();
         for (a, b) in e64.iter().zip(&e32) {
-            assert!((a - f64::from(*b)).abs() <= 1e-4 * a.max(1e-6 * total), "{a} vs {b}");
+            assert!(
+                (a - f64::from(*b)).abs() <= 1e-4 * a.max(1e-6 * total),
+                "{a} vs {b}"
+            );
         }
     }
 }

@@ -28,7 +28,7 @@ use robodiag_dsp::kalman::{KalmanError, KalmanPlan};
 use robodiag_dsp::real::first_non_finite;
 use robodiag_dsp::vmd::{VmdOutput, VmdPlan, VmdProcessError, VmdScratch};
 use robodiag_dsp::wavelet::Wavelet;
-use robodiag_dsp::wpt::{Mode, WptError, WptPlan};
+use robodiag_dsp::wpt::{Mode, WptError, WptNodeEnergyPlan, WptPlan};
 
 use robodiag_physics::detect::Defect;
 use robodiag_physics::{PhysicsOptions, PhysicsPlan, PhysicsResult, PhysicsScratch};
@@ -158,8 +158,15 @@ pub enum StageError {
     Physics(#[from] robodiag_physics::PhysicsError),
 }
 
+/// The largest Gram table (values) a `wpt-energy-entropy` block with reconstructed energies plans
+/// (8 MiB of f64); past it the nodes are reconstructed.
+const MAX_GRAM_VALUES: usize = 1 << 20;
+
 struct WptRunner {
     plan: WptPlan<f64>,
+    /// With `energy = "reconstructed"`: each node's reconstructed energy from its coefficients
+    /// ([`WptNodeEnergyPlan`], the node's Gram matrix; equal to reconstructing it to 1e-9).
+    gram: Option<WptNodeEnergyPlan<f64>>,
     energy_source: EnergySource,
     /// Output position j reads natural node `order[j]`.
     order: Vec<usize>,
@@ -366,7 +373,16 @@ impl FeatureExtractor {
                             .map(WptPlan::<f64>::frequency_to_natural)
                             .collect(),
                     };
+                    // The Gram matrices hold `nodes · m (m + 1) / 2` values (m coefficients per node):
+                    // small for the deep trees the papers use (db4 level 7 of 1050: 15 k), but they grow
+                    // with the square of m, so a shallow tree of a long window reconstructs instead.
+                    let m = plan.node_len();
+                    let gram_len = nodes.saturating_mul(m.saturating_mul(m + 1) / 2);
+                    let gram = (w.energy == EnergySource::Reconstructed
+                        && gram_len <= MAX_GRAM_VALUES)
+                        .then(|| WptNodeEnergyPlan::new(&plan));
                     Runner::Wpt(Box::new(WptRunner {
+                        gram,
                         coeffs: vec![0.0; plan.output_len()],
                         scratch: vec![0.0; plan.scratch_len()],
                         node_signal: vec![0.0; n],
@@ -660,6 +676,11 @@ fn run_wpt(w: &mut WptRunner, x: &[f64], o: &mut [f64]) -> Result<(), StageError
     w.plan.process_decompose(x, &mut w.coeffs, &mut w.scratch)?;
     match w.energy_source {
         EnergySource::Coefficients => w.plan.node_energies(&w.coeffs, &mut w.energies)?,
+        EnergySource::Reconstructed if w.gram.is_some() => {
+            if let Some(g) = &w.gram {
+                g.process(&w.coeffs, &mut w.energies)?;
+            }
+        }
         EnergySource::Reconstructed => {
             for node in 0..w.plan.nodes() {
                 w.plan.process_reconstruct_node(

@@ -2,7 +2,7 @@
 # Installs everything the tests need (the Rust crates at the locked versions, the declared MSRV toolchain,
 # the Python venv with python/ and the reference libraries) and runs every test: fmt, clippy, the Rust
 # unit, integration and doc tests once with debug assertions and overflow checks on (profile `ci`), the
-# loom models of the ring, Miri on the ring, the MSRV build, the Python tests, the README's "Your own robot" journey and the
+# benches' self-check and the per-window instruction-count gate (bench/icount), the loom models of the ring, Miri on the ring, the MSRV build, the Python tests, the README's "Your own robot" journey and the
 # docs.
 #
 # Stage costs on the 2-core development VM (clean target dir) are in the README ("Tests").
@@ -31,6 +31,18 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 stage "Rust tests, profile ci (release code with debug assertions and overflow checks)"
 cargo build --workspace --profile ci --bins --locked
 cargo test --workspace --profile ci --locked
+
+stage "benches: compare's self-check (every stage once; clippy --all-targets type-checks every bench) and the per-window instruction count"
+# One bench binary in profile ci (the dependencies are built by now); its self-check runs every stage once.
+cargo test --workspace --profile ci --locked --bench compare
+if ! command -v valgrind >/dev/null; then
+    echo "installing: valgrind (for bench/icount)"
+    if [ "$(id -u)" = 0 ]; then as_root=(); else as_root=(sudo -n); fi
+    "${as_root[@]}" apt-get update -qq
+    "${as_root[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends valgrind >/dev/null
+fi
+# Fails when the default bundle's engine costs more than 2 % more instructions per window than bench/icount.json.
+.venv/bin/python bench/icount --profile ci --check
 
 stage "loom models of the SPSC ring (its own target dir: --cfg loom changes every crate)"
 RUSTFLAGS="--cfg loom" LOOM_MAX_PREEMPTIONS=2 CARGO_TARGET_DIR="$target_dir/loom" \

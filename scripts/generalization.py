@@ -201,6 +201,12 @@ def write_report(rows: list[dict], per: list[dict], trials: int, hit: list[dict]
         "097 (the only healthy recording; its first 70 % trains every row). `component` counts undecided "
         "windows as wrong.",
         "",
+    ]
+    notes = ROOT / "reports/generalization-notes.md"
+    if report.resolve() == (ROOT / "reports/generalization.md").resolve() and notes.exists():
+        # Measurements made beside this script's rows (the default replay, experiments), kept by hand.
+        lines += [notes.read_text().strip(), ""]
+    lines += [
         "| row | left out | mode | fault windows | component | class | faults called normal | healthy windows | normals called faulty |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -287,7 +293,12 @@ def main() -> int:
     ap.add_argument("--only", default="", help="comma-separated row names (size-0.014, load-2, position)")
     ap.add_argument("--pipeline", type=Path, default=PIPELINE, help="the pipeline every row's bundle trains on")
     ap.add_argument("--report", type=Path, default=ROOT / "reports/generalization.md")
+    ap.add_argument("--from-json", type=Path, help="re-render the report from a kept generalization.json")
     a = ap.parse_args()
+    if a.from_json:
+        d = json.loads(a.from_json.read_text())
+        write_report(d["rows"], d["physics"], a.trials, d["hit_sm"], a.report, a.pipeline)
+        return 0
     if not (DATA / "manifest.json").exists():
         print(f"generalization: no CWRU data at {DATA} (set CWRU_DIR)", file=sys.stderr)
         return 2

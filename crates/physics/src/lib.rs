@@ -741,17 +741,17 @@ impl PhysicsPlan {
         {
             return;
         }
+        // The window's speed is the mean's when within half the line tolerance of its first window's.
+        let steady =
+            (out.fr_hz - avg.fr_hz).abs() <= 0.5 * self.opts.detection.tolerance * avg.fr_hz;
         if !join {
             // Not one of the mean's windows (it overlaps the last one that joined): the mean as it is.
-            if avg.filled >= 2
-                && (out.fr_hz - avg.fr_hz).abs() <= 0.5 * self.opts.detection.tolerance * avg.fr_hz
-            {
+            if avg.filled >= 2 && steady {
                 self.detect_in_mean(avg, scratch, out);
             }
             return;
         }
-        let tolerance = 0.5 * self.opts.detection.tolerance;
-        if avg.filled > 0 && (out.fr_hz - avg.fr_hz).abs() > tolerance * avg.fr_hz {
+        if avg.filled > 0 && !steady {
             avg.clear();
         }
         if avg.filled == 0 {

@@ -2118,8 +2118,29 @@ fn build_runtime(
     // With physics evidence, each component's set of classes is a focal set of its own.
     let mut focal: Vec<robodiag_fusion::FocalSet> =
         (0..k).map(robodiag_fusion::FocalSet::singleton).collect();
+    let component_set = |name: &str| {
+        components
+            .components
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, set)| *set)
+    };
+    // The cage family's evidence (lines at the cage rate FTF) is evidence for the rolling elements or
+    // the cage: a ball defect travels with the cage and passes in and out of the load zone at FTF
+    // (Randall & Antoni, MSSP 25 (2011), §2.3), as a cage defect does. With both components, the union of
+    // their classes is a focal set too.
+    let ball_or_cage = match (
+        component_set(robodiag_physics::evidence::Component::Ball.name()),
+        component_set(robodiag_physics::evidence::Component::Cage.name()),
+    ) {
+        (Some(b), Some(c)) => Some(b.union(c)),
+        (b, c) => b.or(c),
+    };
     if physics_used {
         focal.extend(components.components.iter().map(|(_, set)| *set));
+        if let Some(u) = ball_or_cage.filter(|u| !focal.contains(u)) {
+            focal.push(u);
+        }
     }
     let plan = FusionPlan::new(k, &focal).map_err(|e| fusion_err(e.into()))?;
     let o = &config.fusion;
@@ -2171,16 +2192,18 @@ fn build_runtime(
             }));
         }
     }
-    // Where each physics component's mass goes: the plan set of that component's classes.
+    // Where each physics component's mass goes: the plan set of that component's classes; the cage
+    // family's, the set of the ball's and the cage's classes (above).
     let mut physics_sets = [None; 5];
     if physics_used {
         for (c, slot) in physics_sets.iter_mut().enumerate() {
-            let name = robodiag_physics::evidence::Component::ALL[c].name();
-            *slot = components
-                .components
-                .iter()
-                .find(|(n, _)| n == name)
-                .and_then(|(_, set)| plan.sets().iter().position(|s| s == set));
+            let component = robodiag_physics::evidence::Component::ALL[c];
+            let set = if component == robodiag_physics::evidence::Component::Cage {
+                ball_or_cage
+            } else {
+                component_set(component.name())
+            };
+            *slot = set.and_then(|set| plan.sets().iter().position(|s| *s == set));
         }
     }
     Ok(BundleRuntime {
@@ -2259,6 +2282,81 @@ mod tests {
         let mut w = Verdict::EMPTY;
         ComponentLevel::default().apply(&sets, &decision, &fused, (None, 0, false), &mut w);
         assert_eq!((w.n_components, w.component()), (0, None));
+    }
+
+    #[test]
+    fn the_cage_familys_evidence_goes_to_the_ball_or_the_cage() {
+        use robodiag_physics::evidence::Component;
+        let config = EngineConfig::builtin_default("unused");
+        // The physics-only frame has no cage: the cage family's mass goes to the ball.
+        let rt = physics_only_runtime(&config).unwrap();
+        let ball = rt.physics_sets[Component::Ball.index()].unwrap();
+        assert_eq!(rt.physics_sets[Component::Cage.index()], Some(ball));
+        assert_eq!(rt.plan.sets()[ball], FocalSet::singleton(3));
+        // A frame with both: the union of their classes, a focal set of its own.
+        let classes: Vec<String> = ["normal", "ball", "cage"].map(String::from).to_vec();
+        let components = ComponentLevel {
+            components: classes
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (c.clone(), FocalSet::singleton(i)))
+                .collect(),
+            class_component: vec![0, 1, 2],
+        };
+        let fs = robodiag_models::FusionSettings {
+            rule: RuleChoice::Fixed(Rule::Improved),
+            conflict_threshold: 0.95,
+            temporal_window: 3,
+            min_belief: 0.5,
+            max_uncertainty: 0.5,
+            min_margin: 0.1,
+        };
+        let spec = PipelineSpec::from_toml_str(PHYSICS_ONLY_SPEC).unwrap();
+        let rt = build_runtime(
+            None,
+            None,
+            classes,
+            components,
+            spec,
+            &fs,
+            &[],
+            &config,
+            true,
+        )
+        .unwrap();
+        let cage = rt.physics_sets[Component::Cage.index()].unwrap();
+        assert_eq!(
+            rt.plan.sets()[cage],
+            FocalSet::singleton(1).union(FocalSet::singleton(2))
+        );
+        assert_eq!(
+            rt.plan.sets()[rt.physics_sets[Component::Ball.index()].unwrap()],
+            FocalSet::singleton(1)
+        );
+        // No rolling element and no cage in the frame: Θ.
+        let classes: Vec<String> = ["normal", "outer_race"].map(String::from).to_vec();
+        let components = ComponentLevel {
+            components: classes
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (c.clone(), FocalSet::singleton(i)))
+                .collect(),
+            class_component: vec![0, 1],
+        };
+        let spec = PipelineSpec::from_toml_str(PHYSICS_ONLY_SPEC).unwrap();
+        let rt = build_runtime(
+            None,
+            None,
+            classes,
+            components,
+            spec,
+            &fs,
+            &[],
+            &config,
+            true,
+        )
+        .unwrap();
+        assert_eq!(rt.physics_sets[Component::Cage.index()], None);
     }
 
     #[test]

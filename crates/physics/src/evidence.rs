@@ -28,6 +28,11 @@
 //! [`EvidenceOptions::normal_without_baseline`] is set; a line-free window is then `Θ` (undecided), which
 //! the learned models' evidence, when there is a bundle, resolves.
 //!
+//! **The cage family in a frame.** The engine (`robodiag`'s `src/engine.rs`) puts the `cage` mass on the set
+//! of the ball's and the cage's classes of the frame it fuses into (the ball's alone when the frame has no
+//! cage; Θ when it has neither): lines at the cage rate FTF are what a ball defect shows too, travelling
+//! with the cage in and out of the load zone (Randall & Antoni, MSSP 25 (2011), §2.3).
+//!
 //! Every singleton's mass is in `[0, max(m_fault, m_normal_max)]` (both caps must be below 0.99), each defect's mass is
 //! non-decreasing in its own statistic, and `normal` is non-increasing in every statistic.
 

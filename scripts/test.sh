@@ -28,7 +28,7 @@ cargo fmt --all -- --check
 # The dev profile: the dependencies' metadata it checks is the one `cargo doc` reads below (no second pass).
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-stage "Rust tests, profile ci (release code with debug assertions and overflow checks)"
+stage "Rust tests, profile ci (opt-level 1 with debug assertions and overflow checks)"
 cargo build --workspace --profile ci --bins --locked
 cargo test --workspace --profile ci --locked
 
@@ -61,7 +61,7 @@ stage "MSRV: the workspace's libraries and binaries (but the zenoh bridge) build
 CARGO_TARGET_DIR="$target_dir/msrv" cargo "+$msrv" check --workspace --exclude robodiag-bridge --lib --bins --locked
 
 stage "Python tests"
-# The profile-ci binary: release code generation (same floats as release), with the checks on.
+# The profile-ci binary: optimised (opt-level 1; the same floats as release), with the checks on.
 export ROBODIAG_BIN="$target_dir/ci/robodiag"
 .venv/bin/python -m pytest -q python/tests
 

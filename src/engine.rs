@@ -1354,7 +1354,7 @@ impl Engine {
                         let tracker =
                             robodiag_physics::order::OrderResampler::new(window, rate, spr)
                                 .map_err(|e| setup(SensorSetupError::OrderTracking(e)))?;
-                        let mut opts = physics_options();
+                        let mut opts = physics_options(rate);
                         // The band limits in orders; the speed is measured, not refined.
                         opts.kurtogram.band_lo_hz /= fr;
                         opts.speed = robodiag_physics::speed::SpeedSearch::default();
@@ -1381,7 +1381,7 @@ impl Engine {
                         })
                     }
                 };
-                let mut opts = physics_options();
+                let mut opts = physics_options(rate);
                 let hint = self.rpm_hints.get(name).copied();
                 opts.speed.range = if hint.is_some() {
                     // A measured speed (a label's): not refined (see `PhysicsWork::measured_speed`).
@@ -2031,13 +2031,19 @@ fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineEr
 /// The physics stage's options in the engine: the crate's defaults, with demodulation bands from 1 kHz
 /// up (bearing resonances lie in the kHz range; a band lower down holds shaft and gear harmonics,
 /// whose beating mimics defect lines — seen on simulated healthy bearings at 25.6 kHz).
-fn physics_options() -> PhysicsOptions {
+///
+/// The demodulation bands start at 1 kHz, or at a quarter of Nyquist when that is lower: a sensor
+/// sampled at 2–8 kHz (a robot joint's accelerometer) has its resonances lower, and at 2 kHz or less no
+/// band would start at 1 kHz at all (12 kHz and up: 1 kHz; 4 kHz: 500 Hz).
+fn physics_options(rate: f64) -> PhysicsOptions {
     // The configured (or labelled) speed is a nominal one: refined to the window's shaft harmonics.
-    PhysicsOptions::nominal_speed()
+    let mut o = PhysicsOptions::nominal_speed();
+    o.kurtogram.band_lo_hz = o.kurtogram.band_lo_hz.min(rate / 8.0);
+    o
 }
 
-/// The classes of the physics-only frame: the components the physics stage tells apart (the cage's
-/// evidence goes to Θ: its lines sit too near DC to be told apart reliably).
+/// The classes of the physics-only frame: the components the physics stage tells apart (no cage: its
+/// lines sit too near DC to be told apart reliably; the cage family's evidence goes to the ball).
 pub const PHYSICS_ONLY_CLASSES: [&str; 4] = ["normal", "inner_race", "outer_race", "ball"];
 
 /// The physics-only frame's pipeline template; its window is set per sensor from the rate

@@ -69,6 +69,10 @@ pub struct SimulateArgs {
     /// Bearing: defect diameter in inches (default 0.007). Soft actuator: severity scale (default 1).
     #[arg(long)]
     pub severity: Option<f64>,
+    /// Bearing: the structural resonance the impacts ring, in Hz, below fs / 2 (default 3000, or fs / 4
+    /// when that is lower: 1000 Hz at 4 kHz).
+    #[arg(long, value_name = "HZ")]
+    pub resonance: Option<f64>,
     /// Chunk compression: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: String,
@@ -102,6 +106,9 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                 rpm: args.rpm.unwrap_or(d.rpm),
                 rpm_end: args.rpm_end,
                 fs: args.fs.unwrap_or(d.fs),
+                resonance_hz: args
+                    .resonance
+                    .unwrap_or_else(|| d.resonance_hz.min(args.fs.unwrap_or(d.fs) / 4.0)),
                 seconds: args.seconds,
                 seed: args.seed,
                 ..d
@@ -153,8 +160,14 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         }
         SimKind::SoftActuator => {
             let fault: SoftActuatorFault = args.fault.parse()?;
-            if args.rpm.is_some() || args.rpm_end.is_some() || args.tacho.is_some() {
-                anyhow::bail!("--rpm, --rpm-end and --tacho apply to --kind bearing only");
+            if args.rpm.is_some()
+                || args.rpm_end.is_some()
+                || args.tacho.is_some()
+                || args.resonance.is_some()
+            {
+                anyhow::bail!(
+                    "--rpm, --rpm-end, --tacho and --resonance apply to --kind bearing only"
+                );
             }
             let o = SoftActuatorSimOptions {
                 fault,

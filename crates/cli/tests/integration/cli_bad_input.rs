@@ -226,10 +226,25 @@ fn bad_options() {
         "1",
         "--fs",
         "4000",
+        "--resonance",
+        "2500",
         "--out",
         o,
     ]);
     assert_clean_failure(&out, &["--resonance", "fs/2"]);
+    // The soft actuator has no resonance to set.
+    let out = robodiag(&[
+        "simulate",
+        "--kind",
+        "soft-actuator",
+        "--fault",
+        "F1",
+        "--resonance",
+        "100",
+        "--out",
+        o,
+    ]);
+    assert_clean_failure(&out, &["--resonance", "bearing only"]);
     let out = robodiag(&[
         "simulate",
         "--kind",

@@ -140,6 +140,51 @@ fn physics_alone_diagnoses_the_component_at_a_new_rate_and_speed() {
     );
 }
 
+/// A robot joint's accelerometer sampled at 4 kHz or 2 kHz: the demodulation bands start lower (a quarter
+/// of Nyquist, not 1 kHz, which is Nyquist itself at 2 kHz) and the simulator rings a lower resonance
+/// (`fs / 4`); the physics alone still names the component.
+#[test]
+fn physics_alone_works_on_a_low_rate_sensor() {
+    let dir = tmp("low-rate");
+    let config = dir.join("physics.toml");
+    std::fs::write(
+        &config,
+        format!("[default_sensor]\n{BEARING_6205}\nrpm = 1500\n"),
+    )
+    .unwrap();
+    for fs in ["4000", "2000"] {
+        for (fault, component) in [("outer", "outer_race"), ("inner", "inner_race")] {
+            let log = dir.join(format!("{fault}-{fs}.mcap"));
+            simulate_with(
+                &log,
+                fault,
+                &["--fs", fs, "--rpm", "1500", "--seconds", "12"],
+            );
+            let v = replay(
+                &log,
+                &["--config", config.to_str().unwrap()],
+                &dir.join(format!("{fault}-{fs}.jsonl")),
+            );
+            assert!(v.len() >= 5, "{fault} at {fs} Hz: {} verdicts", v.len());
+            let settled = &v[2..];
+            let right = settled
+                .iter()
+                .filter(|v| v["component"] == component)
+                .count();
+            assert!(
+                right * 10 >= settled.len() * 8,
+                "{fault} at {fs} Hz: {right} of {} windows called {component}: {:?}",
+                settled.len(),
+                v.iter().map(|v| v["component"].clone()).collect::<Vec<_>>()
+            );
+            // The band the verdict names lies below Nyquist.
+            let band = &v[v.len() - 1]["physics"]["band_hz"];
+            let nyquist: f64 = fs.parse::<f64>().unwrap() / 2.0;
+            assert!(band[1].as_f64().unwrap() <= nyquist + 1.0, "{band}");
+        }
+    }
+}
+
 #[test]
 fn a_bearing_without_rpm_or_a_bundle_without_taxonomy_is_a_clear_error() {
     let dir = tmp("errors");

@@ -2299,37 +2299,41 @@ mod tests {
         let ball = rt.physics_sets[Component::Ball.index()].unwrap();
         assert_eq!(rt.physics_sets[Component::Cage.index()], Some(ball));
         assert_eq!(rt.plan.sets()[ball], FocalSet::singleton(3));
+        // A frame of one class per component, named.
+        let runtime = |names: &[&str]| {
+            let classes: Vec<String> = names.iter().map(|n| (*n).to_owned()).collect();
+            let components = ComponentLevel {
+                components: classes
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| (c.clone(), FocalSet::singleton(i)))
+                    .collect(),
+                class_component: (0..names.len()).collect(),
+            };
+            let fs = robodiag_models::FusionSettings {
+                rule: RuleChoice::Fixed(Rule::Improved),
+                conflict_threshold: 0.95,
+                temporal_window: 3,
+                min_belief: 0.5,
+                max_uncertainty: 0.5,
+                min_margin: 0.1,
+            };
+            let spec = PipelineSpec::from_toml_str(PHYSICS_ONLY_SPEC).unwrap();
+            build_runtime(
+                None,
+                None,
+                classes,
+                components,
+                spec,
+                &fs,
+                &[],
+                &config,
+                true,
+            )
+            .unwrap()
+        };
         // A frame with both: the union of their classes, a focal set of its own.
-        let classes: Vec<String> = ["normal", "ball", "cage"].map(String::from).to_vec();
-        let components = ComponentLevel {
-            components: classes
-                .iter()
-                .enumerate()
-                .map(|(i, c)| (c.clone(), FocalSet::singleton(i)))
-                .collect(),
-            class_component: vec![0, 1, 2],
-        };
-        let fs = robodiag_models::FusionSettings {
-            rule: RuleChoice::Fixed(Rule::Improved),
-            conflict_threshold: 0.95,
-            temporal_window: 3,
-            min_belief: 0.5,
-            max_uncertainty: 0.5,
-            min_margin: 0.1,
-        };
-        let spec = PipelineSpec::from_toml_str(PHYSICS_ONLY_SPEC).unwrap();
-        let rt = build_runtime(
-            None,
-            None,
-            classes,
-            components,
-            spec,
-            &fs,
-            &[],
-            &config,
-            true,
-        )
-        .unwrap();
+        let rt = runtime(&["normal", "ball", "cage"]);
         let cage = rt.physics_sets[Component::Cage.index()].unwrap();
         assert_eq!(
             rt.plan.sets()[cage],
@@ -2340,28 +2344,7 @@ mod tests {
             FocalSet::singleton(1)
         );
         // No rolling element and no cage in the frame: Θ.
-        let classes: Vec<String> = ["normal", "outer_race"].map(String::from).to_vec();
-        let components = ComponentLevel {
-            components: classes
-                .iter()
-                .enumerate()
-                .map(|(i, c)| (c.clone(), FocalSet::singleton(i)))
-                .collect(),
-            class_component: vec![0, 1],
-        };
-        let spec = PipelineSpec::from_toml_str(PHYSICS_ONLY_SPEC).unwrap();
-        let rt = build_runtime(
-            None,
-            None,
-            classes,
-            components,
-            spec,
-            &fs,
-            &[],
-            &config,
-            true,
-        )
-        .unwrap();
+        let rt = runtime(&["normal", "outer_race"]);
         assert_eq!(rt.physics_sets[Component::Cage.index()], None);
     }
 

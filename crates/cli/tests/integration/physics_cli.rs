@@ -72,6 +72,23 @@ fn replay(log: &Path, args: &[&str], out: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// At least 5 verdicts, and at least `share` of those after the first two (the temporal fusion's warm-up:
+/// one window alone rarely reaches the decision's minimum belief) name `component`.
+fn assert_settled(v: &[serde_json::Value], component: &str, share: f64, what: &str) {
+    assert!(v.len() >= 5, "{what}: {} verdicts", v.len());
+    let settled = &v[2..];
+    let right = settled
+        .iter()
+        .filter(|v| v["component"] == component)
+        .count();
+    assert!(
+        right as f64 >= share * settled.len() as f64,
+        "{what}: {right} of {} windows called {component}: {:?}",
+        settled.len(),
+        v.iter().map(|v| v["component"].clone()).collect::<Vec<_>>()
+    );
+}
+
 #[test]
 fn physics_alone_diagnoses_the_component_at_a_new_rate_and_speed() {
     let dir = tmp("alone");
@@ -96,21 +113,8 @@ fn physics_alone_diagnoses_the_component_at_a_new_rate_and_speed() {
             &["--config", config.to_str().unwrap()],
             &dir.join(format!("{fault}.jsonl")),
         );
-        assert!(v.len() >= 5, "{fault}: {} verdicts", v.len());
-        // After the first two windows (the temporal fusion's warm-up: one window alone rarely reaches
-        // the decision's minimum belief).
-        let settled = &v[2..];
-        let right = settled
-            .iter()
-            .filter(|v| v["component"] == component)
-            .count();
+        assert_settled(&v, component, 0.9, fault);
         let called_normal = v.iter().filter(|v| v["component"] == "normal").count();
-        assert!(
-            right * 10 >= settled.len() * 9,
-            "{fault}: {right} of {} windows called {component}: {:?}",
-            settled.len(),
-            v.iter().map(|v| v["component"].clone()).collect::<Vec<_>>()
-        );
         assert_eq!(
             called_normal, 0,
             "{fault}: called normal without a baseline"
@@ -165,18 +169,7 @@ fn physics_alone_works_on_a_low_rate_sensor() {
                 &["--config", config.to_str().unwrap()],
                 &dir.join(format!("{fault}-{fs}.jsonl")),
             );
-            assert!(v.len() >= 5, "{fault} at {fs} Hz: {} verdicts", v.len());
-            let settled = &v[2..];
-            let right = settled
-                .iter()
-                .filter(|v| v["component"] == component)
-                .count();
-            assert!(
-                right * 10 >= settled.len() * 8,
-                "{fault} at {fs} Hz: {right} of {} windows called {component}: {:?}",
-                settled.len(),
-                v.iter().map(|v| v["component"].clone()).collect::<Vec<_>>()
-            );
+            assert_settled(&v, component, 0.8, &format!("{fault} at {fs} Hz"));
             // The band the verdict names lies below Nyquist.
             let band = &v[v.len() - 1]["physics"]["band_hz"];
             let nyquist: f64 = fs.parse::<f64>().unwrap() / 2.0;

@@ -99,26 +99,22 @@ pub(crate) fn band_kurtosis(
     fft: &mut [Complex<f64>],
 ) -> f64 {
     let zero = Complex::new(0.0, 0.0);
-    for (i, b) in buf.iter_mut().enumerate() {
-        let k = start + i;
-        *b = if k >= keep.0 && k <= keep.1 {
-            spec[k]
-        } else {
-            zero
-        };
-    }
+    // Bins `start + i` for `i` in `lo..hi` are kept; the rest of the band is zeroed.
+    let end = start + buf.len();
+    let lo = keep.0.clamp(start, end) - start;
+    let hi = (keep.1.saturating_add(1)).clamp(start + lo, end) - start;
+    buf[..lo].fill(zero);
+    buf[lo..hi].copy_from_slice(&spec[start + lo..start + hi]);
+    buf[hi..].fill(zero);
     level.inverse.process_with_scratch(buf, fft);
     kurtosis_complex(buf)
 }
 
-/// `mean |c|⁴ / (mean |c|²)² − 2`, 0 for a zero signal (or one so large that the sums overflow).
+/// `mean |c|⁴ / (mean |c|²)² − 2`, 0 for a zero signal (or one so large that the sums overflow). The
+/// sums are kept in partial sums ([`crate::vector::kurtosis_sums`]), so they may differ from in-order sums
+/// in the last bits.
 pub(crate) fn kurtosis_complex(c: &[Complex<f64>]) -> f64 {
-    let (mut s2, mut s4) = (0.0, 0.0);
-    for v in c {
-        let p = v.norm_sqr();
-        s2 += p;
-        s4 += p * p;
-    }
+    let (s2, s4) = crate::vector::kurtosis_sums(c);
     let m = c.len() as f64;
     if s2 <= 0.0 || !s2.is_finite() {
         return 0.0;

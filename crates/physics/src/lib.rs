@@ -102,6 +102,7 @@ pub mod evidence;
 pub mod kurtogram;
 pub mod order;
 pub mod speed;
+mod vector;
 
 use detect::{Defect, DefectDetection, DetectionOptions, MAX_HARMONICS};
 use kurtogram::Level;
@@ -433,10 +434,37 @@ pub struct PhysicsPlan {
     forward: Arc<dyn RealToComplex<f64>>,
     inverse: Arc<dyn Fft<f64>>,
     levels: Vec<Level>,
+    /// The zoomed SES transforms shorter than the window, by increasing length
+    /// ([`PhysicsPlan::squared_envelope_spectrum`]).
+    zooms: Vec<Zoom>,
     n_bands_total: usize,
     fft_scratch: usize,
     /// Kept bins `keep.0 ..= keep.1` (the frequency range).
     keep: (usize, usize),
+}
+
+/// One length `m` of the zoomed squared envelope spectrum: the `m`-point inverse transform of a band
+/// shifted to baseband and the `m`-point real transform of its squared envelope.
+#[derive(Clone)]
+struct Zoom {
+    m: usize,
+    inverse: Arc<dyn Fft<f64>>,
+    forward: Arc<dyn RealToComplex<f64>>,
+}
+
+/// The smallest `2^a 3^b` (`a >= 1`, lengths rustfft's AVX code transforms fastest) that is at least `len`.
+fn zoom_len(len: usize) -> usize {
+    let mut best = usize::MAX;
+    let mut p3 = 1usize;
+    while p3 < best {
+        let mut m = 2 * p3;
+        while m < len {
+            m *= 2;
+        }
+        best = best.min(m);
+        p3 = p3.saturating_mul(3);
+    }
+    best
 }
 
 impl std::fmt::Debug for PhysicsPlan {
@@ -610,9 +638,37 @@ impl PhysicsPlan {
         let inverse = planners.complex_inverse(n);
         let levels = kurtogram::plan_levels(n, k.max_level, k.min_band_bins, planners);
         let n_bands_total = levels.iter().map(|l| l.n_bands).sum();
+        // A band of `nb` bins has a squared envelope whose spectrum spans lags `|k| < nb`: an `m`-point
+        // transform with `m >= 2 nb - 1` holds it without aliasing. One length per level (its bands
+        // clipped to the range) and one for the whole range; those not shorter than the window use the
+        // window's own transforms.
+        let range_bins = keep.1 - keep.0 + 1;
+        let mut lens: Vec<usize> = levels
+            .iter()
+            .map(|l| l.bins.min(range_bins))
+            .chain([range_bins])
+            .map(|nb| zoom_len(2 * nb - 1))
+            .filter(|&m| m < n)
+            .collect();
+        lens.sort_unstable();
+        lens.dedup();
+        let zooms: Vec<Zoom> = lens
+            .into_iter()
+            .map(|m| Zoom {
+                m,
+                inverse: planners.complex_inverse(m),
+                forward: planners.real_forward(m),
+            })
+            .collect();
         let fft_scratch = levels
             .iter()
             .map(|l| l.inverse.get_inplace_scratch_len())
+            .chain(zooms.iter().flat_map(|z| {
+                [
+                    z.inverse.get_inplace_scratch_len(),
+                    z.forward.get_scratch_len(),
+                ]
+            }))
             .chain([forward.get_scratch_len(), inverse.get_inplace_scratch_len()])
             .max()
             .unwrap_or(0);
@@ -623,6 +679,7 @@ impl PhysicsPlan {
             forward,
             inverse,
             levels,
+            zooms,
             n_bands_total,
             fft_scratch,
             keep,
@@ -763,9 +820,7 @@ impl PhysicsPlan {
             &out.ses
         };
         let row = &mut avg.rows[avg.next * len..(avg.next + 1) * len];
-        for (r, &v) in row.iter_mut().zip(src) {
-            *r = v * v;
-        }
+        vector::squares(src, row);
         avg.next = (avg.next + 1) % avg.windows;
         avg.filled = (avg.filled + 1).min(avg.windows);
         let k = avg.filled;
@@ -773,16 +828,7 @@ impl PhysicsPlan {
             return;
         }
         // The mean from the rows themselves each time (no running sum to drift).
-        avg.mean.fill(0.0);
-        for row in avg.rows.chunks_exact(len).take(k) {
-            for (m, &p) in avg.mean.iter_mut().zip(row) {
-                *m += p;
-            }
-        }
-        let inv = 1.0 / k as f64;
-        for m in &mut avg.mean {
-            *m = (*m * inv).sqrt();
-        }
+        vector::rms_of_rows(&avg.rows[..k * len], 1.0 / k as f64, &mut avg.mean);
         self.detect_in_mean(avg, scratch, out);
     }
 
@@ -906,13 +952,19 @@ impl PhysicsPlan {
 
     /// `c / |c|` on every bin (0 where `|c|` is 0).
     fn unit_modulus(spec: &mut [Complex<f64>]) {
-        for c in spec.iter_mut() {
-            let m = magnitude(*c);
-            *c = if m > 0.0 && m.is_finite() {
-                *c / m
-            } else {
-                Complex::new(0.0, 0.0)
-            };
+        if !vector::unit_modulus(spec) {
+            // Bins whose `|c|²` is below 1e-290 or overflows: `|c|` by `hypot` ([`magnitude`]).
+            for c in spec.iter_mut() {
+                let s = c.norm_sqr();
+                if !(vector::fast(s) || s == 0.0) {
+                    let m = magnitude(*c);
+                    *c = if m > 0.0 && m.is_finite() {
+                        *c / m
+                    } else {
+                        Complex::new(0.0, 0.0)
+                    };
+                }
+            }
         }
     }
 
@@ -1188,6 +1240,14 @@ impl PhysicsPlan {
     /// The SES (crate docs) of the bins `bins.0 ..= bins.1` of `s.spec` (or `s.raw` with
     /// [`Prewhitening::SelectionOnly`]) into `ses`; uses `s.buf`, `s.real` and `s.fft`, and leaves the
     /// spectrum in `s.spec`/`s.raw` as it was.
+    ///
+    /// Zoomed, and exact: the band's analytic signal `z` holds `nb = bins.1 − bins.0 + 1` bins, so the
+    /// spectrum `E` of its squared envelope `e = |z|²` is the band's autocorrelation, non-zero only at lags
+    /// `|k| < nb`. Shifting the band to baseband (bin `bins.0` to 0) changes the phase of `z`, not `e`;
+    /// the `m`-point inverse transform of the shifted bins (`m >= 2 nb − 1`) is `z` at `n / m` spacing, and
+    /// the `m`-point transform of its squared modulus is `E[k] · m / n` for `k <= m / 2` with no lag aliased
+    /// (and `E[k] = 0` beyond). So a band of `nb` bins costs two transforms of about `2 nb` points instead
+    /// of two of `n`; `m` is the shortest planned length, the window's own when none is shorter.
     fn squared_envelope_spectrum(
         &self,
         s: &mut PhysicsScratch,
@@ -1195,42 +1255,51 @@ impl PhysicsPlan {
         ses: &mut [f64],
     ) {
         let (blo, bhi) = bins;
+        let nb = if blo <= bhi { bhi - blo + 1 } else { 0 };
+        let (m, inverse, forward) = match self.zooms.iter().find(|z| z.m + 1 >= 2 * nb) {
+            Some(z) => (z.m, &z.inverse, &z.forward),
+            None => (self.n, &self.inverse, &self.forward),
+        };
         let zero = Complex::new(0.0, 0.0);
-        s.buf.fill(zero);
         let source = if self.opts.prewhiten == Prewhitening::SelectionOnly {
             &s.raw
         } else {
             &s.spec
         };
-        if blo <= bhi {
-            for (b, c) in s.buf[blo..=bhi].iter_mut().zip(&source[blo..=bhi]) {
+        let y = &mut s.buf[..m];
+        if nb > 0 {
+            for (b, c) in y[..nb].iter_mut().zip(&source[blo..=bhi]) {
                 *b = c * 2.0;
             }
         }
-        self.inverse.process_with_scratch(&mut s.buf, &mut s.fft);
+        y[nb..].fill(zero);
+        inverse.process_with_scratch(y, &mut s.fft);
+        // `e` at `n / m` spacing, in the window's scale (the inverse FFT of the window's bins including
+        // `1 / n`); its mean removed (bin 0 only, set to 0 below, but the transform's rounding is then
+        // relative to the envelope's fluctuation, not its mean).
         let inv_n = 1.0 / self.n as f64;
-        let mut mean = 0.0;
-        for (r, z) in s.real.iter_mut().zip(&s.buf) {
-            *r = z.norm_sqr() * inv_n * inv_n;
-            mean += *r;
-        }
-        mean *= inv_n;
-        for r in s.real.iter_mut() {
+        let e = &mut s.real[..m];
+        vector::squared_moduli(y, inv_n, e);
+        let mean = robodiag_dsp::real::sum_lanes(e) / m as f64;
+        for r in e.iter_mut() {
             *r -= mean;
         }
-        // The transform goes through `s.buf` (as complex scratch output of n/2+1 bins) so that the
+        // The transform goes through `s.buf` (as complex scratch output of m/2+1 bins) so that the
         // window's spectrum in `s.spec` survives for a second band.
-        let out_bins = &mut s.buf[..self.n / 2 + 1];
-        let done = self
-            .forward
-            .process_with_scratch(&mut s.real, out_bins, &mut s.fft);
+        let out_bins = &mut s.buf[..m / 2 + 1];
+        let done = forward.process_with_scratch(e, out_bins, &mut s.fft);
         debug_assert!(done.is_ok(), "{done:?}");
-        let scale = 2.0 * inv_n;
-        for (o, c) in ses.iter_mut().zip(out_bins.iter()) {
-            *o = magnitude(*c) * scale;
+        // `2 |E[k]| / n` with `E[k] = E_m[k] · n / m`.
+        let scale = 2.0 / m as f64;
+        let (head, tail) = ses.split_at_mut(out_bins.len().min(ses.len()));
+        if !vector::moduli(out_bins, scale, head) {
+            for (o, c) in head.iter_mut().zip(out_bins.iter()) {
+                *o = magnitude(*c) * scale;
+            }
         }
+        tail.fill(0.0);
         ses[0] = 0.0;
-        if self.n.is_multiple_of(2) {
+        if m == self.n && self.n.is_multiple_of(2) {
             ses[self.n / 2] *= 0.5;
         }
     }

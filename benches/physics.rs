@@ -71,6 +71,28 @@ fn stage(c: &mut Criterion) {
                 .unwrap()
         })
     });
+    // The engine's per-window work ([`PhysicsOptions::nominal_speed`]: bands from 1 kHz, the speed
+    // refined) with its mean SES of every other window (8 windows).
+    let plan = PhysicsPlan::new(PhysicsOptions::nominal_speed(), n, fs).unwrap();
+    let mut scratch = plan.make_scratch();
+    let mut result = plan.make_result();
+    let mut average = plan.make_average(8).unwrap();
+    plan.process(&x, fr, &geom, &mut scratch, &mut result)
+        .unwrap();
+    assert!(
+        result.detection(Defect::InnerRace).statistic_db > 3.0,
+        "the inner-race defect is found"
+    );
+    let mut join = false;
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function(format!("process_{n}_12k_engine"), |b| {
+        b.iter(|| {
+            plan.process(black_box(&x), fr, &geom, &mut scratch, &mut result)
+                .unwrap();
+            join = !join;
+            plan.average(&mut average, join, &mut scratch, &mut result);
+        })
+    });
     g.finish();
 }
 

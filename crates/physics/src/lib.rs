@@ -35,8 +35,9 @@
 //! [`Prewhitening::SelectionOnly`]), `z = IFFT(2 W · 1_band)` (the analytic signal of the
 //! band, the inverse FFT including `1/n`), `e = |z|²` and `E = FFT(e − mean e)`, the SES is single-sided
 //! and in amplitude units: `SES[k] = 2 |E[k]| / n` for `0 < k < n/2`, `SES[n/2] = |E[n/2]| / n`,
-//! `SES[0] = 0`; bin `k` at `k · fs / n` Hz. A component `a cos(2π f t)` of the squared envelope reads `a`
-//! at `f`. Only ratios of SES values are used downstream, so the scale is immaterial; with whitening the
+//! `SES[0] = 0`, and `SES[k] = 0` for `k >= nb`, the band's number of bins (the squared envelope of `nb`
+//! bins has no modulation there); bin `k` at `k · fs / n` Hz. A component `a cos(2π f t)` of the squared
+//! envelope reads `a` at `f`. Only ratios of SES values are used downstream, so the scale is immaterial; with whitening the
 //! band's bins all have modulus 1 and the SES does not depend on the signal's level.
 //!
 //! # Example
@@ -391,7 +392,10 @@ impl SesAverage {
     }
 
     /// The mean SES (amplitude, `n / 2 + 1` bins of [`PhysicsResult::ses_bin_hz`]) after the last
-    /// [`PhysicsPlan::average`].
+    /// [`PhysicsPlan::average`]. Where the stage took a window's whole-range SES from the kurtogram's
+    /// level-0 band (the engine's options: the range from 1 kHz to 0.85 Nyquist at 8192 samples), only
+    /// the bins up to `n / 2 − nb` (`nb` the range's bins; 1.9 kHz for CWRU at 12 kHz) are computed,
+    /// which hold every line the detection reads; the bins above are 0.
     pub fn mean(&self) -> &[f64] {
         &self.mean
     }
@@ -420,6 +424,11 @@ pub struct PhysicsScratch {
     floor: Vec<f64>,
     /// `n / 2 + 1` reals: the whole range's SES ([`KurtogramOptions::broadband`]).
     ses_alt: Vec<f64>,
+    /// The squared envelope of the kurtogram's level-0 band (the whole range), `n / 2` reals when the
+    /// plan reuses it for the whole range's SES ([`RangeReuse`]), else none.
+    env: Vec<f64>,
+    /// Whether `env` holds this window's.
+    env_done: bool,
     /// Whether the last window's `ses_alt` holds the whole range's SES (false when the band was the whole
     /// range, or the option is off).
     broadband_done: bool,
@@ -437,6 +446,8 @@ pub struct PhysicsPlan {
     /// The zoomed SES transforms shorter than the window, by increasing length
     /// ([`PhysicsPlan::squared_envelope_spectrum`]).
     zooms: Vec<Zoom>,
+    /// The whole range's SES from the kurtogram's level-0 envelope, where the plan allows it.
+    range_reuse: Option<RangeReuse>,
     n_bands_total: usize,
     fft_scratch: usize,
     /// Kept bins `keep.0 ..= keep.1` (the frequency range).
@@ -450,6 +461,21 @@ struct Zoom {
     m: usize,
     inverse: Arc<dyn Fft<f64>>,
     forward: Arc<dyn RealToComplex<f64>>,
+}
+
+/// The whole range's SES at low modulation frequencies from the kurtogram's level-0 band, which holds the
+/// same bins (the whole range) in an `m = n / 2`-point inverse transform: that is the zoom of
+/// [`PhysicsPlan::squared_envelope_spectrum`] with `m < 2 nb − 1`, whose lags `k` and `k − m` fold
+/// together, but only lags `k > m − nb` have a partner (`|k − m| < nb`). So bins `0 ..= m − nb` are exact
+/// and the stage takes them when every line the detection reads, at up to `1 + 2 tolerance` times the
+/// window's defect frequencies (the spread of a steady mean's windows), lies below; the bins above are
+/// set to 0.
+#[derive(Clone)]
+struct RangeReuse {
+    m: usize,
+    forward: Arc<dyn RealToComplex<f64>>,
+    /// The highest exact bin, `min(m − nb, m / 2)`.
+    exact_bins: usize,
 }
 
 /// The smallest `2^a 3^b` (`a >= 1`, lengths rustfft's AVX code transforms fastest) that is at least `len`.
@@ -660,9 +686,28 @@ impl PhysicsPlan {
                 forward: planners.real_forward(m),
             })
             .collect();
+        let range_zoom = zoom_len(2 * range_bins - 1);
+        let range_reuse = match levels.first() {
+            Some(l0)
+                if l0.n_bands == 1
+                    && keep.1 < l0.bins
+                    && l0.bins > range_bins
+                    && l0.bins < range_zoom.min(n)
+                    && k.broadband
+                    && options.prewhiten != Prewhitening::SelectionOnly =>
+            {
+                Some(RangeReuse {
+                    m: l0.bins,
+                    forward: planners.real_forward(l0.bins),
+                    exact_bins: (l0.bins - range_bins).min(l0.bins / 2),
+                })
+            }
+            _ => None,
+        };
         let fft_scratch = levels
             .iter()
             .map(|l| l.inverse.get_inplace_scratch_len())
+            .chain(range_reuse.iter().map(|r| r.forward.get_scratch_len()))
             .chain(zooms.iter().flat_map(|z| {
                 [
                     z.inverse.get_inplace_scratch_len(),
@@ -680,6 +725,7 @@ impl PhysicsPlan {
             inverse,
             levels,
             zooms,
+            range_reuse,
             n_bands_total,
             fft_scratch,
             keep,
@@ -746,6 +792,8 @@ impl PhysicsPlan {
             fft: vec![zero; self.fft_scratch],
             floor: vec![0.0; self.ses_len()],
             ses_alt: vec![0.0; self.ses_len()],
+            env: vec![0.0; self.range_reuse.as_ref().map_or(0, |r| r.m)],
+            env_done: false,
             broadband_done: false,
         }
     }
@@ -893,6 +941,11 @@ impl PhysicsPlan {
             ("scratch fft", self.fft_scratch, s.fft.len()),
             ("scratch floor", self.ses_len(), s.floor.len()),
             ("scratch broadband SES", self.ses_len(), s.ses_alt.len()),
+            (
+                "scratch envelope",
+                self.range_reuse.as_ref().map_or(0, |r| r.m),
+                s.env.len(),
+            ),
         ] {
             if expected != got {
                 return Err(PhysicsError::Length {
@@ -1043,6 +1096,11 @@ impl PhysicsPlan {
                     &mut s.fft[..fft_len],
                 );
                 kurtogram[slot] = k;
+                if li == 0 && self.range_reuse.is_some() {
+                    // The level-0 band's envelope, scaled as the SES's (`|2 c / n|²`).
+                    vector::squared_moduli(&s.buf[..level.bins], 2.0 / self.n as f64, &mut s.env);
+                    s.env_done = true;
+                }
                 if best.is_none_or(|b| k > b.2) {
                     best = Some((li, j, k));
                 }
@@ -1127,6 +1185,7 @@ impl PhysicsPlan {
         geometry.validate()?;
         let s = scratch;
         self.raw_spectrum(window, s);
+        s.env_done = false;
         let nominal = fr_hz;
         let refined = speed::refine_shaft_rate(
             &s.spec,
@@ -1203,7 +1262,12 @@ impl PhysicsPlan {
         // The whole range's SES, where the band is narrower.
         if self.opts.kurtogram.broadband && band_bins != self.keep {
             let mut alt = std::mem::take(&mut s.ses_alt);
-            self.squared_envelope_spectrum(s, self.keep, &mut alt);
+            match &self.range_reuse {
+                Some(r) if s.env_done && self.highest_floor_bin(&freqs) < r.exact_bins as f64 => {
+                    self.range_ses_from_envelope(s, r, &mut alt)
+                }
+                _ => self.squared_envelope_spectrum(s, self.keep, &mut alt),
+            }
             for ((slot, from), defect) in out
                 .detections
                 .iter_mut()
@@ -1237,6 +1301,47 @@ impl PhysicsPlan {
         Ok(())
     }
 
+    /// The highest SES bin (fractional) a line search of the detection reads ([`detect`]: the noise
+    /// floor's window of each family's highest line), at `1 + 2 tolerance` times the frequencies `f`.
+    fn highest_floor_bin(&self, f: &FaultFrequencies) -> f64 {
+        let o = &self.opts.detection;
+        let df = self.ses_bin_hz();
+        let scale = 1.0 + 2.0 * o.tolerance;
+        Defect::ALL
+            .into_iter()
+            .map(|d| {
+                let (fd, fs) = d.family(f);
+                let top = (o.harmonics as f64 * fd + fs) * scale;
+                (top + (o.floor_width * top).max(o.min_floor_bins * df)) / df + 1.0
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The whole range's SES from the level-0 envelope in `s.env` ([`RangeReuse`]): bins `0 ..=
+    /// exact_bins` as [`Self::squared_envelope_spectrum`] gives them, 0 above.
+    fn range_ses_from_envelope(&self, s: &mut PhysicsScratch, r: &RangeReuse, ses: &mut [f64]) {
+        let m = r.m;
+        let e = &mut s.real[..m];
+        e.copy_from_slice(&s.env);
+        let mean = robodiag_dsp::real::sum_lanes(e) / m as f64;
+        for v in e.iter_mut() {
+            *v -= mean;
+        }
+        let out_bins = &mut s.buf[..m / 2 + 1];
+        let done = r.forward.process_with_scratch(e, out_bins, &mut s.fft);
+        debug_assert!(done.is_ok(), "{done:?}");
+        let scale = 2.0 / m as f64;
+        let (head, tail) = ses.split_at_mut(r.exact_bins + 1);
+        let bins = &out_bins[..=r.exact_bins];
+        if !vector::moduli(bins, scale, head) {
+            for (o, c) in head.iter_mut().zip(bins) {
+                *o = magnitude(*c) * scale;
+            }
+        }
+        tail.fill(0.0);
+        ses[0] = 0.0;
+    }
+
     /// The SES (crate docs) of the bins `bins.0 ..= bins.1` of `s.spec` (or `s.raw` with
     /// [`Prewhitening::SelectionOnly`]) into `ses`; uses `s.buf`, `s.real` and `s.fft`, and leaves the
     /// spectrum in `s.spec`/`s.raw` as it was.
@@ -1247,7 +1352,10 @@ impl PhysicsPlan {
     /// the `m`-point inverse transform of the shifted bins (`m >= 2 nb − 1`) is `z` at `n / m` spacing, and
     /// the `m`-point transform of its squared modulus is `E[k] · m / n` for `k <= m / 2` with no lag aliased
     /// (and `E[k] = 0` beyond). So a band of `nb` bins costs two transforms of about `2 nb` points instead
-    /// of two of `n`; `m` is the shortest planned length, the window's own when none is shorter.
+    /// of two of `n`; `m` is the shortest planned length, the window's own when none is shorter. The bins
+    /// `k >= nb` are set to 0 (where `n`-point transforms leave their rounding, some 1e-16 of the peak: a
+    /// line searched wholly there, beyond the band's width, reads 0 dB instead of the ratio of two
+    /// rounding errors).
     fn squared_envelope_spectrum(
         &self,
         s: &mut PhysicsScratch,
@@ -1298,6 +1406,9 @@ impl PhysicsPlan {
             }
         }
         tail.fill(0.0);
+        // No modulation at `nb` bins or above: 0, not the transforms' rounding.
+        let len = ses.len();
+        ses[nb.min(len)..].fill(0.0);
         ses[0] = 0.0;
         if m == self.n && self.n.is_multiple_of(2) {
             ses[self.n / 2] *= 0.5;
@@ -1334,6 +1445,175 @@ pub(crate) fn levinson_durbin(r: &[f64], a: &mut [f64], tmp: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The SES as the stage took it before the zoom: the band in place in an `n`-point spectrum, an
+    /// `n`-point inverse transform and an `n`-point real transform.
+    fn ses_n_point(plan: &PhysicsPlan, spec: &[Complex<f64>], bins: (usize, usize)) -> Vec<f64> {
+        let n = plan.n;
+        let zero = Complex::new(0.0, 0.0);
+        let mut buf = vec![zero; n];
+        for k in bins.0..=bins.1 {
+            buf[k] = spec[k] * 2.0;
+        }
+        let mut fft = vec![zero; plan.fft_scratch];
+        plan.inverse.process_with_scratch(&mut buf, &mut fft);
+        let inv_n = 1.0 / n as f64;
+        let mut e: Vec<f64> = buf.iter().map(|z| z.norm_sqr() * inv_n * inv_n).collect();
+        let mean = e.iter().sum::<f64>() / n as f64;
+        e.iter_mut().for_each(|v| *v -= mean);
+        let mut out = vec![zero; n / 2 + 1];
+        plan.forward
+            .process_with_scratch(&mut e, &mut out, &mut fft)
+            .unwrap();
+        let mut ses: Vec<f64> = out.iter().map(|c| magnitude(*c) * 2.0 * inv_n).collect();
+        ses[0] = 0.0;
+        if n % 2 == 0 {
+            ses[n / 2] *= 0.5;
+        }
+        ses
+    }
+
+    #[test]
+    fn the_zoomed_ses_equals_the_n_point_one_for_every_band() {
+        let mut s = 11u64;
+        let mut uniform = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        for (n, fs, opts) in [
+            (8192usize, 12_000.0, PhysicsOptions::nominal_speed()),
+            (2048, 12_000.0, PhysicsOptions::default()),
+            (3000, 48_000.0, PhysicsOptions::default()),
+            (1001, 12_000.0, PhysicsOptions::default()),
+        ] {
+            let plan = PhysicsPlan::new(opts, n, fs).unwrap();
+            assert!(!plan.zooms.is_empty(), "n {n}: some band is zoomed");
+            let mut scratch = plan.make_scratch();
+            // Dirty scratch: the zoom must not read what it did not write.
+            scratch.buf.fill(Complex::new(f64::NAN, 7.0));
+            scratch.real.fill(f64::NAN);
+            scratch.fft.fill(Complex::new(f64::NAN, f64::NAN));
+            for c in scratch.spec.iter_mut() {
+                *c = Complex::new(uniform(), uniform());
+            }
+            let spec = scratch.spec.clone();
+            let half = n / 2;
+            let mut bands = vec![plan.keep];
+            for level in &plan.levels {
+                for j in 0..level.n_bands {
+                    let start = level.start(j, half);
+                    let (lo, hi) = (
+                        start.max(plan.keep.0),
+                        (start + level.bins - 1).min(plan.keep.1),
+                    );
+                    if lo <= hi {
+                        bands.push((lo, hi));
+                    }
+                }
+            }
+            let mut ses = vec![f64::NAN; plan.ses_len()];
+            for bins in bands {
+                plan.squared_envelope_spectrum(&mut scratch, bins, &mut ses);
+                assert_eq!(scratch.spec, spec, "the spectrum survives");
+                let want = ses_n_point(&plan, &spec, bins);
+                let top = want.iter().fold(0.0f64, |m, v| m.max(*v));
+                assert!(top > 0.0);
+                for (k, (a, b)) in ses.iter().zip(&want).enumerate() {
+                    assert!(
+                        (a - b).abs() <= 1e-12 * top,
+                        "n {n} band {bins:?} ses[{k}]: {a} vs {b}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_range_ses_from_the_level_0_envelope_is_exact_where_the_detection_reads() {
+        let (n, fs) = (8192usize, 12_000.0);
+        let plan = PhysicsPlan::new(PhysicsOptions::nominal_speed(), n, fs).unwrap();
+        let r = plan
+            .range_reuse
+            .clone()
+            .expect("the engine's options reuse level 0");
+        assert_eq!(r.m, n / 2);
+        let mut full = plan.clone();
+        full.range_reuse = None;
+        let g = BearingGeometry::SKF_6205;
+        let mut s = 5u64;
+        let mut uniform = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let bpfo = g.fault_frequencies(1797.0).bpfo;
+        let mut reused = 0;
+        for seed in 0..4 {
+            let x: Vec<f64> = (0..n)
+                .map(|i| {
+                    let t = i as f64 / fs;
+                    let pulse = (t * bpfo).fract() < 0.02;
+                    uniform()
+                        + if pulse {
+                            2.0 * (seed as f64 + 1.0)
+                        } else {
+                            0.0
+                        }
+                })
+                .collect();
+            let (mut s1, mut s2) = (plan.make_scratch(), full.make_scratch());
+            let (mut r1, mut r2) = (plan.make_result(), full.make_result());
+            plan.process(&x, 29.95, &g, &mut s1, &mut r1).unwrap();
+            full.process(&x, 29.95, &g, &mut s2, &mut r2).unwrap();
+            assert!(s2.broadband_done);
+            if s1.env_done {
+                reused += 1;
+            }
+            let top = s2.ses_alt.iter().fold(0.0f64, |m, v| m.max(*v));
+            for k in 0..=r.exact_bins {
+                let (a, b) = (s1.ses_alt[k], s2.ses_alt[k]);
+                assert!(
+                    (a - b).abs() <= 1e-12 * top,
+                    "seed {seed} bin {k}: {a} vs {b}"
+                );
+            }
+            assert!(s1.ses_alt[r.exact_bins + 1..].iter().all(|&v| v == 0.0));
+            for (a, b) in r1.statistics().iter().zip(r2.statistics()) {
+                assert!((a - b).abs() < 1e-9, "seed {seed}: {a} vs {b}");
+            }
+            assert_eq!(r1.from_broadband, r2.from_broadband);
+        }
+        assert_eq!(reused, 4);
+        // A shaft so fast that the lines' floors pass the exact bins: the full transform.
+        let x: Vec<f64> = (0..n).map(|_| uniform()).collect();
+        let mut s1 = plan.make_scratch();
+        let mut r1 = plan.make_result();
+        plan.process(&x, 100.0, &g, &mut s1, &mut r1).unwrap();
+        assert!(s1.broadband_done, "the band is narrower than the range");
+        assert!(plan.highest_floor_bin(&r1.frequencies) >= r.exact_bins as f64);
+        assert!(s1.ses_alt[r.exact_bins + 1..].iter().any(|&v| v != 0.0));
+        // Options that keep the Nyquist bin, or take the SES of the raw band: no reuse.
+        let mut o = PhysicsOptions::nominal_speed();
+        o.prewhiten = Prewhitening::SelectionOnly;
+        assert!(PhysicsPlan::new(o, n, fs).unwrap().range_reuse.is_none());
+        let mut o = PhysicsOptions::nominal_speed();
+        o.kurtogram.band_hi_nyquist_fraction = 1.0;
+        assert!(PhysicsPlan::new(o, n, fs).unwrap().range_reuse.is_none());
+    }
+
+    #[test]
+    fn zoom_lengths_are_the_smallest_2a_3b() {
+        assert_eq!(zoom_len(1), 2);
+        assert_eq!(zoom_len(2), 2);
+        assert_eq!(zoom_len(5), 6);
+        assert_eq!(zoom_len(1023), 1024);
+        assert_eq!(zoom_len(1025), 1152);
+        assert_eq!(zoom_len(2 * 2799 - 1), 5832);
+        assert_eq!(zoom_len(1363), 1458);
+    }
 
     #[test]
     fn levinson_durbin_recovers_an_ar2_model() {

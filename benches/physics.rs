@@ -8,6 +8,12 @@
 //! Measured 2026-12-20 on the shared 2-core build machine (other builds running): 8192 samples 598 µs
 //! (550–650 µs; 1670 windows/s, 13.7 M samples/s, ≈ 1140× real time at 12 kHz — meets the target, with
 //! little margin); 2048 samples 159 µs (6300 windows/s, 12.9 M samples/s, ≈ 1075× real time).
+//!
+//! Re-measured 2026-12-25 (AMD EPYC, AVX2+FMA, same shared machine, two interleaved runs each, before →
+//! after the zoomed band SES, the whole range's SES from the kurtogram's level-0 envelope and the
+//! vectorised per-bin loops): 8192 samples 502–536 → 282–297 µs (1.7–1.9×; ≈ 2400× real time at 12 kHz);
+//! 2048 samples 108–119 → 50–52 µs (2.1–2.3×); 8192 with the speed refined 384–456 → 196–279 µs;
+//! `process_8192_12k_engine` (the engine's options and its mean SES) 387–429 → 234–235 µs (1.65–1.8×).
 
 mod common;
 

@@ -1467,7 +1467,7 @@ mod tests {
             .unwrap();
         let mut ses: Vec<f64> = out.iter().map(|c| magnitude(*c) * 2.0 * inv_n).collect();
         ses[0] = 0.0;
-        if n % 2 == 0 {
+        if n.is_multiple_of(2) {
             ses[n / 2] *= 0.5;
         }
         ses

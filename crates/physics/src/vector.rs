@@ -26,7 +26,7 @@ pub(crate) fn unit_modulus(spec: &mut [Complex<f64>]) -> bool {
     let mut all = true;
     for c in spec.iter_mut() {
         let s = c.re * c.re + c.im * c.im;
-        let ok = s >= FAST_LO && s <= FAST_HI;
+        let ok = fast(s);
         let zero = s == 0.0;
         let m = if ok { s.sqrt() } else { 1.0 };
         let keep = if zero { 0.0 } else { 1.0 };
@@ -51,7 +51,7 @@ pub(crate) fn moduli(c: &[Complex<f64>], scale: f64, out: &mut [f64]) -> bool {
     let mut all = true;
     for (o, z) in out.iter_mut().zip(c) {
         let s = z.re * z.re + z.im * z.im;
-        let ok = (s >= FAST_LO && s <= FAST_HI) || s == 0.0;
+        let ok = fast(s) || s == 0.0;
         *o = if ok { s.sqrt() * scale } else { *o };
         all &= ok;
     }

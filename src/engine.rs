@@ -1986,6 +1986,19 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
     )
 }
 
+/// The physics-only frame's fusion settings: the improved rule over the last 3 windows, a verdict at a
+/// belief of 0.5 with at most 0.5 on Θ and a margin of 0.1.
+fn physics_only_fusion() -> robodiag_models::FusionSettings {
+    robodiag_models::FusionSettings {
+        rule: RuleChoice::Fixed(Rule::Improved),
+        conflict_threshold: 0.95,
+        temporal_window: 3,
+        min_belief: 0.5,
+        max_uncertainty: 0.5,
+        min_margin: 0.1,
+    }
+}
+
 /// The frame of a sensor with physics evidence and no bundle: the components the stage tells apart,
 /// fused over consecutive windows with the improved rule (the config's `[fusion]` may override).
 fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineError> {
@@ -2007,14 +2020,7 @@ fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineEr
             name: "physics".to_owned(),
             source: Box::new(e.into()),
         })?;
-    let fs = robodiag_models::FusionSettings {
-        rule: RuleChoice::Fixed(Rule::Improved),
-        conflict_threshold: 0.95,
-        temporal_window: 3,
-        min_belief: 0.5,
-        max_uncertainty: 0.5,
-        min_margin: 0.1,
-    };
+    let fs = physics_only_fusion();
     build_runtime(
         None,
         None,
@@ -2310,14 +2316,7 @@ mod tests {
                     .collect(),
                 class_component: (0..names.len()).collect(),
             };
-            let fs = robodiag_models::FusionSettings {
-                rule: RuleChoice::Fixed(Rule::Improved),
-                conflict_threshold: 0.95,
-                temporal_window: 3,
-                min_belief: 0.5,
-                max_uncertainty: 0.5,
-                min_margin: 0.1,
-            };
+            let fs = physics_only_fusion();
             let spec = PipelineSpec::from_toml_str(PHYSICS_ONLY_SPEC).unwrap();
             build_runtime(
                 None,

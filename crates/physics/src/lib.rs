@@ -1446,6 +1446,16 @@ pub(crate) fn levinson_durbin(r: &[f64], a: &mut [f64], tmp: &mut [f64]) {
 mod tests {
     use super::*;
 
+    /// A uniform generator on [−0.5, 0.5) (a 64-bit LCG), seeded.
+    fn uniform_from(mut s: u64) -> impl FnMut() -> f64 {
+        move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        }
+    }
+
     /// The SES as the stage took it before the zoom: the band in place in an `n`-point spectrum, an
     /// `n`-point inverse transform and an `n`-point real transform.
     fn ses_n_point(plan: &PhysicsPlan, spec: &[Complex<f64>], bins: (usize, usize)) -> Vec<f64> {
@@ -1475,13 +1485,7 @@ mod tests {
 
     #[test]
     fn the_zoomed_ses_equals_the_n_point_one_for_every_band() {
-        let mut s = 11u64;
-        let mut uniform = move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut uniform = uniform_from(11);
         for (n, fs, opts) in [
             (8192usize, 12_000.0, PhysicsOptions::nominal_speed()),
             (2048, 12_000.0, PhysicsOptions::default()),
@@ -1542,13 +1546,7 @@ mod tests {
         let mut full = plan.clone();
         full.range_reuse = None;
         let g = BearingGeometry::SKF_6205;
-        let mut s = 5u64;
-        let mut uniform = move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut uniform = uniform_from(5);
         let bpfo = g.fault_frequencies(1797.0).bpfo;
         let mut reused = 0;
         for seed in 0..4 {

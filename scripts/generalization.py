@@ -281,7 +281,7 @@ def write_report(rows: list[dict], per: list[dict], trials: int, hit: list[dict]
                   "evidence does not take as proof of health); calibrating the thresholds on the rig's healthy "
                   "recordings (`robodiag replay --calibrate-physics`) is the documented next step for a real machine."]
     report.write_text("\n".join(lines) + "\n")
-    report.with_suffix(".json").write_text(json.dumps(dict(rows=rows, physics=per, hit_sm=hit), indent=1) + "\n")
+    report.with_suffix(".json").write_text(json.dumps(dict(trials=trials, rows=rows, physics=per, hit_sm=hit), indent=1) + "\n")
     print(f"wrote {report}")
 
 
@@ -297,7 +297,7 @@ def main() -> int:
     a = ap.parse_args()
     if a.from_json:
         d = json.loads(a.from_json.read_text())
-        write_report(d["rows"], d["physics"], a.trials, d["hit_sm"], a.report, a.pipeline)
+        write_report(d["rows"], d["physics"], d.get("trials", a.trials), d["hit_sm"], a.report, a.pipeline)
         return 0
     if not (DATA / "manifest.json").exists():
         print(f"generalization: no CWRU data at {DATA} (set CWRU_DIR)", file=sys.stderr)

@@ -1986,26 +1986,20 @@ fn load_bundle(dir: &Path, config: &EngineConfig) -> Result<BundleRuntime, Engin
     )
 }
 
-/// The physics-only frame's fusion settings: the improved rule over the last 3 windows, a verdict at a
-/// belief of 0.5 with at most 0.5 on Θ and a margin of 0.1.
-fn physics_only_fusion() -> robodiag_models::FusionSettings {
-    robodiag_models::FusionSettings {
-        rule: RuleChoice::Fixed(Rule::Improved),
-        conflict_threshold: 0.95,
-        temporal_window: 3,
-        min_belief: 0.5,
-        max_uncertainty: 0.5,
-        min_margin: 0.1,
-    }
-}
-
 /// The frame of a sensor with physics evidence and no bundle: the components the stage tells apart,
 /// fused over consecutive windows with the improved rule (the config's `[fusion]` may override).
 fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineError> {
-    let classes: Vec<String> = PHYSICS_ONLY_CLASSES
-        .iter()
-        .map(|c| (*c).to_owned())
-        .collect();
+    component_frame_runtime(&PHYSICS_ONLY_CLASSES, config)
+}
+
+/// A frame without models whose classes are the named components, one class each, with the physics
+/// evidence on them: the improved rule over the last 3 windows, a verdict at a belief of 0.5 with at most
+/// 0.5 on Θ and a margin of 0.1.
+fn component_frame_runtime(
+    names: &[&str],
+    config: &EngineConfig,
+) -> Result<BundleRuntime, EngineError> {
+    let classes: Vec<String> = names.iter().map(|c| (*c).to_owned()).collect();
     let components = ComponentLevel {
         components: classes
             .iter()
@@ -2020,7 +2014,14 @@ fn physics_only_runtime(config: &EngineConfig) -> Result<BundleRuntime, EngineEr
             name: "physics".to_owned(),
             source: Box::new(e.into()),
         })?;
-    let fs = physics_only_fusion();
+    let fs = robodiag_models::FusionSettings {
+        rule: RuleChoice::Fixed(Rule::Improved),
+        conflict_threshold: 0.95,
+        temporal_window: 3,
+        min_belief: 0.5,
+        max_uncertainty: 0.5,
+        min_margin: 0.1,
+    };
     build_runtime(
         None,
         None,
@@ -2305,32 +2306,7 @@ mod tests {
         let ball = rt.physics_sets[Component::Ball.index()].unwrap();
         assert_eq!(rt.physics_sets[Component::Cage.index()], Some(ball));
         assert_eq!(rt.plan.sets()[ball], FocalSet::singleton(3));
-        // A frame of one class per component, named.
-        let runtime = |names: &[&str]| {
-            let classes: Vec<String> = names.iter().map(|n| (*n).to_owned()).collect();
-            let components = ComponentLevel {
-                components: classes
-                    .iter()
-                    .enumerate()
-                    .map(|(i, c)| (c.clone(), FocalSet::singleton(i)))
-                    .collect(),
-                class_component: (0..names.len()).collect(),
-            };
-            let fs = physics_only_fusion();
-            let spec = PipelineSpec::from_toml_str(PHYSICS_ONLY_SPEC).unwrap();
-            build_runtime(
-                None,
-                None,
-                classes,
-                components,
-                spec,
-                &fs,
-                &[],
-                &config,
-                true,
-            )
-            .unwrap()
-        };
+        let runtime = |names: &[&str]| component_frame_runtime(names, &config).unwrap();
         // A frame with both: the union of their classes, a focal set of its own.
         let rt = runtime(&["normal", "ball", "cage"]);
         let cage = rt.physics_sets[Component::Cage.index()].unwrap();

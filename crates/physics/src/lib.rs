@@ -1320,26 +1320,16 @@ impl PhysicsPlan {
     /// The whole range's SES from the level-0 envelope in `s.env` ([`RangeReuse`]): bins `0 ..=
     /// exact_bins` as [`Self::squared_envelope_spectrum`] gives them, 0 above.
     fn range_ses_from_envelope(&self, s: &mut PhysicsScratch, r: &RangeReuse, ses: &mut [f64]) {
-        let m = r.m;
-        let e = &mut s.real[..m];
+        let e = &mut s.real[..r.m];
         e.copy_from_slice(&s.env);
-        let mean = robodiag_dsp::real::sum_lanes(e) / m as f64;
-        for v in e.iter_mut() {
-            *v -= mean;
-        }
-        let out_bins = &mut s.buf[..m / 2 + 1];
-        let done = r.forward.process_with_scratch(e, out_bins, &mut s.fft);
-        debug_assert!(done.is_ok(), "{done:?}");
-        let scale = 2.0 / m as f64;
-        let (head, tail) = ses.split_at_mut(r.exact_bins + 1);
-        let bins = &out_bins[..=r.exact_bins];
-        if !vector::moduli(bins, scale, head) {
-            for (o, c) in head.iter_mut().zip(bins) {
-                *o = magnitude(*c) * scale;
-            }
-        }
-        tail.fill(0.0);
-        ses[0] = 0.0;
+        ses_of_envelope(
+            e,
+            &*r.forward,
+            &mut s.buf[..r.m / 2 + 1],
+            &mut s.fft,
+            r.exact_bins + 1,
+            ses,
+        );
     }
 
     /// The SES (crate docs) of the bins `bins.0 ..= bins.1` of `s.spec` (or `s.raw` with
@@ -1388,31 +1378,46 @@ impl PhysicsPlan {
         let inv_n = 1.0 / self.n as f64;
         let e = &mut s.real[..m];
         vector::squared_moduli(y, inv_n, e);
-        let mean = robodiag_dsp::real::sum_lanes(e) / m as f64;
-        for r in e.iter_mut() {
-            *r -= mean;
-        }
         // The transform goes through `s.buf` (as complex scratch output of m/2+1 bins) so that the
-        // window's spectrum in `s.spec` survives for a second band.
-        let out_bins = &mut s.buf[..m / 2 + 1];
-        let done = forward.process_with_scratch(e, out_bins, &mut s.fft);
-        debug_assert!(done.is_ok(), "{done:?}");
-        // `2 |E[k]| / n` with `E[k] = E_m[k] · n / m`.
-        let scale = 2.0 / m as f64;
-        let (head, tail) = ses.split_at_mut(out_bins.len().min(ses.len()));
-        if !vector::moduli(out_bins, scale, head) {
-            for (o, c) in head.iter_mut().zip(out_bins.iter()) {
-                *o = magnitude(*c) * scale;
-            }
-        }
-        tail.fill(0.0);
-        // No modulation at `nb` bins or above: 0, not the transforms' rounding.
-        let len = ses.len();
-        ses[nb.min(len)..].fill(0.0);
-        ses[0] = 0.0;
+        // window's spectrum in `s.spec` survives for a second band. No modulation at `nb` bins or
+        // above: 0, not the transforms' rounding.
+        ses_of_envelope(e, &**forward, &mut s.buf[..m / 2 + 1], &mut s.fft, nb, ses);
         if m == self.n && self.n.is_multiple_of(2) {
             ses[self.n / 2] *= 0.5;
         }
+    }
+}
+
+/// The SES of a squared envelope `e` of `m` samples at `n / m` spacing (crate docs): its mean removed,
+/// `2 |E_m[k]| / m` (which is `2 |E[k]| / n` with `E[k] = E_m[k] · n / m`) into `ses` for the first `kept`
+/// bins, 0 above them and at DC. `out_bins` (`m / 2 + 1` bins) and `fft` are scratch; `e` is overwritten.
+fn ses_of_envelope(
+    e: &mut [f64],
+    forward: &dyn RealToComplex<f64>,
+    out_bins: &mut [Complex<f64>],
+    fft: &mut [Complex<f64>],
+    kept: usize,
+    ses: &mut [f64],
+) {
+    let m = e.len();
+    let mean = robodiag_dsp::real::sum_lanes(e) / m as f64;
+    for v in e.iter_mut() {
+        *v -= mean;
+    }
+    let done = forward.process_with_scratch(e, out_bins, fft);
+    debug_assert!(done.is_ok(), "{done:?}");
+    let scale = 2.0 / m as f64;
+    let kept = kept.min(out_bins.len()).min(ses.len());
+    let (head, tail) = ses.split_at_mut(kept);
+    let bins = &out_bins[..kept];
+    if !vector::moduli(bins, scale, head) {
+        for (o, c) in head.iter_mut().zip(bins) {
+            *o = magnitude(*c) * scale;
+        }
+    }
+    tail.fill(0.0);
+    if let Some(dc) = ses.first_mut() {
+        *dc = 0.0;
     }
 }
 

@@ -100,15 +100,14 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         SimKind::Bearing => {
             let fault: BearingFault = args.fault.parse()?;
             let d = BearingSimOptions::default();
+            let fs = args.fs.unwrap_or(d.fs);
             let o = BearingSimOptions {
                 fault,
                 diameter_in: args.severity.unwrap_or(d.diameter_in),
                 rpm: args.rpm.unwrap_or(d.rpm),
                 rpm_end: args.rpm_end,
-                fs: args.fs.unwrap_or(d.fs),
-                resonance_hz: args
-                    .resonance
-                    .unwrap_or_else(|| d.resonance_hz.min(args.fs.unwrap_or(d.fs) / 4.0)),
+                fs,
+                resonance_hz: args.resonance.unwrap_or(d.resonance_hz.min(fs / 4.0)),
                 seconds: args.seconds,
                 seed: args.seed,
                 ..d

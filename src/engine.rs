@@ -402,7 +402,8 @@ struct SensorWork {
 #[derive(Debug)]
 struct PhysicsWork {
     plan: PhysicsPlan,
-    scratch: robodiag_physics::PhysicsScratch,
+    /// Its working buffers' slot in the engine's [`PhysicsScratchPool`].
+    scratch: usize,
     result: robodiag_physics::PhysicsResult,
     geometry: robodiag_features::bearing::BearingGeometry,
     fr_hz: f64,
@@ -446,7 +447,8 @@ struct SpeedWork {
     orders: Vec<f64>,
     /// The stage planned in orders: `samples_per_rev` "Hz", shaft rate 1, with its buffers.
     plan: PhysicsPlan,
-    scratch: robodiag_physics::PhysicsScratch,
+    /// Its working buffers' slot in the engine's [`PhysicsScratchPool`].
+    scratch: usize,
     result: robodiag_physics::PhysicsResult,
     /// Whether the latest evidence came from the order plan.
     ordered: bool,
@@ -458,20 +460,40 @@ struct SpeedWork {
 /// search's ±2 % tolerance).
 const ORDER_TRACKING_SPREAD: f64 = 0.01;
 
+/// The physics stage's working buffers, shared by every sensor whose plan has the same lengths: the
+/// engine analyses one window at a time, and a scratch keeps nothing between windows
+/// ([`PhysicsPlan::fits_scratch`]). A sensor's own state (its mean SES, its latest result) stays its
+/// own; this saves some 0.5 MB a sensor at 12 kHz (2 MB at 51.2 kHz).
+#[derive(Debug, Default)]
+struct PhysicsScratchPool(Vec<robodiag_physics::PhysicsScratch>);
+
+impl PhysicsScratchPool {
+    /// The slot of a scratch that fits `plan`, made on first need.
+    fn slot_for(&mut self, plan: &PhysicsPlan) -> usize {
+        match self.0.iter().position(|s| plan.fits_scratch(s)) {
+            Some(i) => i,
+            None => {
+                self.0.push(plan.make_scratch());
+                self.0.len() - 1
+            }
+        }
+    }
+}
+
 impl PhysicsWork {
     /// Runs the stage on `x` and returns its masses.
-    fn evidence(&mut self, x: &[f64]) -> Result<[f64; 6], robodiag_physics::PhysicsError> {
-        self.plan.process(
-            x,
-            self.fr_hz,
-            &self.geometry,
-            &mut self.scratch,
-            &mut self.result,
-        )?;
+    fn evidence(
+        &mut self,
+        x: &[f64],
+        pool: &mut PhysicsScratchPool,
+    ) -> Result<[f64; 6], robodiag_physics::PhysicsError> {
+        let scratch = &mut pool.0[self.scratch];
+        self.plan
+            .process(x, self.fr_hz, &self.geometry, scratch, &mut self.result)?;
         let join = self.windows_seen.is_multiple_of(self.average_every);
         self.windows_seen = self.windows_seen.wrapping_add(1);
         self.plan
-            .average(&mut self.average, join, &mut self.scratch, &mut self.result);
+            .average(&mut self.average, join, scratch, &mut self.result);
         Ok(self.masses())
     }
 
@@ -495,9 +517,10 @@ impl PhysicsWork {
         &mut self,
         x: &[f64],
         speed: &[f64],
+        pool: &mut PhysicsScratchPool,
     ) -> Result<Option<[f64; 6]>, robodiag_physics::PhysicsError> {
         let Some(sw) = self.speed.as_mut() else {
-            return self.evidence(x).map(Some);
+            return self.evidence(x, pool).map(Some);
         };
         match sw.reading {
             crate::config::SpeedReading::Speed(to_hz) => {
@@ -547,7 +570,7 @@ impl PhysicsWork {
         if (hi - lo) / mean <= ORDER_TRACKING_SPREAD {
             sw.ordered = false;
             self.fr_hz = mean;
-            return self.evidence(x).map(Some);
+            return self.evidence(x, pool).map(Some);
         }
         let m = match sw
             .tracker
@@ -565,7 +588,7 @@ impl PhysicsWork {
             &sw.orders[..need],
             1.0,
             &self.geometry,
-            &mut sw.scratch,
+            &mut pool.0[sw.scratch],
             &mut sw.result,
         )?;
         sw.ordered = true;
@@ -652,6 +675,8 @@ pub struct Engine {
     /// Where the plan sets of one bundle go in another's plan: `(from, to, map)`, for evidence fused
     /// across bundles (a sensor's several bundles, a group of sensors with different bundles).
     frame_maps: Vec<(usize, usize, Vec<usize>)>,
+    /// The physics stage's working buffers, shared by the sensors.
+    physics_scratch: PhysicsScratchPool,
 }
 
 impl Engine {
@@ -674,6 +699,7 @@ impl Engine {
             alarms: AlarmTracker::new(config.alarm.clone()),
             latest_t: Vec::new(),
             frame_maps: Vec::new(),
+            physics_scratch: PhysicsScratchPool::default(),
         };
         let dirs: Vec<Option<PathBuf>> = config
             .default_sensor
@@ -900,6 +926,7 @@ impl Engine {
             alarms,
             frame_maps,
             config,
+            physics_scratch,
             ..
         } = self;
         // Whose newest evidence joins this sensor's windows: its group's members and its companions,
@@ -1056,9 +1083,9 @@ impl Engine {
                 let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
                 let x = w.channels_into(&mut refs);
                 let done = if x.len() > 1 {
-                    p.evidence_with_speed(x[0], x[1])
+                    p.evidence_with_speed(x[0], x[1], physics_scratch)
                 } else {
-                    p.evidence(x[0]).map(Some)
+                    p.evidence(x[0], physics_scratch).map(Some)
                 };
                 match done {
                     Ok(m) => p.latest = m,
@@ -1100,6 +1127,7 @@ impl Engine {
                 latest_t,
                 &mut health.stale_evidence,
                 sensor_id,
+                physics_scratch,
             ) {
                 Ok(_) if is_companion => {}
                 Ok(mut v) => {
@@ -1366,7 +1394,7 @@ impl Engine {
                         )
                         .map_err(|e| setup(SensorSetupError::Physics(e)))?;
                         Some(SpeedWork {
-                            scratch: plan.make_scratch(),
+                            scratch: self.physics_scratch.slot_for(&plan),
                             result: plan.make_result(),
                             ordered: false,
                             reading: *reading,
@@ -1405,7 +1433,7 @@ impl Engine {
                     .map_err(|e| setup(SensorSetupError::Physics(e)))?;
                 let average_every = if front.is_some() { 1 } else { 2 };
                 Some(PhysicsWork {
-                    scratch: plan.make_scratch(),
+                    scratch: self.physics_scratch.slot_for(&plan),
                     result: plan.make_result(),
                     average,
                     average_every,
@@ -1575,6 +1603,7 @@ impl SensorWork {
         latest_t: &mut [u64],
         stale: &mut u64,
         sensor_id: u32,
+        physics_scratch: &mut PhysicsScratchPool,
     ) -> Result<Verdict, WindowError> {
         let mut refs: [&[f64]; MAX_PIPELINE_CHANNELS] = [&[]; MAX_PIPELINE_CHANNELS];
         let channels = w.channels_into(&mut refs);
@@ -1618,7 +1647,7 @@ impl SensorWork {
         let mut own_physics = None;
         if let Some(p) = &mut self.physics {
             let m = match p.front {
-                None => Some(p.evidence(channels[0])?),
+                None => Some(p.evidence(channels[0], physics_scratch)?),
                 Some(_) => p.latest,
             };
             if let Some(m) = m {

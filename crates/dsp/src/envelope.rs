@@ -481,14 +481,18 @@ impl EnvelopePlan {
         debug_assert!(done.is_ok(), "{done:?}");
         let m = self.mask();
         let zero = Complex::new(0.0, 0.0);
-        z.fill(zero);
-        if m.dc {
-            z[0] = w.half[0];
-        }
         if m.lo <= m.hi {
+            // Zeros outside the band only (the band is written next): the same values as a full fill.
+            z[..m.lo].fill(zero);
+            z[m.hi + 1..].fill(zero);
             for (o, &c) in z[m.lo..=m.hi].iter_mut().zip(&w.half[m.lo..=m.hi]) {
                 *o = c * 2.0;
             }
+        } else {
+            z.fill(zero);
+        }
+        if m.dc {
+            z[0] = w.half[0];
         }
         if m.nyquist {
             z[self.n / 2] = w.half[self.n / 2];

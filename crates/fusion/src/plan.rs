@@ -162,6 +162,13 @@ pub struct FusionPlan {
     sets: Vec<FocalSet>,
     /// `inter[i * w + j]`: the index of `sets[i] ∩ sets[j]`, or `NONE` for ∅.
     inter: Vec<u16>,
+    /// The same table by rows, sparse: row `i`'s pairs `(j, index of sets[i] ∩ sets[j])` with a
+    /// non-empty intersection are `meets[meet_at[i]..meet_at[i + 1]]`, by increasing `j`.
+    meets: Vec<(u16, u16)>,
+    meet_at: Vec<u32>,
+    /// Row `i`'s `j` with `sets[i] ∩ sets[j] = ∅`: `misses[miss_at[i]..miss_at[i + 1]]`, increasing.
+    misses: Vec<u16>,
+    miss_at: Vec<u32>,
     /// Jousselme's matrix `|A ∩ B| / |A ∪ B|`, row-major.
     jac: Vec<f64>,
     /// `1 / |A|`.
@@ -179,6 +186,8 @@ pub struct FusionWorkspace {
     scratch: Vec<f64>,
     weights: Vec<f64>,
     n_weights: usize,
+    /// `max_evidences × width`: each row's sums over the sets that miss each set (the conflict).
+    miss_sums: Vec<f64>,
 }
 
 impl FusionWorkspace {
@@ -199,6 +208,7 @@ impl FusionWorkspace {
     pub(crate) fn fill_scratch(&mut self, value: f64) {
         self.scratch.fill(value);
         self.weights.fill(value);
+        self.miss_sums.fill(value);
     }
 }
 
@@ -256,6 +266,21 @@ impl FusionPlan {
                 jac[i * w + j] = a.jaccard(b);
             }
         }
+        let (mut meets, mut meet_at, mut misses, mut miss_at) =
+            (Vec::new(), vec![0u32], Vec::new(), vec![0u32]);
+        for row in inter.chunks_exact(w) {
+            for (j, &idx) in row.iter().enumerate() {
+                // w ≤ MAX_PLAN_SETS, so every index fits in u16 and every count in u32.
+                let j = u16::try_from(j).unwrap_or(NONE);
+                if idx == NONE {
+                    misses.push(j);
+                } else {
+                    meets.push((j, idx));
+                }
+            }
+            meet_at.push(u32::try_from(meets.len()).unwrap_or(u32::MAX));
+            miss_at.push(u32::try_from(misses.len()).unwrap_or(u32::MAX));
+        }
         let inv_card = sets.iter().map(|s| 1.0 / f64::from(s.len())).collect();
         let theta_idx = sets.iter().position(|&s| s == theta).unwrap_or(0);
         let singleton = (0..frame_len)
@@ -270,6 +295,10 @@ impl FusionPlan {
             frame_len,
             sets,
             inter,
+            meets,
+            meet_at,
+            misses,
+            miss_at,
             jac,
             inv_card,
             theta: theta_idx,
@@ -334,6 +363,7 @@ impl FusionPlan {
             scratch: vec![0.0; self.scratch_len(max_evidences)],
             weights: vec![0.0; max_evidences],
             n_weights: 0,
+            miss_sums: vec![0.0; max_evidences * self.width()],
         }
     }
 
@@ -561,45 +591,47 @@ impl FusionPlan {
     /// Unnormalised conjunctive combination `out = a ∩ b`; returns the conflict K.
     #[inline]
     fn conjunctive(&self, a: &[f64], b: &[f64], out: &mut [f64]) -> f64 {
-        let w = self.width();
-        debug_assert!(a.len() == w && b.len() == w && out.len() == w);
-        out.fill(0.0);
+        self.conjunctive_kept(a, b, out);
         let mut k = 0.0;
         for (i, &x) in a.iter().enumerate() {
             if x == 0.0 {
                 continue;
             }
-            let row = &self.inter[i * w..(i + 1) * w];
-            for (&idx, &y) in row.iter().zip(b) {
-                let p = x * y;
-                if idx == NONE {
-                    k += p;
-                } else {
-                    out[usize::from(idx)] += p;
-                }
+            for &j in self.misses(i) {
+                k += x * b[usize::from(j)];
             }
         }
         k
     }
 
+    /// The pairs with a non-empty intersection `i`, in the dense loop's order.
     #[inline]
-    fn pair_conflict(&self, a: &[f64], b: &[f64]) -> f64 {
-        let w = self.width();
-        let mut k = 0.0;
+    fn meets(&self, i: usize) -> &[(u16, u16)] {
+        &self.meets[self.meet_at[i] as usize..self.meet_at[i + 1] as usize]
+    }
+
+    /// The `j` whose set misses set `i`, increasing.
+    #[inline]
+    fn misses(&self, i: usize) -> &[u16] {
+        &self.misses[self.miss_at[i] as usize..self.miss_at[i + 1] as usize]
+    }
+
+    /// The unnormalised conjunctive combination of `a` and `b` into `out` without the mass of ∅: each
+    /// set's products summed in the order of the dense table's rows (so the same sums, to the bit), over
+    /// the pairs that meet only.
+    #[inline]
+    fn conjunctive_kept(&self, a: &[f64], b: &[f64], out: &mut [f64]) {
+        debug_assert!(a.len() == self.width() && b.len() == self.width());
+        debug_assert!(out.len() == self.width());
+        out.fill(0.0);
         for (i, &x) in a.iter().enumerate() {
             if x == 0.0 {
                 continue;
             }
-            let row = &self.inter[i * w..(i + 1) * w];
-            let mut s = 0.0;
-            for (&idx, &y) in row.iter().zip(b) {
-                if idx == NONE {
-                    s += y;
-                }
+            for &(j, idx) in self.meets(i) {
+                out[usize::from(idx)] += x * b[usize::from(j)];
             }
-            k += x * s;
         }
-        k
     }
 
     /// Dempster step `acc ← normalise(acc ∩ b)` using `tmp`.
@@ -611,7 +643,7 @@ impl FusionPlan {
         tmp: &mut [f64],
         index: usize,
     ) -> Result<(), CombineError> {
-        self.conjunctive(acc, b, tmp);
+        self.conjunctive_kept(acc, b, tmp);
         let norm: f64 = tmp.iter().sum();
         if norm <= TOTAL_CONFLICT_EPS {
             return Err(CombineError::TotalConflict { index });
@@ -661,16 +693,38 @@ impl FusionPlan {
         max
     }
 
-    fn evidence_conflict(&self, evidences: &[f64]) -> f64 {
+    /// The largest conflict between two of the `n` rows: the mass their conjunctive combination gives
+    /// ∅, `K(a, b) = Σ_s a(s) Σ_{t ∩ s = ∅} b(t)`. The inner sums of each row `b` are taken once into
+    /// `miss_sums` (`n × width()`), in the order of the dense table's rows, so every pair's `K` is the
+    /// same to the bit as summing it pair by pair.
+    fn evidence_conflict(&self, evidences: &[f64], miss_sums: &mut [f64]) -> f64 {
         let w = self.width();
         let n = evidences.len() / w;
+        for (b, sums) in evidences
+            .chunks_exact(w)
+            .zip(miss_sums.chunks_exact_mut(w))
+            .skip(1)
+        {
+            for (s, o) in sums.iter_mut().enumerate() {
+                let mut t = 0.0;
+                for &j in self.misses(s) {
+                    t += b[usize::from(j)];
+                }
+                *o = t;
+            }
+        }
         let mut k: f64 = 0.0;
         for i in 0..n {
+            let a = &evidences[i * w..(i + 1) * w];
             for j in i + 1..n {
-                k = k.max(self.pair_conflict(
-                    &evidences[i * w..(i + 1) * w],
-                    &evidences[j * w..(j + 1) * w],
-                ));
+                let sums = &miss_sums[j * w..(j + 1) * w];
+                let mut kij = 0.0;
+                for (&x, &m) in a.iter().zip(sums) {
+                    if x != 0.0 {
+                        kij += x * m;
+                    }
+                }
+                k = k.max(kij);
             }
         }
         k
@@ -694,7 +748,7 @@ impl FusionPlan {
         out: &mut [f64],
     ) -> Result<PlannedFusion, CombineError> {
         let n = self.check_inputs(evidences, ws, out)?;
-        let conflict = self.evidence_conflict(evidences);
+        let conflict = self.evidence_conflict(evidences, &mut ws.miss_sums);
         self.combine_checked(rule, evidences, n, ws, out)?;
         Ok(PlannedFusion {
             rule,
@@ -718,7 +772,7 @@ impl FusionPlan {
         out: &mut [f64],
     ) -> Result<PlannedFusion, CombineError> {
         let n = self.check_inputs(evidences, ws, out)?;
-        let conflict = self.evidence_conflict(evidences);
+        let conflict = self.evidence_conflict(evidences, &mut ws.miss_sums);
         let mut rule = combiner.pick(conflict);
         if let Err(err) = self.combine_checked(rule, evidences, n, ws, out) {
             if rule == Rule::Dempster && matches!(err, CombineError::TotalConflict { .. }) {
@@ -771,7 +825,7 @@ impl FusionPlan {
                     return Err(CombineError::Pcr5Sources { got: n });
                 }
                 let (a, b) = (row(0), row(1));
-                self.conjunctive(a, b, out);
+                self.conjunctive_kept(a, b, out);
                 for (i, &x) in a.iter().enumerate() {
                     if x == 0.0 {
                         continue;

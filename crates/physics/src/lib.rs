@@ -931,6 +931,14 @@ impl PhysicsPlan {
         }
     }
 
+    /// Whether `scratch` serves this plan: made by [`PhysicsPlan::make_scratch`] of this plan or of one
+    /// with the same buffer lengths. A scratch holds nothing from one window to the next (only from
+    /// [`PhysicsPlan::process`] to [`PhysicsPlan::average`] of the same window), so streams analysed
+    /// one window at a time may share one.
+    pub fn fits_scratch(&self, scratch: &PhysicsScratch) -> bool {
+        self.check_scratch(scratch).is_ok()
+    }
+
     fn check_scratch(&self, s: &PhysicsScratch) -> Result<(), PhysicsError> {
         for (what, expected, got) in [
             ("scratch spectrum", self.ses_len(), s.spec.len()),

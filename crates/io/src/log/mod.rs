@@ -119,7 +119,7 @@ pub use reader::{
     SensorEncoding, SensorInfo, SkipReason, SkippedChannel,
 };
 pub use sample_msg::SampleMessageError;
-pub use writer::{LogCompression, LogWriter, LogWriterOptions, frame_offset_ns};
+pub use writer::{LogCompression, LogWriter, LogWriterOptions, RecordingPart, frame_offset_ns};
 
 /// Name of the metadata records that carry labels.
 pub const LABEL_METADATA_NAME: &str = "robodiag.label";

@@ -51,6 +51,18 @@ impl std::fmt::Display for LogCompression {
     }
 }
 
+/// One sensor's part of a recording [`LogWriter::write_recordings`] writes: its name, its channels and
+/// its frames (interleaved channels, `channels.len()` values a frame).
+#[derive(Debug, Clone, Copy)]
+pub struct RecordingPart<'a> {
+    /// The sensor's name.
+    pub sensor: &'a str,
+    /// Its channel names.
+    pub channels: &'a [String],
+    /// Its samples, frame by frame.
+    pub samples: &'a [f32],
+}
+
 /// Options of a [`LogWriter`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LogWriterOptions {
@@ -311,29 +323,71 @@ impl LogWriter {
         samples: &[f32],
         block_frames: usize,
     ) -> Result<u64, LogError> {
+        let part = RecordingPart {
+            sensor,
+            channels,
+            samples,
+        };
+        self.write_recordings(&[part], sample_rate_hz, t0_ns, block_frames)
+    }
+
+    /// Writes the recordings of several sensors made at the same time (one rate, one start) as
+    /// [`LogWriter::write_recording`] writes one, with their blocks interleaved: block `k` of every
+    /// sensor, in the order given, before block `k + 1` of any. The log is then in log-time order in
+    /// the file, which [`super::LogReader::blocks`] streams in one pass holding one block (written
+    /// one sensor after the other, the reader has to hold or re-read a whole recording's blocks to
+    /// order them). Returns the number of blocks written. Allocates one block's worth of samples per
+    /// sensor.
+    ///
+    /// # Errors
+    ///
+    /// As [`LogWriter::write_block`]; [`LogError::BadOptions`] if `block_frames` is 0.
+    pub fn write_recordings(
+        &mut self,
+        parts: &[RecordingPart<'_>],
+        sample_rate_hz: f64,
+        t0_ns: u64,
+        block_frames: usize,
+    ) -> Result<u64, LogError> {
         if block_frames == 0 {
             return Err(LogError::BadOptions {
                 path: self.path.clone(),
                 what: "block frames must be at least 1",
             });
         }
-        let width = channels.len().max(1);
-        let mut block = LogBlock {
-            sensor: sensor.to_owned(),
-            channels: channels.to_vec(),
-            sample_rate_hz,
-            t_first_ns: t0_ns,
-            sequence: 0,
-            samples: Vec::with_capacity(block_frames * width),
-        };
+        let mut blocks: Vec<(LogBlock, std::slice::Chunks<'_, f32>)> = parts
+            .iter()
+            .map(|p| {
+                let width = p.channels.len().max(1);
+                let block = LogBlock {
+                    sensor: p.sensor.to_owned(),
+                    channels: p.channels.to_vec(),
+                    sample_rate_hz,
+                    t_first_ns: t0_ns,
+                    sequence: 0,
+                    samples: Vec::with_capacity(block_frames * width),
+                };
+                (block, p.samples.chunks(block_frames * width))
+            })
+            .collect();
         let mut n = 0u64;
-        for (k, chunk) in samples.chunks(block_frames * width).enumerate() {
-            block.sequence = k as u64;
-            block.t_first_ns = t0_ns + frame_offset_ns(k * block_frames, sample_rate_hz);
-            block.samples.clear();
-            block.samples.extend_from_slice(chunk);
-            self.write_block(&block)?;
-            n += 1;
+        for k in 0.. {
+            let mut wrote = false;
+            for (block, chunks) in &mut blocks {
+                let Some(chunk) = chunks.next() else {
+                    continue;
+                };
+                block.sequence = k as u64;
+                block.t_first_ns = t0_ns + frame_offset_ns(k * block_frames, sample_rate_hz);
+                block.samples.clear();
+                block.samples.extend_from_slice(chunk);
+                self.write_block(block)?;
+                n += 1;
+                wrote = true;
+            }
+            if !wrote {
+                break;
+            }
         }
         Ok(n)
     }

@@ -6,7 +6,7 @@ use std::path::Path;
 use robodiag_io::log::sample_msg::decode_sample_message;
 use robodiag_io::log::{
     Imu, LogBlock, LogCompression, LogError, LogReader, LogReaderOptions, LogWriter,
-    LogWriterOptions, RecordingLabel,
+    LogWriterOptions, RecordingLabel, RecordingPart,
 };
 
 use crate::peak_alloc::peak_during;
@@ -308,6 +308,59 @@ fn an_out_of_order_log_much_larger_than_the_held_limit_streams_in_bounded_memory
     // file buffer) and the held blocks stay far below.
     assert!(peak < 4 << 20, "blocks peak {peak}");
     assert!(open_peak < 2 << 20, "open peak {open_peak}");
+}
+
+/// Two sensors recorded together (as CWRU's drive-end and fan-end channels), written with
+/// `write_recordings`: the file is in log-time order, streams holding one block, and each sensor's
+/// blocks carry its samples in order; one after the other with `write_recording`, the same blocks
+/// are out of file order.
+#[test]
+fn recordings_written_together_are_in_file_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let channels = ["x".to_owned()];
+    let a: Vec<f32> = (0..1000).map(|i| i as f32).collect();
+    let b: Vec<f32> = (0..900).map(|i| -(i as f32)).collect();
+    let parts = [
+        RecordingPart {
+            sensor: "a",
+            channels: &channels,
+            samples: &a,
+        },
+        RecordingPart {
+            sensor: "b",
+            channels: &channels,
+            samples: &b,
+        },
+    ];
+    let together = dir.path().join("together.mcap");
+    let mut w = LogWriter::create(&together, LogWriterOptions::default()).unwrap();
+    assert_eq!(w.write_recordings(&parts, 1000.0, 5, 128).unwrap(), 8 + 8);
+    w.finish().unwrap();
+    let r = LogReader::open(&together).unwrap();
+    assert!(r.is_in_file_order());
+    let mut it = r.blocks();
+    let blocks: Vec<LogBlock> = it.by_ref().collect::<Result<_, _>>().unwrap();
+    assert_eq!(it.peak_held_blocks(), 1);
+    for (name, want) in [("a", &a), ("b", &b)] {
+        let mine: Vec<&LogBlock> = blocks.iter().filter(|x| x.sensor == name).collect();
+        let got: Vec<f32> = mine
+            .iter()
+            .flat_map(|x| x.samples.iter().copied())
+            .collect();
+        assert_eq!(&got, want, "{name}");
+        for (k, x) in mine.iter().enumerate() {
+            assert_eq!(x.sequence, k as u64);
+            assert_eq!(x.t_first_ns, 5 + k as u64 * 128_000_000);
+        }
+    }
+    let apart = dir.path().join("apart.mcap");
+    let mut w = LogWriter::create(&apart, LogWriterOptions::default()).unwrap();
+    for p in &parts {
+        w.write_recording(p.sensor, p.channels, 1000.0, 5, p.samples, 128)
+            .unwrap();
+    }
+    w.finish().unwrap();
+    assert!(!LogReader::open(&apart).unwrap().is_in_file_order());
 }
 
 #[test]

@@ -21,7 +21,9 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use sha2::{Digest, Sha256};
 
-use robodiag_io::log::{LogCompression, LogError, LogWriter, LogWriterOptions, RecordingLabel};
+use robodiag_io::log::{
+    LogCompression, LogError, LogWriter, LogWriterOptions, RecordingLabel, RecordingPart,
+};
 use robodiag_io::npy::{NpyArray, NpyData, NpyError};
 
 pub mod manifest;
@@ -498,7 +500,9 @@ pub fn import_cwru(args: &CwruImport) -> Result<ImportSummary, ImportError> {
             Some(d) => ((d * rate).round() as usize).min(n - first),
             None => n - first,
         };
-        let mut wrote_any = false;
+        // The recording's channels, each a sensor of its own, written interleaved block by block
+        // (they were recorded at the same time), so the log is in log-time order in the file.
+        let mut parts: Vec<(String, &String, Vec<f32>)> = Vec::new();
         for name in &args.channels {
             let Some(ch) = channels.get(name) else {
                 continue;
@@ -532,18 +536,20 @@ pub fn import_cwru(args: &CwruImport) -> Result<ImportSummary, ImportError> {
                 group: None,
             };
             writer.set_label(&sensor, &label)?;
-            writer.write_recording(
-                &sensor,
-                std::slice::from_ref(name),
-                rate,
-                t0_ns,
-                &samples[first..first + len],
-                args.block_frames,
-            )?;
-            summary.sensors += 1;
-            summary.frames += len as u64;
-            wrote_any = true;
+            parts.push((sensor, name, samples));
         }
+        let written: Vec<RecordingPart<'_>> = parts
+            .iter()
+            .map(|(sensor, name, samples)| RecordingPart {
+                sensor,
+                channels: std::slice::from_ref(*name),
+                samples: &samples[first..first + len],
+            })
+            .collect();
+        writer.write_recordings(&written, rate, t0_ns, args.block_frames)?;
+        summary.sensors += parts.len();
+        summary.frames += (parts.len() * len) as u64;
+        let wrote_any = !parts.is_empty();
         if wrote_any {
             summary.recordings += 1;
             let seconds = (len as f64 / rate).ceil() as u64 + 1;

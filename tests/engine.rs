@@ -505,3 +505,73 @@ fn group_members_with_other_bundles_fuse_and_old_evidence_is_dropped_and_counted
     assert_eq!(de_last.evidences, 6);
     assert!(e.health().stale_evidence > 0);
 }
+
+/// The physics stage's working buffers are the engine's, shared by every sensor whose plan has their
+/// lengths (one set a window length): sensors at two rates, their blocks interleaved, get the verdicts
+/// each gets alone in an engine of its own, to the bit.
+#[test]
+fn sensors_sharing_the_physics_buffers_get_the_verdicts_they_get_alone() {
+    use robodiag_sim::bearing::{BearingFault, BearingSimOptions, simulate_bearing};
+    let config = EngineConfig::from_toml_str(
+        "[default_sensor]\nbearing = { balls = 9, ball_diameter = 0.3126, pitch_diameter = 1.537, contact_angle_deg = 0.0 }\nrpm = 1500\n",
+        std::path::Path::new("."),
+    )
+    .unwrap();
+    let sim = |fault, fs: f64, seed| {
+        simulate_bearing(&BearingSimOptions {
+            fault,
+            fs,
+            rpm: 1500.0,
+            seconds: 4.0,
+            seed,
+            ..BearingSimOptions::default()
+        })
+        .unwrap()
+    };
+    let sensors = [
+        ("a", sim(BearingFault::Inner, 12_000.0, 1), 12_000.0),
+        ("b", sim(BearingFault::Outer, 12_000.0, 2), 12_000.0),
+        ("c", sim(BearingFault::Inner, 24_000.0, 3), 24_000.0),
+    ];
+    let alone: Vec<Vec<Verdict>> = sensors
+        .iter()
+        .map(|(name, x, rate)| run(&mut Engine::new(&config).unwrap(), name, x, 500, *rate))
+        .collect();
+    let mut shared = Engine::new(&config).unwrap();
+    let mut together: Vec<Vec<Verdict>> = vec![Vec::new(); sensors.len()];
+    let blocks = sensors
+        .iter()
+        .map(|s| s.1.len().div_ceil(500))
+        .max()
+        .unwrap();
+    for seq in 0..blocks {
+        for (i, (name, x, rate)) in sensors.iter().enumerate() {
+            let Some(chunk) = x.chunks(500).nth(seq) else {
+                continue;
+            };
+            let t = (seq * 500) as u64 * 1_000_000_000 / *rate as u64;
+            shared
+                .push(&block(name, chunk, *rate, seq as u64, t), &mut |v| {
+                    together[i].push(*v)
+                })
+                .unwrap();
+        }
+    }
+    for (i, (name, _, _)) in sensors.iter().enumerate() {
+        assert!(
+            alone[i].iter().any(|v| v.physics),
+            "{name}: no physics evidence"
+        );
+        assert_eq!(alone[i].len(), together[i].len(), "{name}");
+        for (a, t) in alone[i].iter().zip(&together[i]) {
+            assert_eq!(
+                Verdict {
+                    sensor: t.sensor,
+                    ..*a
+                },
+                *t,
+                "{name}"
+            );
+        }
+    }
+}

@@ -516,9 +516,18 @@ impl Forest {
                 *o += v;
             }
         };
-        let mut quads = self.roots.chunks_exact(4);
+        // Eight trees walked side by side (their node loads overlap), then four, then one at a time;
+        // the leaves are added in tree order whatever the grouping, so the sums are the same.
+        let mut eights = self.roots.chunks_exact(8);
+        for q in &mut eights {
+            let idx: [u32; 8] = q.try_into().expect("chunks of 8");
+            for row in self.leaf_rows(idx, features) {
+                add(row);
+            }
+        }
+        let mut quads = eights.remainder().chunks_exact(4);
         for q in &mut quads {
-            for row in self.leaf_rows4([q[0], q[1], q[2], q[3]], features) {
+            for row in self.leaf_rows([q[0], q[1], q[2], q[3]], features) {
                 add(row);
             }
         }
@@ -532,7 +541,7 @@ impl Forest {
     }
 
     #[inline]
-    fn leaf_rows4<X: AsF32>(&self, mut idx: [u32; 4], features: &[X]) -> [usize; 4] {
+    fn leaf_rows<X: AsF32, const L: usize>(&self, mut idx: [u32; L], features: &[X]) -> [usize; L] {
         loop {
             let mut moved = false;
             for i in &mut idx {

@@ -67,6 +67,8 @@
 //! gamma variable of shape `N`, and the median of the largest of `m` is 3.5 dB over the median for `m =
 //! 13`, `N = 4`, against 6.3 dB for one window), so each line's excess is again spread around 0 on noise.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use crate::bearing::FaultFrequencies;
 use serde::{Deserialize, Serialize};
 
@@ -298,6 +300,32 @@ pub fn null_db_averaged(m: usize, averages: usize) -> f64 {
     10.0 * (q_max / q_med).log10()
 }
 
+/// Search widths the process-wide memo of [`null_db_averaged`] holds, for every mean of 2 to
+/// [`crate::MAX_AVERAGED_WINDOWS`] windows.
+const MEMO_WIDTHS: usize = 256;
+const MEMO_LEN: usize = (crate::MAX_AVERAGED_WINDOWS - 1) * MEMO_WIDTHS;
+
+/// [`null_db_averaged`] by `(k, m)`, as the bits of the level (0: not computed yet). It is a pure
+/// function that takes two bisections, and every sensor's stage asks for the same few widths: the first
+/// to need one computes it, the rest read it (any thread; a value written twice is the same value).
+static AVERAGED_NULLS: [AtomicU64; MEMO_LEN] = [const { AtomicU64::new(0) }; MEMO_LEN];
+
+/// [`null_db_averaged`] through the process-wide memo (the same value, to the bit).
+fn null_db_averaged_memo(m: usize, k: usize) -> f64 {
+    if !(2..=crate::MAX_AVERAGED_WINDOWS).contains(&k) || m >= MEMO_WIDTHS {
+        return null_db_averaged(m, k);
+    }
+    let slot = &AVERAGED_NULLS[(k - 2) * MEMO_WIDTHS + m];
+    match slot.load(Ordering::Relaxed) {
+        0 => {
+            let v = null_db_averaged(m, k);
+            slot.store(v.to_bits(), Ordering::Relaxed);
+            v
+        }
+        bits => f64::from_bits(bits),
+    }
+}
+
 /// The `p` quantile of the mean of `k` independent unit exponentials (gamma, shape `k`, mean 1), by
 /// bisection on its CDF `1 − e^(−kx) Σ_{j<k} (kx)^j / j!`.
 fn gamma_mean_quantile(k: usize, p: f64) -> f64 {
@@ -354,10 +382,10 @@ impl<'a> NullLevels<'a> {
         match self.cache.get_mut(m) {
             Some(c) if !c.is_nan() => *c,
             Some(c) => {
-                *c = null_db_averaged(m, self.k);
+                *c = null_db_averaged_memo(m, self.k);
                 *c
             }
-            None => null_db_averaged(m, self.k),
+            None => null_db_averaged_memo(m, self.k),
         }
     }
 }
@@ -420,6 +448,23 @@ pub(crate) fn detect(
 /// The defects whose carriers make another family's lines shared (the cage's sit too near DC and too
 /// densely to tell anything apart, and its own lines are never called shared).
 const SHARING: [Defect; 3] = [Defect::InnerRace, Defect::OuterRace, Defect::Ball];
+
+#[cfg(test)]
+mod memo_tests {
+    use super::*;
+
+    #[test]
+    fn the_memo_gives_the_computed_level_to_the_bit() {
+        for k in [2, 4, 64] {
+            for m in [1, 7, 13, 255, 256, 300] {
+                let first = null_db_averaged_memo(m, k);
+                assert_eq!(first.to_bits(), null_db_averaged(m, k).to_bits(), "{k} {m}");
+                assert_eq!(null_db_averaged_memo(m, k).to_bits(), first.to_bits(), "{k} {m}");
+            }
+        }
+        assert_eq!(null_db_averaged_memo(5, 1).to_bits(), null_db(5).to_bits());
+    }
+}
 
 #[cfg(test)]
 mod tests {

@@ -459,7 +459,11 @@ mod memo_tests {
             for m in [1, 7, 13, 255, 256, 300] {
                 let first = null_db_averaged_memo(m, k);
                 assert_eq!(first.to_bits(), null_db_averaged(m, k).to_bits(), "{k} {m}");
-                assert_eq!(null_db_averaged_memo(m, k).to_bits(), first.to_bits(), "{k} {m}");
+                assert_eq!(
+                    null_db_averaged_memo(m, k).to_bits(),
+                    first.to_bits(),
+                    "{k} {m}"
+                );
             }
         }
         assert_eq!(null_db_averaged_memo(5, 1).to_bits(), null_db(5).to_bits());

@@ -227,7 +227,7 @@ fn search_line(
     df: f64,
     f: f64,
     opts: &DetectionOptions,
-    nulls: &mut NullLevels<'_>,
+    nulls: NullLevels,
     floor_buf: &mut [f64],
 ) -> LineDetection {
     let mut line = LineDetection {
@@ -354,38 +354,28 @@ fn gamma_mean_quantile(k: usize, p: f64) -> f64 {
 }
 
 /// The null levels a line search measures its lines against: one window's ([`null_db`], closed form) or
-/// a mean of `k` windows' ([`null_db_averaged`], cached by search width, as it takes a bisection).
-pub(crate) struct NullLevels<'a> {
+/// a mean of `k` windows' ([`null_db_averaged`], through the process-wide memo, as it takes a bisection).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct NullLevels {
     k: usize,
-    cache: &'a mut [f64],
 }
 
-impl<'a> NullLevels<'a> {
+impl NullLevels {
     /// One window's SES.
-    pub(crate) fn single() -> NullLevels<'static> {
-        NullLevels {
-            k: 1,
-            cache: &mut [],
-        }
+    pub(crate) fn single() -> NullLevels {
+        NullLevels { k: 1 }
     }
 
-    /// A mean of `k` windows' SES powers; `cache[m]` holds the level for a search of `m` bins once
-    /// computed (NaN before), for `k` only.
-    pub(crate) fn averaged(k: usize, cache: &'a mut [f64]) -> Self {
-        Self { k, cache }
+    /// A mean of `k` windows' SES powers.
+    pub(crate) fn averaged(k: usize) -> Self {
+        Self { k }
     }
 
-    fn db(&mut self, m: usize) -> f64 {
+    fn db(self, m: usize) -> f64 {
         if self.k <= 1 {
-            return null_db(m);
-        }
-        match self.cache.get_mut(m) {
-            Some(c) if !c.is_nan() => *c,
-            Some(c) => {
-                *c = null_db_averaged_memo(m, self.k);
-                *c
-            }
-            None => null_db_averaged_memo(m, self.k),
+            null_db(m)
+        } else {
+            null_db_averaged_memo(m, self.k)
         }
     }
 }
@@ -399,7 +389,7 @@ pub(crate) fn detect(
     ses: &[f64],
     df: f64,
     opts: &DetectionOptions,
-    nulls: &mut NullLevels<'_>,
+    nulls: NullLevels,
     floor_buf: &mut [f64],
     out: &mut DefectDetection,
 ) {
@@ -484,7 +474,7 @@ mod tests {
             1.0,
             100.0,
             &DetectionOptions::default(),
-            &mut NullLevels::single(),
+            NullLevels::single(),
             &mut buf,
         );
         assert!(l.in_range);
@@ -498,7 +488,7 @@ mod tests {
             1.0,
             97.5,
             &DetectionOptions::default(),
-            &mut NullLevels::single(),
+            NullLevels::single(),
             &mut buf,
         );
         assert!(l.level_db.abs() < 1e-9, "{l:?}");
@@ -508,7 +498,7 @@ mod tests {
             1.0,
             990.0,
             &DetectionOptions::default(),
-            &mut NullLevels::single(),
+            NullLevels::single(),
             &mut buf,
         );
         assert!(!l.in_range);
@@ -545,7 +535,7 @@ mod tests {
             &ses,
             1.0,
             &DetectionOptions::default(),
-            &mut NullLevels::single(),
+            NullLevels::single(),
             &mut buf,
             &mut d,
         );
@@ -561,7 +551,7 @@ mod tests {
             &ses,
             1.0,
             &DetectionOptions::default(),
-            &mut NullLevels::single(),
+            NullLevels::single(),
             &mut buf,
             &mut o,
         );
@@ -596,7 +586,7 @@ mod tests {
             &ses,
             df,
             &opts,
-            &mut NullLevels::single(),
+            NullLevels::single(),
             &mut buf,
             &mut o,
         );
@@ -611,7 +601,7 @@ mod tests {
             &ses,
             df,
             &opts,
-            &mut NullLevels::single(),
+            NullLevels::single(),
             &mut buf,
             &mut i,
         );

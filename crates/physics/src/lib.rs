@@ -360,14 +360,7 @@ pub struct SesAverage {
     fr_hz: f64,
     /// The mean's amplitude, `len` bins.
     mean: Vec<f64>,
-    /// The null levels of a mean of `k` windows by search width `m` (row `k − 2`, [`NULL_CACHE_WIDTHS`]
-    /// widths; NaN until first needed).
-    nulls: Vec<f64>,
 }
-
-/// Search widths (bins) whose averaged null levels a [`SesAverage`] caches; wider searches compute theirs
-/// each time.
-const NULL_CACHE_WIDTHS: usize = 256;
 
 impl SesAverage {
     /// Forgets every window (call on a gap or restart of the stream).
@@ -819,7 +812,6 @@ impl PhysicsPlan {
             next: 0,
             fr_hz: 0.0,
             mean: vec![0.0; self.ses_len()],
-            nulls: vec![f64::NAN; windows.saturating_sub(1) * NULL_CACHE_WIDTHS],
         })
     }
 
@@ -889,9 +881,7 @@ impl PhysicsPlan {
     ) {
         let k = avg.filled;
         let df = self.ses_bin_hz();
-        let row = (k - 2) * NULL_CACHE_WIDTHS;
-        let mut nulls =
-            detect::NullLevels::averaged(k, &mut avg.nulls[row..row + NULL_CACHE_WIDTHS]);
+        let nulls = detect::NullLevels::averaged(k);
         for (i, defect) in Defect::ALL.into_iter().enumerate() {
             let mut d = DefectDetection::empty(defect);
             detect::detect(
@@ -900,7 +890,7 @@ impl PhysicsPlan {
                 &avg.mean,
                 df,
                 &self.opts.detection,
-                &mut nulls,
+                nulls,
                 &mut scratch.floor,
                 &mut d,
             );
@@ -1256,7 +1246,7 @@ impl PhysicsPlan {
                 &ses,
                 df,
                 &self.opts.detection,
-                &mut detect::NullLevels::single(),
+                detect::NullLevels::single(),
                 &mut s.floor,
                 slot,
             );
@@ -1289,7 +1279,7 @@ impl PhysicsPlan {
                     &alt,
                     df,
                     &self.opts.detection,
-                    &mut detect::NullLevels::single(),
+                    detect::NullLevels::single(),
                     &mut s.floor,
                     &mut d,
                 );

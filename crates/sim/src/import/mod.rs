@@ -549,8 +549,7 @@ pub fn import_cwru(args: &CwruImport) -> Result<ImportSummary, ImportError> {
         writer.write_recordings(&written, rate, t0_ns, args.block_frames)?;
         summary.sensors += parts.len();
         summary.frames += (parts.len() * len) as u64;
-        let wrote_any = !parts.is_empty();
-        if wrote_any {
+        if !parts.is_empty() {
             summary.recordings += 1;
             let seconds = (len as f64 / rate).ceil() as u64 + 1;
             t0_ns += seconds * 1_000_000_000;
